@@ -1,0 +1,54 @@
+cmake_minimum_required(VERSION 3.25)
+# C is needed for the code idlc generates from idl/ (see deploy notes in README).
+project(laof VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(LAOF_NATIVE "Compile for the host CPU (-march=native)" ON)
+option(LAOF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(LAOF_WERROR "Treat warnings as errors" ON)
+
+set(LAOF_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast
+    -Wcast-align -Woverloaded-virtual -Wnull-dereference -Wformat=2)
+# GCC 12 reports false 'maybe-uninitialized' positives inside avx512fintrin.h when inlining
+# Eigen's AVX-512 kernels; the warning is not actionable in our code.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  list(APPEND LAOF_WARNINGS -Wno-maybe-uninitialized)
+endif()
+if(LAOF_WERROR)
+  list(APPEND LAOF_WARNINGS -Werror)
+endif()
+
+add_library(laof_options INTERFACE)
+target_compile_options(laof_options INTERFACE $<$<COMPILE_LANGUAGE:CXX>:${LAOF_WARNINGS}>)
+if(LAOF_NATIVE)
+  target_compile_options(laof_options INTERFACE -march=native)
+endif()
+if(LAOF_SANITIZE)
+  target_compile_options(laof_options INTERFACE -fsanitize=address,undefined
+                         -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(laof_options INTERFACE -fsanitize=address,undefined)
+endif()
+# Eigen's GEMM stays single-threaded: parallelism comes from micro-shards (DEVELOPERS.md).
+target_compile_definitions(laof_options INTERFACE EIGEN_DONT_PARALLELIZE EIGEN_MPL2_ONLY)
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(spdlog REQUIRED)
+find_package(Protobuf REQUIRED)
+
+add_subdirectory(proto)
+add_subdirectory(compute)
+add_subdirectory(client)
+
+include(CTest)
+if(BUILD_TESTING)
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,242 @@
+// conv2d_forward / conv2d_backward: dispatch between the direct AVX-512 path (conv_direct.cpp)
+// and the generic im2col + Eigen GEMM path implemented here.
+#include "nn/kernels/conv.h"
+
+#include <Eigen/Core>
+#include <algorithm>
+
+#include "nn/kernels/conv_detail.h"
+
+namespace laof::nn::kernels {
+namespace detail {
+namespace {
+
+using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using StridedMap = Eigen::Map<RowMat, 0, Eigen::OuterStride<>>;
+using ConstStridedMap = Eigen::Map<const RowMat, 0, Eigen::OuterStride<>>;
+
+struct GemmScratch {
+  ScratchBuf col, tmp;
+};
+thread_local GemmScratch t_gemm;
+
+// Range of output columns j whose input column j*s + v - p lies in [0, W).
+inline void valid_range(int W, int OW, int s, int p, int v, int& lo, int& hi) {
+  const int a = p - v;
+  lo = a <= 0 ? 0 : (a + s - 1) / s;
+  const int num = W - 1 + p - v;
+  hi = num < 0 ? 0 : std::min(OW, num / s + 1);
+  lo = std::min(lo, OW);
+  hi = std::max(hi, lo);
+}
+
+// col[(c*k+u)*k+v][i*OW+j] = x[c, i*s+u-p, j*s+v-p] (0 outside), row stride ld.
+void im2col(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, long ld) {
+  const int k = g.k, s = g.stride, p = g.pad, H = g.h, W = g.w;
+  for (int c = 0; c < g.c_in; ++c) {
+    for (int u = 0; u < k; ++u) {
+      for (int v = 0; v < k; ++v) {
+        float* row = col + (static_cast<long>(c * k + u) * k + v) * ld;
+        int jlo, jhi;
+        valid_range(W, OW, s, p, v, jlo, jhi);
+        for (int i = 0; i < OH; ++i) {
+          float* dst = row + static_cast<long>(i) * OW;
+          const int si = i * s + u - p;
+          if (si < 0 || si >= H) {
+            std::fill(dst, dst + OW, 0.0f);
+            continue;
+          }
+          const float* src = x + (static_cast<long>(c) * H + si) * W + (v - p);
+          std::fill(dst, dst + jlo, 0.0f);
+          if (s == 1) {
+            std::copy(src + jlo, src + jhi, dst + jlo);
+          } else {
+            for (int j = jlo; j < jhi; ++j) dst[j] = src[j * s];
+          }
+          std::fill(dst + jhi, dst + OW, 0.0f);
+        }
+      }
+    }
+  }
+}
+
+// Adjoint of im2col: dx[c, i*s+u-p, j*s+v-p] += col[(c*k+u)*k+v][i*OW+j].
+void col2im_add(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, float* dx) {
+  const int k = g.k, s = g.stride, p = g.pad, H = g.h, W = g.w;
+  for (int c = 0; c < g.c_in; ++c) {
+    for (int u = 0; u < k; ++u) {
+      for (int v = 0; v < k; ++v) {
+        const float* row = col + (static_cast<long>(c * k + u) * k + v) * ld;
+        int jlo, jhi;
+        valid_range(W, OW, s, p, v, jlo, jhi);
+        for (int i = 0; i < OH; ++i) {
+          const int si = i * s + u - p;
+          if (si < 0 || si >= H) continue;
+          const float* src = row + static_cast<long>(i) * OW;
+          float* dst = dx + (static_cast<long>(c) * H + si) * W + (v - p);
+          if (s == 1) {
+            for (int j = jlo; j < jhi; ++j) dst[j] += src[j];
+          } else {
+            for (int j = jlo; j < jhi; ++j) dst[j * s] += src[j];
+          }
+        }
+      }
+    }
+  }
+}
+
+// Number of images batched into one GEMM: enough columns for an efficient GEMM, but a bounded
+// im2col buffer.
+int gemm_batch(const Conv2dGeom& g, long P, long K) {
+  long nb = (512 + P - 1) / P;
+  const long cap = std::max<long>(1, (1L << 21) / std::max<long>(1, K * P));  // 8 MiB of col
+  nb = std::min<long>({nb, cap, static_cast<long>(g.n)});
+  return static_cast<int>(std::max<long>(1, nb));
+}
+
+}  // namespace
+
+void gemm_forward(const Conv2dGeom& g, const float* x, WeightView w, const float* b, float* y,
+                  bool accumulate) {
+  const int OH = g.out_h(), OW = g.out_w();
+  const long P = static_cast<long>(OH) * OW;
+  const long K = static_cast<long>(g.c_in) * g.k * g.k;
+  const long xs = static_cast<long>(g.c_in) * g.h * g.w;
+  const long ys = g.c_out * P;
+  const int nb = gemm_batch(g, P, K);
+  float* col = t_gemm.col.get(static_cast<std::size_t>(K * P * nb));
+  float* tmp = nb > 1 ? t_gemm.tmp.get(static_cast<std::size_t>(g.c_out * P * nb)) : nullptr;
+  ConstStridedMap wm(w.w, g.c_out, K, Eigen::OuterStride<>(w.os));
+  for (int i0 = 0; i0 < g.n; i0 += nb) {
+    const int cnt = std::min(nb, g.n - i0);
+    const long N = cnt * P;
+    for (int j = 0; j < cnt; ++j) im2col(x + (i0 + j) * xs, g, OH, OW, col + j * P, N);
+    ConstStridedMap cm(col, K, N, Eigen::OuterStride<>(N));
+    if (cnt == 1) {
+      StridedMap ym(y + i0 * ys, g.c_out, P, Eigen::OuterStride<>(P));
+      if (accumulate) {
+        ym.noalias() += wm * cm;
+      } else {
+        ym.noalias() = wm * cm;
+      }
+    } else {
+      StridedMap tm(tmp, g.c_out, N, Eigen::OuterStride<>(N));
+      tm.noalias() = wm * cm;
+      for (int j = 0; j < cnt; ++j) {
+        for (int o = 0; o < g.c_out; ++o) {
+          const float* src = tmp + o * N + j * P;
+          float* dst = y + (i0 + j) * ys + o * P;
+          if (accumulate) {
+            for (long q = 0; q < P; ++q) dst[q] += src[q];
+          } else {
+            std::copy(src, src + P, dst);
+          }
+        }
+      }
+    }
+    if (!accumulate && b != nullptr) {
+      for (int j = 0; j < cnt; ++j) {
+        for (int o = 0; o < g.c_out; ++o) {
+          float* dst = y + (i0 + j) * ys + o * P;
+          const float bo = b[o];
+          for (long q = 0; q < P; ++q) dst[q] += bo;
+        }
+      }
+    }
+  }
+}
+
+void gemm_backward(const Conv2dGeom& g, const float* x, WeightView w, const float* dy, float* dx,
+                   float* dw, long dw_os) {
+  if (dx == nullptr && dw == nullptr) return;
+  const int OH = g.out_h(), OW = g.out_w();
+  const long P = static_cast<long>(OH) * OW;
+  const long K = static_cast<long>(g.c_in) * g.k * g.k;
+  const long xs = static_cast<long>(g.c_in) * g.h * g.w;
+  const long ys = g.c_out * P;
+  const int nb = gemm_batch(g, P, K);
+  float* col = t_gemm.col.get(static_cast<std::size_t>(K * P * nb));
+  float* tmp = nb > 1 ? t_gemm.tmp.get(static_cast<std::size_t>(g.c_out * P * nb)) : nullptr;
+  for (int i0 = 0; i0 < g.n; i0 += nb) {
+    const int cnt = std::min(nb, g.n - i0);
+    const long N = cnt * P;
+    // dY for this batch as a [c_out, N] matrix.
+    const float* dyb = dy + i0 * ys;
+    if (cnt > 1) {
+      for (int j = 0; j < cnt; ++j) {
+        for (int o = 0; o < g.c_out; ++o) {
+          const float* src = dy + (i0 + j) * ys + o * P;
+          std::copy(src, src + P, tmp + o * N + j * P);
+        }
+      }
+      dyb = tmp;
+    }
+    ConstStridedMap dym(dyb, g.c_out, N, Eigen::OuterStride<>(N));
+    if (dw != nullptr) {
+      for (int j = 0; j < cnt; ++j) im2col(x + (i0 + j) * xs, g, OH, OW, col + j * P, N);
+      ConstStridedMap cm(col, K, N, Eigen::OuterStride<>(N));
+      StridedMap dwm(dw, g.c_out, K, Eigen::OuterStride<>(dw_os));
+      dwm.noalias() += dym * cm.transpose();
+    }
+    if (dx != nullptr) {
+      ConstStridedMap wm(w.w, g.c_out, K, Eigen::OuterStride<>(w.os));
+      StridedMap dcm(col, K, N, Eigen::OuterStride<>(N));
+      dcm.noalias() = wm.transpose() * dym;
+      for (int j = 0; j < cnt; ++j) col2im_add(col + j * P, N, g, OH, OW, dx + (i0 + j) * xs);
+    }
+  }
+}
+
+void bias_backward(int n, int c_out, long hw, const float* dy, float* db) {
+  for (int i = 0; i < n; ++i) {
+    for (int o = 0; o < c_out; ++o) {
+      const float* src = dy + (static_cast<long>(i) * c_out + o) * hw;
+      // 16 independent partial sums (vectorisable, fixed order => deterministic).
+      float part[16] = {};
+      long q = 0;
+      for (; q + 16 <= hw; q += 16) {
+        for (int l = 0; l < 16; ++l) part[l] += src[q + l];
+      }
+      for (int l = 0; q < hw; ++q, ++l) part[l] += src[q];
+      float s = 0.0f;
+      for (int l = 0; l < 16; ++l) s += part[l];
+      db[o] += s;
+    }
+  }
+}
+
+void conv_forward_impl(const Conv2dGeom& g, const float* x, WeightView w, const float* b, float* y,
+                       bool accumulate) {
+  if (direct_ok(g)) {
+    direct_forward(g, x, w, b, y, accumulate);
+  } else {
+    gemm_forward(g, x, w, b, y, accumulate);
+  }
+}
+
+void conv_backward_impl(const Conv2dGeom& g, const float* x, WeightView w, const float* dy,
+                        float* dx, float* dw, long dw_os, float* db) {
+  if (db != nullptr) bias_backward(g.n, g.c_out, static_cast<long>(g.out_h()) * g.out_w(), dy, db);
+  if (direct_ok(g)) {
+    if (dx != nullptr) direct_backward_data(g, w, dy, dx);
+    if (dw != nullptr) direct_backward_weight(g, x, dy, dw, dw_os);
+  } else {
+    gemm_backward(g, x, w, dy, dx, dw, dw_os);
+  }
+}
+
+}  // namespace detail
+
+void conv2d_forward(const Conv2dGeom& g, const float* x, const float* w, const float* b,
+                    float* y) {
+  const detail::WeightView wv{w, static_cast<long>(g.c_in) * g.k * g.k};
+  detail::conv_forward_impl(g, x, wv, b, y, false);
+}
+
+void conv2d_backward(const Conv2dGeom& g, const float* x, const float* w, const float* dy,
+                     float* dx, float* dw, float* db) {
+  const long os = static_cast<long>(g.c_in) * g.k * g.k;
+  detail::conv_backward_impl(g, x, detail::WeightView{w, os}, dy, dx, dw, os, db);
+}
+
+}  // namespace laof::nn::kernels

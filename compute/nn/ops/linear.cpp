@@ -1,0 +1,39 @@
+#include "nn/ops/linear.h"
+
+#include <Eigen/Core>
+#include <stdexcept>
+
+namespace laof::nn {
+namespace {
+using MatR = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using MapR = Eigen::Map<MatR>;
+using CMapR = Eigen::Map<const MatR>;
+using CVec = Eigen::Map<const Eigen::RowVectorXf>;
+using Vec = Eigen::Map<Eigen::RowVectorXf>;
+}  // namespace
+
+Var linear(Graph& g, Var x, Var w, Var b) {
+  const Tensor& xv = g.value(x);
+  const Tensor& wv = g.value(w);
+  if (xv.rank() != 2 || wv.rank() != 2 || xv.dim(1) != wv.dim(1))
+    throw std::invalid_argument("linear: x " + to_string(xv.shape()) + " and w " +
+                                to_string(wv.shape()) + " do not fit ([N,in] x [out,in])");
+  const int n = xv.dim(0), in = xv.dim(1), out = wv.dim(0);
+  if (b.valid()) check_shape(g.value(b), {out}, "linear bias");
+  Tensor y = Tensor::empty({n, out});
+  MapR Y(y.data(), n, out);
+  Y.noalias() = CMapR(xv.data(), n, in) * CMapR(wv.data(), out, in).transpose();
+  if (b.valid()) Y.rowwise() += CVec(g.value(b).data(), out);
+  return g.record(
+      std::move(y), g.any_requires_grad({x, w, b}), [x, w, b, n, in, out](Graph& gr, Var self) {
+        CMapR dY(gr.grad(self).data(), n, out);
+        if (gr.requires_grad(x))
+          MapR(gr.grad(x).data(), n, in).noalias() += dY * CMapR(gr.value(w).data(), out, in);
+        if (gr.requires_grad(w))
+          MapR(gr.grad(w).data(), out, in).noalias() +=
+              dY.transpose() * CMapR(gr.value(x).data(), n, in);
+        if (b.valid() && gr.requires_grad(b)) Vec(gr.grad(b).data(), out) += dY.colwise().sum();
+      });
+}
+
+}  // namespace laof::nn

@@ -1,0 +1,118 @@
+#include "nn/tensor.h"
+
+#include <malloc.h>
+
+#include <cstdlib>
+#include <cstring>
+#include <mutex>
+#include <new>
+#include <stdexcept>
+
+namespace laof::nn {
+
+int64_t numel(const Shape& s) {
+  int64_t n = 1;
+  for (int d : s) {
+    if (d < 0) throw std::invalid_argument("negative dimension in shape " + to_string(s));
+    n *= d;
+  }
+  return n;
+}
+
+std::string to_string(const Shape& s) {
+  std::string out = "[";
+  for (size_t i = 0; i < s.size(); ++i) {
+    if (i) out += ",";
+    out += std::to_string(s[i]);
+  }
+  return out + "]";
+}
+
+namespace {
+// Activations are large (up to tens of MiB) and short-lived. glibc serves such blocks with
+// mmap and unmaps them on free, so every training step would page-fault its whole working set
+// again (measured on `laof demo --steps 150`: 28.5 s with 11 s in the kernel, 9.5 s with
+// this). Keeping them in the heap avoids that.
+void keep_large_blocks_in_heap() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mallopt(M_MMAP_THRESHOLD, 1 << 30);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  });
+}
+}  // namespace
+
+Tensor Tensor::empty(Shape s) {
+  keep_large_blocks_in_heap();
+  Tensor t;
+  const int64_t n = numel(s);
+  t.shape_ = std::move(s);
+  const size_t bytes = ((static_cast<size_t>(n) * sizeof(float) + 63) / 64) * 64;
+  void* p = std::aligned_alloc(64, bytes == 0 ? 64 : bytes);
+  if (p == nullptr) throw std::bad_alloc();
+  t.storage_ = std::shared_ptr<float>(static_cast<float*>(p), [](float* q) { std::free(q); });
+  t.data_ = t.storage_.get();
+  return t;
+}
+
+Tensor Tensor::zeros(Shape s) {
+  Tensor t = empty(std::move(s));
+  std::memset(t.data_, 0, static_cast<size_t>(t.size()) * sizeof(float));
+  return t;
+}
+
+Tensor Tensor::full(Shape s, float value) {
+  Tensor t = empty(std::move(s));
+  t.fill(value);
+  return t;
+}
+
+Tensor Tensor::from(Shape s, const std::vector<float>& values) {
+  Tensor t = empty(std::move(s));
+  if (static_cast<int64_t>(values.size()) != t.size())
+    throw std::invalid_argument("Tensor::from: " + std::to_string(values.size()) +
+                                " values for shape " + to_string(t.shape_));
+  if (!values.empty()) std::memcpy(t.data_, values.data(), values.size() * sizeof(float));
+  return t;
+}
+
+Tensor Tensor::view(float* data, Shape s) {
+  Tensor t;
+  t.shape_ = std::move(s);
+  t.data_ = data;
+  return t;
+}
+
+int Tensor::dim(int i) const {
+  const int r = rank();
+  const int j = i < 0 ? i + r : i;
+  if (j < 0 || j >= r)
+    throw std::out_of_range("dim " + std::to_string(i) + " of shape " + to_string(shape_));
+  return shape_[static_cast<size_t>(j)];
+}
+
+Tensor Tensor::reshaped(Shape s) const {
+  if (numel(s) != size())
+    throw std::invalid_argument("reshape " + to_string(shape_) + " -> " + to_string(s));
+  Tensor t = *this;
+  t.shape_ = std::move(s);
+  return t;
+}
+
+Tensor Tensor::clone() const {
+  Tensor t = empty(shape_);
+  if (size() > 0) std::memcpy(t.data_, data_, static_cast<size_t>(size()) * sizeof(float));
+  return t;
+}
+
+void Tensor::fill(float value) {
+  for (int64_t i = 0, n = size(); i < n; ++i) data_[i] = value;
+}
+
+void check_shape(const Tensor& t, const Shape& s, const char* what) {
+  if (t.shape() != s)
+    throw std::invalid_argument(std::string(what) + ": expected shape " + to_string(s) + ", got " +
+                                to_string(t.shape()));
+}
+
+}  // namespace laof::nn

@@ -1,0 +1,5 @@
+include(GoogleTest)
+file(GLOB_RECURSE LAOF_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nn/*.cpp)
+add_executable(laof_nn_tests ${LAOF_TEST_SOURCES})
+target_link_libraries(laof_nn_tests PRIVATE laof_compute GTest::gtest GTest::gtest_main)
+gtest_discover_tests(laof_nn_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)

@@ -1,0 +1,222 @@
+// Finite-difference checks of the blocks (directional mode: random directions over all
+// parameters and inputs, robust to the odd ReLU kink inside a block), plus the latent heads.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "gradcheck.h"
+#include "nn/blocks/impala.h"
+#include "nn/blocks/mlp.h"
+#include "nn/blocks/unet.h"
+#include "nn/latent/gaussian.h"
+#include "nn/latent/vq_ema.h"
+#include "nn/modules.h"
+#include "nn/ops/elementwise.h"
+
+namespace laof::nn {
+namespace {
+using testing::grad_check;
+using testing::GradCheckOptions;
+using testing::random_tensor;
+
+GradCheckOptions directional() {
+  GradCheckOptions o;
+  o.directions = 6;
+  // Unit directions: each value moves by ~eps/sqrt(n). At 1e-3 the tiny nets here still cross
+  // the odd ReLU kink or pooling near-tie (numeric off by ~5%, converging to the analytic value
+  // as eps shrinks); at 1e-4 float rounding of the objective starts to show. 3e-4 sits between.
+  o.eps = 3e-4f;
+  o.rtol = 1e-2f;
+  o.atol = 1e-3f;
+  return o;
+}
+
+int check_module(ParamStore& store, std::vector<Tensor> inputs, const testing::GraphFn& f,
+                 const std::string& what, GradCheckOptions opt = directional()) {
+  std::vector<float> params = store.init_params(3);
+  std::vector<float> buffers = store.init_buffers(3);
+  testing::GradCheckCase c{&store, &params, &buffers, std::move(inputs)};
+  return grad_check(c, f, opt, what);
+}
+
+TEST(BlockGrad, LinearAndConvModulesElementwise) {
+  ParamStore s;
+  Linear lin(s, "lin", 5, 3);
+  Conv2d conv(s, "conv", 2, 3, 3, 1, 1);
+  ConvTranspose2x2 up(s, "up", 3, 2);
+  LayerNorm ln(s, "ln", 3);
+  GradCheckOptions o;  // elementwise: these are smooth
+  EXPECT_EQ(0, check_module(
+                   s, {random_tensor({2, 5}, 1), random_tensor({2, 2, 4, 4}, 2)},
+                   [&](Graph& g, const std::vector<Var>& v) {
+                     Var a = ln(g, lin(g, v[0]));
+                     Var b = up(g, conv(g, v[1]));
+                     return add(g, mean_all(g, a), mean_all(g, b));
+                   },
+                   "modules", o));
+}
+
+TEST(BlockGrad, BatchNormModuleWritesStatsAndUpdatesRunning) {
+  ParamStore s;
+  BatchNorm2d bn(s, "bn", 2);
+  std::vector<float> params = s.init_params(1), buffers = s.init_buffers(1);
+  std::vector<float> stats(static_cast<size_t>(s.stats.total()), 0.f);
+  Graph g(s, params.data(), nullptr, buffers.data(), stats.data(), Mode::kTrain);
+  // Channel 0 holds {1,2,3,4}, channel 1 holds {0,0,0,8}: means 2.5 / 2, unbiased vars 5/3, 16.
+  Tensor x = Tensor::from({2, 2, 1, 2}, {1, 2, 0, 0, 3, 4, 0, 8});
+  bn(g, g.constant(x));
+  EXPECT_FLOAT_EQ(stats[0], 2.5f);
+  EXPECT_FLOAT_EQ(stats[1], 2.f);
+  EXPECT_NEAR(stats[2], 5.f / 3.f, 1e-6f);
+  EXPECT_NEAR(stats[3], 16.f, 1e-5f);
+  s.apply_stats(stats.data(), 1, buffers.data());
+  const int64_t rm = s.buffers.slot(bn.running_mean).offset,
+                rv = s.buffers.slot(bn.running_var).offset;
+  EXPECT_NEAR(buffers[static_cast<size_t>(rm)], 0.25f, 1e-6f);
+  EXPECT_NEAR(buffers[static_cast<size_t>(rv + 1)], 0.9f + 1.6f, 1e-5f);
+}
+
+TEST(BlockGrad, Impala) {
+  ParamStore s;
+  ImpalaEncoder enc(s, "impala", 3, {4, 5}, 7, 6, 8);
+  EXPECT_EQ(0, check_module(
+                   s, {random_tensor({2, 3, 7, 6}, 5)},
+                   [&](Graph& g, const std::vector<Var>& v) { return enc(g, v[0]); }, "impala"));
+}
+
+TEST(BlockGrad, ImpalaShapes) {
+  ParamStore s;
+  ImpalaEncoder enc(s, "idm", 6, {16, 32, 32}, 64, 64, 256);
+  std::vector<float> params = s.init_params(1), buffers = s.init_buffers(1);
+  Graph g(s, params.data(), nullptr, buffers.data(), nullptr, Mode::kEval);
+  EXPECT_EQ(g.value(enc(g, g.constant(Tensor::zeros({1, 6, 64, 64})))).shape(), (Shape{1, 256}));
+  EXPECT_EQ(s.params.slot(enc.fc.w).shape, (Shape{256, 32 * 8 * 8}));
+}
+
+TEST(BlockGrad, UnetDownUp) {
+  ParamStore s;
+  DownBlock down(s, "down", 3, 4);
+  UpBlock up(s, "up", 4, 3);
+  EXPECT_EQ(
+      0, check_module(
+             s, {random_tensor({2, 3, 4, 4}, 6)},
+             [&](Graph& g, const std::vector<Var>& v) { return up(g, down(g, v[0])); }, "down/up"));
+}
+
+TEST(BlockGrad, UnetWithImageAndLatent) {
+  ParamStore s;
+  UNet net(s, "fdm", 3, 6, 4, 8);
+  EXPECT_EQ(0,
+            check_module(
+                s, {random_tensor({3, 3, 8, 8}, 7), random_tensor({3, 6}, 8)},
+                [&](Graph& g, const std::vector<Var>& v) { return net(g, v[0], v[1]); }, "unet"));
+}
+
+TEST(BlockGrad, UnetLatentOnly) {
+  ParamStore s;
+  UNet net(s, "flow", 0, 6, 4, 8);
+  EXPECT_EQ(0, check_module(
+                   s, {random_tensor({3, 6}, 9)},
+                   [&](Graph& g, const std::vector<Var>& v) { return net(g, Var{}, v[0]); },
+                   "unet latent only"));
+}
+
+TEST(BlockGrad, UnetPaperShapes) {
+  ParamStore s;
+  UNet net(s, "fdm", 3, 128, 24, 64);
+  EXPECT_EQ(net.down.size(), 5u);
+  EXPECT_EQ(net.up.size(), 6u);
+  EXPECT_EQ(s.params.slot(net.bottleneck.w).shape, (Shape{768, 384, 2, 2}));
+  EXPECT_EQ(s.params.slot(net.up[0].conv.w).shape, (Shape{768 + 128, 384, 2, 2}));
+  EXPECT_EQ(s.params.slot(net.down[0].conv.w).shape, (Shape{24, 131, 3, 3}));
+  EXPECT_EQ(s.params.slot(net.final_conv.w).shape, (Shape{24, 27, 3, 3}));
+  std::vector<float> params = s.init_params(1), buffers = s.init_buffers(1);
+  Graph g(s, params.data(), nullptr, buffers.data(), nullptr, Mode::kEval);
+  const Tensor& y = g.value(
+      net(g, g.constant(Tensor::zeros({1, 3, 64, 64})), g.constant(Tensor::zeros({1, 128}))));
+  EXPECT_EQ(y.shape(), (Shape{1, 3, 64, 64}));
+}
+
+TEST(BlockGrad, MlpAndGaussianHead) {
+  ParamStore s;
+  Mlp mlp(s, "mlp", {5, 7, 4});
+  GaussianHead head(s, "head", 4, 3);
+  const Tensor noise = random_tensor({2, 3}, 10, -1.f, 1.f);
+  EXPECT_EQ(0, check_module(
+                   s, {random_tensor({2, 5}, 11)},
+                   [&](Graph& g, const std::vector<Var>& v) {
+                     GaussianOutput o = head(g, mlp(g, v[0]), noise);
+                     return add(g, mean_all(g, o.z), scale(g, o.kl, 0.1f));
+                   },
+                   "mlp+gaussian"));
+}
+
+TEST(VqEma, StraightThroughAndCommitmentGradients) {
+  ParamStore s;
+  VqConfig cfg;
+  cfg.num_codebooks = 2;
+  cfg.num_codes = 5;
+  cfg.code_dim = 3;
+  cfg.num_slots = 2;
+  VectorQuantizerEMA vq(s, "vq", cfg);
+  std::vector<float> params = s.init_params(1), buffers = s.init_buffers(1);
+  std::vector<float> grads(params.size());
+  Graph g(s, params.data(), grads.data(), buffers.data(), nullptr, Mode::kTrain);
+  Tensor zt = random_tensor({3, 12}, 12, -0.2f, 0.2f);
+  Var z = g.leaf(zt);
+  VqOutput o = vq(g, z);
+  // Straight-through: the gradient of sum(R * quantized) w.r.t. z is exactly R.
+  const Tensor r = random_tensor({3, 12}, 13);
+  g.backward(o.quantized, r);
+  for (int64_t i = 0; i < r.size(); ++i) EXPECT_EQ(g.grad(z)[i], r[i]);
+  // Commitment loss: FD with the codes fixed (eps far below the distance to a code switch).
+  testing::GradCheckCase c{&s, &params, &buffers, {zt}};
+  GradCheckOptions opt;
+  opt.eps = 1e-3f;
+  opt.check_params = false;
+  EXPECT_EQ(0, grad_check(
+                   c, [&](Graph& gg, const std::vector<Var>& v) { return vq(gg, v[0]).loss; }, opt,
+                   "vq commitment"));
+}
+
+TEST(VqEma, NearestCodeAndEmaUpdateByHand) {
+  ParamStore s;
+  VqConfig cfg;
+  cfg.num_codebooks = 1;
+  cfg.num_codes = 2;
+  cfg.code_dim = 1;
+  cfg.num_slots = 1;
+  cfg.decay = 0.5f;
+  cfg.eps = 0.f;
+  cfg.commitment = 0.25f;
+  VectorQuantizerEMA vq(s, "vq", cfg);
+  std::vector<float> params, buffers = s.init_buffers(1);
+  const int64_t e = s.buffers.slot(vq.embedding).offset, w = s.buffers.slot(vq.ema_weight).offset;
+  const int64_t c = s.buffers.slot(vq.ema_count).offset;
+  buffers[static_cast<size_t>(e)] = -1.f;
+  buffers[static_cast<size_t>(e + 1)] = 1.f;
+  buffers[static_cast<size_t>(w)] = -1.f;
+  buffers[static_cast<size_t>(w + 1)] = 1.f;
+  std::vector<float> stats(static_cast<size_t>(s.stats.total()), 0.f);
+  Graph g(s, params.data(), nullptr, buffers.data(), stats.data(), Mode::kTrain);
+  VqOutput o = vq(g, g.constant(Tensor::from({3, 1}, {-0.5f, 0.75f, 2.f})));
+  EXPECT_EQ(o.indices, (std::vector<int>{0, 1, 1}));
+  const Tensor& q = g.value(o.quantized);
+  EXPECT_EQ(q[0], -1.f);
+  EXPECT_EQ(q[1], 1.f);
+  // loss = 0.25 * mean(0.25, 0.0625, 1) = 0.25 * 1.3125 / 3
+  EXPECT_NEAR(g.value(o.loss)[0], 0.25f * 1.3125f / 3.f, 1e-7f);
+  // Perplexity of usage (1/3, 2/3).
+  const double h = -(1.0 / 3 * std::log(1.0 / 3) + 2.0 / 3 * std::log(2.0 / 3));
+  EXPECT_NEAR(o.perplexity, std::exp(h), 1e-5);
+  s.apply_stats(stats.data(), 1, buffers.data());
+  // counts: c = 0.5*0 + 0.5*(1,2) = (0.5, 1); eps = 0 leaves them. weights: 0.5*(-1,1) +
+  // 0.5*(-0.5, 2.75) = (-0.75, 1.875); embedding = w / c = (-1.5, 1.875).
+  EXPECT_NEAR(buffers[static_cast<size_t>(c)], 0.5f, 1e-7f);
+  EXPECT_NEAR(buffers[static_cast<size_t>(c + 1)], 1.f, 1e-7f);
+  EXPECT_NEAR(buffers[static_cast<size_t>(e)], -1.5f, 1e-6f);
+  EXPECT_NEAR(buffers[static_cast<size_t>(e + 1)], 1.875f, 1e-6f);
+}
+
+}  // namespace
+}  // namespace laof::nn
