@@ -19,9 +19,12 @@ Trainer::Trainer(const LatentActionModel& model, TrainConfig cfg, BatchSource so
                                 std::to_string(cfg_.micro_shards));
 }
 
-nn::ShardBuffers Trainer::shard_gradient(int64_t step, int shard) const {
+void Trainer::shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) const {
   const int shard_size = cfg_.batch_size / cfg_.micro_shards;
-  nn::ShardBuffers out = nn::ShardBuffers::zeros(model_.store(), kNumMetrics);
+  if (out.grads.size() != static_cast<size_t>(model_.store().params.total()) ||
+      out.stats.size() != static_cast<size_t>(model_.store().stats.total()) ||
+      out.metrics.size() != kNumMetrics)
+    throw std::invalid_argument("shard_gradient: output buffers do not match the model");
   const Batch b = source_(step, shard, shard_size);
   if (b.size() != shard_size)
     throw std::runtime_error("batch source returned " + std::to_string(b.size()) +
@@ -36,10 +39,9 @@ nn::ShardBuffers Trainer::shard_gradient(int64_t step, int shard) const {
   out.metrics[kFdm] = share * t.fdm;
   out.metrics[kVq] = share * t.vq;
   out.metrics[kFlow] = share * t.flow;
-  return out;
 }
 
-StepMetrics Trainer::apply(nn::ShardBuffers t) {
+StepMetrics Trainer::apply(nn::ShardBuffers& t) {
   StepMetrics m;
   m.step = step_;
   m.lr = cfg_.schedule.lr(step_);
@@ -58,10 +60,10 @@ StepMetrics Trainer::apply(nn::ShardBuffers t) {
 
 StepMetrics Trainer::step() {
   const int64_t s = step_;
-  nn::ShardBuffers total =
-      nn::run_shards(model_.store(), cfg_.micro_shards, cfg_.threads, kNumMetrics,
-                     [&](int shard, nn::ShardBuffers& out) { out = shard_gradient(s, shard); });
-  return apply(std::move(total));
+  nn::ShardBuffers& total = nn::run_shards(
+      model_.store(), cfg_.micro_shards, cfg_.threads, kNumMetrics,
+      [&](int shard, nn::ShardBuffers& out) { shard_gradient(s, shard, out); }, scratch_);
+  return apply(total);
 }
 
 }  // namespace laof::methods

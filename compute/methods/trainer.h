@@ -38,8 +38,11 @@ struct StepMetrics {
 class Trainer {
  public:
   Trainer(const LatentActionModel& model, TrainConfig cfg, BatchSource source);
-  nn::ShardBuffers shard_gradient(int64_t step, int shard) const;
-  StepMetrics apply(nn::ShardBuffers total);
+  // The gradient, statistics and metrics of one micro-shard, added into `out` (zeroed by the
+  // caller). Single-threaded and deterministic.
+  void shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) const;
+  // One optimizer step from the shard-ordered sum. Clips total.grads in place.
+  StepMetrics apply(nn::ShardBuffers& total);
   StepMetrics step();  // shard_gradient for all shards on cfg.threads threads, then apply
 
   const std::vector<float>& params() const { return params_; }
@@ -57,6 +60,7 @@ class Trainer {
   std::vector<float> params_, buffers_;
   nn::AdamW adam_;
   int64_t step_ = 0;
+  std::vector<nn::ShardBuffers> scratch_;  // per-shard buffers reused across steps
 };
 
 }  // namespace laof::methods

@@ -25,32 +25,64 @@ void ShardBuffers::accumulate(const ShardBuffers& o) {
   for (size_t i = 0; i < metrics.size(); ++i) metrics[i] += o.metrics[i];
 }
 
-ShardBuffers run_shards(const ParamStore& store, int n_shards, int threads, size_t n_metrics,
-                        const ShardWork& work) {
-  if (n_shards <= 0) throw std::invalid_argument("run_shards: n_shards must be positive");
-  std::vector<ShardBuffers> out(static_cast<size_t>(n_shards));
+void ShardBuffers::reset(const ParamStore& store, size_t n_metrics) {
+  grads.assign(static_cast<size_t>(store.params.total()), 0.f);
+  stats.assign(static_cast<size_t>(store.stats.total()), 0.f);
+  metrics.assign(n_metrics, 0.0);
+}
+
+namespace {
+// Runs body(i) for i in [0, n) on min(threads, n) threads; rethrows the first exception.
+void parallel_for(int n, int threads, const std::function<void(int)>& body) {
   std::atomic<int> next{0};
   std::exception_ptr error;
   std::mutex error_mu;
   auto loop = [&] {
-    for (int s = next++; s < n_shards; s = next++) {
+    for (int i = next++; i < n; i = next++) {
       try {
-        out[static_cast<size_t>(s)] = ShardBuffers::zeros(store, n_metrics);
-        work(s, out[static_cast<size_t>(s)]);
+        body(i);
       } catch (...) {
         std::lock_guard<std::mutex> lock(error_mu);
         if (!error) error = std::current_exception();
       }
     }
   };
-  const int t = std::max(1, std::min(threads, n_shards));
+  const int t = std::max(1, std::min(threads, n));
   std::vector<std::thread> pool;
   for (int i = 1; i < t; ++i) pool.emplace_back(loop);
   loop();
   for (auto& th : pool) th.join();
   if (error) std::rethrow_exception(error);
-  ShardBuffers total = std::move(out[0]);
-  for (int s = 1; s < n_shards; ++s) total.accumulate(out[static_cast<size_t>(s)]);
+}
+}  // namespace
+
+ShardBuffers& run_shards(const ParamStore& store, int n_shards, int threads, size_t n_metrics,
+                         const ShardWork& work, std::vector<ShardBuffers>& scratch) {
+  if (n_shards <= 0) throw std::invalid_argument("run_shards: n_shards must be positive");
+  if (scratch.size() < static_cast<size_t>(n_shards)) scratch.resize(static_cast<size_t>(n_shards));
+  parallel_for(n_shards, threads, [&](int s) {
+    ShardBuffers& b = scratch[static_cast<size_t>(s)];
+    b.reset(store, n_metrics);
+    work(s, b);
+  });
+  // Shard-ordered sum, split by element range over the threads: each element still sees
+  // ((s0 + s1) + s2) + ..., so the result does not depend on the thread count.
+  ShardBuffers& total = scratch[0];
+  const int64_t n = static_cast<int64_t>(total.grads.size());
+  const int chunks = std::max(1, std::min(threads, 16));
+  parallel_for(chunks, threads, [&](int c) {
+    const int64_t lo = n * c / chunks, hi = n * (c + 1) / chunks;
+    for (int s = 1; s < n_shards; ++s) {
+      const float* src = scratch[static_cast<size_t>(s)].grads.data();
+      float* dst = total.grads.data();
+      for (int64_t i = lo; i < hi; ++i) dst[i] += src[i];
+    }
+  });
+  for (int s = 1; s < n_shards; ++s) {
+    const ShardBuffers& b = scratch[static_cast<size_t>(s)];
+    for (size_t i = 0; i < total.stats.size(); ++i) total.stats[i] += b.stats[i];
+    for (size_t i = 0; i < total.metrics.size(); ++i) total.metrics[i] += b.metrics[i];
+  }
   return total;
 }
 

@@ -21,15 +21,20 @@ struct ShardBuffers {
   std::vector<double> metrics;  // method-defined scalars (already weighted by batch share)
 
   static ShardBuffers zeros(const ParamStore& store, size_t n_metrics);
+  // Resizes to the store's layout and sets everything to zero, reusing the allocation.
+  void reset(const ParamStore& store, size_t n_metrics);
   // this += other, element by element (metrics too). Sizes must match.
   void accumulate(const ShardBuffers& other);
 };
 
 using ShardWork = std::function<void(int shard, ShardBuffers& out)>;
 
-// Runs work for shards [0, n_shards) on min(threads, n_shards) threads and returns the sum in
-// shard order. The first exception thrown by any shard is rethrown (after all threads join).
-ShardBuffers run_shards(const ParamStore& store, int n_shards, int threads, size_t n_metrics,
-                        const ShardWork& work);
+// Runs work for shards [0, n_shards) on min(threads, n_shards) threads, each into its own
+// zeroed buffer, and returns the sum in shard order. `scratch` holds the per-shard buffers and
+// is reused across calls (no page faults for the multi-MiB gradient buffers after the first
+// step); the returned sum is scratch[0]. The first exception thrown by any shard is rethrown
+// after all threads have joined.
+ShardBuffers& run_shards(const ParamStore& store, int n_shards, int threads, size_t n_metrics,
+                         const ShardWork& work, std::vector<ShardBuffers>& scratch);
 
 }  // namespace laof::nn

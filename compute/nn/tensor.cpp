@@ -1,12 +1,12 @@
 #include "nn/tensor.h"
 
-#include <malloc.h>
-
 #include <cstdlib>
 #include <cstring>
 #include <mutex>
 #include <new>
 #include <stdexcept>
+#include <unordered_map>
+#include <vector>
 
 namespace laof::nn {
 
@@ -29,28 +29,63 @@ std::string to_string(const Shape& s) {
 }
 
 namespace {
-// Activations are large (up to tens of MiB) and short-lived. glibc serves such blocks with
-// mmap and unmaps them on free, so every training step would page-fault its whole working set
-// again (measured on `laof demo --steps 150`: 28.5 s with 11 s in the kernel, 9.5 s with
-// this). Keeping them in the heap avoids that.
-void keep_large_blocks_in_heap() {
-  static std::once_flag once;
-  std::call_once(once, [] {
-    mallopt(M_MMAP_THRESHOLD, 1 << 30);
-    mallopt(M_TRIM_THRESHOLD, 1 << 30);
-  });
+// Storage cache. Activations are large (up to tens of MiB), short-lived, and the same sizes
+// recur every training step. glibc serves such blocks with mmap and unmaps them on free, so
+// every step page-faulted its whole working set again (perf stat on `laof bench nn --only
+// train --quick`: 2.4 M page faults, 40 % of the time in the kernel). Freed blocks are kept
+// here by exact size and handed out again; the cache holds at most kMaxCachedBytes.
+constexpr size_t kMaxCachedBytes = size_t{6} << 30;
+
+class BlockCache {
+ public:
+  void* take(size_t bytes) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      auto it = free_.find(bytes);
+      if (it != free_.end() && !it->second.empty()) {
+        void* p = it->second.back();
+        it->second.pop_back();
+        cached_ -= bytes;
+        return p;
+      }
+    }
+    void* p = std::aligned_alloc(64, bytes);
+    if (p == nullptr) throw std::bad_alloc();
+    return p;
+  }
+  void give(void* p, size_t bytes) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      if (cached_ + bytes <= kMaxCachedBytes) {
+        free_[bytes].push_back(p);
+        cached_ += bytes;
+        return;
+      }
+    }
+    std::free(p);
+  }
+
+ private:
+  std::mutex mu_;
+  std::unordered_map<size_t, std::vector<void*>> free_;
+  size_t cached_ = 0;
+};
+
+BlockCache& cache() {
+  static BlockCache* c = new BlockCache;  // never destroyed: tensors may outlive statics
+  return *c;
 }
 }  // namespace
 
 Tensor Tensor::empty(Shape s) {
-  keep_large_blocks_in_heap();
   Tensor t;
   const int64_t n = numel(s);
   t.shape_ = std::move(s);
-  const size_t bytes = ((static_cast<size_t>(n) * sizeof(float) + 63) / 64) * 64;
-  void* p = std::aligned_alloc(64, bytes == 0 ? 64 : bytes);
-  if (p == nullptr) throw std::bad_alloc();
-  t.storage_ = std::shared_ptr<float>(static_cast<float*>(p), [](float* q) { std::free(q); });
+  size_t bytes = ((static_cast<size_t>(n) * sizeof(float) + 63) / 64) * 64;
+  if (bytes == 0) bytes = 64;
+  void* p = cache().take(bytes);
+  t.storage_ =
+      std::shared_ptr<float>(static_cast<float*>(p), [bytes](float* q) { cache().give(q, bytes); });
   t.data_ = t.storage_.get();
   return t;
 }
