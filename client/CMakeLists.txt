@@ -1,4 +1,10 @@
-# The `laof` command line: local commands (bench, demo, ...) and, later, the DDS client.
+# The `laof` command line: local commands (bench, demo, dataset, flow, train) and the DDS
+# client commands. Each command lives in its own cmd_*.cpp.
 file(GLOB LAOF_CLIENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(laof ${LAOF_CLIENT_SOURCES})
 target_link_libraries(laof PRIVATE laof_compute)
+foreach(lib laof_envs laof_data laof_flow laof_service)
+  if(TARGET ${lib})
+    target_link_libraries(laof PRIVATE ${lib})
+  endif()
+endforeach()

@@ -10,9 +10,15 @@
 
 namespace laof::cli {
 
-int cmd_bench(const std::vector<std::string>& args) {
-  if (args.empty() || args[0] != "nn")
-    throw std::invalid_argument("usage: laof bench nn [--quick] [--threads N] [--only conv|train]");
+int cmd_bench(const Args& args) {
+  const std::string what = args.empty() ? "" : args[0];
+  const Args rest(args.begin() + (args.empty() ? 0 : 1), args.end());
+  if (what == "env") return bench_env(rest);
+  if (what == "flow") return bench_flow(rest);
+  if (what == "service") return bench_service(rest);
+  if (what != "nn")
+    throw std::invalid_argument(
+        "usage: laof bench nn [--quick] [--threads N] [--only conv|train] | env | flow | service");
   bool quick = false;
   int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   std::string only;

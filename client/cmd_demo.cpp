@@ -42,7 +42,7 @@ methods::BatchSource rolling_noise(int s, uint64_t seed) {
 
 }  // namespace
 
-int cmd_demo(const std::vector<std::string>& args) {
+int cmd_demo(const Args& args) {
   int steps = 200;
   for (size_t i = 0; i < args.size(); ++i) {
     if (args[i] == "--steps" && i + 1 < args.size()) {

@@ -8,20 +8,31 @@ namespace {
 void usage() {
   std::printf(
       "usage: laof <command> [options]\n"
-      "  bench nn [--quick]   learning-core benchmark (JSON lines)\n"
-      "  demo                 the embedded demo (see README)\n");
+      "  demo                      the embedded demo (see README)\n"
+      "  bench nn [--quick]        learning-core benchmark (JSON lines)\n"
+      "  dataset generate|info     synthetic datasets in the paper's HDF5 layout\n"
+      "  flow extract|eval|show    optical-flow pseudo-labels\n"
+      "  train JOB.textproto       run a training job in this process\n"
+      "  submit|status|watch|workers|cancel|results|logs   talk to a coordinator over DDS\n");
 }
 }  // namespace
 
-int dispatch(const std::vector<std::string>& args) {
+int dispatch(const Args& args) {
   if (args.empty() || args[0] == "-h" || args[0] == "--help") {
     usage();
     return args.empty() ? 2 : 0;
   }
-  const std::vector<std::string> rest(args.begin() + 1, args.end());
-  if (args[0] == "bench") return cmd_bench(rest);
-  if (args[0] == "demo") return cmd_demo(rest);
+  const std::string& name = args[0];
+  const Args rest(args.begin() + 1, args.end());
+  if (name == "bench") return cmd_bench(rest);
+  if (name == "demo") return cmd_demo(rest);
+  if (name == "dataset") return cmd_dataset(rest);
+  if (name == "flow") return cmd_flow(rest);
+  if (name == "train") return cmd_train(rest);
+  for (const char* svc : {"submit", "status", "watch", "workers", "cancel", "results", "logs"})
+    if (name == svc) return cmd_service(name, rest);
   usage();
-  throw std::invalid_argument("unknown command '" + args[0] + "'");
+  throw std::invalid_argument("unknown command '" + name + "'");
 }
+
 }  // namespace laof::cli

@@ -1,6 +1,17 @@
-# The compute library: nn (and later envs, flow, data, methods). No DDS in here.
-file(GLOB_RECURSE LAOF_COMPUTE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+# The compute library. No DDS in here.
+#   laof_compute  nn (learning core), methods (models, trainer), bench
+#   laof_envs / laof_data / laof_flow  (compute/envs, compute/data, compute/flow) each have
+#   their own CMakeLists.txt and library target, added when present.
+file(GLOB_RECURSE LAOF_COMPUTE_SOURCES CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/nn/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/methods/*.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
 add_library(laof_compute STATIC ${LAOF_COMPUTE_SOURCES})
 target_include_directories(laof_compute PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(laof_compute PUBLIC laof_options laof_proto Eigen3::Eigen spdlog::spdlog
                                           Threads::Threads)
+
+foreach(area envs data flow)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()

@@ -1,5 +1,12 @@
 include(GoogleTest)
-file(GLOB_RECURSE LAOF_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nn/*.cpp)
-add_executable(laof_nn_tests ${LAOF_TEST_SOURCES})
+# One test binary per area, so a broken area does not stop the others from building.
+file(GLOB_RECURSE LAOF_NN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nn/*.cpp)
+add_executable(laof_nn_tests ${LAOF_NN_TEST_SOURCES})
 target_link_libraries(laof_nn_tests PRIVATE laof_compute GTest::gtest GTest::gtest_main)
 gtest_discover_tests(laof_nn_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+foreach(area envs data flow service)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
