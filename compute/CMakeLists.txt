@@ -1,10 +1,10 @@
 # The compute library. No DDS in here.
-#   laof_compute  nn (learning core), methods (models, trainer), bench
+#   laof_compute  nn (learning core), methods (models, trainer), io (run logs), bench
 #   laof_envs / laof_data / laof_flow  (compute/envs, compute/data, compute/flow) each have
 #   their own CMakeLists.txt and library target, added when present.
 file(GLOB_RECURSE LAOF_COMPUTE_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/nn/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/methods/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+     ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp)
 add_library(laof_compute STATIC ${LAOF_COMPUTE_SOURCES})
 target_include_directories(laof_compute PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(laof_compute PUBLIC laof_options laof_proto Eigen3::Eigen spdlog::spdlog

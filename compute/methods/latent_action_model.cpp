@@ -7,9 +7,81 @@
 #include "nn/ops/loss.h"
 
 namespace laof::methods {
+namespace {
+struct MethodName {
+  Method m;
+  const char* name;
+};
+constexpr MethodName kMethods[] = {
+    {Method::kLapo, "lapo"},
+    {Method::kLaof, "laof"},
+    {Method::kComo, "como"},
+    {Method::kComoFlow, "como_flow"},
+    {Method::kLaomAction, "laom_action"},
+    {Method::kLaofAction, "laof_action"},
+    {Method::kLaofFlowFdm, "laof_flowfdm"},
+    {Method::kLaofOnlyZ, "laof_only_z"},
+    {Method::kLaofOnlyZs, "laof_only_zs"},
+    {Method::kLaofAe, "laof_ae"},
+};
+}  // namespace
 
 const char* method_name(Method m) {
-  return m == Method::kLapo ? "lapo" : "laof";
+  for (const auto& e : kMethods)
+    if (e.m == m) return e.name;
+  return "?";
+}
+
+Method parse_method(const std::string& name) {
+  std::string all;
+  for (const auto& e : kMethods) {
+    if (name == e.name) return e.m;
+    all += std::string(all.empty() ? "" : ", ") + e.name;
+  }
+  throw std::invalid_argument("unknown method '" + name + "' (one of: " + all + ")");
+}
+
+MethodTraits traits(Method m) {
+  MethodTraits t;
+  switch (m) {
+    case Method::kLapo:
+      break;
+    case Method::kComo:
+      t.como_input = true;
+      break;
+    case Method::kLaof:
+      t.flow_decoder = true;
+      break;
+    case Method::kComoFlow:
+      t.como_input = true;
+      t.flow_decoder = true;
+      break;
+    case Method::kLaomAction:
+      t.action_decoder = true;
+      break;
+    case Method::kLaofAction:
+      t.action_decoder = true;
+      t.flow_decoder = true;
+      break;
+    case Method::kLaofFlowFdm:
+      t.fdm_predicts_flow = true;  // the FDM has 6 output channels: (o_t+1, f_t)
+      break;
+    case Method::kLaofOnlyZ:
+      t.fdm = false;
+      t.flow_decoder = true;
+      break;
+    case Method::kLaofOnlyZs:
+      t.fdm = false;
+      t.flow_decoder = true;
+      t.flow_decoder_sees_state = true;
+      break;
+    case Method::kLaofAe:
+      t.fdm = false;
+      t.flow_decoder = true;
+      t.flow_input = true;
+      break;
+  }
+  return t;
 }
 
 ModelConfig ModelConfig::procgen(Method m, float width) {
@@ -22,43 +94,115 @@ ModelConfig ModelConfig::procgen(Method m, float width) {
   return c;
 }
 
-LatentActionModel::LatentActionModel(ModelConfig cfg) : cfg_(std::move(cfg)) {
-  const int d = cfg_.vq.latent_dim();
-  idm_ = nn::ImpalaEncoder(store_, "idm", 6, cfg_.impala_channels, cfg_.image_size, cfg_.image_size,
-                           cfg_.impala_features);
-  idm_head_ = nn::Linear(store_, "idm.head", cfg_.impala_features, d);
-  vq_ = nn::VectorQuantizerEMA(store_, "vq", cfg_.vq);
-  fdm_ = nn::UNet(store_, "fdm", 3, d, cfg_.unet_base, cfg_.image_size);
-  if (cfg_.method == Method::kLaof)
-    flow_ = nn::UNet(store_, "flow", 0, d, cfg_.unet_base, cfg_.image_size);
+LatentActionModel::LatentActionModel(ModelConfig cfg)
+    : cfg_(std::move(cfg)), traits_(traits(cfg_.method)) {
+  const int d = cfg_.latent_dim();
+  if (traits_.action_decoder && (cfg_.action_ratio <= 0.f || cfg_.action_ratio > 1.f))
+    throw std::invalid_argument(std::string(method_name(cfg_.method)) +
+                                ": action_ratio must be in (0, 1], got " +
+                                std::to_string(cfg_.action_ratio));
+  idm_ = nn::ImpalaEncoder(store_, "idm", traits_.flow_input ? 3 : 6, cfg_.impala_channels,
+                           cfg_.image_size, cfg_.image_size, cfg_.impala_features);
+  if (cfg_.latent == Latent::kVq) {
+    idm_head_ = nn::Linear(store_, "idm.head", cfg_.impala_features, d);
+    vq_ = nn::VectorQuantizerEMA(store_, "vq", cfg_.vq);
+  } else {
+    gauss_ = nn::GaussianHead(store_, "idm.gauss", cfg_.impala_features, d);
+  }
+  if (traits_.fdm)
+    fdm_ = nn::UNet(store_, "fdm", 3, d, cfg_.unet_base, cfg_.image_size,
+                    traits_.fdm_predicts_flow ? 6 : 3);
+  if (traits_.flow_decoder)
+    flow_ = nn::UNet(store_, "flow", traits_.flow_decoder_sees_state ? 3 : 0, d, cfg_.unet_base,
+                     cfg_.image_size);
+  if (traits_.action_decoder)
+    action_dec_ =
+        nn::Mlp(store_, "action_dec",
+                {d, 192, 128, 64, cfg_.action_dim > 0 ? cfg_.action_dim : cfg_.num_actions});
+}
+
+nn::Var LatentActionModel::idm_features(nn::Graph& g, const Batch& b) const {
+  if (traits_.flow_input) return idm_(g, g.constant(b.flow));
+  nn::Var ot = g.constant(b.obs_t);
+  nn::Var ot1 = g.constant(b.obs_t1);
+  nn::Var second = traits_.como_input ? nn::sub(g, ot1, ot) : ot1;
+  return idm_(g, nn::concat_channels(g, {ot, second}));
 }
 
 nn::Var LatentActionModel::idm_latent(nn::Graph& g, const Batch& b) const {
-  nn::Var ot = g.constant(b.obs_t);
-  nn::Var ot1 = g.constant(b.obs_t1);
-  return idm_head_(g, idm_(g, nn::concat_channels(g, {ot, ot1})));
+  nn::Var h = idm_features(g, b);
+  if (cfg_.latent == Latent::kVq) return idm_head_(g, h);
+  return gauss_(g, h, nn::Tensor()).mu;
 }
 
-LossTerms LatentActionModel::loss(nn::Graph& g, const Batch& b) const {
-  const nn::Shape img{b.size(), 3, cfg_.image_size, cfg_.image_size};
+float LatentActionModel::perplexity(const float* stats) const {
+  if (cfg_.latent != Latent::kVq) return 0.f;
+  return vq_.perplexity_from_counts(stats + store_.stats.slot(vq_.counts).offset);
+}
+
+LossTerms LatentActionModel::loss(nn::Graph& g, const Batch& b, nn::CounterRng* noise) const {
+  const int n = b.size();
+  const nn::Shape img{n, 3, cfg_.image_size, cfg_.image_size};
   nn::check_shape(b.obs_t, img, "batch obs_t");
   nn::check_shape(b.obs_t1, img, "batch obs_t1");
+  // Labelled batches of the *_action methods carry no flow term (reference-facts.md).
+  const bool labelled = traits_.action_decoder && b.labelled;
+  const bool use_flow = (traits_.flow_decoder || traits_.fdm_predicts_flow) && !labelled;
+  if (use_flow || traits_.flow_input) nn::check_shape(b.flow, img, "batch flow target");
+  const float r = cfg_.action_ratio;
+  const float batch_weight = !traits_.action_decoder ? 1.f : labelled ? r : 1.f - r;
   LossTerms out;
-  nn::Var z = idm_latent(g, b);
-  nn::VqOutput q = vq_(g, z);
-  nn::Var pred = fdm_(g, g.constant(b.obs_t), q.quantized);
-  nn::Var fdm = nn::mse_loss(g, pred, g.constant(b.obs_t1));
-  std::vector<nn::Var> terms{fdm, q.loss};
-  std::vector<float> weights{1.f, 1.f};
-  out.fdm = g.value(fdm)[0];
-  out.vq = g.value(q.loss)[0];
-  out.perplexity = q.perplexity;
-  if (cfg_.method == Method::kLaof) {
-    nn::check_shape(b.flow, img, "batch flow target");
-    nn::Var f = nn::mse_loss(g, flow_(g, nn::Var{}, q.quantized), g.constant(b.flow));
-    out.flow = g.value(f)[0];
-    terms.push_back(f);
-    weights.push_back(cfg_.flow_weight);
+  std::vector<nn::Var> terms;
+  std::vector<float> weights;
+  auto add_term = [&](nn::Var v, float w, float* log) {
+    *log = g.value(v)[0];
+    terms.push_back(v);
+    weights.push_back(batch_weight * w);
+  };
+  // Latent.
+  nn::Var h = idm_features(g, b);
+  nn::Var z_dec;
+  if (cfg_.latent == Latent::kVq) {
+    nn::VqOutput q = vq_(g, idm_head_(g, h));
+    z_dec = q.quantized;
+    out.perplexity = q.perplexity;
+    add_term(q.loss, 1.f, &out.vq);
+  } else {
+    nn::Tensor eps;
+    if (g.training()) {
+      if (noise == nullptr)
+        throw std::invalid_argument("gaussian latent: training needs a noise RNG");
+      eps = nn::Tensor::empty({n, cfg_.latent_dim()});
+      for (int64_t i = 0; i < eps.size(); ++i) eps[i] = noise->normal();
+    }
+    nn::GaussianOutput o = gauss_(g, h, eps);
+    z_dec = o.z;
+    add_term(o.kl, cfg_.kl_weight, &out.kl);
+  }
+  // Decoders.
+  if (traits_.fdm) {
+    nn::Var pred = fdm_(g, g.constant(b.obs_t), z_dec);
+    nn::Var frame = traits_.fdm_predicts_flow ? nn::slice_channels(g, pred, 0, 3) : pred;
+    add_term(nn::mse_loss(g, frame, g.constant(b.obs_t1)), 1.f, &out.fdm);
+    if (traits_.fdm_predicts_flow && use_flow)
+      add_term(nn::mse_loss(g, nn::slice_channels(g, pred, 3, 6), g.constant(b.flow)),
+               cfg_.flow_weight, &out.flow);
+  }
+  if (traits_.flow_decoder && use_flow) {
+    nn::Var state = traits_.flow_decoder_sees_state ? g.constant(b.obs_t) : nn::Var{};
+    add_term(nn::mse_loss(g, flow_(g, state, z_dec), g.constant(b.flow)), cfg_.flow_weight,
+             &out.flow);
+  }
+  if (labelled) {
+    nn::Var logits = action_dec_(g, z_dec);
+    nn::Var a;
+    if (cfg_.action_dim > 0) {
+      nn::check_shape(b.actions_cont, {n, cfg_.action_dim}, "batch continuous actions");
+      a = nn::mse_loss(g, logits, g.constant(b.actions_cont));
+    } else {
+      a = nn::cross_entropy(g, logits, b.actions);
+    }
+    add_term(a, 1.f, &out.action);
   }
   out.total = nn::weighted_sum(g, terms, weights);
   return out;

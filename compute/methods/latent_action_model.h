@@ -1,73 +1,137 @@
 #pragma once
-// Latent action models of the PROCGEN setting (reference-facts.md): the IDM, the VQ bottleneck,
-// the FDM and (LAOF) the flow decoder, with the stage-1 losses of LAPO and LAOF.
+// Latent action models of the PROCGEN setting (reference-facts.md) and the stage-1 losses of
+// every method of the paper (Sec. 4-6), one configuration switch each.
 //
-//   IDM:  z = Linear_256->D(ImpalaEncoder(concat(o_t, o_t+1)))        [B,6,S,S] -> [B,D]
-//   VQ:   z_q, vq_loss = VectorQuantizerEMA(z)                         (D = 128 by default)
-//   FDM:  o_hat = UNet(o_t, z_q)             fdm_loss  = mse(o_hat, o_t+1)
-//   flow: f_hat = UNet(-, z_q)  (LAOF only)  flow_loss = mse(f_hat, flow_rgb_masked)
-//   lapo: total = fdm + vq          laof: total = fdm + vq + flow_weight * flow
-// Pixels and flow targets are float in [-0.5, 0.5] (uint8 / 255 - 0.5), NCHW.
+//   IDM:   h = ImpalaEncoder(x_idm) -> [B,F];  x_idm = concat(o_t, o_t+1)      (lapo, laof, ...)
+//                                              x_idm = concat(o_t, o_t+1 - o_t) (como, como_flow)
+//                                              x_idm = f_t  (flow RGB, 3 ch)    (laof_ae)
+//   latent vq:       z = Linear_F->D(h), (z_q, vq_loss) = VectorQuantizerEMA(z), z_dec = z_q
+//   latent gaussian: (mu, logvar) = Linear_F->2D(h), z_dec = mu + eps exp(logvar/2),
+//                    kl = KL(N(mu, var) || N(0, 1)) weighted by kl_weight (paper 1e-6)
+//   FDM:   o_hat = UNet(o_t, z_dec)          fdm  = mse(o_hat, o_t+1)
+//          laof_flowfdm: UNet(o_t, z_dec) has 6 output channels = (o_hat, f_hat)
+//   flow:  f_hat = UNet(-, z_dec)            flow = mse(f_hat, f_t)     f_t = obs_sam[t]
+//          laof_only_zs: UNet(o_t, z_dec)
+//   action decoder (laom_action, laof_action): logits = Mlp_D-192-128-64-n(z_dec), ce to a_t
+//
+//   method        unlabelled batch loss                 labelled batch loss (even steps)
+//   lapo          fdm + vq                              -
+//   como          fdm + vq                              -
+//   laof          fdm + vq + w_f flow                   -
+//   como_flow     fdm + vq + w_f flow                   -
+//   laof_flowfdm  fdm + vq + w_f flow (both from FDM)   -
+//   laof_only_z   vq + w_f flow                         -
+//   laof_only_zs  vq + w_f flow                         -
+//   laof_ae       vq + w_f flow                         -
+//   laom_action   (1 - r)(fdm + vq)                     r (fdm + vq + ce)
+//   laof_action   (1 - r)(fdm + vq + w_f flow)          r (fdm + vq + ce)
+// with r = action_ratio (lambda = M / (N + M)); vq is replaced by kl_weight * kl for a
+// gaussian latent. Pixels and flow targets are float in [-0.5, 0.5] (uint8 / 255 - 0.5), NCHW.
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "nn/blocks/impala.h"
+#include "nn/blocks/mlp.h"
 #include "nn/blocks/unet.h"
+#include "nn/latent/gaussian.h"
 #include "nn/latent/vq_ema.h"
 #include "nn/modules.h"
+#include "nn/rng.h"
 
 namespace laof::methods {
 
-enum class Method { kLapo, kLaof };
+enum class Method {
+  kLapo,
+  kLaof,
+  kComo,
+  kComoFlow,
+  kLaomAction,
+  kLaofAction,
+  kLaofFlowFdm,
+  kLaofOnlyZ,
+  kLaofOnlyZs,
+  kLaofAe,
+};
 const char* method_name(Method m);
+// Parses "lapo", "laof", "como", "como_flow", "laom_action", "laof_action", "laof_flowfdm",
+// "laof_only_z", "laof_only_zs", "laof_ae"; throws std::invalid_argument listing them.
+Method parse_method(const std::string& name);
+
+enum class Latent { kVq, kGaussian };
+
+struct MethodTraits {
+  bool como_input = false;  // IDM sees o_t+1 - o_t
+  bool flow_input = false;  // IDM sees the flow target (laof_ae)
+  bool fdm = true;          // has an FDM
+  bool fdm_predicts_flow = false;
+  bool flow_decoder = false;
+  bool flow_decoder_sees_state = false;
+  bool action_decoder = false;  // alternating labelled / unlabelled batches
+};
+MethodTraits traits(Method m);
 
 struct ModelConfig {
   Method method = Method::kLaof;
+  Latent latent = Latent::kVq;
   int image_size = 64;
   std::vector<int> impala_channels = {64, 128, 128};
   int impala_features = 256;
   int unet_base = 24;
-  nn::VqConfig vq;
+  nn::VqConfig vq;  // latent_dim() = 128 by default; also the gaussian latent's dim
   float flow_weight = 1.f;
+  float kl_weight = 1e-6f;
+  int num_actions = 9;       // discrete action count (action decoder output)
+  int action_dim = 0;        // > 0: continuous actions of this size (MSE instead of CE)
+  float action_ratio = 0.f;  // r in the table above
+  int latent_dim() const { return vq.latent_dim(); }
   // The paper's PROCGEN shapes scaled by width: 1 -> IMPALA (64,128,128), U-Net base 24;
   // 0.25 -> (16,32,32), base 8.
   static ModelConfig procgen(Method m, float width);
 };
 
 struct Batch {
-  nn::Tensor obs_t;   // [B,3,S,S]
-  nn::Tensor obs_t1;  // [B,3,S,S]
-  nn::Tensor flow;    // [B,3,S,S] flow-RGB target (LAOF); may be undefined for LAPO
+  nn::Tensor obs_t;          // [B,3,S,S]
+  nn::Tensor obs_t1;         // [B,3,S,S]
+  nn::Tensor flow;           // [B,3,S,S] flow-RGB target; undefined for methods without flow
+  bool labelled = false;     // an action-labelled batch (*_action methods, even steps)
+  std::vector<int> actions;  // [B] discrete labels (labelled batches; probes)
+  nn::Tensor actions_cont;   // [B,A] continuous labels
   int size() const { return obs_t.dim(0); }
 };
 
 struct LossTerms {
   nn::Var total;
-  float fdm = 0.f, vq = 0.f, flow = 0.f, perplexity = 0.f;
+  float fdm = 0.f, vq = 0.f, flow = 0.f, action = 0.f, kl = 0.f, perplexity = 0.f;
 };
 
 class LatentActionModel {
  public:
   explicit LatentActionModel(ModelConfig cfg);
   const ModelConfig& config() const { return cfg_; }
+  const MethodTraits& method_traits() const { return traits_; }
   const nn::ParamStore& store() const { return store_; }
-  // Stage-1 loss of one (micro-)batch; the graph's mode decides train/eval behaviour.
-  LossTerms loss(nn::Graph& g, const Batch& b) const;
-  // The IDM's continuous (pre-quantisation) latent: [B, D].
+  // Stage-1 loss of one (micro-)batch; the graph's mode decides train/eval behaviour. `noise`
+  // draws the reparameterisation noise of a gaussian latent (required then in train mode).
+  LossTerms loss(nn::Graph& g, const Batch& b, nn::CounterRng* noise = nullptr) const;
+  // The IDM's continuous latent (pre-quantisation z, or mu for a gaussian latent): [B, D].
   nn::Var idm_latent(nn::Graph& g, const Batch& b) const;
-  // VQ perplexity of the code counts inside a (reduced) stats buffer.
-  float perplexity(const float* stats) const {
-    return vq_.perplexity_from_counts(stats + store_.stats.slot(vq_.counts).offset);
-  }
+  // VQ perplexity of the code counts inside a (reduced) stats buffer; 0 for gaussian.
+  float perplexity(const float* stats) const;
 
  private:
+  nn::Var idm_features(nn::Graph& g, const Batch& b) const;
+
   ModelConfig cfg_;
+  MethodTraits traits_;
   nn::ParamStore store_;
   nn::ImpalaEncoder idm_;
-  nn::Linear idm_head_;
+  nn::Linear idm_head_;     // vq
+  nn::GaussianHead gauss_;  // gaussian
   nn::VectorQuantizerEMA vq_;
   nn::UNet fdm_;
   nn::UNet flow_;
+  nn::Mlp action_dec_;
 };
 
 }  // namespace laof::methods

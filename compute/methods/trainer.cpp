@@ -32,13 +32,18 @@ void Trainer::shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) con
                              std::to_string(shard_size));
   nn::Graph g(model_.store(), params_.data(), out.grads.data(), buffers_.data(), out.stats.data(),
               nn::Mode::kTrain);
-  LossTerms t = model_.loss(g, b);
+  // Reparameterisation noise of a gaussian latent: its own stream per (step, shard).
+  nn::CounterRng noise(cfg_.seed,
+                       {static_cast<uint64_t>(step), static_cast<uint64_t>(shard), 0x6e6fULL});
+  LossTerms t = model_.loss(g, b, &noise);
   const float share = 1.f / static_cast<float>(cfg_.micro_shards);
   g.backward(t.total, share);
   out.metrics[kLoss] = share * g.value(t.total)[0];
   out.metrics[kFdm] = share * t.fdm;
   out.metrics[kVq] = share * t.vq;
   out.metrics[kFlow] = share * t.flow;
+  out.metrics[kAction] = share * t.action;
+  out.metrics[kKl] = share * t.kl;
 }
 
 StepMetrics Trainer::apply(nn::ShardBuffers& t) {
@@ -54,6 +59,8 @@ StepMetrics Trainer::apply(nn::ShardBuffers& t) {
   m.fdm = static_cast<float>(t.metrics[kFdm]);
   m.vq = static_cast<float>(t.metrics[kVq]);
   m.flow = static_cast<float>(t.metrics[kFlow]);
+  m.action = static_cast<float>(t.metrics[kAction]);
+  m.kl = static_cast<float>(t.metrics[kKl]);
   ++step_;
   return m;
 }

@@ -25,14 +25,16 @@ struct TrainConfig {
   nn::AdamWConfig adamw;
 };
 
-// Returns the micro-batch of `shard` at `step` (shard_size samples).
+// Returns the micro-batch of `shard` at `step` (shard_size samples). For the *_action methods
+// the source decides which steps are labelled (Batch::labelled; the paper: even steps).
 using BatchSource = std::function<Batch(int64_t step, int shard, int shard_size)>;
 
-enum Metric : size_t { kLoss = 0, kFdm, kVq, kFlow, kNumMetrics };
+enum Metric : size_t { kLoss = 0, kFdm, kVq, kFlow, kAction, kKl, kNumMetrics };
 
 struct StepMetrics {
   int64_t step = 0;
-  float lr = 0.f, loss = 0.f, fdm = 0.f, vq = 0.f, flow = 0.f, perplexity = 0.f, grad_norm = 0.f;
+  float lr = 0.f, loss = 0.f, fdm = 0.f, vq = 0.f, flow = 0.f, action = 0.f, kl = 0.f;
+  float perplexity = 0.f, grad_norm = 0.f;
 };
 
 class Trainer {

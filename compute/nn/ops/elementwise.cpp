@@ -148,6 +148,30 @@ Var broadcast_hw(Graph& g, Var z, int h, int w) {
   });
 }
 
+Var slice_channels(Graph& g, Var x, int begin, int end) {
+  const Tensor& xv = g.value(x);
+  if (xv.rank() != 4 || begin < 0 || end > xv.dim(1) || begin >= end)
+    throw std::invalid_argument("slice_channels: [" + std::to_string(begin) + "," +
+                                std::to_string(end) + ") of " + to_string(xv.shape()));
+  const int n = xv.dim(0), c = xv.dim(1);
+  const int64_t hw = static_cast<int64_t>(xv.dim(2)) * xv.dim(3);
+  const int w = end - begin;
+  Tensor y = Tensor::empty({n, w, xv.dim(2), xv.dim(3)});
+  for (int b = 0; b < n; ++b)
+    std::memcpy(y.data() + static_cast<int64_t>(b) * w * hw,
+                xv.data() + (static_cast<int64_t>(b) * c + begin) * hw,
+                static_cast<size_t>(w * hw) * sizeof(float));
+  return g.record(std::move(y), g.requires_grad(x), [x, n, c, hw, w, begin](Graph& gr, Var self) {
+    const float* dy = gr.grad(self).data();
+    float* dx = gr.grad(x).data();
+    for (int b = 0; b < n; ++b) {
+      const float* src = dy + static_cast<int64_t>(b) * w * hw;
+      float* dst = dx + (static_cast<int64_t>(b) * c + begin) * hw;
+      for (int64_t i = 0; i < w * hw; ++i) dst[i] += src[i];
+    }
+  });
+}
+
 Var reshape(Graph& g, Var x, Shape shape) {
   Tensor y = g.value(x).reshaped(std::move(shape));
   // The output shares storage with x: values are never written after recording.

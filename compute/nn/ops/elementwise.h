@@ -7,6 +7,7 @@
 //   sub(x, y)          x - y                                  equal shapes
 //   concat_channels    [N,C1,H,W] ++ [N,C2,H,W] -> [N,C1+C2,H,W] (also [N,D1] ++ [N,D2])
 //   broadcast_hw(z,H,W)  [N,C] -> [N,C,H,W], y[n,c,i,j] = z[n,c]
+//   slice_channels(x, b, e)  [N,C,H,W] -> [N,e-b,H,W], channels [b, e)
 //   reshape(x, shape)  same data, new shape (flatten: [N,C,H,W] -> [N,C*H*W])
 //   weighted_sum({l_i},{w_i})  sum_i w_i * l_i of scalars (losses)
 //   mean_all(x)        mean of all elements -> [1]
@@ -23,6 +24,7 @@ Var add(Graph& g, Var x, Var y);
 Var sub(Graph& g, Var x, Var y);
 Var concat_channels(Graph& g, const std::vector<Var>& xs);
 Var broadcast_hw(Graph& g, Var z, int h, int w);
+Var slice_channels(Graph& g, Var x, int begin, int end);
 Var reshape(Graph& g, Var x, Shape shape);
 Var flatten(Graph& g, Var x);  // [N, ...] -> [N, prod(...)]
 Var weighted_sum(Graph& g, const std::vector<Var>& scalars, const std::vector<float>& weights);
