@@ -18,8 +18,13 @@ set(LAOF_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-sty
     -Wcast-align -Woverloaded-virtual -Wnull-dereference -Wformat=2)
 # GCC 12 reports false 'maybe-uninitialized' positives inside avx512fintrin.h when inlining
 # Eigen's AVX-512 kernels; the warning is not actionable in our code.
+# With the sanitizers' instrumentation it also reports `_mm512_undefined_pd()` (uninitialised
+# by design) inside Eigen's AVX-512 transposes as 'used uninitialized'.
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   list(APPEND LAOF_WARNINGS -Wno-maybe-uninitialized)
+  if(LAOF_SANITIZE)
+    list(APPEND LAOF_WARNINGS -Wno-uninitialized)
+  endif()
 endif()
 if(LAOF_WERROR)
   list(APPEND LAOF_WARNINGS -Werror)

@@ -76,7 +76,11 @@ void RunLog::log(int64_t step, const std::vector<std::pair<std::string, double>>
     auto* v = e.mutable_summary()->add_value();
     v->set_tag(name);
     v->set_simple_value(static_cast<float>(value));
-    line += "," + json_string(name) + ":" + json_number(value);
+    // Appended piecewise: GCC 12 reports a false -Wrestrict on "," + std::string&&.
+    line += ',';
+    line += json_string(name);
+    line += ':';
+    line += json_number(value);
   }
   write_record(e.SerializeAsString());
   jsonl_ << line << "}\n";

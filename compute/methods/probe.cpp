@@ -106,6 +106,7 @@ ProbeResult train_probe(const std::vector<float>& latents, int n, int d, int out
 ProbeResult probe_discrete(const std::vector<float>& latents, int n, int d,
                            const std::vector<int>& labels, int num_actions,
                            const ProbeConfig& cfg) {
+  if (num_actions <= 0) throw std::invalid_argument("probe: num_actions must be positive");
   if (static_cast<int>(labels.size()) != n)
     throw std::invalid_argument("probe: " + std::to_string(labels.size()) + " labels for " +
                                 std::to_string(n) + " latents");
@@ -128,8 +129,9 @@ ProbeResult probe_discrete(const std::vector<float>& latents, int n, int d,
   const Split s = split(n, cfg.held_out_fraction, cfg.seed);
   std::vector<int> count(static_cast<size_t>(num_actions), 0);
   for (int i : s.held) ++count[static_cast<size_t>(labels[static_cast<size_t>(i)])];
-  r.chance = static_cast<double>(*std::max_element(count.begin(), count.end())) /
-             static_cast<double>(s.held.size());
+  int most = 0;
+  for (int c : count) most = std::max(most, c);
+  r.chance = static_cast<double>(most) / static_cast<double>(s.held.size());
   return r;
 }
 

@@ -82,8 +82,12 @@ TEST(Methods, LossWeightsMatchTheTable) {
       if (t.action_decoder) expect *= lab ? r : 1.f - r;
       EXPECT_NEAR(total, expect, 1e-6f) << method_name(m) << (labelled ? " labelled" : "");
       EXPECT_GT(l.vq, 0.f) << method_name(m);
-      if (t.fdm) EXPECT_GT(l.fdm, 0.f) << method_name(m);
-      if (!lab && (t.flow_decoder || t.fdm_predicts_flow)) EXPECT_GT(l.flow, 0.f) << method_name(m);
+      if (t.fdm) {
+        EXPECT_GT(l.fdm, 0.f) << method_name(m);
+      }
+      if (!lab && (t.flow_decoder || t.fdm_predicts_flow)) {
+        EXPECT_GT(l.flow, 0.f) << method_name(m);
+      }
       if (lab) {
         EXPECT_GT(l.action, 0.f) << method_name(m);
         EXPECT_EQ(l.flow, 0.f) << "labelled batches carry no flow term";
