@@ -1,10 +1,400 @@
-// DDS client commands: not built yet (issue 6).
+// DDS client commands: submit, status, watch, workers, cancel, results, logs.
+// Every command takes --dds-config FILE, --domain N, --partition NS (see deploy/dds/) and
+// --timeout S (how long to wait for the coordinator, default 10).
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <functional>
 #include <stdexcept>
+#include <thread>
 
 #include "commands.h"
+#include "service/client_session.h"
+#include "service/job_spec.h"
+#include "service/journal.h"
 
 namespace laof::cli {
-int cmd_service(const std::string& name, const Args&) {
-  throw std::runtime_error("'laof " + name + "' is not built yet (issue 6)");
+namespace {
+
+using namespace std::chrono_literals;
+using service::ClientSession;
+using service::JobResultMsg;
+using service::JobStatusMsg;
+
+struct Opts {
+  service::ServiceArgs svc;
+  std::chrono::milliseconds timeout{10000};
+  bool json = false, wait = false;
+  std::string worker;
+  std::vector<std::string> positional;
+};
+
+Opts parse(const std::string& name, Args args) {
+  Opts o;
+  o.svc = service::take_service_args(args);
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--json") {
+      o.json = true;
+    } else if (a == "--wait") {
+      o.wait = true;
+    } else if (a == "--timeout" && i + 1 < args.size()) {
+      o.timeout = std::chrono::milliseconds(static_cast<int64_t>(std::stod(args[++i]) * 1e3));
+    } else if (a == "--worker" && i + 1 < args.size()) {
+      o.worker = args[++i];
+    } else if (a.size() > 1 && a[0] == '-') {
+      throw std::invalid_argument("laof " + name + ": unknown option '" + a + "'");
+    } else {
+      o.positional.push_back(a);
+    }
+  }
+  return o;
 }
+
+std::string json_str(const std::string& s) {
+  std::string r = "\"";
+  for (char c : s) {
+    switch (c) {
+      case '"':
+        r += "\\\"";
+        break;
+      case '\\':
+        r += "\\\\";
+        break;
+      case '\n':
+        r += "\\n";
+        break;
+      case '\t':
+        r += "\\t";
+        break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char b[8];
+          std::snprintf(b, sizeof b, "\\u%04x", c);
+          r += b;
+        } else {
+          r += c;
+        }
+    }
+  }
+  return r + "\"";
+}
+
+bool terminal(const std::string& s) {
+  return s == "done" || s == "failed" || s == "cancelled" || s == "rejected";
+}
+
+std::string status_json(const JobStatusMsg& s) {
+  char num[256];
+  std::snprintf(num, sizeof num,
+                "\"step\":%lld,\"total\":%lld,\"loss\":%.9g,\"samples_per_s\":%.3f,\"eta_s\":%.1f,"
+                "\"updated_ms\":%lld",
+                static_cast<long long>(s.step), static_cast<long long>(s.total),
+                static_cast<double>(s.loss), s.samples_per_s, s.eta_s,
+                static_cast<long long>(s.updated_ms));
+  return "{\"job\":" + json_str(s.job_id) + ",\"name\":" + json_str(s.name) +
+         ",\"kind\":" + json_str(s.kind) + ",\"state\":" + json_str(s.state) +
+         ",\"stage\":" + json_str(s.stage) + "," + num + ",\"message\":" + json_str(s.message) +
+         ",\"waiting_for\":" + json_str(s.waiting_for) + "}";
+}
+
+std::string result_json(const JobResultMsg& r) {
+  char num[128];
+  std::snprintf(num, sizeof num, "\"steps\":%lld,\"final_loss\":%.9g",
+                static_cast<long long>(r.steps), static_cast<double>(r.final_loss));
+  return "{\"job\":" + json_str(r.job_id) + ",\"state\":" + json_str(r.state) + "," + num +
+         ",\"params_sha256\":" + json_str(r.params_sha256) +
+         ",\"checkpoint\":" + json_str(r.checkpoint) +
+         ",\"details\":" + (r.details_json.empty() ? "{}" : r.details_json) + "}";
+}
+
+std::string fmt_eta(double s) {
+  if (!(s >= 0) || s > 1e7) return "--:--";
+  const long t = static_cast<long>(s + 0.5);
+  char b[32];
+  if (t >= 3600)
+    std::snprintf(b, sizeof b, "%ld:%02ld:%02ld", t / 3600, t / 60 % 60, t % 60);
+  else
+    std::snprintf(b, sizeof b, "%02ld:%02ld", t / 60, t % 60);
+  return b;
+}
+
+std::unique_ptr<ClientSession> connect(const Opts& o, bool need_coordinator) {
+  auto s = std::make_unique<ClientSession>(o.svc);
+  if (!s->wait_coordinator(o.timeout) && need_coordinator)
+    throw std::runtime_error("no coordinator answered on domain " +
+                             std::to_string(o.svc.dds.domain) + ", partition '" + o.svc.ns +
+                             "' within " + std::to_string(o.timeout.count() / 1000) +
+                             " s (check --dds-config / CYCLONEDDS_URI, --domain, --partition)");
+  s->settle(2000ms);
+  return s;
+}
+
+// Polls until pred() holds or the deadline passes (transient-local history arrives shortly
+// after the writers match); returns pred().
+bool await_state(ClientSession& s, const std::function<bool()>& pred,
+                 std::chrono::milliseconds deadline = 3000ms) {
+  const auto end = std::chrono::steady_clock::now() + deadline;
+  for (;;) {
+    s.poll();
+    if (pred() || std::chrono::steady_clock::now() >= end) return pred();
+    std::this_thread::sleep_for(20ms);
+  }
+}
+
+// Prints progress until the job ends; returns its exit code (0 = done).
+int watch_job(ClientSession& s, const std::string& job, bool quiet_json) {
+  const bool tty = isatty(1) != 0 && !quiet_json;
+  std::string last_line;
+  for (;;) {
+    s.poll();
+    auto it = s.jobs().find(job);
+    if (it != s.jobs().end()) {
+      const JobStatusMsg& st = it->second;
+      char line[512];
+      const double frac =
+          st.total > 0 ? static_cast<double>(st.step) / static_cast<double>(st.total) : 0;
+      std::string bar;
+      if (tty) {
+        const int w = 24, filled = static_cast<int>(frac * w);
+        bar = "[" + std::string(static_cast<size_t>(filled), '#') +
+              std::string(static_cast<size_t>(w - filled), '.') + "] ";
+      }
+      std::snprintf(line, sizeof line,
+                    "%s%s %s %s step %lld/%lld loss %.4f %.0f samples/s ETA %s%s%s", bar.c_str(),
+                    st.job_id.c_str(), st.state.c_str(), st.stage.empty() ? "-" : st.stage.c_str(),
+                    static_cast<long long>(st.step), static_cast<long long>(st.total),
+                    static_cast<double>(st.loss), st.samples_per_s, fmt_eta(st.eta_s).c_str(),
+                    st.message.empty() ? "" : "  ", st.message.c_str());
+      if (!quiet_json && line != last_line) {
+        if (tty)
+          std::printf("\r\033[K%s", line);
+        else
+          std::printf("%s\n", line);
+        std::fflush(stdout);
+        last_line = line;
+      }
+      if (terminal(st.state)) {
+        if (tty) std::printf("\n");
+        return st.state == "done" ? 0 : 1;
+      }
+    }
+    std::this_thread::sleep_for(200ms);
+  }
+}
+
+int submit(const Opts& o) {
+  if (o.positional.empty())
+    throw std::invalid_argument("usage: laof submit JOB.textproto [key=value ...] [--wait]");
+  proto::JobSpec spec = service::parse_spec(service::read_file(o.positional[0]));
+  service::apply_overrides(spec,
+                           std::vector<std::string>(o.positional.begin() + 1, o.positional.end()));
+  auto s = connect(o, true);
+  char host[64] = {0};
+  gethostname(host, sizeof host - 1);
+  std::string h;
+  for (char c : std::string(host))
+    if (std::isalnum(static_cast<unsigned char>(c)) || c == '-') h += c;
+  service::SubmitMsg m;
+  m.request_id = h + "-" + std::to_string(getpid()) + "-" + std::to_string(service::now_ms());
+  m.client = std::string(host) + ":" + std::to_string(getpid());
+  m.spec_text = service::spec_text(spec);
+  s->submit(m);
+  const auto end = std::chrono::steady_clock::now() + o.timeout;
+  const JobStatusMsg* st = nullptr;
+  while ((st = s->find_request(m.request_id)) == nullptr) {
+    if (std::chrono::steady_clock::now() > end)
+      throw std::runtime_error("the coordinator did not acknowledge the job within the timeout");
+    std::this_thread::sleep_for(50ms);
+    s->poll();
+  }
+  if (st->state == "rejected") {
+    if (o.json)
+      std::printf("%s\n", status_json(*st).c_str());
+    else
+      std::fprintf(stderr, "rejected: %s\n", st->message.c_str());
+    return 1;
+  }
+  const std::string job = st->job_id;
+  if (!o.json) std::printf("submitted %s (%s)\n", job.c_str(), st->state.c_str());
+  if (!o.wait) {
+    if (o.json) std::printf("%s\n", status_json(*st).c_str());
+    return 0;
+  }
+  const int rc = watch_job(*s, job, o.json);
+  for (int i = 0; i < 50 && !s->results().count(job) && rc == 0; ++i) {
+    std::this_thread::sleep_for(100ms);
+    s->poll();
+  }
+  if (auto r = s->results().find(job); r != s->results().end()) {
+    if (o.json)
+      std::printf("%s\n", result_json(r->second).c_str());
+    else
+      std::printf("result: %lld steps, final loss %.6f, params sha256 %s\n",
+                  static_cast<long long>(r->second.steps),
+                  static_cast<double>(r->second.final_loss), r->second.params_sha256.c_str());
+  } else if (auto j = s->jobs().find(job); j != s->jobs().end()) {
+    if (o.json)
+      std::printf("%s\n", status_json(j->second).c_str());
+    else
+      std::fprintf(stderr, "%s: %s %s\n", job.c_str(), j->second.state.c_str(),
+                   j->second.message.c_str());
+  }
+  return rc;
+}
+
+int status(const Opts& o) {
+  auto s = connect(o, true);
+  if (!o.positional.empty())
+    await_state(*s, [&] { return s->jobs().count(o.positional[0]) > 0; });
+  else
+    await_state(
+        *s, [] { return false; }, 300ms);
+  std::vector<const JobStatusMsg*> shown;
+  for (const auto& [id, st] : s->jobs())
+    if (o.positional.empty() || o.positional[0] == id) shown.push_back(&st);
+  if (!o.positional.empty() && shown.empty())
+    throw std::runtime_error("no job '" + o.positional[0] + "' on this coordinator");
+  if (o.json) {
+    if (!o.positional.empty()) {
+      std::printf("%s\n", status_json(*shown[0]).c_str());
+    } else {
+      std::printf("[");
+      for (size_t i = 0; i < shown.size(); ++i)
+        std::printf("%s%s", i ? "," : "", status_json(*shown[i]).c_str());
+      std::printf("]\n");
+    }
+    return 0;
+  }
+  std::printf("%-28s %-10s %-9s %-13s %-10s %s\n", "JOB", "KIND", "STATE", "STEP", "LOSS",
+              "MESSAGE");
+  for (const JobStatusMsg* st : shown) {
+    char step[32];
+    std::snprintf(step, sizeof step, "%lld/%lld", static_cast<long long>(st->step),
+                  static_cast<long long>(st->total));
+    std::printf("%-28s %-10s %-9s %-13s %-10.5f %s\n", st->job_id.c_str(), st->kind.c_str(),
+                st->state.c_str(), step, static_cast<double>(st->loss), st->message.c_str());
+  }
+  return 0;
+}
+
+int results(const Opts& o) {
+  if (o.positional.empty()) throw std::invalid_argument("usage: laof results JOB [--json]");
+  auto s = connect(o, true);
+  const std::string& job = o.positional[0];
+  await_state(*s, [&] { return s->results().count(job) > 0; });
+  auto r = s->results().find(job);
+  if (r == s->results().end()) {
+    auto j = s->jobs().find(job);
+    if (j == s->jobs().end()) throw std::runtime_error("no job '" + job + "' on this coordinator");
+    if (o.json)
+      std::printf("%s\n", status_json(j->second).c_str());
+    else
+      std::fprintf(stderr, "%s has no result: %s %s\n", job.c_str(), j->second.state.c_str(),
+                   j->second.message.c_str());
+    return 1;
+  }
+  if (o.json) {
+    std::printf("%s\n", result_json(r->second).c_str());
+  } else {
+    std::printf(
+        "job            %s\nstate          %s\nsteps          %lld\nfinal loss     %.6f\n"
+        "params sha256  %s\ncheckpoint     %s\ndetails        %s\n",
+        job.c_str(), r->second.state.c_str(), static_cast<long long>(r->second.steps),
+        static_cast<double>(r->second.final_loss), r->second.params_sha256.c_str(),
+        r->second.checkpoint.c_str(), r->second.details_json.c_str());
+  }
+  return 0;
+}
+
+int workers(const Opts& o) {
+  auto s = connect(o, false);
+  std::this_thread::sleep_for(500ms);
+  s->poll();
+  if (o.json) {
+    std::printf("[");
+    bool first = true;
+    for (const auto& [id, w] : s->workers()) {
+      std::printf(
+          "%s{\"worker\":%s,\"host\":%s,\"pid\":%d,\"threads\":%d,\"state\":%s,\"job\":%s,"
+          "\"tasks_done\":%lld}",
+          first ? "" : ",", json_str(id).c_str(), json_str(w.host).c_str(), w.pid, w.threads,
+          json_str(w.state).c_str(), json_str(w.job_id).c_str(),
+          static_cast<long long>(w.tasks_done));
+      first = false;
+    }
+    std::printf("]\n");
+    return 0;
+  }
+  std::printf("%-24s %-16s %-8s %-8s %-6s %-10s %s\n", "WORKER", "HOST", "PID", "THREADS", "STATE",
+              "TASKS", "JOB");
+  for (const auto& [id, w] : s->workers())
+    std::printf("%-24s %-16s %-8d %-8d %-6s %-10lld %s\n", id.c_str(), w.host.c_str(), w.pid,
+                w.threads, w.state.c_str(), static_cast<long long>(w.tasks_done), w.job_id.c_str());
+  return 0;
+}
+
+int cancel(const Opts& o) {
+  if (o.positional.empty()) throw std::invalid_argument("usage: laof cancel JOB");
+  auto s = connect(o, true);
+  const std::string& job = o.positional[0];
+  if (!await_state(*s, [&] { return s->jobs().count(job) > 0; }))
+    throw std::runtime_error("no job '" + job + "' on this coordinator");
+  s->cancel({job, "laof-cli:" + std::to_string(getpid())});
+  const auto end = std::chrono::steady_clock::now() + o.timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    s->poll();
+    const auto& st = s->jobs().at(job);
+    if (terminal(st.state)) {
+      std::printf("%s: %s%s%s\n", job.c_str(), st.state.c_str(), st.message.empty() ? "" : " - ",
+                  st.message.c_str());
+      return st.state == "cancelled" ? 0 : 1;
+    }
+    std::this_thread::sleep_for(100ms);
+  }
+  throw std::runtime_error("the coordinator did not confirm the cancel within the timeout");
+}
+
+int logs(const Opts& o) {
+  if (o.positional.empty()) throw std::invalid_argument("usage: laof logs JOB [--worker ID]");
+  auto s = connect(o, true);
+  await_state(
+      *s, [] { return false; }, 500ms);
+  static const char* levels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};
+  for (const auto& l : s->logs()) {
+    if (l.job_id != o.positional[0]) continue;
+    if (!o.worker.empty() && l.source != o.worker) continue;
+    const time_t t = static_cast<time_t>(l.time_ms / 1000);
+    struct tm tm {};
+    localtime_r(&t, &tm);
+    char ts[32];
+    std::strftime(ts, sizeof ts, "%H:%M:%S", &tm);
+    std::printf("%s.%03lld %-12s %-5s %s\n", ts, static_cast<long long>(l.time_ms % 1000),
+                l.source.c_str(), levels[l.level >= 0 && l.level < 7 ? l.level : 2],
+                l.text.c_str());
+  }
+  return 0;
+}
+
+}  // namespace
+
+int cmd_service(const std::string& name, const Args& args) {
+  const Opts o = parse(name, args);
+  if (name == "submit") return submit(o);
+  if (name == "status") return status(o);
+  if (name == "watch") {
+    if (o.positional.empty()) throw std::invalid_argument("usage: laof watch JOB");
+    auto s = connect(o, true);
+    if (!await_state(*s, [&] { return s->jobs().count(o.positional[0]) > 0; }))
+      throw std::runtime_error("no job '" + o.positional[0] + "' on this coordinator");
+    return watch_job(*s, o.positional[0], false);
+  }
+  if (name == "workers") return workers(o);
+  if (name == "cancel") return cancel(o);
+  if (name == "results") return results(o);
+  if (name == "logs") return logs(o);
+  throw std::invalid_argument("unknown service command '" + name + "'");
+}
+
 }  // namespace laof::cli

@@ -1,0 +1,12 @@
+# laof_service: code shared by the coordinator, the workers, the client and the tests
+# (DDS handles, wire types, job specs, journal, scheduling, reduction, SHA-256).
+find_package(CycloneDDS REQUIRED)
+file(GLOB LAOF_SERVICE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/service/*.cpp)
+add_library(laof_service STATIC ${LAOF_SERVICE_SOURCES})
+target_include_directories(laof_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(laof_service PUBLIC laof_compute laof_wire CycloneDDS::ddsc)
+
+# The coordinator.
+file(GLOB LAOF_COORDINATOR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/coordinator/*.cpp)
+add_executable(laof-coordinator ${LAOF_COORDINATOR_SOURCES})
+target_link_libraries(laof-coordinator PRIVATE laof_service)

@@ -1,0 +1,505 @@
+#include "coordinator/coordinator.h"
+
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+
+#include "coordinator/training_driver.h"
+#include "methods/latent_action_model.h"
+#include "service/job_spec.h"
+
+namespace laof::service {
+namespace {
+
+std::string sanitize_name(const std::string& name) {
+  std::string out;
+  for (char c : name)
+    if (((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
+         c == '-') &&
+        out.size() < 40)
+      out += c;
+  return out.empty() ? "job" : out;
+}
+
+bool terminal(const std::string& s) {
+  return s == "done" || s == "failed" || s == "cancelled" || s == "rejected";
+}
+
+std::string join(const std::vector<std::string>& v, const char* sep) {
+  std::string r;
+  for (const auto& s : v) r += (r.empty() ? "" : sep) + s;
+  return r;
+}
+
+std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::string& text,
+                                       const std::string& id, const std::string& dir,
+                                       const JournalState& j, Journal& journal) {
+  if (spec.has_training()) return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
+  // Dataset and flow jobs plug in here once compute/data and compute/flow exist.
+  throw std::invalid_argument(std::string(job_kind(spec)) +
+                              " jobs are not supported by this coordinator yet");
+}
+
+// Everything a job needs before it is accepted; throws std::invalid_argument with the reason.
+void check_spec(const proto::JobSpec& spec) {
+  if (!spec.has_training()) {
+    if (spec.kind_case() == proto::JobSpec::KIND_NOT_SET)
+      throw std::invalid_argument("job spec has no kind (training, dataset or flow)");
+    throw std::invalid_argument(std::string(job_kind(spec)) +
+                                " jobs are not supported by this coordinator yet (they need "
+                                "compute/data and compute/flow)");
+  }
+  const TrainingSetup s = training_setup(spec);
+  methods::LatentActionModel probe(s.model);  // shape errors surface here
+}
+
+}  // namespace
+
+Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
+    : args_(args),
+      opt_(std::move(opt)),
+      participant_(args.dds),
+      topics_(participant_),
+      pub_(make_publisher(participant_, args.ns)),
+      sub_(make_subscriber(participant_, args.ns)),
+      coord_sub_(make_subscriber(participant_, coord_partition(args.ns))),
+      status_writer_(make_writer(pub_.get(), topics_.job_status, Profile::kState)),
+      result_writer_(make_writer(pub_.get(), topics_.job_result, Profile::kState)),
+      log_writer_(make_writer(pub_.get(), topics_.log, Profile::kLog)),
+      submit_reader_(make_reader(sub_.get(), topics_.submit, Profile::kCommand)),
+      cancel_reader_(make_reader(sub_.get(), topics_.cancel, Profile::kCommand)),
+      worker_reader_(make_reader(sub_.get(), topics_.worker_status, Profile::kState)),
+      result_reader_(make_reader(coord_sub_.get(), topics_.shard_result, Profile::kBulk)),
+      ws_(participant_) {
+  if (opt_.state_dir.empty()) throw std::invalid_argument("--state DIR is required");
+  opt_.state_dir = std::filesystem::absolute(opt_.state_dir).lexically_normal().string();
+  make_dirs(opt_.state_dir + "/jobs");
+  ws_.attach_reader(submit_reader_.get());
+  ws_.attach_reader(cancel_reader_.get());
+  ws_.attach_reader(worker_reader_.get());
+  ws_.attach_reader(result_reader_.get());
+  attempt_ = now_ms() * 1000;  // distinct from any attempt of an earlier incarnation
+  recover();
+}
+
+Coordinator::~Coordinator() = default;
+
+void Coordinator::recover() {
+  namespace fs = std::filesystem;
+  std::vector<std::pair<int64_t, std::string>> found;
+  for (const auto& e : fs::directory_iterator(opt_.state_dir + "/jobs")) {
+    if (!e.is_directory()) continue;
+    const std::string id = e.path().filename().string();
+    const std::string dir = e.path().string();
+    try {
+      JournalState js = replay_journal_file(dir + "/journal.log");
+      for (const auto& line : js.skipped)
+        spdlog::warn("job {}: journal record skipped: '{}'", id, line.substr(0, 80));
+      auto job = std::make_unique<Job>();
+      job->id = id;
+      job->dir = dir;
+      job->spec_text = read_file(dir + "/spec.textproto");
+      job->spec = parse_spec(job->spec_text);
+      job->journal_state = js;
+      job->journal = Journal(dir + "/journal.log");
+      job->status.job_id = id;
+      job->status.request_id = js.request_id;
+      job->status.name = job->spec.name();
+      job->status.kind = job_kind(job->spec);
+      job->status.state = js.state == "running" ? "queued" : js.state;
+      job->status.message = js.message;
+      if (job->spec.has_training()) job->status.total = job->spec.training().steps();
+      job->status.step = js.has_result ? js.result_steps : js.checkpoint_step;
+      if (js.has_result) {
+        job->has_result = true;
+        job->result.job_id = id;
+        job->result.state = "done";
+        job->result.steps = js.result_steps;
+        job->result.final_loss = js.result_loss;
+        job->result.params_sha256 = js.result_sha;
+        job->result.checkpoint = dir + "/" + js.result_file;
+        try {
+          job->result.details_json = read_file(dir + "/result.json");
+        } catch (const std::exception&) {
+        }
+        job->status.loss = js.result_loss;
+      }
+      next_seq_ = std::max(next_seq_, js.seq + 1);
+      if (!js.request_id.empty()) requests_[js.request_id] = id;
+      found.emplace_back(js.seq, id);
+      jobs_[id] = std::move(job);
+    } catch (const std::exception& ex) {
+      spdlog::error("state dir: job {} cannot be recovered: {}", id, ex.what());
+    }
+  }
+  std::sort(found.begin(), found.end());
+  for (const auto& [seq, id] : found) {
+    Job& job = *jobs_[id];
+    if (!terminal(job.status.state)) {
+      queue_.push_back(id);
+      spdlog::info("job {}: resuming ({}; last checkpoint at step {})", id, job.journal_state.state,
+                   job.journal_state.checkpoint_step);
+    }
+    publish(job);
+    if (job.has_result) write_msg(result_writer_, job.result);
+  }
+}
+
+void Coordinator::run(const StopSignals& stop) {
+  spdlog::info("coordinator up: domain {}, partition '{}', state '{}'", participant_.domain(),
+               args_.ns, opt_.state_dir);
+  auto next_tick = Clock::now();
+  while (!stop.stopping()) {
+    ws_.wait(std::chrono::milliseconds(100));
+    if (stop.stopping()) break;
+    try {
+      drain<laof_wire_Submit>(submit_reader_.get(),
+                              [&](const laof_wire_Submit& s, const dds_sample_info_t& i) {
+                                if (i.valid_data) on_submit(from_wire(s));
+                              });
+      drain<laof_wire_Cancel>(cancel_reader_.get(),
+                              [&](const laof_wire_Cancel& s, const dds_sample_info_t& i) {
+                                if (i.valid_data) on_cancel(from_wire(s));
+                              });
+      drain<laof_wire_WorkerStatus>(
+          worker_reader_.get(), [&](const laof_wire_WorkerStatus& s, const dds_sample_info_t& i) {
+            if (i.valid_data && i.instance_state == DDS_IST_ALIVE) {
+              WorkerStatusMsg m = from_wire(s);
+              if (auto e = validate(m); !e.empty()) {
+                spdlog::warn("ignoring worker status: {}", e);
+                return;
+              }
+              worker_instances_[i.instance_handle] = m.worker_id;
+              on_worker(m);
+            } else {
+              auto it = worker_instances_.find(i.instance_handle);
+              if (it == worker_instances_.end()) return;
+              const std::string id = it->second;
+              worker_instances_.erase(it);
+              lose_worker(id,
+                          "lost (its status instance is no longer alive: the process "
+                          "ended or its lease expired)");
+            }
+          });
+      drain<laof_wire_TensorChunk>(result_reader_.get(),
+                                   [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
+                                     if (i.valid_data) on_chunk(from_wire(s));
+                                   });
+      if (Clock::now() >= next_tick) {
+        tick();
+        next_tick = Clock::now() + std::chrono::milliseconds(50);
+      }
+    } catch (const DdsError& e) {
+      spdlog::error("DDS error in the coordinator loop: {}", e.what());
+    }
+  }
+  spdlog::info("coordinator stopping (signal {})", stop.signal());
+}
+
+void Coordinator::on_submit(const SubmitMsg& m) {
+  if (auto e = validate(m); !e.empty()) {
+    spdlog::warn("ignoring submission: {}", e);
+    return;
+  }
+  if (auto it = requests_.find(m.request_id); it != requests_.end()) {
+    if (auto j = jobs_.find(it->second); j != jobs_.end()) publish(*j->second);
+    return;  // a retry of a submission already handled
+  }
+  proto::JobSpec spec;
+  std::string reason;
+  try {
+    spec = parse_spec(m.spec_text);
+    check_spec(spec);
+  } catch (const std::exception& e) {
+    reason = e.what();
+  }
+  if (!reason.empty()) {
+    JobStatusMsg st;
+    st.job_id = "rejected." + m.request_id;
+    st.request_id = m.request_id;
+    st.name = spec.name();
+    st.kind = job_kind(spec);
+    st.state = "rejected";
+    st.message = reason;
+    st.updated_ms = now_ms();
+    write_msg(status_writer_, st);
+    spdlog::warn("rejected submission {} from '{}': {}", m.request_id, m.client, reason);
+    requests_[m.request_id] = st.job_id;
+    return;
+  }
+  auto job = std::make_unique<Job>();
+  const int64_t seq = next_seq_++;
+  job->id = sanitize_name(spec.name()) + "-" + std::to_string(seq);
+  job->dir = opt_.state_dir + "/jobs/" + job->id;
+  job->spec = spec;
+  job->spec_text = spec_text(spec);
+  make_dirs(job->dir);
+  write_file_atomic(job->dir + "/spec.textproto", job->spec_text);
+  job->journal = Journal(job->dir + "/journal.log");
+  job->journal.append("submitted " + std::to_string(seq) + " " + std::to_string(now_ms()) + " " +
+                      m.request_id);
+  job->journal.append("state queued");
+  job->status.job_id = job->id;
+  job->status.request_id = m.request_id;
+  job->status.name = spec.name();
+  job->status.kind = job_kind(spec);
+  job->status.state = "queued";
+  job->status.total = spec.training().steps();
+  requests_[m.request_id] = job->id;
+  queue_.push_back(job->id);
+  const std::string id = job->id;
+  jobs_[id] = std::move(job);
+  publish(*jobs_[id]);
+  job_log(id, SPDLOG_LEVEL_INFO, "accepted from '" + m.client + "', queued");
+}
+
+void Coordinator::on_cancel(const CancelMsg& m) {
+  if (auto e = validate(m); !e.empty()) {
+    spdlog::warn("ignoring cancel: {}", e);
+    return;
+  }
+  auto it = jobs_.find(m.job_id);
+  if (it == jobs_.end()) {
+    spdlog::warn("cancel for unknown job '{}'", m.job_id);
+    return;
+  }
+  Job& job = *it->second;
+  if (terminal(job.status.state)) return;
+  end_job(job, "cancelled", "cancelled by '" + m.client + "'");
+}
+
+void Coordinator::on_worker(const WorkerStatusMsg& m) {
+  auto it = workers_.find(m.worker_id);
+  if (m.state == "stopping") {
+    if (it != workers_.end()) lose_worker(m.worker_id, "stopping");
+    return;
+  }
+  if (it == workers_.end()) {
+    Worker w;
+    w.publisher = make_publisher(participant_, worker_partition(args_.ns, m.worker_id));
+    w.assign_writer = make_writer(w.publisher.get(), topics_.assign, Profile::kCommand);
+    w.params_writer = make_writer(w.publisher.get(), topics_.params, Profile::kBulk);
+    it = workers_.emplace(m.worker_id, std::move(w)).first;
+    spdlog::info("worker {} joined ({} threads, host {}, pid {})", m.worker_id, m.threads, m.host,
+                 m.pid);
+  }
+  it->second.status = m;
+  it->second.last_seen = Clock::now();
+}
+
+void Coordinator::lose_worker(const std::string& id, const std::string& why) {
+  auto it = workers_.find(id);
+  if (it == workers_.end()) return;
+  workers_.erase(it);
+  spdlog::warn("worker {} {}", id, why);
+  if (!active_.empty()) {
+    Job& job = *jobs_[active_];
+    const auto back = job.sched.lost(id);
+    if (!back.empty()) {
+      std::string tasks;
+      for (int64_t t : back) tasks += (tasks.empty() ? "" : ",") + std::to_string(t);
+      job_log(job.id, SPDLOG_LEVEL_WARN,
+              "worker " + id + " " + why + "; reassigning tasks " + tasks);
+    }
+  }
+}
+
+void Coordinator::on_chunk(const ChunkView& c) {
+  if (active_.empty() || c.job_id != active_) {
+    spdlog::debug("result chunk for job '{}' that is not running: dropped", c.job_id);
+    return;
+  }
+  Job& job = *jobs_[active_];
+  int64_t task = -1;
+  try {
+    task = job.driver->on_chunk(c);
+  } catch (const TaskFailed& e) {
+    ++job.errors;
+    job_log(job.id, SPDLOG_LEVEL_ERROR,
+            "task " + std::to_string(e.task) + " failed on " + c.worker_id + ": " + e.what());
+    if (job.errors >= opt_.max_task_errors) {
+      end_job(job, "failed", std::string("task failed on worker ") + c.worker_id + ": " + e.what());
+      return;
+    }
+    job.sched.lost(c.worker_id);  // retry (its other tasks too) wherever there is room
+    return;
+  } catch (const std::exception& e) {
+    spdlog::warn("result chunk from '{}' dropped: {}", c.worker_id, e.what());
+    return;
+  }
+  if (task < 0 || !job.sched.complete(task)) return;
+  job.journal.append("task " + job.driver->task_kind() + " " + std::to_string(task) + " " +
+                     c.worker_id);
+  if (!job.sched.idle()) return;
+  job.driver->batch_done();
+  if (auto r = job.driver->batch_record(); !r.empty()) job.journal.append(r);
+  job.status.step = job.driver->progress();
+  job.status.loss = job.driver->loss();
+  const double elapsed = std::chrono::duration<double>(Clock::now() - job.started).count();
+  const int64_t done_here = job.status.step - job.progress_at_start;
+  if (elapsed > 0 && done_here > 0) {
+    const double per_s = static_cast<double>(done_here) / elapsed;
+    job.status.samples_per_s = per_s * job.driver->samples_per_unit();
+    job.status.eta_s = static_cast<double>(job.status.total - job.status.step) / per_s;
+  }
+  job.status.message.clear();
+  job.status.waiting_for.clear();
+  publish(job);
+  job.sched.clear();
+  advance(job);  // the next step goes out now, not at the next tick
+}
+
+std::vector<WorkerSlot> Coordinator::live_workers() const {
+  std::vector<WorkerSlot> v;
+  for (const auto& [id, w] : workers_)
+    if (w.ready) v.push_back({id, std::max(1, w.status.threads)});
+  return v;
+}
+
+void Coordinator::tick() {
+  const auto now = Clock::now();
+  std::vector<std::string> stale;
+  for (auto& [id, w] : workers_) {
+    if (now - w.last_seen > opt_.worker_timeout) stale.push_back(id);
+    if (!w.ready) {
+      dds_publication_matched_status_t a{}, p{};
+      dds_get_publication_matched_status(w.assign_writer.get(), &a);
+      dds_get_publication_matched_status(w.params_writer.get(), &p);
+      w.ready = a.current_count > 0 && p.current_count > 0;
+    }
+  }
+  for (const auto& id : stale) lose_worker(id, "sent no heartbeat within the worker timeout");
+  if (active_.empty() && !queue_.empty()) {
+    const std::string id = queue_.front();
+    queue_.pop_front();
+    start(*jobs_[id]);
+  }
+  if (!active_.empty()) advance(*jobs_[active_]);
+}
+
+void Coordinator::start(Job& job) {
+  try {
+    job.driver =
+        make_driver(job.spec, job.spec_text, job.id, job.dir, job.journal_state, job.journal);
+  } catch (const std::exception& e) {
+    end_job(job, "failed", std::string("cannot start: ") + e.what());
+    return;
+  }
+  active_ = job.id;
+  job.journal.append("state running");
+  job.status.state = "running";
+  job.status.stage = job.driver->stage();
+  job.status.total = job.driver->total();
+  job.status.step = job.driver->progress();
+  job.progress_at_start = job.status.step;
+  job.started = Clock::now();
+  job.sched.clear();
+  publish(job);
+  const int64_t from = job.status.step;
+  job_log(job.id, SPDLOG_LEVEL_INFO,
+          from > 0 ? "running, resumed from the checkpoint at step " + std::to_string(from)
+                   : std::string("running"));
+}
+
+void Coordinator::advance(Job& job) {
+  if (job.sched.idle()) {
+    if (job.driver->finished()) {
+      try {
+        job.result = job.driver->finish();
+      } catch (const std::exception& e) {
+        end_job(job, "failed", std::string("cannot write the result: ") + e.what());
+        return;
+      }
+      job.has_result = true;
+      write_file_atomic(job.dir + "/result.json", job.result.details_json);
+      char loss[32];
+      std::snprintf(loss, sizeof loss, "%.9g", static_cast<double>(job.result.final_loss));
+      job.journal.append("result " + std::to_string(job.result.steps) + " " + loss + " " +
+                         job.result.params_sha256 + " final.safetensors");
+      write_msg(result_writer_, job.result);
+      job_log(job.id, SPDLOG_LEVEL_INFO,
+              "done: " + std::to_string(job.result.steps) + " steps, params sha256 " +
+                  job.result.params_sha256);
+      end_job(job, "done", "");
+      return;
+    }
+    job.sched.add(job.driver->next_batch());
+    job.batch_started = job.last_late_report = Clock::now();
+  }
+  const auto live = live_workers();
+  for (const auto& [worker, tasks] : job.sched.assign(live)) {
+    try {
+      job.driver->dispatch(worker, tasks, *this);
+    } catch (const std::exception& e) {
+      spdlog::warn("sending tasks to {} failed: {}", worker, e.what());
+      lose_worker(worker, "could not be sent its tasks");
+      return;
+    }
+  }
+  const auto now = Clock::now();
+  if (now - job.batch_started > opt_.step_timeout &&
+      now - job.last_late_report > opt_.step_timeout) {
+    job.last_late_report = now;
+    const auto waiting = job.sched.waiting_for();
+    const double late = std::chrono::duration<double>(now - job.batch_started).count();
+    job.status.waiting_for = join(waiting, ",");
+    job.status.message = "step " + std::to_string(job.driver->progress()) + " late (" +
+                         std::to_string(int(late)) + " s): " +
+                         (waiting.empty() ? std::string("no live workers to run it")
+                                          : "waiting for " + join(waiting, ", "));
+    publish(job);
+    job_log(job.id, SPDLOG_LEVEL_WARN, job.status.message);
+  }
+}
+
+void Coordinator::end_job(Job& job, const std::string& state, const std::string& message) {
+  job.journal.append("state " + state + (message.empty() ? "" : " " + message));
+  job.status.state = state;
+  job.status.message = message;
+  job.status.waiting_for.clear();
+  if (job.driver) job.status.step = job.driver->progress();
+  job.driver.reset();
+  job.sched.clear();
+  if (active_ == job.id) active_.clear();
+  queue_.erase(std::remove(queue_.begin(), queue_.end(), job.id), queue_.end());
+  publish(job);
+  if (state != "done")
+    job_log(job.id, state == "failed" ? SPDLOG_LEVEL_ERROR : SPDLOG_LEVEL_INFO,
+            state + (message.empty() ? "" : ": " + message));
+}
+
+void Coordinator::publish(Job& job) {
+  job.status.updated_ms = now_ms();
+  try {
+    write_msg(status_writer_, job.status);
+  } catch (const DdsError& e) {
+    spdlog::error("publishing the status of {}: {}", job.id, e.what());
+  }
+}
+
+void Coordinator::job_log(const std::string& job, int level, const std::string& text) {
+  spdlog::log(static_cast<spdlog::level::level_enum>(level), "job {}: {}", job, text);
+  LogMsg m{job, "coordinator", now_ms(), level, text};
+  try {
+    write_msg(log_writer_, m);
+  } catch (const DdsError& e) {
+    spdlog::error("publishing a log line: {}", e.what());
+  }
+}
+
+void Coordinator::send_assign(const std::string& worker, const AssignMsg& a) {
+  auto it = workers_.find(worker);
+  if (it == workers_.end()) throw std::runtime_error("unknown worker " + worker);
+  write_msg(it->second.assign_writer, a);
+}
+
+void Coordinator::send_tensor(const std::string& worker, const TensorHeader& h,
+                              const std::vector<std::pair<const float*, uint64_t>>& parts) {
+  auto it = workers_.find(worker);
+  if (it == workers_.end()) throw std::runtime_error("unknown worker " + worker);
+  write_tensor(it->second.params_writer, h, parts);
+}
+
+}  // namespace laof::service

@@ -1,0 +1,95 @@
+#pragma once
+// The coordinator: accepts jobs (laof_submit), keeps the worker pool (laof_worker_status,
+// liveliness through the participant lease), runs one job at a time in submission order
+// through its JobDriver, journals everything in the state directory and publishes job status,
+// results and log lines. Single-threaded: one loop over a waitset, no listeners.
+#include <chrono>
+#include <deque>
+#include <map>
+#include <memory>
+#include <string>
+
+#include "coordinator/job_driver.h"
+#include "laof/job.pb.h"
+#include "service/journal.h"
+#include "service/scheduler.h"
+#include "service/signals.h"
+#include "service/topics.h"
+
+namespace laof::service {
+
+struct CoordinatorOptions {
+  std::string state_dir;
+  std::chrono::milliseconds step_timeout{30000};   // a step later than this names its workers
+  std::chrono::milliseconds worker_timeout{5000};  // no heartbeat for this long: worker lost
+  int max_task_errors = 3;                         // worker-reported errors before a job fails
+};
+
+class Coordinator : public Outbox {
+ public:
+  Coordinator(const ServiceArgs& args, CoordinatorOptions opt);
+  ~Coordinator() override;
+  void run(const StopSignals& stop);
+  Waitset& waitset() { return ws_; }
+
+  void send_assign(const std::string& worker, const AssignMsg& a) override;
+  void send_tensor(const std::string& worker, const TensorHeader& h,
+                   const std::vector<std::pair<const float*, uint64_t>>& parts) override;
+  int64_t next_attempt() override { return ++attempt_; }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  struct Worker {
+    WorkerStatusMsg status;
+    Clock::time_point last_seen;
+    Entity publisher, assign_writer, params_writer;
+    bool ready = false;  // both writers matched the worker's readers
+  };
+  struct Job {
+    std::string id, dir, spec_text;
+    proto::JobSpec spec;
+    JournalState journal_state;
+    Journal journal;
+    JobStatusMsg status;
+    std::unique_ptr<JobDriver> driver;
+    Scheduler sched;
+    Clock::time_point batch_started, last_late_report, started;
+    int64_t progress_at_start = 0;
+    int errors = 0;
+    bool has_result = false;
+    JobResultMsg result;
+  };
+
+  void recover();
+  void on_submit(const SubmitMsg& m);
+  void on_cancel(const CancelMsg& m);
+  void on_worker(const WorkerStatusMsg& m);
+  void on_chunk(const ChunkView& c);
+  void lose_worker(const std::string& id, const std::string& why);
+  void tick();
+  void start(Job& job);
+  void advance(Job& job);
+  void end_job(Job& job, const std::string& state, const std::string& message);
+  void publish(Job& job);
+  void job_log(const std::string& job, int level, const std::string& text);
+  std::vector<WorkerSlot> live_workers() const;
+
+  ServiceArgs args_;
+  CoordinatorOptions opt_;
+  Participant participant_;
+  Topics topics_;
+  Entity pub_, sub_, coord_sub_;
+  Entity status_writer_, result_writer_, log_writer_;
+  Entity submit_reader_, cancel_reader_, worker_reader_, result_reader_;
+  Waitset ws_;
+  std::map<std::string, Worker> workers_;
+  std::map<dds_instance_handle_t, std::string> worker_instances_;
+  std::map<std::string, std::unique_ptr<Job>> jobs_;
+  std::map<std::string, std::string> requests_;  // request id -> job id
+  std::deque<std::string> queue_;                // queued job ids in order
+  std::string active_;                           // running job id
+  int64_t next_seq_ = 1;
+  int64_t attempt_ = 0;
+};
+
+}  // namespace laof::service

@@ -1,0 +1,61 @@
+#pragma once
+// What the coordinator needs from a job type. A job is run as a sequence of batches of tasks
+// (task = (job, kind, index)); the coordinator's Scheduler spreads each batch over the live
+// workers, the driver sends payloads, assembles results and acts when a batch is complete.
+//   training  one batch per optimizer step, task index = step * micro_shards + shard
+//   dataset / flow (to come with compute/data and compute/flow): one batch holding every
+//             episode / trajectory not yet in the journal, index = episode / trajectory
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "service/wire.h"
+
+namespace laof::service {
+
+// How a driver reaches a worker (implemented by the coordinator).
+class Outbox {
+ public:
+  virtual ~Outbox() = default;
+  virtual void send_assign(const std::string& worker, const AssignMsg& a) = 0;
+  virtual void send_tensor(const std::string& worker, const TensorHeader& h,
+                           const std::vector<std::pair<const float*, uint64_t>>& parts) = 0;
+  virtual int64_t next_attempt() = 0;
+};
+
+// A worker reported that a task failed (the message is the worker's exception text).
+struct TaskFailed : std::runtime_error {
+  TaskFailed(int64_t t, const std::string& msg) : std::runtime_error(msg), task(t) {}
+  int64_t task;
+};
+
+class JobDriver {
+ public:
+  virtual ~JobDriver() = default;
+  virtual std::string task_kind() const = 0;
+  virtual std::string stage() const = 0;
+  virtual int64_t total() const = 0;     // steps (or tasks) in the job
+  virtual int64_t progress() const = 0;  // steps (or tasks) done
+  virtual bool finished() const = 0;
+  // The next batch of tasks (called when the previous one is complete and !finished()).
+  virtual std::vector<int64_t> next_batch() = 0;
+  // Sends `tasks` (of the current batch) to `worker`.
+  virtual void dispatch(const std::string& worker, const std::vector<int64_t>& tasks,
+                        Outbox& out) = 0;
+  // One result chunk. Returns the task whose result is now complete, or -1. Throws
+  // TaskFailed for a worker's error report, std::runtime_error for an invalid chunk.
+  virtual int64_t on_chunk(const ChunkView& c) = 0;
+  // Every task of the batch is complete.
+  virtual void batch_done() = 0;
+  // When finished(): the result (final checkpoint written, SHA-256 computed).
+  virtual JobResultMsg finish() = 0;
+  // Progress figures for the status topic.
+  virtual float loss() const { return 0.f; }
+  virtual double samples_per_unit() const { return 0.0; }
+  // Journal line for a completed batch, "" for none.
+  virtual std::string batch_record() const { return ""; }
+};
+
+}  // namespace laof::service

@@ -1,0 +1,52 @@
+// laof-coordinator --state DIR [--dds-config FILE] [--domain N] [--partition NS]
+//                  [--step-timeout S] [--worker-timeout S] [--log-level LEVEL]
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "coordinator/coordinator.h"
+
+int main(int argc, char** argv) {
+  using namespace laof::service;
+  try {
+    block_stop_signals();
+    std::vector<std::string> args(argv + 1, argv + argc);
+    ServiceArgs sargs = take_service_args(args);
+    CoordinatorOptions opt;
+    for (size_t i = 0; i < args.size(); ++i) {
+      const std::string& a = args[i];
+      auto value = [&]() -> std::string {
+        if (i + 1 >= args.size()) throw std::invalid_argument(a + " needs a value");
+        return args[++i];
+      };
+      if (a == "--state") {
+        opt.state_dir = value();
+      } else if (a == "--step-timeout") {
+        opt.step_timeout =
+            std::chrono::milliseconds(static_cast<int64_t>(std::stod(value()) * 1e3));
+      } else if (a == "--worker-timeout") {
+        opt.worker_timeout =
+            std::chrono::milliseconds(static_cast<int64_t>(std::stod(value()) * 1e3));
+      } else if (a == "--log-level") {
+        spdlog::set_level(spdlog::level::from_str(value()));
+      } else if (a == "-h" || a == "--help") {
+        std::printf(
+            "usage: laof-coordinator --state DIR [--dds-config FILE] [--domain N]\n"
+            "         [--partition NS] [--step-timeout S] [--worker-timeout S] [--log-level L]\n");
+        return 0;
+      } else {
+        throw std::invalid_argument("unknown option '" + a + "'");
+      }
+    }
+    if (opt.state_dir.empty()) throw std::invalid_argument("--state DIR is required");
+    Coordinator coord(sargs, opt);
+    StopSignals stop([&coord] { coord.waitset().wake(); });
+    coord.run(stop);
+    return 0;  // the coordinator (and its participant) is deleted before returning
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "laof-coordinator: %s\n", e.what());
+    return 1;
+  }
+}

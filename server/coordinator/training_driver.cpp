@@ -1,0 +1,198 @@
+#include "coordinator/training_driver.h"
+
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+
+#include "nn/checkpoint.h"
+#include "service/sha256.h"
+
+namespace laof::service {
+namespace {
+using Clock = std::chrono::steady_clock;
+double seconds(Clock::duration d) {
+  return std::chrono::duration<double>(d).count();
+}
+}  // namespace
+
+TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& spec_text,
+                               const std::string& job_id, const std::string& job_dir,
+                               const JournalState& j, Journal& journal)
+    : job_id_(job_id), dir_(job_dir), spec_text_(spec_text), journal_(journal) {
+  run_ = std::make_unique<TrainingRun>(training_setup(spec));
+  const nn::ParamStore& store = run_->model.store();
+  n_shards_ = run_->setup.train.micro_shards;
+  n_params_ = store.params.total();
+  n_buffers_ = store.buffers.total();
+  n_stats_ = store.stats.total();
+  reducer_ = ShardReducer(n_shards_, n_params_, n_stats_, methods::kNumMetrics);
+  if (j.checkpoint_step > 0) {
+    const std::string path = dir_ + "/" + j.checkpoint_file;
+    nn::TrainingState st = nn::load_checkpoint(path, store);
+    if (!st.has_optimizer || st.step != j.checkpoint_step)
+      throw std::runtime_error(path + ": checkpoint does not hold step " +
+                               std::to_string(j.checkpoint_step) + " with optimizer state");
+    run_->trainer.params() = std::move(st.params);
+    run_->trainer.buffers() = std::move(st.buffers);
+    run_->trainer.optimizer() = std::move(st.optimizer);
+    run_->trainer.set_steps_done(st.step);
+    resumed_from_ = st.step;
+  }
+}
+
+std::vector<int64_t> TrainingDriver::next_batch() {
+  step_ = run_->trainer.steps_done();
+  reducer_.reset();
+  assembling_.clear();
+  attempts_.clear();
+  step_start_ = Clock::now();
+  std::vector<int64_t> tasks;
+  for (int s = 0; s < n_shards_; ++s) tasks.push_back(step_ * n_shards_ + s);
+  return tasks;
+}
+
+void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64_t>& tasks,
+                              Outbox& out) {
+  AssignMsg a;
+  a.worker_id = worker;
+  a.job_id = job_id_;
+  a.kind = task_kind();
+  a.step = step_;
+  a.attempt = out.next_attempt();
+  a.tasks = tasks;
+  a.spec_text = spec_text_;
+  a.param_floats = static_cast<uint64_t>(n_params_);
+  a.buffer_floats = static_cast<uint64_t>(n_buffers_);
+  const auto t0 = Clock::now();
+  attempts_[a.attempt] = t0;
+  out.send_assign(worker, a);
+  TensorHeader h;
+  h.job_id = job_id_;
+  h.worker_id = worker;
+  h.step = step_;
+  h.attempt = a.attempt;
+  h.task = -1;
+  out.send_tensor(worker, h,
+                  {{run_->trainer.params().data(), static_cast<uint64_t>(n_params_)},
+                   {run_->trainer.buffers().data(), static_cast<uint64_t>(n_buffers_)}});
+  if (step_ > resumed_from_) send_s_ += seconds(Clock::now() - t0);
+  workers_used_.insert(worker);
+}
+
+int64_t TrainingDriver::on_chunk(const ChunkView& c) {
+  if (c.step != step_)
+    throw std::runtime_error("result for step " + std::to_string(c.step) + ", current step is " +
+                             std::to_string(step_));
+  const int64_t lo = step_ * n_shards_, hi = lo + n_shards_;
+  if (c.task < lo || c.task >= hi)
+    throw std::runtime_error("result for task " + std::to_string(c.task) +
+                             " outside this step's tasks [" + std::to_string(lo) + ", " +
+                             std::to_string(hi) + ")");
+  auto at = attempts_.find(c.attempt);
+  if (at == attempts_.end())
+    throw std::runtime_error("result for unknown attempt " + std::to_string(c.attempt));
+  if (!c.error.empty()) throw TaskFailed(c.task, c.error);
+  const uint64_t expected = static_cast<uint64_t>(n_params_ + n_stats_);
+  if (auto e = validate(c, expected); !e.empty()) throw std::runtime_error(e);
+  if (c.chunk == 0 && c.metrics.size() < methods::kNumMetrics + 1)
+    throw std::runtime_error("result chunk 0 has " + std::to_string(c.metrics.size()) +
+                             " metrics, expected at least " +
+                             std::to_string(methods::kNumMetrics + 1));
+  const auto key = std::make_pair(c.task, c.attempt);
+  auto it = assembling_.find(key);
+  if (it == assembling_.end()) it = assembling_.emplace(key, TensorAssembly(expected)).first;
+  it->second.add(c);
+  if (!it->second.complete()) return -1;
+  const int shard = static_cast<int>(c.task - lo);
+  TensorAssembly done = std::move(it->second);
+  assembling_.erase(it);
+  if (!reducer_.put(shard, done.data(), done.metrics)) return -1;  // duplicate
+  // metrics[kNumMetrics] = the worker's steady-clock time (ns) when the params were in.
+  const double recv_ns = done.metrics[methods::kNumMetrics];
+  const double sent_ns = static_cast<double>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(at->second.time_since_epoch()).count());
+  if (step_ > resumed_from_ && recv_ns > sent_ns) {
+    sync_s_ += (recv_ns - sent_ns) * 1e-9;
+    sync_bytes_ += static_cast<double>((n_params_ + n_buffers_) * 4);
+    ++sync_samples_;
+  }
+  return c.task;
+}
+
+void TrainingDriver::batch_done() {
+  const auto t0 = Clock::now();
+  nn::ShardBuffers& sum = reducer_.reduce();
+  const methods::StepMetrics m = run_->trainer.apply(sum);
+  const auto t1 = Clock::now();
+  last_loss_ = m.loss;
+  const int64_t done = run_->trainer.steps_done();
+  const int64_t every = run_->setup.checkpoint_every;
+  if (every > 0 && done % every == 0 && done < total()) {
+    nn::TrainingState st;
+    st.model = job_id_;
+    st.params = run_->trainer.params();
+    st.buffers = run_->trainer.buffers();
+    st.has_optimizer = true;
+    st.optimizer = run_->trainer.optimizer();
+    st.step = done;
+    const std::string file = "ckpt-" + std::to_string(done) + ".safetensors";
+    nn::save_checkpoint(dir_ + "/" + file, run_->model.store(), st);
+    journal_.append("checkpoint " + std::to_string(done) + " " + file);
+  }
+  const auto t2 = Clock::now();
+  if (step_ > resumed_from_) {
+    step_s_ += seconds(t1 - step_start_);
+    aggregate_s_ += seconds(t1 - t0);
+    checkpoint_s_ += seconds(t2 - t1);
+    ++timed_steps_;
+  }
+}
+
+std::string TrainingDriver::batch_record() const {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.6g", static_cast<double>(last_loss_));
+  return "step " + std::to_string(run_->trainer.steps_done()) + " " + buf;
+}
+
+std::string TrainingDriver::details_json() const {
+  const double n = timed_steps_ > 0 ? static_cast<double>(timed_steps_) : 1.0;
+  std::string workers;
+  for (const auto& w : workers_used_) workers += (workers.empty() ? "\"" : ",\"") + w + "\"";
+  char buf[1024];
+  std::snprintf(
+      buf, sizeof buf,
+      "{\"steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,\"batch_size\":%d,"
+      "\"param_floats\":%lld,\"buffer_floats\":%lld,\"timed_steps\":%lld,"
+      "\"step_ms\":%.3f,\"aggregate_ms\":%.3f,\"aggregate_share\":%.4f,"
+      "\"param_send_ms\":%.3f,\"checkpoint_ms\":%.3f,\"param_sync_mb_s\":%.1f,"
+      "\"workers\":[%s]}",
+      static_cast<long long>(total()), static_cast<long long>(resumed_from_), n_shards_,
+      run_->setup.train.batch_size, static_cast<long long>(n_params_),
+      static_cast<long long>(n_buffers_), static_cast<long long>(timed_steps_), 1e3 * step_s_ / n,
+      1e3 * aggregate_s_ / n, step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, 1e3 * send_s_ / n,
+      1e3 * checkpoint_s_ / n, sync_s_ > 0 ? sync_bytes_ / sync_s_ / 1e6 : 0.0, workers.c_str());
+  return buf;
+}
+
+JobResultMsg TrainingDriver::finish() {
+  nn::TrainingState st;
+  st.model = job_id_;
+  st.params = run_->trainer.params();
+  st.buffers = run_->trainer.buffers();
+  st.has_optimizer = true;
+  st.optimizer = run_->trainer.optimizer();
+  st.step = run_->trainer.steps_done();
+  const std::string file = "final.safetensors";
+  nn::save_checkpoint(dir_ + "/" + file, run_->model.store(), st);
+  JobResultMsg r;
+  r.job_id = job_id_;
+  r.state = "done";
+  r.steps = st.step;
+  r.final_loss = last_loss_;
+  r.params_sha256 = sha256_floats(run_->trainer.params());
+  r.checkpoint = dir_ + "/" + file;
+  r.details_json = details_json();
+  return r;
+}
+
+}  // namespace laof::service

@@ -1,0 +1,65 @@
+#pragma once
+// Training jobs across workers (stage 1). Per optimizer step:
+//   1. tasks step*n + s for the job's n micro-shards; each worker gets an Assign and the
+//      current parameters | buffers (chunked) on its own partition;
+//   2. workers return grads | stats (chunked) and metrics per shard;
+//   3. when every shard is in: shard-ordered reduction (ShardReducer), Trainer::apply,
+//      checkpoint every `checkpoint_every` steps (journalled).
+// Results are bitwise those of a single-process Trainer with the same spec.
+#include <chrono>
+#include <map>
+#include <memory>
+#include <set>
+#include <string>
+
+#include "coordinator/job_driver.h"
+#include "service/job_spec.h"
+#include "service/journal.h"
+#include "service/reducer.h"
+
+namespace laof::service {
+
+class TrainingDriver : public JobDriver {
+ public:
+  // Resumes from the journal's last checkpoint (if any); job_dir holds the checkpoints.
+  TrainingDriver(const proto::JobSpec& spec, const std::string& spec_text,
+                 const std::string& job_id, const std::string& job_dir, const JournalState& j,
+                 Journal& journal);
+  std::string task_kind() const override { return "train_shard"; }
+  std::string stage() const override { return "stage1"; }
+  int64_t total() const override { return run_->setup.steps; }
+  int64_t progress() const override { return run_->trainer.steps_done(); }
+  bool finished() const override { return progress() >= total(); }
+  std::vector<int64_t> next_batch() override;
+  void dispatch(const std::string& worker, const std::vector<int64_t>& tasks, Outbox& out) override;
+  int64_t on_chunk(const ChunkView& c) override;
+  void batch_done() override;
+  JobResultMsg finish() override;
+  float loss() const override { return last_loss_; }
+  double samples_per_unit() const override { return run_->setup.train.batch_size; }
+  std::string batch_record() const override;
+  int64_t resumed_from() const { return resumed_from_; }
+
+ private:
+  std::string details_json() const;
+
+  std::string job_id_, dir_, spec_text_;
+  Journal& journal_;
+  std::unique_ptr<TrainingRun> run_;
+  int n_shards_ = 0;
+  int64_t n_params_ = 0, n_buffers_ = 0, n_stats_ = 0;
+  ShardReducer reducer_;
+  std::map<std::pair<int64_t, int64_t>, TensorAssembly> assembling_;   // (task, attempt)
+  std::map<int64_t, std::chrono::steady_clock::time_point> attempts_;  // attempt -> sent at
+  int64_t step_ = -1;                                                  // step of the current batch
+  float last_loss_ = 0.f;
+  int64_t resumed_from_ = 0;
+  std::set<std::string> workers_used_;
+  // Timing (steps after the first of this run).
+  std::chrono::steady_clock::time_point step_start_;
+  double step_s_ = 0, aggregate_s_ = 0, send_s_ = 0, sync_s_ = 0, sync_bytes_ = 0,
+         checkpoint_s_ = 0;
+  int64_t timed_steps_ = 0, sync_samples_ = 0;
+};
+
+}  // namespace laof::service

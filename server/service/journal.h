@@ -1,0 +1,64 @@
+#pragma once
+// The coordinator's state directory:
+//   DIR/jobs/<job>/spec.textproto      the job spec as accepted (written atomically)
+//   DIR/jobs/<job>/journal.log         append-only records, one per line, fsync'd
+//   DIR/jobs/<job>/ckpt-<step>.safetensors, final.safetensors   (nn::save_checkpoint)
+//   DIR/jobs/<job>/result.json         the final result (written atomically)
+// Journal records (space separated, the last field may contain spaces):
+//   submitted <seq> <unix_ms> <request_id>
+//   state <queued|running|done|failed|cancelled> [message]
+//   task <kind> <index> <worker>          a task's result is in (and, for outputs, on disk)
+//   checkpoint <step> <file>              a checkpoint holding <step> completed steps
+//   result <steps> <final_loss> <sha256> <file>
+// Replay reads the records in order; a torn last line (no newline) and unknown records are
+// skipped (and reported), so a kill -9 during an append loses at most that record.
+#include <cstdint>
+#include <set>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace laof::service {
+
+struct JournalState {
+  int64_t seq = -1;
+  int64_t submitted_ms = 0;
+  std::string request_id;
+  std::string state = "queued";
+  std::string message;
+  std::set<std::pair<std::string, int64_t>> tasks_done;
+  int64_t checkpoint_step = 0;  // 0: none
+  std::string checkpoint_file;
+  bool has_result = false;
+  int64_t result_steps = 0;
+  float result_loss = 0.f;
+  std::string result_sha, result_file;
+  std::vector<std::string> skipped;  // lines that were not understood
+};
+
+JournalState replay_journal(const std::string& text);
+JournalState replay_journal_file(const std::string& path);
+
+// Appends records to a journal file; each append is one write() followed by fdatasync().
+class Journal {
+ public:
+  Journal() = default;
+  explicit Journal(const std::string& path);
+  Journal(const Journal&) = delete;
+  Journal& operator=(const Journal&) = delete;
+  Journal(Journal&& o) noexcept;
+  Journal& operator=(Journal&& o) noexcept;
+  ~Journal();
+  void append(const std::string& record);  // without the newline; no newlines inside
+
+ private:
+  int fd_ = -1;
+  std::string path_;
+};
+
+// Writes `content` to path through path.tmp + fsync + rename + fsync of the directory.
+void write_file_atomic(const std::string& path, const std::string& content);
+std::string read_file(const std::string& path);
+void make_dirs(const std::string& path);
+
+}  // namespace laof::service

@@ -1,0 +1,35 @@
+#pragma once
+// The service's topics and partitions (idl/laof_service.idl lists who writes what).
+//   "<ns>"           submit, cancel, job status, results, worker status, logs
+//   "<ns>.coord"     shard results (only the coordinator reads them)
+//   "<ns>.w.<id>"    assignments and parameters for worker <id>
+// <ns> is the --partition option (default "laof"): several pools, or concurrent tests, can
+// share a domain without seeing each other.
+#include <string>
+#include <vector>
+
+#include "service/dds.h"
+
+namespace laof::service {
+
+struct Topics {
+  explicit Topics(const Participant& p);
+  Entity submit, cancel, job_status, job_result, worker_status, assign, params, shard_result, log;
+};
+
+inline std::string coord_partition(const std::string& ns) {
+  return ns + ".coord";
+}
+inline std::string worker_partition(const std::string& ns, const std::string& worker) {
+  return ns + ".w." + worker;
+}
+
+// Options every program takes: --dds-config FILE, --domain N, --partition NS.
+struct ServiceArgs {
+  DomainConfig dds;
+  std::string ns = "laof";
+};
+// Removes the options above from args. --partition defaults to $LAOF_PARTITION or "laof".
+ServiceArgs take_service_args(std::vector<std::string>& args);
+
+}  // namespace laof::service

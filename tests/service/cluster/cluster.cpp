@@ -1,0 +1,157 @@
+#include "cluster.h"
+
+#include <signal.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <functional>
+#include <thread>
+
+#include "service/job_spec.h"
+#include "service/journal.h"
+#include "service/sha256.h"
+
+namespace laof::service::testing {
+
+Cluster::Cluster() {
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const std::string name = std::string(info->test_suite_name()) + "." + info->name();
+  domain_ = 120 + static_cast<int>(std::hash<std::string>{}(name) % 100);
+  ns_ = "t" + std::to_string(getpid()) + "-" + info->name();
+  if (ns_.size() > 60) ns_.resize(60);
+  dir_ = (std::filesystem::temp_directory_path() / ("laof-" + ns_)).string();
+  std::filesystem::remove_all(dir_);
+  make_dirs(dir_);
+}
+
+Cluster::~Cluster() {
+  session_.reset();
+  for (auto& [n, w] : workers_) w.signal(SIGKILL);
+  coordinator_.signal(SIGKILL);
+  workers_.clear();
+  coordinator_ = Child();
+  if (!::testing::Test::HasFailure())
+    std::filesystem::remove_all(dir_);
+  else
+    std::printf("cluster logs kept in %s\n", dir_.c_str());
+}
+
+std::vector<std::string> Cluster::dds_args() const {
+  return {"--dds-config", LAOF_DDS_CONFIG, "--domain", std::to_string(domain_), "--partition", ns_};
+}
+
+void Cluster::start_coordinator(const std::vector<std::string>& extra) {
+  std::vector<std::string> argv = {LAOF_COORDINATOR_BIN, "--state", dir_ + "/state"};
+  for (const auto& a : dds_args()) argv.push_back(a);
+  for (const auto& a : extra) argv.push_back(a);
+  ++coordinator_starts_;
+  coordinator_ = Child::spawn(argv, dir_ + "/coordinator.log");
+}
+
+void Cluster::start_worker(const std::string& name, int threads) {
+  std::vector<std::string> argv = {LAOF_WORKER_BIN, "--name", name, "--threads",
+                                   std::to_string(threads)};
+  for (const auto& a : dds_args()) argv.push_back(a);
+  workers_[name] = Child::spawn(argv, dir_ + "/" + name + ".log");
+}
+
+CliResult Cluster::cli(const std::vector<std::string>& args, std::chrono::seconds timeout) {
+  static int n = 0;
+  const std::string out = dir_ + "/cli-" + std::to_string(++n) + ".log";
+  std::vector<std::string> argv = {LAOF_CLIENT_BIN};
+  for (const auto& a : args) argv.push_back(a);
+  for (const auto& a : dds_args()) argv.push_back(a);
+  Child c = Child::spawn(argv, out);
+  CliResult r;
+  r.rc = c.wait(timeout);
+  r.out = read_file(out);
+  return r;
+}
+
+std::string Cluster::submit(const std::string& file, const std::vector<std::string>& overrides) {
+  std::vector<std::string> args = {"submit", std::string(LAOF_TEST_JOBS) + "/" + file};
+  for (const auto& o : overrides) args.push_back(o);
+  args.push_back("--json");
+  const CliResult r = cli(args);
+  EXPECT_EQ(r.rc, 0) << r.out;
+  const std::string job = json_field(r.out, "job");
+  EXPECT_FALSE(job.empty()) << r.out;
+  return job;
+}
+
+ClientSession& Cluster::session() {
+  if (!session_) {
+    ServiceArgs a;
+    a.dds.config_file = LAOF_DDS_CONFIG;
+    a.dds.domain = domain_;
+    a.ns = ns_;
+    session_ = std::make_unique<ClientSession>(a);
+  }
+  return *session_;
+}
+
+JobStatusMsg Cluster::wait_job(const std::string& job,
+                               const std::function<bool(const JobStatusMsg&)>& pred,
+                               std::chrono::seconds deadline) {
+  const auto end = std::chrono::steady_clock::now() + deadline;
+  JobStatusMsg last;
+  while (std::chrono::steady_clock::now() < end) {
+    session().poll();
+    auto it = session().jobs().find(job);
+    if (it != session().jobs().end()) {
+      last = it->second;
+      if (pred(last)) return last;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ADD_FAILURE() << "job " << job << " did not reach the expected state in " << deadline.count()
+                << " s; last: " << last.state << " step " << last.step << " " << last.message;
+  return last;
+}
+
+JobStatusMsg Cluster::wait_done(const std::string& job, std::chrono::seconds deadline) {
+  return wait_job(
+      job,
+      [](const JobStatusMsg& s) {
+        return s.state == "done" || s.state == "failed" || s.state == "cancelled";
+      },
+      deadline);
+}
+
+std::string Cluster::result_sha(const std::string& job) {
+  const CliResult r = cli({"results", job, "--json"});
+  EXPECT_EQ(r.rc, 0) << r.out;
+  return json_field(r.out, "params_sha256");
+}
+
+std::string Cluster::log(const std::string& name) const {
+  try {
+    return read_file(dir_ + "/" + name + ".log");
+  } catch (const std::exception&) {
+    return "";
+  }
+}
+
+std::string reference_sha(const std::string& file, const std::vector<std::string>& overrides) {
+  proto::JobSpec spec = parse_spec(read_file(std::string(LAOF_TEST_JOBS) + "/" + file));
+  apply_overrides(spec, overrides);
+  TrainingRun run(training_setup(spec), 2);
+  while (run.trainer.steps_done() < run.setup.steps) run.trainer.step();
+  return sha256_floats(run.trainer.params());
+}
+
+std::string json_field(const std::string& json, const std::string& key) {
+  const std::string k = "\"" + key + "\":";
+  const size_t p = json.find(k);
+  if (p == std::string::npos) return "";
+  size_t v = p + k.size();
+  if (v < json.size() && json[v] == '"') {
+    const size_t e = json.find('"', v + 1);
+    return e == std::string::npos ? "" : json.substr(v + 1, e - v - 1);
+  }
+  size_t e = v;
+  while (e < json.size() && json[e] != ',' && json[e] != '}') ++e;
+  return json.substr(v, e - v);
+}
+
+}  // namespace laof::service::testing

@@ -1,0 +1,62 @@
+#pragma once
+// A coordinator and workers started by a test on loopback (deploy/dds/loopback.xml), on a
+// domain and partition of the test's own; every process is killed when the Cluster goes.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "service/client_session.h"
+#include "service/process.h"
+
+namespace laof::service::testing {
+
+struct CliResult {
+  int rc = -1;
+  std::string out;
+};
+
+class Cluster {
+ public:
+  Cluster();
+  ~Cluster();
+  std::vector<std::string> dds_args() const;
+  void start_coordinator(const std::vector<std::string>& extra = {});
+  void start_worker(const std::string& name, int threads = 2);
+  Child& coordinator() { return coordinator_; }
+  Child& worker(const std::string& name) { return workers_.at(name); }
+  // Runs `laof <args> <dds args>`; stdout+stderr in out.
+  CliResult cli(const std::vector<std::string>& args,
+                std::chrono::seconds timeout = std::chrono::seconds(60));
+  // Submits jobs/<file> with overrides; returns the job id (fails the test otherwise).
+  std::string submit(const std::string& file, const std::vector<std::string>& overrides);
+  // Polls the job's status until pred(status) or the deadline; returns the last status seen.
+  JobStatusMsg wait_job(const std::string& job,
+                        const std::function<bool(const JobStatusMsg&)>& pred,
+                        std::chrono::seconds deadline);
+  JobStatusMsg wait_done(const std::string& job,
+                         std::chrono::seconds deadline = std::chrono::seconds(120));
+  // `laof results JOB --json`'s params_sha256.
+  std::string result_sha(const std::string& job);
+  ClientSession& session();
+  const std::string& dir() const { return dir_; }
+  std::string log(const std::string& name) const;  // a process's log so far
+
+ private:
+  int domain_;
+  std::string ns_, dir_;
+  Child coordinator_;
+  int coordinator_starts_ = 0;
+  std::map<std::string, Child> workers_;
+  std::unique_ptr<ClientSession> session_;
+};
+
+// SHA-256 of the final parameters of the same spec trained by one in-process Trainer.
+std::string reference_sha(const std::string& file, const std::vector<std::string>& overrides);
+// A field of a flat JSON object ("key":"value" or "key":number), "" if absent.
+std::string json_field(const std::string& json, const std::string& key);
+
+}  // namespace laof::service::testing

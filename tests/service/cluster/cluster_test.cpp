@@ -1,0 +1,226 @@
+// Multi-process tests: coordinator + workers + the `laof` client on loopback.
+#include "cluster.h"
+
+#include <signal.h>
+
+#include <thread>
+
+#include "laof_service.h"
+#include "service/topics.h"
+#include "service/wire.h"
+
+namespace laof::service::testing {
+namespace {
+
+using namespace std::chrono_literals;
+
+bool running_at_least(const JobStatusMsg& s, int64_t step) {
+  return (s.state == "running" && s.step >= step) || s.state == "done" || s.state == "failed";
+}
+
+TEST(Cluster, SubmitTrainResultsWithTwoWorkers) {
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  const std::string job = c.submit("tiny.textproto", {});
+  const JobStatusMsg st = c.wait_done(job);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(st.step, 20);
+  const CliResult r = c.cli({"results", job, "--json"});
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_EQ(json_field(r.out, "params_sha256"), reference_sha("tiny.textproto", {}));
+  EXPECT_NE(r.out.find("\"workers\":[\"w1\",\"w2\"]"), std::string::npos) << r.out;
+  const CliResult w = c.cli({"workers"});
+  EXPECT_EQ(w.rc, 0);
+  EXPECT_NE(w.out.find("w1"), std::string::npos) << w.out;
+  EXPECT_NE(w.out.find("w2"), std::string::npos) << w.out;
+  const CliResult s = c.cli({"status", job, "--json"});
+  EXPECT_EQ(json_field(s.out, "state"), "done") << s.out;
+  const CliResult l = c.cli({"logs", job});
+  EXPECT_NE(l.out.find("running"), std::string::npos) << l.out;
+  EXPECT_NE(l.out.find("done"), std::string::npos) << l.out;
+}
+
+TEST(Cluster, FinalParametersAreBitwiseIndependentOfTheWorkerCount) {
+  const std::vector<std::string> ov = {"steps=12", "micro_shards=6", "batch_size=12"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator();
+  for (int n = 1; n <= 3; ++n) {
+    c.start_worker("w" + std::to_string(n), n == 3 ? 1 : 2);  // w1 alone, w1+w2, w1+w2+w3
+    std::this_thread::sleep_for(300ms);
+    const std::string job = c.submit("tiny.textproto", ov);
+    const JobStatusMsg st = c.wait_done(job);
+    ASSERT_EQ(st.state, "done") << st.message;
+    const CliResult r = c.cli({"results", job, "--json"});
+    EXPECT_EQ(json_field(r.out, "params_sha256"), expect) << n << " workers: " << r.out;
+    for (int k = 1; k <= n; ++k)
+      EXPECT_NE(r.out.find("\"w" + std::to_string(k) + "\""), std::string::npos)
+          << n << " workers: " << r.out;
+  }
+}
+
+TEST(Cluster, WorkerKilledMidJob) {
+  const std::vector<std::string> ov = {"steps=150"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  const std::string job = c.submit("tiny.textproto", ov);
+  c.wait_job(
+      job, [](const JobStatusMsg& s) { return running_at_least(s, 10); }, 60s);
+  c.worker("w2").signal(SIGKILL);
+  const JobStatusMsg st = c.wait_done(job);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_LT(st.step, 1000);
+  EXPECT_EQ(c.result_sha(job), expect);
+  EXPECT_NE(c.log("coordinator").find("worker w2 lost"), std::string::npos) << c.log("coordinator");
+}
+
+TEST(Cluster, CoordinatorKilledAndRestartedResumesFromCheckpoint) {
+  const std::vector<std::string> ov = {"steps=150", "checkpoint_every=10"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  const std::string job = c.submit("tiny.textproto", ov);
+  c.wait_job(
+      job, [](const JobStatusMsg& s) { return running_at_least(s, 25); }, 60s);
+  c.coordinator().signal(SIGKILL);
+  ASSERT_GE(c.coordinator().wait(5s), 0);
+  c.start_coordinator();
+  const JobStatusMsg st = c.wait_done(job);
+  ASSERT_EQ(st.state, "done") << st.message;
+  const CliResult r = c.cli({"results", job, "--json"});
+  EXPECT_EQ(json_field(r.out, "params_sha256"), expect) << r.out;
+  const std::string resumed = json_field(r.out, "resumed_from");
+  EXPECT_FALSE(resumed.empty() || resumed == "0") << r.out;
+  EXPECT_NE(c.log("coordinator").find("resumed from the checkpoint"), std::string::npos);
+}
+
+TEST(Cluster, InvalidJobIsRejectedWithTheReason) {
+  Cluster c;
+  c.start_coordinator();
+  const CliResult r =
+      c.cli({"submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto", "model.method=como"});
+  EXPECT_EQ(r.rc, 1) << r.out;
+  EXPECT_NE(r.out.find("rejected"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("'como' is not supported"), std::string::npos) << r.out;
+  const CliResult bad =
+      c.cli({"submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto", "batch_size=10"});
+  EXPECT_EQ(bad.rc, 1);
+  EXPECT_NE(bad.out.find("multiple of micro_shards"), std::string::npos) << bad.out;
+  // The client reports a local syntax error without a coordinator round trip.
+  const CliResult syntax =
+      c.cli({"submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto", "nosuchfield=1"});
+  EXPECT_NE(syntax.rc, 0);
+  EXPECT_TRUE(c.coordinator().running());
+}
+
+TEST(Cluster, MalformedSamplesDoNotCrashTheCoordinator) {
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  const std::vector<std::string> ov = {"steps=60"};
+  const std::string job = c.submit("tiny.textproto", ov);
+  c.wait_job(
+      job, [](const JobStatusMsg& s) { return running_at_least(s, 2); }, 60s);
+  {
+    ServiceArgs a;
+    const auto args = c.dds_args();
+    a.dds.config_file = args[1];
+    a.dds.domain = std::stoi(args[3]);
+    a.ns = args[5];
+    Participant p(a.dds);
+    Topics t(p);
+    Entity pub = make_publisher(p, a.ns), coord_pub = make_publisher(p, coord_partition(a.ns));
+    Entity submit = make_writer(pub.get(), t.submit, Profile::kCommand);
+    Entity workers = make_writer(pub.get(), t.worker_status, Profile::kState);
+    Entity results = make_writer(coord_pub.get(), t.shard_result, Profile::kBulk);
+    ASSERT_GT(wait_matched(results, 1, 5s), 0);
+    ASSERT_GT(wait_matched(submit, 1, 5s), 0);
+    write_msg(submit, SubmitMsg{"bad id with spaces", "x", "training {}"});
+    write_msg(submit, SubmitMsg{"garbage-1", "x", "this is { not a spec"});
+    WorkerStatusMsg w;
+    w.worker_id = "evil";
+    w.threads = -5;
+    write_msg(workers, w);
+    // Chunks of the running job with impossible sizes, indices and steps.
+    const std::vector<float> data(1000, 1.f);
+    const std::string empty;
+    for (int k = 0; k < 6; ++k) {
+      laof_wire_TensorChunk s{};
+      s.job_id = cstr(k == 5 ? std::string("nojob") : job);
+      s.worker_id = cstr(empty);
+      s.error = cstr(empty);
+      s.step = k == 0 ? 1000000 : 3;
+      s.attempt = 1;
+      s.task = k == 1 ? -7 : 12;
+      s.chunk = k == 2 ? 99 : 0;
+      s.n_chunks = k == 3 ? 4000000000u : 1;
+      s.total_floats = k == 4 ? (uint64_t{1} << 62) : 1000;
+      s.data._buffer = const_cast<float*>(data.data());
+      s.data._length = s.data._maximum = 1000;
+      s.data._release = false;
+      ASSERT_EQ(dds_write(results.get(), &s), 0);
+    }
+    std::this_thread::sleep_for(500ms);
+  }
+  const JobStatusMsg st = c.wait_done(job);
+  EXPECT_EQ(st.state, "done") << st.message;
+  EXPECT_TRUE(c.coordinator().running());
+  EXPECT_EQ(c.result_sha(job), reference_sha("tiny.textproto", ov));
+  EXPECT_NE(c.log("coordinator").find("rejected submission garbage-1"), std::string::npos);
+}
+
+TEST(Cluster, CancelStopsARunningJob) {
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  const std::string job = c.submit("tiny.textproto", {"steps=100000"});
+  c.wait_job(
+      job, [](const JobStatusMsg& s) { return running_at_least(s, 1); }, 60s);
+  const CliResult r = c.cli({"cancel", job});
+  EXPECT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(r.out.find("cancelled"), std::string::npos) << r.out;
+  EXPECT_EQ(c.wait_done(job).state, "cancelled");
+}
+
+TEST(Cluster, LateStepNamesTheWorkersItWaitsFor) {
+  Cluster c;
+  c.start_coordinator({"--step-timeout", "0.3"});
+  c.start_worker("w1");
+  const std::string job = c.submit("tiny.textproto", {"steps=100000"});
+  c.wait_job(
+      job, [](const JobStatusMsg& s) { return running_at_least(s, 1); }, 60s);
+  // A stopped worker holds its shards; the step is reported late (naming it) well before
+  // its DDS lease (1 s) ends.
+  c.worker("w1").signal(SIGSTOP);
+  const JobStatusMsg st = c.wait_job(
+      job, [](const JobStatusMsg& s) { return !s.message.empty(); }, 20s);
+  c.worker("w1").signal(SIGCONT);
+  EXPECT_NE(st.message.find("late"), std::string::npos) << st.message;
+  EXPECT_NE(st.message.find("waiting for w1"), std::string::npos) << st.message;
+  EXPECT_EQ(st.waiting_for, "w1");
+  EXPECT_NE(c.log("coordinator").find("waiting for w1"), std::string::npos);
+  c.cli({"cancel", job});
+}
+
+TEST(Cluster, SigtermExitsCleanly) {
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  std::this_thread::sleep_for(1500ms);
+  c.worker("w1").signal(SIGTERM);
+  c.coordinator().signal(SIGTERM);
+  EXPECT_EQ(c.worker("w1").wait(5s), 0);
+  EXPECT_EQ(c.coordinator().wait(5s), 0);
+  EXPECT_NE(c.log("coordinator").find("stopping (signal 15)"), std::string::npos);
+  EXPECT_NE(c.log("w1").find("stopping (signal 15)"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace laof::service::testing

@@ -1,0 +1,74 @@
+#include "service/journal.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+
+namespace laof::service {
+namespace {
+
+TEST(Journal, ReplayFollowsRecordsInOrder) {
+  const JournalState st = replay_journal(
+      "submitted 3 1700000000000 req-1\n"
+      "state queued\n"
+      "state running\n"
+      "task train_shard 0 w1\n"
+      "task train_shard 1 w2\n"
+      "checkpoint 5 ckpt-5.safetensors\n"
+      "checkpoint 10 ckpt-10.safetensors\n"
+      "state failed worker w1: out of memory\n");
+  EXPECT_EQ(st.seq, 3);
+  EXPECT_EQ(st.request_id, "req-1");
+  EXPECT_EQ(st.state, "failed");
+  EXPECT_EQ(st.message, "worker w1: out of memory");
+  EXPECT_EQ(st.tasks_done.size(), 2u);
+  EXPECT_TRUE(st.tasks_done.count({"train_shard", 1}));
+  EXPECT_EQ(st.checkpoint_step, 10);
+  EXPECT_EQ(st.checkpoint_file, "ckpt-10.safetensors");
+  EXPECT_FALSE(st.has_result);
+  EXPECT_TRUE(st.skipped.empty());
+}
+
+TEST(Journal, TornAndUnknownRecordsAreSkipped) {
+  const JournalState st = replay_journal(
+      "submitted 1 5 r\nstate running\ncheckpoint 5 ckpt-5.safetensors\nbogus record\n"
+      "checkpoint x y\nresult 20 0.5 " +
+      std::string(64, 'a') + " final.safetensors\ncheckpoint 10 ckpt-1");
+  EXPECT_EQ(st.state, "running");
+  EXPECT_EQ(st.checkpoint_step, 5);  // the torn "checkpoint 10" is not trusted
+  EXPECT_TRUE(st.has_result);
+  EXPECT_EQ(st.result_steps, 20);
+  EXPECT_FLOAT_EQ(st.result_loss, 0.5f);
+  ASSERT_EQ(st.skipped.size(), 3u);
+  EXPECT_EQ(st.skipped[0], "bogus record");
+  EXPECT_EQ(st.skipped[2], "checkpoint 10 ckpt-1");
+}
+
+TEST(Journal, AppendsSurviveReopenAndAtomicWritesReplace) {
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / ("laof-journal-" + std::to_string(getpid())))
+          .string();
+  make_dirs(dir);
+  {
+    Journal j(dir + "/journal.log");
+    j.append("submitted 1 2 r");
+    j.append("state running");
+  }
+  {
+    Journal j(dir + "/journal.log");
+    j.append("checkpoint 4 ckpt-4.safetensors");
+    EXPECT_THROW(j.append("two\nlines"), std::invalid_argument);
+  }
+  const JournalState st = replay_journal_file(dir + "/journal.log");
+  EXPECT_EQ(st.state, "running");
+  EXPECT_EQ(st.checkpoint_step, 4);
+  write_file_atomic(dir + "/x.txt", "one");
+  write_file_atomic(dir + "/x.txt", "two");
+  EXPECT_EQ(read_file(dir + "/x.txt"), "two");
+  EXPECT_FALSE(std::filesystem::exists(dir + "/x.txt.tmp"));
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace laof::service

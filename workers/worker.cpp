@@ -1,0 +1,245 @@
+#include "worker.h"
+
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <exception>
+
+namespace laof::service {
+namespace {
+using Clock = std::chrono::steady_clock;
+int64_t steady_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch())
+      .count();
+}
+std::string hostname() {
+  char buf[256] = {0};
+  if (gethostname(buf, sizeof buf - 1) != 0) return "?";
+  return buf;
+}
+}  // namespace
+
+Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
+    : args_(args),
+      opt_(std::move(opt)),
+      participant_(args.dds),
+      topics_(participant_),
+      pub_(make_publisher(participant_, args.ns)),
+      coord_pub_(make_publisher(participant_, coord_partition(args.ns))),
+      own_sub_(make_subscriber(participant_, worker_partition(args.ns, opt_.id))),
+      status_writer_(make_writer(pub_.get(), topics_.worker_status, Profile::kState)),
+      result_writer_(make_writer(coord_pub_.get(), topics_.shard_result, Profile::kBulk)),
+      log_writer_(make_writer(pub_.get(), topics_.log, Profile::kLog)),
+      assign_reader_(make_reader(own_sub_.get(), topics_.assign, Profile::kCommand)),
+      params_reader_(make_reader(own_sub_.get(), topics_.params, Profile::kBulk)),
+      ws_(participant_) {
+  ws_.attach_reader(assign_reader_.get());
+  ws_.attach_reader(params_reader_.get());
+  status_.worker_id = opt_.id;
+  status_.host = hostname();
+  status_.pid = static_cast<int32_t>(getpid());
+  status_.threads = opt_.threads;
+  status_.state = "idle";
+  heartbeat_ = std::thread([this] { heartbeat_loop(); });
+}
+
+Worker::~Worker() {
+  stop_heartbeat_ = true;
+  heartbeat_.join();
+  try {
+    set_state("stopping", "");
+    dispose_worker(status_writer_, opt_.id);
+  } catch (const std::exception&) {
+  }
+}
+
+void Worker::heartbeat_loop() {
+  while (!stop_heartbeat_) {
+    try {
+      std::lock_guard<std::mutex> lock(status_mu_);
+      status_.updated_ms = now_ms();
+      write_msg(status_writer_, status_);
+    } catch (const std::exception& e) {
+      spdlog::warn("heartbeat: {}", e.what());
+    }
+    for (int i = 0; i < 10 && !stop_heartbeat_; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+}
+
+void Worker::set_state(const std::string& state, const std::string& job) {
+  std::lock_guard<std::mutex> lock(status_mu_);
+  status_.state = state;
+  status_.job_id = job;
+  status_.updated_ms = now_ms();
+  write_msg(status_writer_, status_);
+}
+
+void Worker::log(const std::string& job, int level, const std::string& text) {
+  spdlog::log(static_cast<spdlog::level::level_enum>(level), "job {}: {}", job, text);
+  try {
+    write_msg(log_writer_, LogMsg{job, opt_.id, now_ms(), level, text});
+  } catch (const std::exception&) {
+  }
+}
+
+void Worker::on_params(const ChunkView& c) {
+  if (auto e = check_id(c.job_id, "job id"); !e.empty() || c.worker_id != opt_.id) return;
+  if (c.total_floats == 0 || c.total_floats > kMaxTensorFloats) return;
+  if (auto e = validate(c, c.total_floats); !e.empty()) {
+    spdlog::warn("parameter chunk dropped: {}", e);
+    return;
+  }
+  // Drop older steps of the same job: only the newest parameters are ever needed.
+  for (auto it = incoming_.begin(); it != incoming_.end();) {
+    if (std::get<0>(it->first) == c.job_id && std::get<1>(it->first) < c.step)
+      it = incoming_.erase(it);
+    else
+      ++it;
+  }
+  const auto key = std::make_tuple(c.job_id, c.step, c.attempt);
+  auto it = incoming_.find(key);
+  if (it == incoming_.end()) {
+    if (incoming_.size() >= 8) incoming_.erase(incoming_.begin());
+    it = incoming_.emplace(key, Incoming{TensorAssembly(c.total_floats), Clock::now(), 0}).first;
+  }
+  if (it->second.tensor.total() != c.total_floats) return;
+  it->second.tensor.add(c);
+  if (it->second.tensor.complete() && it->second.complete_ns == 0)
+    it->second.complete_ns = steady_ns();
+}
+
+void Worker::run(const StopSignals& stop) {
+  spdlog::info("worker {} up: {} threads, domain {}, partition '{}'", opt_.id, opt_.threads,
+               participant_.domain(), args_.ns);
+  while (!stop.stopping()) {
+    ws_.wait(std::chrono::milliseconds(200));
+    if (stop.stopping()) break;
+    try {
+      drain<laof_wire_TensorChunk>(params_reader_.get(),
+                                   [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
+                                     if (i.valid_data) on_params(from_wire(s));
+                                   });
+      drain<laof_wire_Assign>(
+          assign_reader_.get(), [&](const laof_wire_Assign& s, const dds_sample_info_t& i) {
+            if (!i.valid_data) return;
+            AssignMsg a = from_wire(s);
+            if (auto e = validate(a); !e.empty() || a.worker_id != opt_.id) {
+              spdlog::warn("assignment dropped: {}", e.empty() ? "not for this worker" : e);
+              return;
+            }
+            pending_.push_back({std::move(a), Clock::now()});
+          });
+    } catch (const DdsError& e) {
+      spdlog::error("DDS error: {}", e.what());
+      continue;
+    }
+    // Run the oldest assignment whose parameters are complete; drop superseded ones.
+    while (!pending_.empty()) {
+      Pending& p = pending_.front();
+      bool superseded = false;
+      for (const Pending& q : pending_)
+        if (q.assign.job_id == p.assign.job_id && q.assign.step > p.assign.step) superseded = true;
+      auto it = incoming_.find(std::make_tuple(p.assign.job_id, p.assign.step, p.assign.attempt));
+      if (superseded || Clock::now() - p.received > std::chrono::seconds(60)) {
+        if (!superseded)
+          log(p.assign.job_id, SPDLOG_LEVEL_WARN, "parameters never arrived; assignment dropped");
+        pending_.pop_front();
+        continue;
+      }
+      if (it == incoming_.end() || !it->second.tensor.complete()) break;
+      AssignMsg a = std::move(p.assign);
+      pending_.pop_front();
+      std::vector<float> tensor = std::move(it->second.tensor.data());
+      const int64_t ready_ns = it->second.complete_ns;
+      incoming_.erase(it);
+      execute(a, tensor, ready_ns);
+      if (stop.stopping()) break;
+    }
+  }
+  spdlog::info("worker {} stopping (signal {})", opt_.id, stop.signal());
+}
+
+void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns) {
+  set_state("busy", a.job_id);
+  auto report_all = [&](const std::string& error) {
+    for (int64_t t : a.tasks) {
+      TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, t, {}, error};
+      write_tensor(result_writer_, h, {});
+    }
+  };
+  try {
+    if (a.kind != "train_shard") throw std::invalid_argument("unknown task kind '" + a.kind + "'");
+    if (cached_job_ != a.job_id || cached_spec_ != a.spec_text) {
+      cached_run_.reset();
+      cached_run_ = std::make_unique<TrainingRun>(training_setup(parse_spec(a.spec_text)));
+      cached_job_ = a.job_id;
+      cached_spec_ = a.spec_text;
+    }
+    TrainingRun& run = *cached_run_;
+    const nn::ParamStore& store = run.model.store();
+    const auto np = static_cast<uint64_t>(store.params.total());
+    const auto nb = static_cast<uint64_t>(store.buffers.total());
+    if (a.param_floats != np || a.buffer_floats != nb || tensor.size() != np + nb)
+      throw std::runtime_error("parameter sizes " + std::to_string(a.param_floats) + "+" +
+                               std::to_string(a.buffer_floats) + " do not match the model's " +
+                               std::to_string(np) + "+" + std::to_string(nb));
+    run.trainer.params().assign(tensor.begin(), tensor.begin() + static_cast<std::ptrdiff_t>(np));
+    run.trainer.buffers().assign(tensor.begin() + static_cast<std::ptrdiff_t>(np), tensor.end());
+    const int n_shards = run.setup.train.micro_shards;
+    for (int64_t t : a.tasks)
+      if (t / n_shards != a.step)
+        throw std::invalid_argument("task " + std::to_string(t) + " is not in step " +
+                                    std::to_string(a.step));
+    // Up to `threads` tasks at once, one thread each; each result is sent as soon as it is in.
+    std::atomic<size_t> next{0};
+    std::mutex err_mu;
+    std::string first_error;
+    auto loop = [&] {
+      nn::ShardBuffers out;
+      for (size_t i = next++; i < a.tasks.size(); i = next++) {
+        const int64_t t = a.tasks[i];
+        TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, t, {}, ""};
+        try {
+          const auto t0 = Clock::now();
+          out.reset(store, methods::kNumMetrics);
+          run.trainer.shard_gradient(a.step, static_cast<int>(t % n_shards), out);
+          h.metrics = out.metrics;
+          h.metrics.push_back(static_cast<double>(params_ready_ns));
+          h.metrics.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+          write_tensor(
+              result_writer_, h,
+              {{out.grads.data(), out.grads.size()}, {out.stats.data(), out.stats.size()}});
+        } catch (const std::exception& e) {
+          h.error = e.what();
+          try {
+            write_tensor(result_writer_, h, {});
+          } catch (const std::exception&) {
+          }
+          std::lock_guard<std::mutex> lock(err_mu);
+          if (first_error.empty()) first_error = e.what();
+        }
+      }
+    };
+    const int n_threads =
+        std::max(1, std::min<int>(opt_.threads, static_cast<int>(a.tasks.size())));
+    std::vector<std::thread> pool;
+    for (int i = 1; i < n_threads; ++i) pool.emplace_back(loop);
+    loop();
+    for (auto& th : pool) th.join();
+    if (!first_error.empty()) log(a.job_id, SPDLOG_LEVEL_ERROR, "task failed: " + first_error);
+    {
+      std::lock_guard<std::mutex> lock(status_mu_);
+      status_.tasks_done += static_cast<int64_t>(a.tasks.size());
+    }
+  } catch (const std::exception& e) {
+    log(a.job_id, SPDLOG_LEVEL_ERROR, std::string("assignment failed: ") + e.what());
+    try {
+      report_all(e.what());
+    } catch (const std::exception&) {
+    }
+  }
+  set_state("idle", "");
+}
+
+}  // namespace laof::service

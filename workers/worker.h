@@ -1,0 +1,73 @@
+#pragma once
+// The worker: announces itself (laof_worker_status: id, host, pid, threads; a heartbeat every
+// second from its own thread), takes assignments and parameters from its own partition, runs
+// the tasks with the compute library -- up to `threads` tasks side by side, one thread each --
+// and returns each task's result in chunks. Stateless apart from a cache of built models, so
+// workers can join and leave between steps.
+//
+// Task kinds: "train_shard" (Trainer::shard_gradient of (step, shard)). Dataset and flow task
+// kinds are added in run_task() when compute/data and compute/flow exist.
+#include <atomic>
+#include <chrono>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "service/job_spec.h"
+#include "service/signals.h"
+#include "service/topics.h"
+#include "service/wire.h"
+
+namespace laof::service {
+
+struct WorkerOptions {
+  std::string id;
+  int threads = 1;
+};
+
+class Worker {
+ public:
+  Worker(const ServiceArgs& args, WorkerOptions opt);
+  ~Worker();
+  void run(const StopSignals& stop);
+  Waitset& waitset() { return ws_; }
+
+ private:
+  struct Pending {
+    AssignMsg assign;
+    std::chrono::steady_clock::time_point received;
+  };
+  void heartbeat_loop();
+  void set_state(const std::string& state, const std::string& job);
+  void on_params(const ChunkView& c);
+  void execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
+  void log(const std::string& job, int level, const std::string& text);
+
+  ServiceArgs args_;
+  WorkerOptions opt_;
+  Participant participant_;
+  Topics topics_;
+  Entity pub_, coord_pub_, own_sub_;
+  Entity status_writer_, result_writer_, log_writer_;
+  Entity assign_reader_, params_reader_;
+  Waitset ws_;
+  std::deque<Pending> pending_;
+  // Parameters being received, by (job, step, attempt).
+  struct Incoming {
+    TensorAssembly tensor;
+    std::chrono::steady_clock::time_point first;
+    int64_t complete_ns = 0;
+  };
+  std::map<std::tuple<std::string, int64_t, int64_t>, Incoming> incoming_;
+  std::string cached_job_, cached_spec_;
+  std::unique_ptr<TrainingRun> cached_run_;
+  std::mutex status_mu_;
+  WorkerStatusMsg status_;
+  std::atomic<bool> stop_heartbeat_{false};
+  std::thread heartbeat_;
+};
+
+}  // namespace laof::service
