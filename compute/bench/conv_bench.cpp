@@ -21,15 +21,13 @@ double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  const std::size_t m = v.size() / 2;
-  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
-}
+struct Timing {
+  double median, best;  // seconds
+};
 
-// Median wall time of `reps` calls of f after one warm-up call.
+// Median and best (minimum) steady_clock time of `reps` calls of f after one warm-up call.
 template <class F>
-double median_seconds(int reps, F&& f) {
+Timing time_calls(int reps, F&& f) {
   f();
   std::vector<double> t;
   for (int r = 0; r < reps; ++r) {
@@ -37,7 +35,9 @@ double median_seconds(int reps, F&& f) {
     f();
     t.push_back(seconds_since(t0));
   }
-  return median(t);
+  std::sort(t.begin(), t.end());
+  const std::size_t m = t.size() / 2;
+  return Timing{t.size() % 2 ? t[m] : 0.5 * (t[m - 1] + t[m]), t.front()};
 }
 
 std::vector<float> random_vec(std::size_t n, std::mt19937& rng) {
@@ -49,46 +49,56 @@ std::vector<float> random_vec(std::size_t n, std::mt19937& rng) {
 
 struct Gemm {
   Eigen::MatrixXf a, b, c;
-  explicit Gemm(int n) : a(Eigen::MatrixXf::Random(n, n)), b(Eigen::MatrixXf::Random(n, n)), c(n, n) {}
+  explicit Gemm(int n)
+      : a(Eigen::MatrixXf::Random(n, n)), b(Eigen::MatrixXf::Random(n, n)), c(n, n) {}
   void run() { c.noalias() = a * b; }
 };
 
-void print_sgemm(std::ostream& out, int n, int threads, double gflops) {
-  char buf[160];
+struct Rate {
+  double median, best;  // GFLOP/s from the median and from the best time
+};
+
+Rate rate(double flops, Timing t) {
+  return Rate{flops / t.median * 1e-9, flops / t.best * 1e-9};
+}
+
+void print_sgemm(std::ostream& out, int n, int threads, Rate r) {
+  char buf[200];
   std::snprintf(buf, sizeof buf,
-                "{\"figure\":\"sgemm\",\"n\":%d,\"threads\":%d,\"stat\":\"median\",\"gflops\":%.1f}",
-                n, threads, gflops);
+                "{\"figure\":\"sgemm\",\"n\":%d,\"threads\":%d,\"stat\":\"median\","
+                "\"gflops\":%.1f,\"gflops_best\":%.1f}",
+                n, threads, r.median, r.best);
   out << buf << std::endl;
 }
 
-double sgemm_gflops(int n, int reps) {
+Rate sgemm_gflops(int n, int reps) {
   Gemm g(n);
-  const double t = median_seconds(reps, [&] { g.run(); });
-  return 2.0 * n * n * n / t * 1e-9;
+  return rate(2.0 * n * n * n, time_calls(reps, [&] { g.run(); }));
 }
 
 // Two independent GEMMs on two threads at once; aggregate rate of the pair.
-double sgemm2_gflops(int n, int reps) {
+Rate sgemm2_gflops(int n, int reps) {
   Gemm g0(n), g1(n);
-  const double t = median_seconds(reps, [&] {
+  const Timing t = time_calls(reps, [&] {
     std::thread th([&] { g1.run(); });
     g0.run();
     th.join();
   });
-  return 2.0 * 2.0 * n * n * n / t * 1e-9;
+  return rate(2.0 * 2.0 * n * n * n, t);
 }
 
 struct Shape {
   const char* name;
   int n, c_in, h, w, c_out, k, stride, pad;
-  int c_img;  // >= 0: broadcast kernel with c_img image channels (rest latent)
+  int c_img;       // >= 0: broadcast kernel with c_img image channels (rest latent)
   bool transpose;  // conv_transpose2x2 (k/stride/pad ignored)
   bool extra;
 };
 
-void bench_shape(std::ostream& out, const Shape& s, int reps, double sgemm1) {
+void bench_shape(std::ostream& out, const Shape& s, int reps, Rate sgemm1) {
   std::mt19937 rng(42);
-  double flops = 0.0, tf = 0.0, tb = 0.0;
+  double flops = 0.0;
+  Timing tf{}, tb{};
   if (s.transpose) {
     const std::size_t xs = static_cast<std::size_t>(s.n) * s.c_in * s.h * s.w;
     const std::size_t ws = static_cast<std::size_t>(s.c_in) * s.c_out * 4;
@@ -97,11 +107,11 @@ void bench_shape(std::ostream& out, const Shape& s, int reps, double sgemm1) {
     const auto dy = random_vec(ys, rng);
     std::vector<float> y(ys), dx(xs), dw(ws), db(static_cast<std::size_t>(s.c_out));
     flops = 2.0 * s.n * s.c_in * s.c_out * 4.0 * s.h * s.w;
-    tf = median_seconds(reps, [&] {
+    tf = time_calls(reps, [&] {
       nn::kernels::conv_transpose2x2_forward(s.n, s.c_in, s.h, s.w, s.c_out, x.data(), w.data(),
                                              b.data(), y.data());
     });
-    tb = median_seconds(reps, [&] {
+    tb = time_calls(reps, [&] {
       nn::kernels::conv_transpose2x2_backward(s.n, s.c_in, s.h, s.w, s.c_out, x.data(), w.data(),
                                               dy.data(), dx.data(), dw.data(), db.data());
     });
@@ -116,46 +126,61 @@ void bench_shape(std::ostream& out, const Shape& s, int reps, double sgemm1) {
     const auto z = random_vec(static_cast<std::size_t>(s.n) * cz, rng);
     const auto w = random_vec(ws, rng), b = random_vec(s.c_out, rng);
     const auto dy = random_vec(ys, rng);
-    std::vector<float> y(ys), dx(x.size()), dz(z.size()), dw(ws), db(static_cast<std::size_t>(s.c_out));
+    std::vector<float> y(ys), dx(x.size()), dz(z.size()), dw(ws),
+        db(static_cast<std::size_t>(s.c_out));
     flops = 2.0 * s.n * s.c_out * g.out_h() * g.out_w() * s.c_in * s.k * s.k;
     if (s.c_img >= 0) {
-      tf = median_seconds(reps, [&] {
+      tf = time_calls(reps, [&] {
         nn::kernels::conv2d_broadcast_forward(g, cx, x.data(), z.data(), w.data(), b.data(),
                                               y.data());
       });
-      tb = median_seconds(reps, [&] {
+      tb = time_calls(reps, [&] {
         nn::kernels::conv2d_broadcast_backward(g, cx, x.data(), z.data(), w.data(), dy.data(),
                                                dx.data(), dz.data(), dw.data(), db.data());
       });
     } else {
-      tf = median_seconds(reps, [&] {
-        nn::kernels::conv2d_forward(g, x.data(), w.data(), b.data(), y.data());
-      });
-      tb = median_seconds(reps, [&] {
+      tf = time_calls(
+          reps, [&] { nn::kernels::conv2d_forward(g, x.data(), w.data(), b.data(), y.data()); });
+      tb = time_calls(reps, [&] {
         nn::kernels::conv2d_backward(g, x.data(), w.data(), dy.data(), dx.data(), dw.data(),
                                      db.data());
       });
     }
   }
-  const double gf = flops / tf * 1e-9, gb = 2.0 * flops / tb * 1e-9;
-  const double gfb = 3.0 * flops / (tf + tb) * 1e-9;
-  char buf[512];
+  const double gf = flops / tf.median * 1e-9, gb = 2.0 * flops / tb.median * 1e-9;
+  const double gfb = 3.0 * flops / (tf.median + tb.median) * 1e-9;
+  const double gfb_best = 3.0 * flops / (tf.best + tb.best) * 1e-9;
+  char buf[640];
   std::snprintf(buf, sizeof buf,
                 "{\"figure\":\"%s\",\"shape\":\"%s\",\"batch\":%d,\"k\":%d,\"stride\":%d,"
                 "\"pad\":%d,\"stat\":\"median\",\"ms_fwd\":%.3f,\"ms_bwd\":%.3f,"
                 "\"gflops_fwd\":%.1f,\"gflops_bwd\":%.1f,\"gflops_fwdbwd\":%.1f,"
-                "\"ratio_to_sgemm\":%.3f,\"effective\":%s%s}",
+                "\"ratio_to_sgemm\":%.3f,\"gflops_fwdbwd_best\":%.1f,\"ratio_to_sgemm_best\":%.3f,"
+                "\"effective\":%s%s}",
                 s.transpose ? "conv_transpose2x2" : "conv", s.name, s.n, s.transpose ? 2 : s.k,
-                s.transpose ? 2 : s.stride, s.transpose ? 0 : s.pad, tf * 1e3, tb * 1e3, gf, gb,
-                gfb, gfb / sgemm1, s.c_img >= 0 ? "true" : "false",
-                s.extra ? ",\"extra\":true" : "");
+                s.transpose ? 2 : s.stride, s.transpose ? 0 : s.pad, tf.median * 1e3,
+                tb.median * 1e3, gf, gb, gfb, gfb / sgemm1.median, gfb_best, gfb_best / sgemm1.best,
+                s.c_img >= 0 ? "true" : "false", s.extra ? ",\"extra\":true" : "");
   out << buf << std::endl;
 }
 
 }  // namespace
 
 void run_conv_bench(std::ostream& out, bool quick) {
-  const double s1 = sgemm_gflops(1024, quick ? 5 : 11);
+  // The machine may be shared: record its load, and report best-of-N figures next to the
+  // medians (contention only ever slows a run down).
+  double load[3] = {-1.0, -1.0, -1.0};
+  if (std::FILE* f = std::fopen("/proc/loadavg", "r")) {
+    if (std::fscanf(f, "%lf %lf %lf", &load[0], &load[1], &load[2]) != 3) load[0] = -1.0;
+    std::fclose(f);
+  }
+  char info[200];
+  std::snprintf(info, sizeof info,
+                "{\"figure\":\"info\",\"hardware_threads\":%u,\"loadavg_1min\":%.2f,"
+                "\"quick\":%s}",
+                std::thread::hardware_concurrency(), load[0], quick ? "true" : "false");
+  out << info << std::endl;
+  const Rate s1 = sgemm_gflops(1024, quick ? 5 : 11);
   print_sgemm(out, 1024, 1, s1);
   print_sgemm(out, 2048, 1, sgemm_gflops(2048, quick ? 2 : 5));
   print_sgemm(out, 1024, 2, sgemm2_gflops(1024, quick ? 5 : 11));

@@ -18,8 +18,12 @@ namespace {
 using Vec = std::vector<float>;
 using DVec = std::vector<double>;
 
-long xsize(const Conv2dGeom& g) { return static_cast<long>(g.n) * g.c_in * g.h * g.w; }
-long wsize(const Conv2dGeom& g) { return static_cast<long>(g.c_out) * g.c_in * g.k * g.k; }
+long xsize(const Conv2dGeom& g) {
+  return static_cast<long>(g.n) * g.c_in * g.h * g.w;
+}
+long wsize(const Conv2dGeom& g) {
+  return static_cast<long>(g.c_out) * g.c_in * g.k * g.k;
+}
 long ysize(const Conv2dGeom& g) {
   return static_cast<long>(g.n) * g.c_out * g.out_h() * g.out_w();
 }
@@ -38,7 +42,9 @@ std::vector<T> absv(const std::vector<T>& v) {
   return r;
 }
 
-DVec to_d(const Vec& v) { return DVec(v.begin(), v.end()); }
+DVec to_d(const Vec& v) {
+  return DVec(v.begin(), v.end());
+}
 
 // ----- naive references (double accumulation) ------------------------------------------------
 
@@ -64,7 +70,8 @@ void for_each_tap(const Conv2dGeom& g, F f) {
               int jhi = OW;
               while (jhi > jlo && (jhi - 1) * g.stride + v - g.pad >= g.w) --jhi;
               const long xoff = xrow + v - g.pad;
-              for (int j = jlo; j < jhi; ++j) f(yrow + j, xoff + static_cast<long>(j) * g.stride, wi);
+              for (int j = jlo; j < jhi; ++j)
+                f(yrow + j, xoff + static_cast<long>(j) * g.stride, wi);
             }
           }
         }
@@ -186,10 +193,22 @@ TEST(ConvKernels, EdgeGeometries) {
   std::mt19937 rng(99);
   // 1x1 (flat path, aligned and ragged pixel counts), pad > k-1, tiny images, wide rows.
   const Conv2dGeom gs[] = {
-      {2, 5, 8, 8, 7, 1, 1, 0},    {2, 5, 9, 7, 7, 1, 1, 0},   {1, 3, 16, 16, 4, 1, 1, 1},
-      {2, 3, 5, 5, 2, 3, 1, 2},    {1, 2, 1, 1, 3, 3, 1, 1},   {1, 4, 2, 2, 5, 2, 2, 0},
-      {1, 3, 4, 70, 13, 3, 1, 1},  {3, 2, 6, 33, 25, 3, 1, 0}, {1, 1, 3, 16, 1, 2, 1, 1},
-      {2, 17, 5, 48, 11, 3, 2, 1}, {1, 6, 3, 31, 9, 3, 1, 2},
+      {2, 5, 8, 8, 7, 1, 1, 0},
+      {2, 5, 9, 7, 7, 1, 1, 0},
+      {1, 3, 16, 16, 4, 1, 1, 1},
+      {2, 3, 5, 5, 2, 3, 1, 2},
+      {1, 2, 1, 1, 3, 3, 1, 1},
+      {1, 4, 2, 2, 5, 2, 2, 0},
+      {1, 3, 4, 70, 13, 3, 1, 1},
+      {3, 2, 6, 33, 25, 3, 1, 0},
+      {1, 1, 3, 16, 1, 2, 1, 1},
+      {2, 17, 5, 48, 11, 3, 2, 1},
+      {1, 6, 3, 31, 9, 3, 1, 2},
+      // im2col panels over several batches with a smaller last one (16-aligned and ragged
+      // pixel counts), and a weight gradient with 5 lane vectors (split 3 + 2).
+      {4, 64, 8, 8, 16, 3, 1, 1},
+      {7, 256, 10, 10, 8, 3, 2, 1},
+      {2, 16, 16, 16, 80, 3, 1, 1},
   };
   for (const Conv2dGeom& g : gs) check_conv(g, rng);
 }
@@ -197,10 +216,10 @@ TEST(ConvKernels, EdgeGeometries) {
 TEST(ConvKernels, RealShapesMatchNaive) {
   std::mt19937 rng(7);
   const Conv2dGeom gs[] = {
-      {1, 6, 64, 64, 64, 3, 1, 1},   {1, 64, 32, 32, 64, 3, 1, 1},  {1, 128, 16, 16, 128, 3, 1, 1},
-      {2, 128, 8, 8, 128, 3, 1, 1},  {1, 24, 64, 64, 12, 3, 1, 1},  {1, 12, 64, 64, 24, 3, 1, 1},
-      {2, 8, 64, 64, 4, 3, 1, 1},    {2, 48, 32, 32, 24, 3, 1, 1},  {2, 24, 64, 64, 48, 2, 2, 0},
-      {2, 384, 2, 2, 768, 2, 2, 0},  {3, 64, 8, 8, 32, 1, 1, 0},    {1, 27, 64, 64, 24, 3, 1, 1},
+      {1, 6, 64, 64, 64, 3, 1, 1},  {1, 64, 32, 32, 64, 3, 1, 1}, {1, 128, 16, 16, 128, 3, 1, 1},
+      {2, 128, 8, 8, 128, 3, 1, 1}, {1, 24, 64, 64, 12, 3, 1, 1}, {1, 12, 64, 64, 24, 3, 1, 1},
+      {2, 8, 64, 64, 4, 3, 1, 1},   {2, 48, 32, 32, 24, 3, 1, 1}, {2, 24, 64, 64, 48, 2, 2, 0},
+      {2, 384, 2, 2, 768, 2, 2, 0}, {3, 64, 8, 8, 32, 1, 1, 0},   {1, 27, 64, 64, 24, 3, 1, 1},
   };
   for (const Conv2dGeom& g : gs) check_conv(g, rng, 4e-6);
 }
@@ -230,8 +249,8 @@ TEST(ConvKernels, NullGradientsAreSkipped) {
 // Bitwise reproducibility: repeated calls, and a call from another thread.
 TEST(ConvKernels, Deterministic) {
   std::mt19937 rng(11);
-  const Conv2dGeom gs[] = {{3, 16, 32, 32, 24, 3, 1, 1}, {4, 32, 8, 8, 32, 3, 1, 1},
-                           {2, 8, 17, 17, 6, 3, 2, 1}};
+  const Conv2dGeom gs[] = {
+      {3, 16, 32, 32, 24, 3, 1, 1}, {4, 32, 8, 8, 32, 3, 1, 1}, {2, 8, 17, 17, 6, 3, 2, 1}};
   for (const Conv2dGeom& g : gs) {
     const Vec x = random_vec(xsize(g), rng), w = random_vec(wsize(g), rng);
     const Vec b = random_vec(g.c_out, rng), dy = random_vec(ysize(g), rng);
@@ -263,11 +282,48 @@ TEST(ConvKernels, Deterministic) {
   }
 }
 
+// Two threads running different kernels at the same time on their own buffers (per-thread
+// scratch, no shared mutable state): each result equals the single-threaded one bitwise.
+TEST(ConvKernels, ConcurrentCallsMatchSequential) {
+  std::mt19937 rng(13);
+  const Conv2dGeom ga{3, 8, 24, 24, 12, 3, 1, 1}, gb{4, 16, 8, 8, 24, 3, 1, 1};
+  struct Job {
+    Conv2dGeom g;
+    Vec x, w, dy;
+  };
+  Job jobs[2] = {
+      {ga, random_vec(xsize(ga), rng), random_vec(wsize(ga), rng), random_vec(ysize(ga), rng)},
+      {gb, random_vec(xsize(gb), rng), random_vec(wsize(gb), rng), random_vec(ysize(gb), rng)}};
+  auto run = [](const Job& j, int reps) {
+    Vec out;
+    for (int r = 0; r < reps; ++r) {
+      Vec y(static_cast<std::size_t>(ysize(j.g))), dx(static_cast<std::size_t>(xsize(j.g)), 0.0f);
+      Vec dw(static_cast<std::size_t>(wsize(j.g)), 0.0f);
+      conv2d_forward(j.g, j.x.data(), j.w.data(), nullptr, y.data());
+      conv2d_backward(j.g, j.x.data(), j.w.data(), j.dy.data(), dx.data(), dw.data(), nullptr);
+      out = y;
+      out.insert(out.end(), dx.begin(), dx.end());
+      out.insert(out.end(), dw.begin(), dw.end());
+    }
+    return out;
+  };
+  const Vec ref0 = run(jobs[0], 1), ref1 = run(jobs[1], 1);
+  Vec got0, got1;
+  std::thread t0([&] { got0 = run(jobs[0], 20); });
+  std::thread t1([&] { got1 = run(jobs[1], 20); });
+  t0.join();
+  t1.join();
+  ASSERT_EQ(ref0.size(), got0.size());
+  ASSERT_EQ(ref1.size(), got1.size());
+  EXPECT_EQ(0, std::memcmp(ref0.data(), got0.data(), ref0.size() * sizeof(float)));
+  EXPECT_EQ(0, std::memcmp(ref1.data(), got1.data(), ref1.size() * sizeof(float)));
+}
+
 // Ties the reference itself to the math: central differences of L = sum(r * conv(x, w, b)).
 TEST(ConvKernels, ReferenceGradientsMatchFiniteDifferences) {
   std::mt19937 rng(3);
-  const Conv2dGeom gs[] = {{2, 3, 5, 6, 2, 3, 1, 1}, {1, 2, 7, 7, 3, 3, 2, 1},
-                           {1, 2, 4, 4, 2, 2, 2, 0}};
+  const Conv2dGeom gs[] = {
+      {2, 3, 5, 6, 2, 3, 1, 1}, {1, 2, 7, 7, 3, 3, 2, 1}, {1, 2, 4, 4, 2, 2, 2, 0}};
   for (const Conv2dGeom& g : gs) {
     SCOPED_TRACE(geom_str(g));
     DVec x = to_d(random_vec(xsize(g), rng)), w = to_d(random_vec(wsize(g), rng));
@@ -302,7 +358,7 @@ struct TGeom {
   int n, c_in, h, w, c_out;
 };
 
-// y[n,o,2i+a,2j+b] = bias[o] + sum_c x[n,c,i,j] * wt[c,o,a,b]; mode 0 = y, 1 = dx, 2 = dw.
+// y[n,o,2i+a,2j+b] = bias[o] + sum_c x[n,c,i,j] * wt[c,o,a,b], and its gradients for dy.
 void ref_transpose(const TGeom& t, const DVec& x, const DVec& wt, const DVec* b, const DVec& dy,
                    DVec& y, DVec& dx, DVec& dw, DVec& db) {
   const int H = 2 * t.h, W = 2 * t.w;
@@ -333,8 +389,10 @@ void ref_transpose(const TGeom& t, const DVec& x, const DVec& wt, const DVec* b,
 
 TEST(ConvTranspose2x2, MatchesNaive) {
   std::mt19937 rng(21);
-  std::vector<TGeom> gs = {{2, 3, 5, 7, 4}, {1, 1, 1, 1, 1}, {3, 16, 8, 8, 8},
-                           {2, 48, 16, 16, 24}, {4, 96, 2, 2, 48}, {1, 24, 32, 32, 12}};
+  // Eigen path (h*w % 16 != 0) and register-tile path (single / multiple / ragged batches).
+  std::vector<TGeom> gs = {{2, 3, 5, 7, 4},     {1, 1, 1, 1, 1},   {3, 16, 8, 8, 8},
+                           {2, 48, 16, 16, 24}, {4, 96, 2, 2, 48}, {1, 24, 32, 32, 12},
+                           {10, 8, 8, 8, 4},    {3, 20, 4, 4, 40}, {2, 5, 8, 2, 3}};
   for (int it = 0; it < 20; ++it) {
     auto uni = [&](int lo, int hi) { return std::uniform_int_distribution<int>(lo, hi)(rng); };
     gs.push_back({uni(1, 3), uni(1, 12), uni(1, 9), uni(1, 9), uni(1, 12)});
@@ -484,12 +542,17 @@ TEST(ConvBroadcast, MatchesDenseConvOnConcat) {
     bool naive = true;
   };
   std::vector<Case> cases = {
-      {{2, 3 + 16, 20, 20, 6, 3, 1, 1}, 3}, {{2, 16, 20, 20, 6, 3, 1, 1}, 0},
-      {{2, 5 + 4, 9, 11, 3, 1, 1, 0}, 5},  {{1, 7, 6, 5, 4, 1, 1, 0}, 0},
-      {{2, 2 + 3, 9, 8, 3, 3, 2, 1}, 2},   {{1, 1 + 2, 7, 6, 5, 2, 2, 0}, 1},
-      {{1, 4, 3, 3, 2, 3, 1, 2}, 0},       {{1, 3 + 40, 33, 31, 7, 3, 1, 1}, 3},
+      {{2, 3 + 16, 20, 20, 6, 3, 1, 1}, 3},
+      {{2, 16, 20, 20, 6, 3, 1, 1}, 0},
+      {{2, 5 + 4, 9, 11, 3, 1, 1, 0}, 5},
+      {{1, 7, 6, 5, 4, 1, 1, 0}, 0},
+      {{2, 2 + 3, 9, 8, 3, 3, 2, 1}, 2},
+      {{1, 1 + 2, 7, 6, 5, 2, 2, 0}, 1},
+      {{1, 4, 3, 3, 2, 3, 1, 2}, 0},
+      {{1, 3 + 40, 33, 31, 7, 3, 1, 1}, 3},
       // The real U-Net input shapes, against the dense kernels on the materialised concat.
-      {{2, 3 + 128, 64, 64, 24, 3, 1, 1}, 3, false}, {{2, 128, 64, 64, 24, 3, 1, 1}, 0, false},
+      {{2, 3 + 128, 64, 64, 24, 3, 1, 1}, 3, false},
+      {{2, 128, 64, 64, 24, 3, 1, 1}, 0, false},
   };
   for (int it = 0; it < 25; ++it) {
     Conv2dGeom g = random_geom(rng);

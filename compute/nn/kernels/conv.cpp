@@ -1,8 +1,14 @@
-// conv2d_forward / conv2d_backward: dispatch between the direct AVX-512 path (conv_direct.cpp)
-// and the generic im2col + Eigen GEMM path implemented here.
+// conv2d_forward / conv2d_backward: dispatch between the AVX-512 kernels (conv_simd.cpp) and
+// the portable im2col + Eigen GEMM path implemented here (used when built without AVX-512).
 #include "nn/kernels/conv.h"
 
+// GCC 12's AVX-512 intrinsics (used by Eigen's packet math) self-initialise "undefined"
+// vectors, which -Wuninitialized reports at -O1/-O2 (GCC bug 105593); the state below covers
+// only the headers included here.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
 #include <Eigen/Core>
+#pragma GCC diagnostic pop
 #include <algorithm>
 
 #include "nn/kernels/conv_detail.h"
@@ -10,15 +16,6 @@
 namespace laof::nn::kernels {
 namespace detail {
 namespace {
-
-using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-using StridedMap = Eigen::Map<RowMat, 0, Eigen::OuterStride<>>;
-using ConstStridedMap = Eigen::Map<const RowMat, 0, Eigen::OuterStride<>>;
-
-struct GemmScratch {
-  ScratchBuf col, tmp;
-};
-thread_local GemmScratch t_gemm;
 
 // Range of output columns j whose input column j*s + v - p lies in [0, W).
 inline void valid_range(int W, int OW, int s, int p, int v, int& lo, int& hi) {
@@ -30,7 +27,8 @@ inline void valid_range(int W, int OW, int s, int p, int v, int& lo, int& hi) {
   hi = std::max(hi, lo);
 }
 
-// col[(c*k+u)*k+v][i*OW+j] = x[c, i*s+u-p, j*s+v-p] (0 outside), row stride ld.
+}  // namespace
+
 void im2col(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, long ld) {
   const int k = g.k, s = g.stride, p = g.pad, H = g.h, W = g.w;
   for (int c = 0; c < g.c_in; ++c) {
@@ -84,6 +82,17 @@ void col2im_add(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, 
     }
   }
 }
+
+namespace {
+
+using RowMat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using StridedMap = Eigen::Map<RowMat, 0, Eigen::OuterStride<>>;
+using ConstStridedMap = Eigen::Map<const RowMat, 0, Eigen::OuterStride<>>;
+
+struct GemmScratch {
+  ScratchBuf col, tmp;
+};
+thread_local GemmScratch t_gemm;
 
 // Number of images batched into one GEMM: enough columns for an efficient GEMM, but a bounded
 // im2col buffer.
@@ -207,8 +216,8 @@ void bias_backward(int n, int c_out, long hw, const float* dy, float* db) {
 
 void conv_forward_impl(const Conv2dGeom& g, const float* x, WeightView w, const float* b, float* y,
                        bool accumulate) {
-  if (direct_ok(g)) {
-    direct_forward(g, x, w, b, y, accumulate);
+  if (simd_available()) {
+    simd_forward(g, x, w, b, y, accumulate);
   } else {
     gemm_forward(g, x, w, b, y, accumulate);
   }
@@ -217,9 +226,9 @@ void conv_forward_impl(const Conv2dGeom& g, const float* x, WeightView w, const 
 void conv_backward_impl(const Conv2dGeom& g, const float* x, WeightView w, const float* dy,
                         float* dx, float* dw, long dw_os, float* db) {
   if (db != nullptr) bias_backward(g.n, g.c_out, static_cast<long>(g.out_h()) * g.out_w(), dy, db);
-  if (direct_ok(g)) {
-    if (dx != nullptr) direct_backward_data(g, w, dy, dx);
-    if (dw != nullptr) direct_backward_weight(g, x, dy, dw, dw_os);
+  if (dx == nullptr && dw == nullptr) return;
+  if (simd_available()) {
+    simd_backward(g, x, w, dy, dx, dw, dw_os);
   } else {
     gemm_backward(g, x, w, dy, dx, dw, dw_os);
   }
@@ -227,8 +236,7 @@ void conv_backward_impl(const Conv2dGeom& g, const float* x, WeightView w, const
 
 }  // namespace detail
 
-void conv2d_forward(const Conv2dGeom& g, const float* x, const float* w, const float* b,
-                    float* y) {
+void conv2d_forward(const Conv2dGeom& g, const float* x, const float* w, const float* b, float* y) {
   const detail::WeightView wv{w, static_cast<long>(g.c_in) * g.k * g.k};
   detail::conv_forward_impl(g, x, wv, b, y, false);
 }

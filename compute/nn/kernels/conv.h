@@ -14,6 +14,15 @@
 //  * Accumulation order differs from a naive loop, so results agree with a double-precision
 //    reference to float rounding (relative ~1e-6 of the magnitude of the summed terms), not
 //    bitwise.
+//
+// Implementation (see conv_simd.cpp): on AVX-512 builds, register-tiled kernels without a GEMM
+// library. Stride-1 convolutions whose output rows are >= 16 wide (and 1x1 convolutions) run
+// directly on zero-padded copies of x / dy, with no im2col: dx is the "full" correlation of dy
+// with the flipped kernel, dw a GEMM with output channels (or, for few input channels, pixels)
+// in the vector lanes. Other geometries (small images, stride 2) use an im2col panel batched
+// over images with the same kernels; fewer than 16 output pixels per image (2x2, 1x1) use
+// Eigen's GEMM. Builds without AVX-512 use im2col + Eigen throughout. Scratch memory is
+// thread_local and grows to the largest call; steady-state calls do not allocate.
 #pragma once
 
 namespace laof::nn::kernels {
@@ -39,7 +48,8 @@ struct Conv2dGeom {
 void conv2d_forward(const Conv2dGeom& g, const float* x, const float* w, const float* b, float* y);
 
 // Backward of conv2d_forward given dy [n, c_out, out_h, out_w]; accumulates (+=):
-//   dx[n,c,p,q] += sum_{o,i,j,u,v : i*stride+u-pad = p, j*stride+v-pad = q} w[o,c,u,v] * dy[n,o,i,j]
+//   dx[n,c,p,q] += sum of w[o,c,u,v] * dy[n,o,i,j]
+//                  over all (o,i,j,u,v) with i*stride+u-pad = p and j*stride+v-pad = q
 //   dw[o,c,u,v] += sum_{n,i,j} dy[n,o,i,j] * x[n,c, i*stride+u-pad, j*stride+v-pad]
 //   db[o]       += sum_{n,i,j} dy[n,o,i,j]
 // Shapes: dx like x [n,c_in,h,w], dw like w [c_out,c_in,k,k], db [c_out]. Any of dx, dw, db may be
@@ -72,8 +82,10 @@ void conv_transpose2x2_backward(int n, int c_in, int h, int w, int c_out, const 
 //   T[o,u,v] = sum_c w[o,c_img+c,u,v] * z[n,c]               (per image, O(c_out*c_z*k*k))
 //   y[n,o,i,j] += sum_{(u,v) valid at (i,j)} T[o,u,v]
 // where tap (u,v) is valid at (i,j) when the input pixel (i*stride+u-pad, j*stride+v-pad) lies
-// inside [0,h) x [0,w): validity factorises into a row condition and a column condition, so the
-// z part costs O(c_out * (out_h + out_w) * k) per image on top of T, never O(h*w*c_z).
+// inside [0,h) x [0,w). Validity factorises into a row condition and a column condition, and
+// consecutive rows (columns) with the same valid range form a class (k=3, pad=1, stride=1:
+// first, interior, last), so per image the z part costs O(c_out*c_z*k*k) for T plus
+// O(c_out*k*k) per row class x column class, plus writing y once: never O(h*w*c_z).
 // Any k, stride, pad supported. c_img may be 0 (x_img may then be null).
 void conv2d_broadcast_forward(const Conv2dGeom& g, int c_img, const float* x_img, const float* z,
                               const float* w, const float* b, float* y);
@@ -83,9 +95,10 @@ void conv2d_broadcast_forward(const Conv2dGeom& g, int c_img, const float* x_img
 //   dz[n,c]          += sum_{o,u,v} w[o,c_img+c,u,v] * G[n,o,u,v]
 //   dw[o,c_img+c,u,v] += sum_n z[n,c] * G[n,o,u,v]       (image-channel part of dw as conv2d)
 //   db[o]            += sum_{n,i,j} dy[n,o,i,j]
-// where G[n,o,u,v] = sum_{(i,j) : tap (u,v) valid at (i,j)} dy[n,o,i,j] (a rectangle sum of dy).
+// where G[n,o,u,v] = sum_{(i,j) : tap (u,v) valid at (i,j)} dy[n,o,i,j] (a rectangle sum of dy;
+// one pass over dy per image), so the z part costs O(c_out*h*w + n*c_out*c_z*k*k) in all.
 void conv2d_broadcast_backward(const Conv2dGeom& g, int c_img, const float* x_img, const float* z,
-                               const float* w, const float* dy, float* dx_img, float* dz,
-                               float* dw, float* db);
+                               const float* w, const float* dy, float* dx_img, float* dz, float* dw,
+                               float* db);
 
 }  // namespace laof::nn::kernels

@@ -13,11 +13,30 @@
 namespace laof::nn::kernels {
 namespace {
 
+// A run of consecutive output rows or columns [b, e) that see the same valid tap range [lo, hi)
+// (for k=3, pad=1, stride=1: first, interior, last).
+struct Run {
+  int b, e, lo, hi;
+};
+
 struct BroadcastScratch {
-  std::vector<float> T, R, G, C;
-  std::vector<int> rlo, rhi, clo, chi;
+  std::vector<float> T, R, G, C, colsum;
+  std::vector<Run> rows, cols;
 };
 thread_local BroadcastScratch t_bc;
+
+// Sum of n floats with 16 independent partial sums (vectorisable, fixed order).
+inline float sum_run(const float* p, int n) {
+  float part[16] = {};
+  int q = 0;
+  for (; q + 16 <= n; q += 16) {
+    for (int l = 0; l < 16; ++l) part[l] += p[q + l];
+  }
+  for (int l = 0; q < n; ++q, ++l) part[l] += p[q];
+  float s = 0.0f;
+  for (int l = 0; l < 16; ++l) s += part[l];
+  return s;
+}
 
 // Valid tap range [lo, hi) for output index i: 0 <= i*s + u - p < size.
 inline void tap_range(int i, int s, int p, int k, int size, int& lo, int& hi) {
@@ -26,14 +45,22 @@ inline void tap_range(int i, int s, int p, int k, int size, int& lo, int& hi) {
   hi = std::max(hi, lo);
 }
 
+void make_runs(int n_out, int s, int p, int k, int size, std::vector<Run>& runs) {
+  runs.clear();
+  for (int i = 0; i < n_out; ++i) {
+    int lo, hi;
+    tap_range(i, s, p, k, size, lo, hi);
+    if (!runs.empty() && runs.back().lo == lo && runs.back().hi == hi) {
+      runs.back().e = i + 1;
+    } else {
+      runs.push_back(Run{i, i + 1, lo, hi});
+    }
+  }
+}
+
 void tap_ranges(const Conv2dGeom& g, BroadcastScratch& s) {
-  const int OH = g.out_h(), OW = g.out_w();
-  s.rlo.resize(static_cast<std::size_t>(OH));
-  s.rhi.resize(static_cast<std::size_t>(OH));
-  s.clo.resize(static_cast<std::size_t>(OW));
-  s.chi.resize(static_cast<std::size_t>(OW));
-  for (int i = 0; i < OH; ++i) tap_range(i, g.stride, g.pad, g.k, g.h, s.rlo[i], s.rhi[i]);
-  for (int j = 0; j < OW; ++j) tap_range(j, g.stride, g.pad, g.k, g.w, s.clo[j], s.chi[j]);
+  make_runs(g.out_h(), g.stride, g.pad, g.k, g.h, s.rows);
+  make_runs(g.out_w(), g.stride, g.pad, g.k, g.w, s.cols);
 }
 
 }  // namespace
@@ -64,25 +91,20 @@ void conv2d_broadcast_forward(const Conv2dGeom& g, int c_img, const float* x_img
     for (int o = 0; o < g.c_out; ++o) {
       const float* t = s.T.data() + o * kk;
       const float bo = b != nullptr ? b[o] : 0.0f;
-      for (int i = 0; i < OH; ++i) {
-        // R[v] = sum over the valid u of row i.
+      for (const Run& rr : s.rows) {
+        // R[v] = sum over the valid u of this row run.
         for (int v = 0; v < k; ++v) {
           float r = 0.0f;
-          for (int u = s.rlo[i]; u < s.rhi[i]; ++u) r += t[u * k + v];
+          for (int u = rr.lo; u < rr.hi; ++u) r += t[u * k + v];
           s.R[v] = r;
         }
-        float* row = yn + o * P + static_cast<long>(i) * OW;
-        int plo = -1, phi = -1;
-        float val = 0.0f;
-        for (int j = 0; j < OW; ++j) {
-          if (s.clo[j] != plo || s.chi[j] != phi) {
-            plo = s.clo[j];
-            phi = s.chi[j];
-            val = bo;
-            for (int v = plo; v < phi; ++v) val += s.R[v];
-          }
-          row[j] = val;
+        float* row0 = yn + o * P + static_cast<long>(rr.b) * OW;
+        for (const Run& cr : s.cols) {
+          float val = bo;
+          for (int v = cr.lo; v < cr.hi; ++v) val += s.R[v];
+          std::fill(row0 + cr.b, row0 + cr.e, val);
         }
+        for (int i = rr.b + 1; i < rr.e; ++i) std::copy(row0, row0 + OW, row0 + (i - rr.b) * OW);
       }
     }
   }
@@ -94,8 +116,8 @@ void conv2d_broadcast_forward(const Conv2dGeom& g, int c_img, const float* x_img
 }
 
 void conv2d_broadcast_backward(const Conv2dGeom& g, int c_img, const float* x_img, const float* z,
-                               const float* w, const float* dy, float* dx_img, float* dz,
-                               float* dw, float* db) {
+                               const float* w, const float* dy, float* dx_img, float* dz, float* dw,
+                               float* db) {
   const int k = g.k, kk = k * k, c_z = g.c_in - c_img;
   const int OH = g.out_h(), OW = g.out_w();
   const long P = static_cast<long>(OH) * OW;
@@ -112,33 +134,28 @@ void conv2d_broadcast_backward(const Conv2dGeom& g, int c_img, const float* x_im
   tap_ranges(g, s);
   s.G.resize(static_cast<std::size_t>(g.c_out) * kk);
   s.C.resize(static_cast<std::size_t>(k));
-  // Columns whose valid v-range is the full [vmin_lo, vmax_hi) "core" are summed once per row.
+  s.colsum.resize(static_cast<std::size_t>(OW));
+  float* cs = s.colsum.data();
   for (int n = 0; n < g.n; ++n) {
     const float* dyn = dy + static_cast<long>(n) * g.c_out * P;
     for (int o = 0; o < g.c_out; ++o) {
       float* G = s.G.data() + o * kk;
       std::fill(G, G + kk, 0.0f);
-      for (int i = 0; i < OH; ++i) {
-        if (s.rlo[i] >= s.rhi[i]) continue;
-        const float* row = dyn + o * P + static_cast<long>(i) * OW;
-        // C[v] = sum of row over the columns j where tap v is valid.
-        std::fill(s.C.begin(), s.C.end(), 0.0f);
-        int j = 0;
-        while (j < OW) {
-          const int lo = s.clo[j], hi = s.chi[j];
-          int e = j;
-          float part[8] = {};
-          int l = 0;
-          for (; e < OW && s.clo[e] == lo && s.chi[e] == hi; ++e) {
-            part[l] += row[e];
-            l = (l + 1) & 7;
-          }
-          const float sum = ((part[0] + part[1]) + (part[2] + part[3])) +
-                            ((part[4] + part[5]) + (part[6] + part[7]));
-          for (int v = lo; v < hi; ++v) s.C[v] += sum;
-          j = e;
+      for (const Run& rr : s.rows) {
+        if (rr.lo >= rr.hi) continue;
+        // Column sums over the rows of this run, then C[v] = sum over the columns where v is valid.
+        const float* row = dyn + o * P + static_cast<long>(rr.b) * OW;
+        std::copy(row, row + OW, cs);
+        for (int i = rr.b + 1; i < rr.e; ++i) {
+          row += OW;
+          for (int j = 0; j < OW; ++j) cs[j] += row[j];
         }
-        for (int u = s.rlo[i]; u < s.rhi[i]; ++u) {
+        std::fill(s.C.begin(), s.C.end(), 0.0f);
+        for (const Run& cr : s.cols) {
+          const float sum = sum_run(cs + cr.b, cr.e - cr.b);
+          for (int v = cr.lo; v < cr.hi; ++v) s.C[v] += sum;
+        }
+        for (int u = rr.lo; u < rr.hi; ++u) {
           for (int v = 0; v < k; ++v) G[u * k + v] += s.C[v];
         }
       }

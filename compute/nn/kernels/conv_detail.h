@@ -30,6 +30,7 @@ class ScratchBuf {
     }
     return p_;
   }
+  float* data() const { return p_; }
   float* zeroed(std::size_t n) {
     float* p = get(n);
     std::memset(p, 0, n * sizeof(float));
@@ -49,20 +50,34 @@ struct WeightView {
   long os;
 };
 
-// Generic (any stride/pad) im2col + Eigen GEMM path.
+// col[(c*k+u)*k+v][i*OW+j] = x[c, i*s+u-p, j*s+v-p] (0 outside the image) for one image
+// x [c_in, h, w]; col rows have stride ld (>= OW*OH).
+void im2col(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, long ld);
+// Adjoint: dx[c, i*s+u-p, j*s+v-p] += col[(c*k+u)*k+v][i*OW+j] (inside the image only).
+void col2im_add(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, float* dx);
+
+// Generic (any stride/pad) im2col + Eigen GEMM path (portable fallback).
 void gemm_forward(const Conv2dGeom& g, const float* x, WeightView w, const float* b, float* y,
                   bool accumulate);
 void gemm_backward(const Conv2dGeom& g, const float* x, WeightView w, const float* dy, float* dx,
                    float* dw, long dw_os);
 
-// Direct AVX-512 path for stride-1 convolutions with wide enough rows. direct_ok() says whether
-// the geometry is handled; the others must only be called when it returns true.
-bool direct_ok(const Conv2dGeom& g);
-void direct_forward(const Conv2dGeom& g, const float* x, WeightView w, const float* b, float* y,
-                    bool accumulate);
-void direct_backward_data(const Conv2dGeom& g, WeightView w, const float* dy, float* dx);
-void direct_backward_weight(const Conv2dGeom& g, const float* x, const float* dy, float* dw,
-                            long dw_os);
+// AVX-512 register-tile kernels (conv_simd.cpp): a direct path for stride-1 convolutions with
+// rows >= 16 wide (no im2col) and a packed path (im2col batched over images) for the rest.
+// simd_available() is false when the library is built without AVX-512; the other two must then
+// not be called.
+bool simd_available();
+void simd_forward(const Conv2dGeom& g, const float* x, WeightView w, const float* b, float* y,
+                  bool accumulate);
+void simd_backward(const Conv2dGeom& g, const float* x, WeightView w, const float* dy, float* dx,
+                   float* dw, long dw_os);
+// ConvTranspose2x2 on the same engines; requires simd_available() && simd_transpose_ok(h, w)
+// (h*w a multiple of 16). Backward handles dx and dw (db is done by the caller).
+bool simd_transpose_ok(int h, int w);
+void simd_conv_transpose2x2_forward(int n, int c_in, int h, int w, int c_out, const float* x,
+                                    const float* wt, const float* b, float* y);
+void simd_conv_transpose2x2_backward(int n, int c_in, int h, int w, int c_out, const float* x,
+                                     const float* wt, const float* dy, float* dx, float* dw);
 
 // Dispatchers used by conv2d_* and the broadcast kernel. When accumulate is true y += conv(x)
 // and b is ignored, otherwise y = conv(x) + b.

@@ -1,8 +1,16 @@
-// ConvTranspose2d with kernel 2, stride 2, no padding, as GEMMs over batches of images:
+// ConvTranspose2d with kernel 2, stride 2, no padding. With AVX-512 and h*w % 16 == 0 the
+// register-tile engines of conv_simd.cpp do the work; otherwise Eigen GEMMs over batches of
+// images:
 //   Y'[(o,a,b), p] = sum_c wt[c,(o,a,b)] * X[c, p]      (Y' = Wt^T X, p = pixel of x)
 // followed by a depth-to-space scatter y[o, 2i+a, 2j+b] = Y'[(o,a,b), i*w+j] + bias[o].
 // Backward gathers dY' (space-to-depth of dy) and uses dX = Wt dY', dWt += X dY'^T.
+// GCC 12's AVX-512 intrinsics (used by Eigen's packet math) self-initialise "undefined"
+// vectors, which -Wuninitialized reports at -O1/-O2 (GCC bug 105593); the state below covers
+// only the headers included here.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wuninitialized"
 #include <Eigen/Core>
+#pragma GCC diagnostic pop
 #include <algorithm>
 
 #include "nn/kernels/conv.h"
@@ -39,6 +47,10 @@ void gather(const float* src, int C, long P, int i0, int cnt, float* dst) {
 
 void conv_transpose2x2_forward(int n, int c_in, int h, int w, int c_out, const float* x,
                                const float* wt, const float* b, float* y) {
+  if (detail::simd_available() && detail::simd_transpose_ok(h, w)) {
+    detail::simd_conv_transpose2x2_forward(n, c_in, h, w, c_out, x, wt, b, y);
+    return;
+  }
   const long P = static_cast<long>(h) * w;
   const long M = 4L * c_out;
   const int nb = batch_images(n, P);
@@ -85,6 +97,10 @@ void conv_transpose2x2_backward(int n, int c_in, int h, int w, int c_out, const 
   const long M = 4L * c_out;
   if (db != nullptr) detail::bias_backward(n, c_out, 4 * P, dy, db);
   if (dx == nullptr && dw == nullptr) return;
+  if (detail::simd_available() && detail::simd_transpose_ok(h, w)) {
+    detail::simd_conv_transpose2x2_backward(n, c_in, h, w, c_out, x, wt, dy, dx, dw);
+    return;
+  }
   const int nb = batch_images(n, P);
   float* xb = t_tr.xb.get(static_cast<std::size_t>(c_in * P * nb));
   float* yb = t_tr.yb.get(static_cast<std::size_t>(M * P * nb));
@@ -124,7 +140,8 @@ void conv_transpose2x2_backward(int n, int c_in, int h, int w, int c_out, const 
     }
     if (dx != nullptr) {
       if (cnt == 1) {
-        Map(dx + static_cast<long>(i0) * c_in * P, c_in, N).noalias() += ConstMap(wt, c_in, M) * dym;
+        Map(dx + static_cast<long>(i0) * c_in * P, c_in, N).noalias() +=
+            ConstMap(wt, c_in, M) * dym;
       } else {
         Map(xb, c_in, N).noalias() = ConstMap(wt, c_in, M) * dym;
         for (int j = 0; j < cnt; ++j) {
