@@ -20,8 +20,9 @@ set(LAOF_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-sty
 # Eigen's AVX-512 kernels; the warning is not actionable in our code.
 # With the sanitizers' instrumentation it also reports `_mm512_undefined_pd()` (uninitialised
 # by design) inside Eigen's AVX-512 transposes as 'used uninitialized'.
+# And -Wrestrict on ordinary std::string concatenation (GCC bug 105329).
 if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  list(APPEND LAOF_WARNINGS -Wno-maybe-uninitialized)
+  list(APPEND LAOF_WARNINGS -Wno-maybe-uninitialized -Wno-restrict)
   if(LAOF_SANITIZE)
     list(APPEND LAOF_WARNINGS -Wno-uninitialized)
   endif()

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "methods/synthetic.h"
 #include "methods/trainer.h"
 #include "nn/blocks/mlp.h"
 #include "nn/checkpoint.h"
@@ -134,37 +135,14 @@ TEST(Training, LaofLearnsAKnownDynamics) {
   methods::ModelConfig mc = tiny_laof();
   methods::LatentActionModel model(mc);
   const int S = 16;
-  auto source = [S](int64_t step, int shard, int n) {
-    nn::CounterRng rng(21, {static_cast<uint64_t>(step), static_cast<uint64_t>(shard)});
-    methods::Batch b;
-    b.obs_t = Tensor::empty({n, 3, S, S});
-    b.obs_t1 = Tensor::empty({n, 3, S, S});
-    b.flow = Tensor::empty({n, 3, S, S});
-    const int dy[4] = {-1, 1, 0, 0}, dx[4] = {0, 0, -1, 1};
-    const float colour[4][3] = {
-        {0.4f, -0.4f, 0.f}, {-0.4f, 0.4f, 0.f}, {0.f, 0.4f, -0.4f}, {0.4f, 0.f, 0.4f}};
-    for (int i = 0; i < n; ++i) {
-      const int a = static_cast<int>(rng.uniform_index(4));
-      float* o = b.obs_t.data() + static_cast<int64_t>(i) * 3 * S * S;
-      for (int j = 0; j < 3 * S * S; ++j) o[j] = rng.uniform() - 0.5f;
-      for (int c = 0; c < 3; ++c)
-        for (int y = 0; y < S; ++y)
-          for (int x = 0; x < S; ++x) {
-            const int sy = (y - dy[a] + S) % S, sx = (x - dx[a] + S) % S;
-            b.obs_t1[((static_cast<int64_t>(i) * 3 + c) * S + y) * S + x] =
-                o[(c * S + sy) * S + sx];
-            b.flow[((static_cast<int64_t>(i) * 3 + c) * S + y) * S + x] = colour[a][c];
-          }
-    }
-    return b;
-  };
+  auto source = methods::rolling_noise(S, 21);
   methods::TrainConfig cfg = tiny_train(2);
   cfg.batch_size = 16;
   cfg.schedule = nn::LrSchedule{2e-3f, 10, 400, 0.1f, 0.1f};
   methods::Trainer tr(model, cfg, source);
   // A decoder that ignores the latent can at best predict each channel's mean colour over the
   // four actions: MSE = mean over channels of the variance = (0.11 + 0.11 + 0.08) / 3 = 0.1.
-  const float no_information = 0.1f;
+  const float no_information = methods::kRollingNoiseNoInformationMse;
   const float first = tr.step().flow;
   float last = first;
   for (int i = 0; i < 300; ++i) last = tr.step().flow;
