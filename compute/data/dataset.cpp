@@ -1,0 +1,218 @@
+#include "data/dataset.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace laof::data {
+
+namespace fs = std::filesystem;
+
+Json manifest_to_json(const Manifest& m) {
+  Json j = Json::object();
+  j.set("format", Json::string("laof-dataset"));
+  j.set("version", Json::number(1));
+  j.set("env", Json::string(m.env));
+  j.set("seed", Json::number(m.seed));
+  auto strings = [](const Attributes& a) {
+    Json o = Json::object();
+    for (const auto& [k, v] : a) o.set(k, Json::string(v));
+    return o;
+  };
+  j.set("knobs", strings(m.knobs));
+  j.set("generator", strings(m.generator));
+  if (m.has_return_levels) {
+    Json r = Json::object();
+    r.set("random", Json::number(m.random_return));
+    r.set("expert", Json::number(m.expert_return));
+    r.set("episodes", Json::number(m.return_episodes));
+    j.set("return_levels", r);
+  }
+  Json files = Json::array();
+  for (const ManifestFile& f : m.files) {
+    Json fj = Json::object();
+    fj.set("path", Json::string(f.path));
+    fj.set("split", Json::string(f.split));
+    Json ts = Json::array();
+    for (const TrajectoryRef& t : f.trajectories) {
+      Json tj = Json::object();
+      tj.set("group", Json::string(t.group));
+      tj.set("T", Json::number(t.T));
+      if (std::isfinite(t.ret)) tj.set("return", Json::number(t.ret));
+      if (t.episode >= 0) tj.set("episode", Json::number(t.episode));
+      ts.push(tj);
+    }
+    fj.set("trajectories", ts);
+    files.push(fj);
+  }
+  j.set("files", files);
+  return j;
+}
+
+Manifest manifest_from_json(const Json& j, const std::string& where) {
+  try {
+    Manifest m;
+    if (j.at("format", "manifest").as_string("format") != "laof-dataset")
+      throw std::runtime_error("format is not 'laof-dataset'");
+    const int64_t version = j.at("version", "manifest").as_i64("version");
+    if (version != 1) throw std::runtime_error("unsupported version " + std::to_string(version));
+    m.env = j.at("env", "manifest").as_string("env");
+    m.seed = j.at("seed", "manifest").as_u64("seed");
+    for (const char* key : {"knobs", "generator"})
+      if (const Json* o = j.find(key)) {
+        if (!o->is_object()) throw std::runtime_error(std::string(key) + " is not an object");
+        for (const auto& [k, v] : o->members())
+          (std::string(key) == "knobs" ? m.knobs : m.generator)[k] =
+              v.as_string(std::string(key) + "." + k);
+      }
+    if (const Json* r = j.find("return_levels")) {
+      m.has_return_levels = true;
+      m.random_return = r->at("random", "return_levels").as_double("return_levels.random");
+      m.expert_return = r->at("expert", "return_levels").as_double("return_levels.expert");
+      m.return_episodes =
+          static_cast<int>(r->at("episodes", "return_levels").as_i64("return_levels.episodes"));
+    }
+    const Json& files = j.at("files", "manifest");
+    if (!files.is_array()) throw std::runtime_error("files is not an array");
+    for (size_t i = 0; i < files.size(); ++i) {
+      const std::string fw = "files[" + std::to_string(i) + "]";
+      const Json& fj = files[i];
+      ManifestFile f;
+      f.path = fj.at("path", fw).as_string(fw + ".path");
+      if (f.path.empty() || f.path.find('/') != std::string::npos || f.path[0] == '.')
+        throw std::runtime_error(fw + ".path '" + f.path + "' must be a plain file name");
+      f.split = fj.at("split", fw).as_string(fw + ".split");
+      if (f.split != "train" && f.split != "test")
+        throw std::runtime_error(fw + ".split must be 'train' or 'test'");
+      const Json& ts = fj.at("trajectories", fw);
+      if (!ts.is_array()) throw std::runtime_error(fw + ".trajectories is not an array");
+      for (size_t k = 0; k < ts.size(); ++k) {
+        const std::string tw = fw + ".trajectories[" + std::to_string(k) + "]";
+        TrajectoryRef t;
+        t.file = i;
+        t.group = ts[k].at("group", tw).as_string(tw + ".group");
+        t.T = ts[k].at("T", tw).as_i64(tw + ".T");
+        if (t.T < 1) throw std::runtime_error(tw + ".T must be >= 1");
+        if (const Json* r = ts[k].find("return")) t.ret = r->as_double(tw + ".return");
+        if (const Json* e = ts[k].find("episode")) t.episode = e->as_i64(tw + ".episode");
+        f.trajectories.push_back(std::move(t));
+      }
+      m.files.push_back(std::move(f));
+    }
+    return m;
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(where + ": " + e.what());
+  }
+}
+
+void write_manifest(const std::string& dir, const Manifest& m) {
+  const fs::path final_path = fs::path(dir) / kManifestName;
+  const fs::path tmp =
+      fs::path(dir) / ("." + std::string(kManifestName) + ".tmp." + std::to_string(::getpid()));
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(tmp.string() + ": cannot create");
+    out << manifest_to_json(m).dump(1) << "\n";
+    out.flush();
+    if (!out) throw std::runtime_error(tmp.string() + ": write failed");
+  }
+  atomic_rename(tmp.string(), final_path.string());
+}
+
+Manifest read_manifest(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path + ": cannot open");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  Json j;
+  try {
+    j = Json::parse(ss.str());
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(path + ": " + e.what());
+  }
+  return manifest_from_json(j, path);
+}
+
+Dataset Dataset::open(const std::string& dir) {
+  Dataset d;
+  d.dir_ = dir;
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw std::runtime_error(dir + ": not a directory");
+  const fs::path mp = fs::path(dir) / kManifestName;
+  if (fs::exists(mp, ec)) {
+    d.m_ = read_manifest(mp.string());
+    return d;
+  }
+  // No manifest: scan the HDF5 files.
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    const std::string ext = e.path().extension().string();
+    if (n.empty() || n[0] == '.' || !e.is_regular_file()) continue;
+    if (ext == ".hdf5" || ext == ".h5") names.push_back(n);
+  }
+  if (ec) throw std::runtime_error(dir + ": cannot list: " + ec.message());
+  std::sort(names.begin(), names.end());
+  if (names.empty())
+    throw std::runtime_error(dir + ": no " + std::string(kManifestName) +
+                             " and no .hdf5 / .h5 files");
+  d.m_.scanned = true;
+  for (const std::string& n : names) {
+    ManifestFile f;
+    f.path = n;
+    f.split = n.find("test") != std::string::npos ? "test" : "train";
+    const TrajectoryFileReader r((fs::path(dir) / n).string());
+    for (const std::string& g : r.groups()) {
+      TrajectoryRef t;
+      t.file = d.m_.files.size();
+      t.group = g;
+      t.T = r.inspect(g).T;
+      f.trajectories.push_back(t);
+    }
+    if (d.m_.env.empty()) {
+      const Attributes a = r.attributes();
+      if (auto it = a.find("env"); it != a.end()) d.m_.env = it->second;
+    }
+    d.m_.files.push_back(std::move(f));
+  }
+  return d;
+}
+
+std::vector<TrajectoryRef> Dataset::trajectories(const std::string& split) const {
+  std::vector<TrajectoryRef> out;
+  for (const ManifestFile& f : m_.files)
+    if (split.empty() || f.split == split)
+      for (const TrajectoryRef& t : f.trajectories) out.push_back(t);
+  return out;
+}
+
+int64_t Dataset::frames(const std::string& split) const {
+  int64_t n = 0;
+  for (const TrajectoryRef& t : trajectories(split)) n += t.T;
+  return n;
+}
+
+std::string Dataset::path_of(const ManifestFile& f) const {
+  return (fs::path(dir_) / f.path).string();
+}
+
+std::string Dataset::path_of(const TrajectoryRef& r) const {
+  if (r.file >= m_.files.size())
+    throw std::out_of_range("Dataset: trajectory file index out of range");
+  return path_of(m_.files[r.file]);
+}
+
+Trajectory Dataset::read(const TrajectoryRef& r, unsigned fields) const {
+  Trajectory t = read_trajectory(path_of(r), r.group, fields);
+  if (t.T != r.T)
+    throw std::runtime_error(path_of(r) + ": group '" + r.group + "', field 'obs': has T = " +
+                             std::to_string(t.T) + " but the manifest says " + std::to_string(r.T));
+  return t;
+}
+
+}  // namespace laof::data
