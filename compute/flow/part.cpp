@@ -1,0 +1,185 @@
+#include "flow/part.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+
+namespace laof::flow {
+namespace {
+
+constexpr char kMagic[8] = {'L', 'A', 'O', 'F', 'P', 'A', 'R', 'T'};
+constexpr uint32_t kFormat = 1;
+
+uint64_t fnv1a(std::string_view s) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (unsigned char c : s) {
+    h ^= c;
+    h *= 0x100000001b3ull;
+  }
+  return h;
+}
+
+void put_u32(std::string& out, uint32_t v) {
+  char b[4];
+  std::memcpy(b, &v, 4);
+  out.append(b, 4);
+}
+void put_str(std::string& out, const std::string& s) {
+  put_u32(out, static_cast<uint32_t>(s.size()));
+  out += s;
+}
+
+struct Cursor {
+  std::string_view s;
+  size_t pos = 0;
+  const std::string& name;
+  [[noreturn]] void bad(const std::string& why) const {
+    throw std::runtime_error(name + ": flow part is corrupt: " + why);
+  }
+  std::string_view take(size_t n) {
+    if (n > s.size() - pos) bad("truncated");
+    const std::string_view v = s.substr(pos, n);
+    pos += n;
+    return v;
+  }
+  uint32_t u32() {
+    uint32_t v;
+    std::memcpy(&v, take(4).data(), 4);
+    return v;
+  }
+  std::string str() { return std::string(take(u32())); }
+};
+
+}  // namespace
+
+std::string encode_part(const FlowPart& p) {
+  const size_t n = static_cast<size_t>(p.end - p.begin);
+  if (p.end < p.begin || p.groups.size() != n || p.flows.size() != n || p.T.size() != n ||
+      p.H.size() != n || p.W.size() != n)
+    throw std::invalid_argument("encode_part: inconsistent part");
+  std::string out(kMagic, 8);
+  put_u32(out, kFormat);
+  put_u32(out, static_cast<uint32_t>(p.attributes.size()));
+  for (const auto& [k, v] : p.attributes) {
+    put_str(out, k);
+    put_str(out, v);
+  }
+  put_u32(out, static_cast<uint32_t>(p.begin));
+  put_u32(out, static_cast<uint32_t>(p.end));
+  for (size_t i = 0; i < n; ++i) {
+    const TrajectoryFlow& f = p.flows[i];
+    const size_t frames = static_cast<size_t>(p.T[i]) * p.H[i] * p.W[i] * 3;
+    if (f.obs_of.size() != frames || f.obs_sam.size() != frames ||
+        f.mask_nums.size() != static_cast<size_t>(p.T[i]))
+      throw std::invalid_argument("encode_part: flow of " + p.groups[i] + " has wrong sizes");
+    put_str(out, p.groups[i]);
+    put_u32(out, static_cast<uint32_t>(p.T[i]));
+    put_u32(out, static_cast<uint32_t>(p.H[i]));
+    put_u32(out, static_cast<uint32_t>(p.W[i]));
+    out.append(reinterpret_cast<const char*>(f.obs_of.data()), frames);
+    out.append(reinterpret_cast<const char*>(f.obs_sam.data()), frames);
+    out.append(reinterpret_cast<const char*>(f.mask_nums.data()), f.mask_nums.size());
+  }
+  const uint64_t h = fnv1a(out);
+  char b[8];
+  std::memcpy(b, &h, 8);
+  out.append(b, 8);
+  return out;
+}
+
+FlowPart decode_part(std::string_view bytes, const std::string& name) {
+  Cursor c{bytes, 0, name};
+  if (bytes.size() < 8 + 8 || std::memcmp(bytes.data(), kMagic, 8) != 0) c.bad("not a flow part");
+  uint64_t stored;
+  std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
+  if (fnv1a(bytes.substr(0, bytes.size() - 8)) != stored) c.bad("checksum mismatch");
+  c.s = bytes.substr(0, bytes.size() - 8);
+  c.take(8);
+  if (c.u32() != kFormat) c.bad("unknown format version");
+  FlowPart p;
+  const uint32_t na = c.u32();
+  for (uint32_t i = 0; i < na; ++i) {
+    std::string k = c.str();
+    p.attributes[k] = c.str();
+  }
+  p.begin = static_cast<int>(c.u32());
+  p.end = static_cast<int>(c.u32());
+  if (p.end < p.begin) c.bad("end < begin");
+  for (int i = p.begin; i < p.end; ++i) {
+    p.groups.push_back(c.str());
+    const uint32_t T = c.u32(), H = c.u32(), W = c.u32();
+    if (T == 0 || H == 0 || W == 0 || uint64_t{T} * H * W > (uint64_t{1} << 34)) c.bad("bad shape");
+    const size_t frames = static_cast<size_t>(T) * H * W * 3;
+    TrajectoryFlow f;
+    const auto of = c.take(frames), sam = c.take(frames), nums = c.take(T);
+    f.obs_of.assign(of.begin(), of.end());
+    f.obs_sam.assign(sam.begin(), sam.end());
+    f.mask_nums.resize(T);
+    std::memcpy(f.mask_nums.data(), nums.data(), T);
+    p.T.push_back(static_cast<int>(T));
+    p.H.push_back(static_cast<int>(H));
+    p.W.push_back(static_cast<int>(W));
+    p.flows.push_back(std::move(f));
+  }
+  if (c.pos != c.s.size()) c.bad("trailing bytes");
+  return p;
+}
+
+void write_part_file(const std::string& path, const FlowPart& p) {
+  const std::string bytes = encode_part(p);
+  std::error_code dir_ec;
+  std::filesystem::create_directories(std::filesystem::path(path).parent_path(), dir_ec);
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw std::runtime_error(path + ": cannot create flow part: " + std::strerror(errno));
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      const std::string err = std::strerror(errno);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      throw std::runtime_error(path + ": cannot write flow part: " + err);
+    }
+    done += static_cast<size_t>(w);
+  }
+  // No fsync: a part torn by a power loss fails its checksum and is recomputed; a killed
+  // process cannot tear it (the rename publishes only complete files).
+  if (::close(fd) != 0) {
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(path + ": cannot write flow part");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    ::unlink(tmp.c_str());
+    throw std::runtime_error(path + ": cannot rename flow part: " + ec.message());
+  }
+}
+
+FlowPart read_part_file(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw std::runtime_error(path + ": cannot open flow part: " + std::strerror(errno));
+  std::string bytes;
+  char buf[1 << 16];
+  for (;;) {
+    const ssize_t r = ::read(fd, buf, sizeof buf);
+    if (r < 0 && errno == EINTR) continue;
+    if (r < 0) {
+      const std::string err = std::strerror(errno);
+      ::close(fd);
+      throw std::runtime_error(path + ": cannot read flow part: " + err);
+    }
+    if (r == 0) break;
+    bytes.append(buf, static_cast<size_t>(r));
+  }
+  ::close(fd);
+  return decode_part(bytes, path);
+}
+
+}  // namespace laof::flow
