@@ -3,7 +3,7 @@
 file(GLOB LAOF_CLIENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(laof ${LAOF_CLIENT_SOURCES})
 target_link_libraries(laof PRIVATE laof_compute)
-foreach(lib laof_envs laof_data laof_flow laof_service)
+foreach(lib laof_envs laof_data laof_flow laof_jobs laof_service)
   if(TARGET ${lib})
     target_link_libraries(laof PRIVATE ${lib})
   endif()

@@ -18,8 +18,8 @@
 #include <thread>
 
 #include "commands.h"
+#include "jobs/job_spec.h"
 #include "service/client_session.h"
-#include "service/job_spec.h"
 #include "service/journal.h"
 #include "service/process.h"
 
@@ -134,10 +134,10 @@ int bench_service(const Args& args) {
       std::this_thread::sleep_for(50ms);
     }
     std::this_thread::sleep_for(500ms);
-    proto::JobSpec spec = service::parse_spec(spec_text);
+    proto::JobSpec spec = jobs::parse_spec(spec_text);
     spec.mutable_training()->set_steps(steps);
     service::SubmitMsg m{"bench-" + std::to_string(getpid()) + "-" + std::to_string(n), "bench",
-                         service::spec_text(spec)};
+                         jobs::spec_text(spec)};
     s.submit(m);
     std::string job;
     const auto end = std::chrono::steady_clock::now() + 600s;

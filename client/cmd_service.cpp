@@ -10,8 +10,8 @@
 #include <thread>
 
 #include "commands.h"
+#include "jobs/job_spec.h"
 #include "service/client_session.h"
-#include "service/job_spec.h"
 #include "service/journal.h"
 
 namespace laof::cli {
@@ -187,9 +187,9 @@ int watch_job(ClientSession& s, const std::string& job, bool quiet_json) {
 int submit(const Opts& o) {
   if (o.positional.empty())
     throw std::invalid_argument("usage: laof submit JOB.textproto [key=value ...] [--wait]");
-  proto::JobSpec spec = service::parse_spec(service::read_file(o.positional[0]));
-  service::apply_overrides(spec,
-                           std::vector<std::string>(o.positional.begin() + 1, o.positional.end()));
+  proto::JobSpec spec = jobs::parse_spec(service::read_file(o.positional[0]));
+  jobs::apply_overrides(spec,
+                        std::vector<std::string>(o.positional.begin() + 1, o.positional.end()));
   auto s = connect(o, true);
   char host[64] = {0};
   gethostname(host, sizeof host - 1);
@@ -199,7 +199,7 @@ int submit(const Opts& o) {
   service::SubmitMsg m;
   m.request_id = h + "-" + std::to_string(getpid()) + "-" + std::to_string(service::now_ms());
   m.client = std::string(host) + ":" + std::to_string(getpid());
-  m.spec_text = service::spec_text(spec);
+  m.spec_text = jobs::spec_text(spec);
   s->submit(m);
   const auto end = std::chrono::steady_clock::now() + o.timeout;
   const JobStatusMsg* st = nullptr;

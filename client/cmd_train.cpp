@@ -1,10 +1,81 @@
-// `laof train`: not built yet (issue 5).
+// `laof train JOB.textproto [key=value ...] [--out DIR] [--threads N] [--quiet]`: runs a
+// training job (all three stages) locally in one process with the code the workers run
+// (compute/jobs/run.h). Results go to --out (default runs/<job name or file stem>).
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 #include "commands.h"
+#include "jobs/job_spec.h"
+#include "jobs/run.h"
 
 namespace laof::cli {
-int cmd_train(const Args&) {
-  throw std::runtime_error("'laof train' is not built yet (issue 5)");
+
+int cmd_train(const Args& args) {
+  std::string file, out;
+  std::vector<std::string> overrides;
+  int threads = 0;
+  bool quiet = false;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a == "--out" && i + 1 < args.size()) {
+      out = args[++i];
+    } else if (a == "--threads" && i + 1 < args.size()) {
+      threads = std::stoi(args[++i]);
+      if (threads < 1) throw std::invalid_argument("--threads must be >= 1");
+    } else if (a == "--quiet") {
+      quiet = true;
+    } else if (a.rfind("--", 0) == 0) {
+      throw std::invalid_argument("laof train: unknown option '" + a + "'");
+    } else if (file.empty()) {
+      file = a;
+    } else if (a.find('=') != std::string::npos) {
+      overrides.push_back(a);
+    } else {
+      throw std::invalid_argument("laof train: '" + a + "' is neither an option nor key=value");
+    }
+  }
+  if (file.empty())
+    throw std::invalid_argument(
+        "usage: laof train JOB.textproto [key=value ...] [--out DIR] [--threads N] [--quiet]");
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error(file + ": cannot read the job spec");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  proto::JobSpec spec = jobs::parse_spec(ss.str(), file);
+  jobs::apply_overrides(spec, overrides);
+  if (!spec.has_training())
+    throw std::invalid_argument(file + ": not a training job (kind: " + jobs::job_kind(spec) +
+                                "); `laof train` runs training jobs");
+  if (out.empty())
+    out =
+        "runs/" + (spec.name().empty() ? std::filesystem::path(file).stem().string() : spec.name());
+  jobs::RunOptions o;
+  o.out_dir = out;
+  o.threads = threads;
+  if (!quiet)
+    o.progress = [](const std::string& line) {
+      std::printf("%s\n", line.c_str());
+      std::fflush(stdout);
+    };
+  const proto::RunSummary s = jobs::run_training_job(spec, o);
+  const proto::ProbePoint& p = s.probe(s.probe_size() - 1);
+  std::printf("\n%s: %s (%s), %lld stage-1 steps in %.1f s", out.c_str(), s.method().c_str(),
+              s.latent().c_str(), static_cast<long long>(s.stage1_steps()), s.stage1_seconds());
+  if (s.discrete_actions())
+    std::printf("; probe held-out accuracy %.3f (fit part %.3f, chance %.3f)", p.held_out(),
+                p.fit(), p.chance());
+  else
+    std::printf("; probe held-out MSE %.5f (fit part %.5f)", p.held_out(), p.fit());
+  if (s.has_rollout())
+    std::printf("; rollouts: normalised return %.3f, success %.2f", s.rollout().normalised_return(),
+                s.rollout().success_rate());
+  std::printf("; wall %.1f s\nparams sha256 %s\nsummary: %s/summary.textproto\n", s.wall_seconds(),
+              s.params_sha256().c_str(), out.c_str());
+  return 0;
 }
+
 }  // namespace laof::cli

@@ -1,6 +1,6 @@
 # The compute library. No DDS in here.
 #   laof_compute  nn (learning core), methods (models, trainer), io (run logs), bench
-#   laof_envs / laof_data / laof_flow  (compute/envs, compute/data, compute/flow) each have
+#   laof_envs / laof_data / laof_flow / laof_jobs  (compute/envs, data, flow, jobs) each have
 #   their own CMakeLists.txt and library target, added when present.
 file(GLOB_RECURSE LAOF_COMPUTE_SOURCES CONFIGURE_DEPENDS
      ${CMAKE_CURRENT_SOURCE_DIR}/nn/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/methods/*.cpp
@@ -10,7 +10,7 @@ target_include_directories(laof_compute PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(laof_compute PUBLIC laof_options laof_proto Eigen3::Eigen spdlog::spdlog
                                           Threads::Threads)
 
-foreach(area envs data flow)
+foreach(area envs data flow jobs)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

@@ -1,10 +1,11 @@
 # laof_service: code shared by the coordinator, the workers, the client and the tests
-# (DDS handles, wire types, job specs, journal, scheduling, reduction, SHA-256).
+# (DDS handles, wire types, journal, scheduling, reduction, SHA-256); job specs and training
+# runs come from compute/jobs (laof_jobs).
 find_package(CycloneDDS REQUIRED)
 file(GLOB LAOF_SERVICE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/service/*.cpp)
 add_library(laof_service STATIC ${LAOF_SERVICE_SOURCES})
 target_include_directories(laof_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(laof_service PUBLIC laof_compute laof_wire CycloneDDS::ddsc)
+target_link_libraries(laof_service PUBLIC laof_jobs laof_wire CycloneDDS::ddsc)
 
 # The coordinator.
 file(GLOB LAOF_COORDINATOR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/coordinator/*.cpp)

@@ -172,11 +172,12 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t par
     if (a.kind != "train_shard") throw std::invalid_argument("unknown task kind '" + a.kind + "'");
     if (cached_job_ != a.job_id || cached_spec_ != a.spec_text) {
       cached_run_.reset();
-      cached_run_ = std::make_unique<TrainingRun>(training_setup(parse_spec(a.spec_text)));
+      cached_run_ =
+          std::make_unique<jobs::TrainingRun>(jobs::training_setup(jobs::parse_spec(a.spec_text)));
       cached_job_ = a.job_id;
       cached_spec_ = a.spec_text;
     }
-    TrainingRun& run = *cached_run_;
+    jobs::TrainingRun& run = *cached_run_;
     const nn::ParamStore& store = run.model.store();
     const auto np = static_cast<uint64_t>(store.params.total());
     const auto nb = static_cast<uint64_t>(store.buffers.total());

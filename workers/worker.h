@@ -16,7 +16,7 @@
 #include <string>
 #include <thread>
 
-#include "service/job_spec.h"
+#include "jobs/job_spec.h"
 #include "service/signals.h"
 #include "service/topics.h"
 #include "service/wire.h"
@@ -63,7 +63,7 @@ class Worker {
   };
   std::map<std::tuple<std::string, int64_t, int64_t>, Incoming> incoming_;
   std::string cached_job_, cached_spec_;
-  std::unique_ptr<TrainingRun> cached_run_;
+  std::unique_ptr<jobs::TrainingRun> cached_run_;
   std::mutex status_mu_;
   WorkerStatusMsg status_;
   std::atomic<bool> stop_heartbeat_{false};

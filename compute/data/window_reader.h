@@ -85,6 +85,8 @@ class WindowReader {
   // This shard's trajectories, in order.
   const std::vector<TrajectoryRef>& trajectories() const { return trajs_; }
   int64_t num_windows() const { return total_; }
+  // Windows of trajectory `traj` (index into trajectories()).
+  int64_t windows_of(size_t traj) const { return prefix_.at(traj + 1) - prefix_.at(traj); }
   int H() const { return H_; }
   int W() const { return W_; }
   int action_dim() const { return action_dim_; }

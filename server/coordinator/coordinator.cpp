@@ -7,8 +7,8 @@
 #include <filesystem>
 
 #include "coordinator/training_driver.h"
+#include "jobs/job_spec.h"
 #include "methods/latent_action_model.h"
-#include "service/job_spec.h"
 
 namespace laof::service {
 namespace {
@@ -38,7 +38,7 @@ std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::st
                                        const JournalState& j, Journal& journal) {
   if (spec.has_training()) return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
   // Dataset and flow jobs plug in here once compute/data and compute/flow exist.
-  throw std::invalid_argument(std::string(job_kind(spec)) +
+  throw std::invalid_argument(std::string(jobs::job_kind(spec)) +
                               " jobs are not supported by this coordinator yet");
 }
 
@@ -47,11 +47,14 @@ void check_spec(const proto::JobSpec& spec) {
   if (!spec.has_training()) {
     if (spec.kind_case() == proto::JobSpec::KIND_NOT_SET)
       throw std::invalid_argument("job spec has no kind (training, dataset or flow)");
-    throw std::invalid_argument(std::string(job_kind(spec)) +
+    throw std::invalid_argument(std::string(jobs::job_kind(spec)) +
                                 " jobs are not supported by this coordinator yet (they need "
                                 "compute/data and compute/flow)");
   }
-  const TrainingSetup s = training_setup(spec);
+  const jobs::TrainingSetup s = jobs::training_setup(spec);
+  if (s.distill.steps > 0)
+    throw std::invalid_argument(
+        "distill.steps > 0: stages 2 and 3 run in `laof train` only; the service trains stage 1");
   methods::LatentActionModel probe(s.model);  // shape errors surface here
 }
 
@@ -101,13 +104,13 @@ void Coordinator::recover() {
       job->id = id;
       job->dir = dir;
       job->spec_text = read_file(dir + "/spec.textproto");
-      job->spec = parse_spec(job->spec_text);
+      job->spec = jobs::parse_spec(job->spec_text);
       job->journal_state = js;
       job->journal = Journal(dir + "/journal.log");
       job->status.job_id = id;
       job->status.request_id = js.request_id;
       job->status.name = job->spec.name();
-      job->status.kind = job_kind(job->spec);
+      job->status.kind = jobs::job_kind(job->spec);
       job->status.state = js.state == "running" ? "queued" : js.state;
       job->status.message = js.message;
       if (job->spec.has_training()) job->status.total = job->spec.training().steps();
@@ -210,7 +213,7 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   proto::JobSpec spec;
   std::string reason;
   try {
-    spec = parse_spec(m.spec_text);
+    spec = jobs::parse_spec(m.spec_text);
     check_spec(spec);
   } catch (const std::exception& e) {
     reason = e.what();
@@ -220,7 +223,7 @@ void Coordinator::on_submit(const SubmitMsg& m) {
     st.job_id = "rejected." + m.request_id;
     st.request_id = m.request_id;
     st.name = spec.name();
-    st.kind = job_kind(spec);
+    st.kind = jobs::job_kind(spec);
     st.state = "rejected";
     st.message = reason;
     st.updated_ms = now_ms();
@@ -234,7 +237,7 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   job->id = sanitize_name(spec.name()) + "-" + std::to_string(seq);
   job->dir = opt_.state_dir + "/jobs/" + job->id;
   job->spec = spec;
-  job->spec_text = spec_text(spec);
+  job->spec_text = jobs::spec_text(spec);
   make_dirs(job->dir);
   write_file_atomic(job->dir + "/spec.textproto", job->spec_text);
   job->journal = Journal(job->dir + "/journal.log");
@@ -244,7 +247,7 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   job->status.job_id = job->id;
   job->status.request_id = m.request_id;
   job->status.name = spec.name();
-  job->status.kind = job_kind(spec);
+  job->status.kind = jobs::job_kind(spec);
   job->status.state = "queued";
   job->status.total = spec.training().steps();
   requests_[m.request_id] = job->id;

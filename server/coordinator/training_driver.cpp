@@ -4,8 +4,8 @@
 
 #include <cstdio>
 
+#include "io/sha256.h"
 #include "nn/checkpoint.h"
-#include "service/sha256.h"
 
 namespace laof::service {
 namespace {
@@ -19,7 +19,7 @@ TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& sp
                                const std::string& job_id, const std::string& job_dir,
                                const JournalState& j, Journal& journal)
     : job_id_(job_id), dir_(job_dir), spec_text_(spec_text), journal_(journal) {
-  run_ = std::make_unique<TrainingRun>(training_setup(spec));
+  run_ = std::make_unique<jobs::TrainingRun>(jobs::training_setup(spec));
   const nn::ParamStore& store = run_->model.store();
   n_shards_ = run_->setup.train.micro_shards;
   n_params_ = store.params.total();
@@ -189,7 +189,7 @@ JobResultMsg TrainingDriver::finish() {
   r.state = "done";
   r.steps = st.step;
   r.final_loss = last_loss_;
-  r.params_sha256 = sha256_floats(run_->trainer.params());
+  r.params_sha256 = io::sha256_floats(run_->trainer.params());
   r.checkpoint = dir_ + "/" + file;
   r.details_json = details_json();
   return r;

@@ -7,9 +7,9 @@
 #include <functional>
 #include <thread>
 
-#include "service/job_spec.h"
+#include "io/sha256.h"
+#include "jobs/job_spec.h"
 #include "service/journal.h"
-#include "service/sha256.h"
 
 namespace laof::service::testing {
 
@@ -133,11 +133,11 @@ std::string Cluster::log(const std::string& name) const {
 }
 
 std::string reference_sha(const std::string& file, const std::vector<std::string>& overrides) {
-  proto::JobSpec spec = parse_spec(read_file(std::string(LAOF_TEST_JOBS) + "/" + file));
-  apply_overrides(spec, overrides);
-  TrainingRun run(training_setup(spec), 2);
+  proto::JobSpec spec = jobs::parse_spec(read_file(std::string(LAOF_TEST_JOBS) + "/" + file));
+  jobs::apply_overrides(spec, overrides);
+  jobs::TrainingRun run(jobs::training_setup(spec), 2);
   while (run.trainer.steps_done() < run.setup.steps) run.trainer.step();
-  return sha256_floats(run.trainer.params());
+  return io::sha256_floats(run.trainer.params());
 }
 
 std::string json_field(const std::string& json, const std::string& key) {

@@ -105,10 +105,10 @@ TEST(Cluster, InvalidJobIsRejectedWithTheReason) {
   Cluster c;
   c.start_coordinator();
   const CliResult r =
-      c.cli({"submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto", "model.method=como"});
+      c.cli({"submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto", "model.method=nosuch"});
   EXPECT_EQ(r.rc, 1) << r.out;
   EXPECT_NE(r.out.find("rejected"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("'como' is not supported"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("unknown method 'nosuch'"), std::string::npos) << r.out;
   const CliResult bad =
       c.cli({"submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto", "batch_size=10"});
   EXPECT_EQ(bad.rc, 1);

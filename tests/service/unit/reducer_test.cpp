@@ -4,8 +4,8 @@
 
 #include <cstring>
 
+#include "jobs/job_spec.h"
 #include "nn/rng.h"
-#include "service/job_spec.h"
 
 namespace laof::service {
 namespace {
@@ -13,12 +13,12 @@ namespace {
 // Shards arriving in any order reduce to exactly nn::run_shards' sum, bit for bit, using
 // real shard gradients of a tiny model.
 TEST(ShardReducer, BitwiseEqualToRunShardsInAnyArrivalOrder) {
-  proto::JobSpec spec = parse_spec(R"(training {
+  proto::JobSpec spec = jobs::parse_spec(R"(training {
       data { synthetic: "rolling_noise" }
       model { method: "laof" image_size: 16 impala_channels: [4, 8, 8] impala_features: 16
               unet_base: 4 }
       steps: 3 batch_size: 10 micro_shards: 5 seed: 3 })");
-  TrainingRun run(training_setup(spec));
+  jobs::TrainingRun run(jobs::training_setup(spec));
   const nn::ParamStore& store = run.model.store();
   const int n = 5;
   std::vector<nn::ShardBuffers> shards(n);

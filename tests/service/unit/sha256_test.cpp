@@ -1,10 +1,10 @@
-#include "service/sha256.h"
+#include "io/sha256.h"
 
 #include <gtest/gtest.h>
 
 #include <string>
 
-namespace laof::service {
+namespace laof::io {
 namespace {
 
 // FIPS 180-2, appendix B.1-B.3.
@@ -38,4 +38,4 @@ TEST(Sha256, IncrementalEqualsOneShot) {
 }
 
 }  // namespace
-}  // namespace laof::service
+}  // namespace laof::io

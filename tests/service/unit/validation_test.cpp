@@ -1,6 +1,6 @@
 #include <gtest/gtest.h>
 
-#include "service/job_spec.h"
+#include "jobs/job_spec.h"
 #include "service/wire.h"
 
 namespace laof::service {
@@ -76,28 +76,28 @@ TEST(Validation, IdsAndMessages) {
 }
 
 TEST(JobSpec, DefaultsOverridesAndRejections) {
-  proto::JobSpec spec = parse_spec(R"(name: "t" training { data { synthetic: "rolling_noise" }
+  proto::JobSpec spec = jobs::parse_spec(R"(name: "t" training { data { synthetic: "rolling_noise" }
                                       steps: 10 })");
-  TrainingSetup s = training_setup(spec);
+  jobs::TrainingSetup s = jobs::training_setup(spec);
   EXPECT_EQ(s.train.batch_size, 32);
   EXPECT_EQ(s.train.micro_shards, 4);
   EXPECT_EQ(s.model.image_size, 64);
   EXPECT_EQ(s.model.impala_channels, (std::vector<int>{64, 128, 128}));
   EXPECT_FLOAT_EQ(s.train.schedule.base_lr, 3e-4f);
-  apply_overrides(spec,
-                  {"steps=20", "model.impala_channels=4,8,8", "training.seed=9", "name=other"});
-  s = training_setup(spec);
+  jobs::apply_overrides(
+      spec, {"steps=20", "model.impala_channels=4,8,8", "training.seed=9", "name=other"});
+  s = jobs::training_setup(spec);
   EXPECT_EQ(s.steps, 20);
   EXPECT_EQ(s.model.impala_channels, (std::vector<int>{4, 8, 8}));
   EXPECT_EQ(s.train.seed, 9u);
   EXPECT_EQ(spec.name(), "other");
-  EXPECT_THROW(apply_overrides(spec, {"nosuch=1"}), std::invalid_argument);
-  EXPECT_THROW(apply_overrides(spec, {"steps=abc"}), std::invalid_argument);
-  EXPECT_THROW(apply_overrides(spec, {"steps"}), std::invalid_argument);
-  EXPECT_THROW(parse_spec("training { steps: }"), std::invalid_argument);
+  EXPECT_THROW(jobs::apply_overrides(spec, {"nosuch=1"}), std::invalid_argument);
+  EXPECT_THROW(jobs::apply_overrides(spec, {"steps=abc"}), std::invalid_argument);
+  EXPECT_THROW(jobs::apply_overrides(spec, {"steps"}), std::invalid_argument);
+  EXPECT_THROW(jobs::parse_spec("training { steps: }"), std::invalid_argument);
   auto rejects = [](const std::string& text, const std::string& needle) {
     try {
-      training_setup(parse_spec(text));
+      jobs::training_setup(jobs::parse_spec(text));
     } catch (const std::invalid_argument& e) {
       EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
       return;
@@ -105,7 +105,7 @@ TEST(JobSpec, DefaultsOverridesAndRejections) {
     ADD_FAILURE() << "accepted: " << text;
   };
   const std::string data = "data { synthetic: \"rolling_noise\" } ";
-  rejects("training { " + data + "steps: 5 model { method: \"como\" } }", "como");
+  rejects("training { " + data + "steps: 5 model { method: \"nosuch\" } }", "nosuch");
   rejects("training { " + data + "steps: 0 }", "steps");
   rejects("training { " + data + "steps: 5 batch_size: 10 micro_shards: 4 }", "multiple");
   rejects("training { steps: 5 }", "data");

@@ -1,4 +1,4 @@
-#include "service/job_spec.h"
+#include "jobs/job_spec.h"
 
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/io/tokenizer.h>
@@ -6,10 +6,11 @@
 
 #include <stdexcept>
 
+#include "jobs/dataset_batches.h"
 #include "methods/synthetic.h"
 #include "nn/rng.h"
 
-namespace laof::service {
+namespace laof::jobs {
 namespace {
 
 namespace pb = google::protobuf;
@@ -17,8 +18,7 @@ namespace pb = google::protobuf;
 class Errors : public pb::io::ErrorCollector {
  public:
   void AddError(int line, pb::io::ColumnNumber col, const std::string& msg) override {
-    if (text.empty())
-      text = "line " + std::to_string(line + 1) + ":" + std::to_string(col + 1) + ": " + msg;
+    if (text.empty()) text = std::to_string(line + 1) + ":" + std::to_string(col + 1) + ": " + msg;
   }
   std::string text;
 };
@@ -129,14 +129,14 @@ float or_default(float v, float d) {
 
 }  // namespace
 
-proto::JobSpec parse_spec(const std::string& text) {
+proto::JobSpec parse_spec(const std::string& text, const std::string& where) {
   proto::JobSpec spec;
   pb::TextFormat::Parser parser;
   Errors errors;
   parser.RecordErrorsTo(&errors);
   if (!parser.ParseFromString(text, &spec))
-    throw std::invalid_argument("job spec does not parse: " +
-                                (errors.text.empty() ? std::string("syntax error") : errors.text));
+    throw std::invalid_argument(where + ":" +
+                                (errors.text.empty() ? std::string(" syntax error") : errors.text));
   return spec;
 }
 
@@ -180,6 +180,12 @@ const char* job_kind(const proto::JobSpec& spec) {
   }
 }
 
+namespace {
+void require(bool ok, const std::string& what) {
+  if (!ok) throw std::invalid_argument(what);
+}
+}  // namespace
+
 TrainingSetup training_setup(const proto::JobSpec& spec) {
   if (!spec.has_training())
     throw std::invalid_argument(std::string("not a training job (kind: ") + job_kind(spec) + ")");
@@ -187,52 +193,65 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   TrainingSetup s;
   // Model.
   const proto::ModelSpec& m = t.model();
-  const std::string method = m.method().empty() ? "laof" : m.method();
-  if (method == "lapo")
-    s.model.method = methods::Method::kLapo;
-  else if (method == "laof")
-    s.model.method = methods::Method::kLaof;
+  s.model.method = methods::parse_method(m.method().empty() ? "laof" : m.method());
+  const methods::MethodTraits traits = methods::traits(s.model.method);
+  if (m.latent().empty() || m.latent() == "vq")
+    s.model.latent = methods::Latent::kVq;
+  else if (m.latent() == "gaussian")
+    s.model.latent = methods::Latent::kGaussian;
   else
-    throw std::invalid_argument("model.method '" + method +
-                                "' is not supported by the service (supported: lapo, laof)");
-  if (!m.latent().empty() && m.latent() != "vq")
-    throw std::invalid_argument("model.latent '" + m.latent() +
-                                "' is not supported by the service (supported: vq)");
+    throw std::invalid_argument("model.latent '" + m.latent() + "' is unknown (vq, gaussian)");
   s.model.image_size = or_default(m.image_size(), 64);
-  if (s.model.image_size < 8 || s.model.image_size > 256 || s.model.image_size % 8 != 0)
-    throw std::invalid_argument("model.image_size must be a multiple of 8 in [8, 256], got " +
-                                std::to_string(s.model.image_size));
+  require(s.model.image_size >= 8 && s.model.image_size <= 256 && s.model.image_size % 8 == 0,
+          "model.image_size must be a multiple of 8 in [8, 256], got " +
+              std::to_string(s.model.image_size));
   if (m.impala_channels_size() > 0) {
-    if (m.impala_channels_size() != 3)
-      throw std::invalid_argument("model.impala_channels needs 3 values, got " +
-                                  std::to_string(m.impala_channels_size()));
+    require(m.impala_channels_size() == 3, "model.impala_channels needs 3 values, got " +
+                                               std::to_string(m.impala_channels_size()));
     s.model.impala_channels.assign(m.impala_channels().begin(), m.impala_channels().end());
     for (int c : s.model.impala_channels)
-      if (c < 1 || c > 1024)
-        throw std::invalid_argument("model.impala_channels must be in [1, 1024]");
+      require(c >= 1 && c <= 1024, "model.impala_channels must be in [1, 1024]");
   }
   s.model.impala_features = or_default(m.impala_features(), 256);
   s.model.unet_base = or_default(m.unet_base(), 24);
-  if (s.model.impala_features < 1 || s.model.impala_features > 4096 || s.model.unet_base < 1 ||
-      s.model.unet_base > 512)
-    throw std::invalid_argument("model.impala_features / unet_base out of range");
+  require(s.model.impala_features >= 1 && s.model.impala_features <= 4096,
+          "model.impala_features must be in [1, 4096]");
+  require(s.model.unet_base >= 1 && s.model.unet_base <= 512,
+          "model.unet_base must be in [1, 512]");
   s.model.flow_weight = or_default(m.flow_weight(), 1.f);
+  s.model.kl_weight = or_default(m.kl_weight(), 1e-6f);
+  require(s.model.flow_weight >= 0.f && s.model.kl_weight >= 0.f,
+          "model.flow_weight and model.kl_weight must be >= 0");
+  s.model.vq.decay = or_default(m.vq_decay(), 0.999f);
+  require(s.model.vq.decay >= 0.f && s.model.vq.decay < 1.f, "model.vq_decay must be in [0, 1)");
+  s.model.vq.num_codes = or_default(m.vq_codes(), 64);
+  require(s.model.vq.num_codes >= 2 && s.model.vq.num_codes <= 4096,
+          "model.vq_codes must be in [2, 4096]");
   s.image_size = s.model.image_size;
+  // Labels.
+  s.action_ratio = t.has_action_ratio() ? t.action_ratio() : 0.01;
+  require(s.action_ratio >= 0.0 && s.action_ratio <= 1.0,
+          "action_ratio must be in [0, 1], got " + std::to_string(s.action_ratio));
+  if (traits.action_decoder)
+    require(s.action_ratio > 0.0, std::string(methods::method_name(s.model.method)) +
+                                      " trains on labelled batches: action_ratio must be > 0");
+  s.model.action_ratio = traits.action_decoder ? static_cast<float>(s.action_ratio) : 0.f;
   // Optimisation.
   const proto::OptimSpec& o = t.optim();
-  if (t.steps() <= 0 || t.steps() > 100000000)
-    throw std::invalid_argument("steps must be in [1, 1e8], got " + std::to_string(t.steps()));
+  require(t.steps() > 0 && t.steps() <= 100000000,
+          "steps must be in [1, 1e8], got " + std::to_string(t.steps()));
   s.steps = t.steps();
   s.train.batch_size = or_default(t.batch_size(), 32);
   s.train.micro_shards = or_default(t.micro_shards(), 4);
-  if (s.train.micro_shards < 1 || s.train.micro_shards > 1024)
-    throw std::invalid_argument("micro_shards must be in [1, 1024], got " +
-                                std::to_string(s.train.micro_shards));
-  if (s.train.batch_size < 1 || s.train.batch_size > 65536 ||
-      s.train.batch_size % s.train.micro_shards != 0)
-    throw std::invalid_argument("batch_size " + std::to_string(s.train.batch_size) +
-                                " must be a positive multiple of micro_shards " +
-                                std::to_string(s.train.micro_shards));
+  require(s.train.micro_shards >= 1 && s.train.micro_shards <= 1024,
+          "micro_shards must be in [1, 1024], got " + std::to_string(s.train.micro_shards));
+  require(s.train.batch_size >= 1 && s.train.batch_size <= 65536 &&
+              s.train.batch_size % s.train.micro_shards == 0,
+          "batch_size " + std::to_string(s.train.batch_size) +
+              " must be a positive multiple of micro_shards " +
+              std::to_string(s.train.micro_shards));
+  s.train.threads = or_default(t.threads(), 2);
+  require(s.train.threads >= 1 && s.train.threads <= 256, "threads must be in [1, 256]");
   s.train.seed = t.seed() == 0 ? 1 : t.seed();
   s.train.clip_norm = or_default(o.clip_norm(), 2.f);
   s.train.adamw.weight_decay = or_default(o.weight_decay(), 0.01f);
@@ -241,45 +260,92 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   s.train.schedule.start_factor = or_default(o.warmup_start_factor(), 0.1f);
   s.train.schedule.end_factor = or_default(o.end_factor(), 0.01f);
   s.train.schedule.total_steps = s.steps;
-  if (s.train.schedule.warmup_steps < 0 || !(s.train.schedule.base_lr > 0.f))
-    throw std::invalid_argument("optim.lr must be positive and warmup_steps >= 0");
-  if (t.checkpoint_every() < 0) throw std::invalid_argument("checkpoint_every must be >= 0");
+  require(s.train.schedule.warmup_steps >= 0 && s.train.schedule.base_lr > 0.f,
+          "optim.lr must be positive and optim.warmup_steps >= 0");
+  require(t.checkpoint_every() >= 0, "checkpoint_every must be >= 0");
   s.checkpoint_every = t.checkpoint_every();
-  if (t.sync_every() > 1)
-    throw std::invalid_argument(
-        "sync_every > 1 (local SGD) is not implemented by the service; use 0 or 1");
+  require(t.sync_every() <= 1,
+          "sync_every > 1 (local SGD) is not implemented; use 0 or 1 (exact data parallel)");
   // Data.
+  const bool flow_loss = traits.flow_decoder || traits.fdm_predicts_flow || traits.flow_input;
   switch (t.data().source_case()) {
     case proto::DataSource::kSynthetic:
-      if (t.data().synthetic() != "rolling_noise")
-        throw std::invalid_argument("data.synthetic '" + t.data().synthetic() +
-                                    "' is unknown (known: rolling_noise)");
-      s.data = "synthetic:rolling_noise";
+      require(t.data().synthetic() == "rolling_noise",
+              "data.synthetic '" + t.data().synthetic() + "' is unknown (known: rolling_noise)");
+      require(!traits.action_decoder,
+              "data.synthetic has no labelled split; use a dataset_dir for " +
+                  std::string(methods::method_name(s.model.method)));
+      s.data.synthetic = true;
       break;
     case proto::DataSource::kDatasetDir:
-      throw std::invalid_argument(
-          "data.dataset_dir is not supported by the service yet (needs compute/data)");
+      require(!t.data().dataset_dir().empty(), "data.dataset_dir is empty");
+      s.data.dataset_dir = t.data().dataset_dir();
+      break;
     default:
       throw std::invalid_argument("data: set synthetic or dataset_dir");
   }
+  const std::string field = t.data().flow_field().empty() ? "obs_sam" : t.data().flow_field();
+  require(field == "obs_sam" || field == "obs_of",
+          "data.flow_field '" + field + "' is unknown (obs_sam, obs_of)");
+  s.data.flow_field = flow_loss ? field : "";
+  if (!t.data().train_split().empty()) s.data.train_split = t.data().train_split();
+  if (!t.data().test_split().empty()) s.data.test_split = t.data().test_split();
   s.data_seed = nn::hash_u64(s.train.seed, 0x64617461u);  // "data"
+  // Probe.
+  const proto::ProbeSpec& p = t.probe();
+  require(p.every() >= 0, "probe.every must be >= 0");
+  s.probe.every = p.every();
+  s.probe.cfg.steps = or_default(p.steps(), 1300);
+  s.probe.samples = or_default(p.samples(), 2048);
+  s.probe.cfg.held_out_fraction = or_default(p.held_out_fraction(), 0.5f);
+  s.probe.cfg.seed = nn::hash_u64(s.train.seed, 0x70726f6265u);  // "probe"
+  require(s.probe.cfg.steps >= 1 && s.probe.samples >= 4 && s.probe.samples <= 1000000,
+          "probe.steps must be >= 1 and probe.samples in [4, 1e6]");
+  require(s.probe.cfg.held_out_fraction > 0.f && s.probe.cfg.held_out_fraction < 1.f,
+          "probe.held_out_fraction must be in (0, 1)");
+  // Stage 2.
+  const proto::DistillSpec& d = t.distill();
+  require(d.steps() >= 0 && d.steps() <= 100000000, "distill.steps must be in [0, 1e8]");
+  s.distill.steps = d.steps();
+  s.distill.batch_size = or_default(d.batch_size(), s.train.batch_size);
+  require(s.distill.batch_size % s.train.micro_shards == 0 && s.distill.batch_size > 0,
+          "distill.batch_size must be a positive multiple of micro_shards");
+  s.distill.schedule.base_lr = or_default(d.lr(), 2e-4f);
+  s.distill.schedule.warmup_steps = d.warmup_steps() > 0 ? d.warmup_steps() : s.distill.steps / 10;
+  s.distill.schedule.total_steps = s.distill.steps;
+  s.distill.schedule.start_factor = 0.f;
+  s.distill.schedule.end_factor = 0.f;
+  require(s.distill.schedule.base_lr > 0.f, "distill.lr must be positive");
+  if (s.distill.steps > 0)
+    require(!s.data.synthetic, "stages 2 and 3 need a dataset_dir (distill.steps > 0)");
+  // Stage 3.
+  const proto::DecoderSpec& dec = t.decoder();
+  s.decoder.steps = dec.steps() == 0 ? 500 : dec.steps();
+  s.decoder.lr = or_default(dec.lr(), 1e-3f);
+  s.decoder.batch_size = or_default(dec.batch_size(), 128);
+  s.decoder.episodes = or_default(dec.episodes(), 16);
+  s.decoder.rollout_seed = dec.rollout_seed() == 0 ? 1000000 : dec.rollout_seed();
+  s.decoder.max_episode_steps = dec.max_episode_steps();
+  require(s.decoder.steps > 0 && s.decoder.lr > 0.f && s.decoder.batch_size > 0 &&
+              s.decoder.episodes > 0 && s.decoder.episodes <= 100000 &&
+              s.decoder.max_episode_steps >= 0,
+          "decoder: steps, lr, batch_size, episodes must be positive, max_episode_steps >= 0");
   return s;
 }
 
-methods::BatchSource rolling_noise(int s, uint64_t seed) {
-  return methods::rolling_noise(s, seed);
-}
-
 TrainingRun::TrainingRun(const TrainingSetup& s, int threads)
-    : setup(s),
-      model(s.model),
+    : data(s.data.synthetic ? nullptr : std::make_shared<BatchData>(s)),
+      setup(data ? data->resolved(s) : s),
+      model(setup.model),
       trainer(
           model,
           [&] {
-            methods::TrainConfig c = s.train;
+            methods::TrainConfig c = setup.train;
             c.threads = threads;
             return c;
           }(),
-          rolling_noise(s.image_size, s.data_seed)) {}
+          data ? data->source() : methods::rolling_noise(s.image_size, s.data_seed)) {}
 
-}  // namespace laof::service
+TrainingRun::~TrainingRun() = default;
+
+}  // namespace laof::jobs

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-namespace laof::service {
+namespace laof::io {
 
 class Sha256 {
  public:
@@ -27,4 +27,4 @@ std::string sha256_hex(const void* data, size_t n);
 // SHA-256 of the floats' bytes as stored in memory (float32 little endian on x86-64).
 std::string sha256_floats(const std::vector<float>& v);
 
-}  // namespace laof::service
+}  // namespace laof::io

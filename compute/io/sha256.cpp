@@ -1,8 +1,8 @@
-#include "service/sha256.h"
+#include "io/sha256.h"
 
 #include <cstring>
 
-namespace laof::service {
+namespace laof::io {
 namespace {
 constexpr uint32_t kK[64] = {
     0x428a2f98, 0x71374491, 0xb5c0fbcf, 0xe9b5dba5, 0x3956c25b, 0x59f111f1, 0x923f82a4, 0xab1c5ed5,
@@ -106,4 +106,4 @@ std::string sha256_floats(const std::vector<float>& v) {
   return sha256_hex(v.data(), v.size() * sizeof(float));
 }
 
-}  // namespace laof::service
+}  // namespace laof::io

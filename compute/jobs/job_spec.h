@@ -1,0 +1,86 @@
+#pragma once
+// Job specs (proto/laof/job.proto): protobuf text parsing with positions in errors, key=value
+// overrides, and the translation of a TrainingJob into the compute library's configurations
+// with the paper's defaults. Used by `laof train` (one process) and by the service (the
+// coordinator and the workers build the same TrainingRun from the same spec text). Everything
+// invalid throws std::invalid_argument with the field and the reason.
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "laof/job.pb.h"
+#include "methods/probe.h"
+#include "methods/trainer.h"
+
+namespace laof::jobs {
+
+// `where` prefixes the position: "<where>:line:col: reason" ("job spec" by default).
+proto::JobSpec parse_spec(const std::string& text, const std::string& where = "job spec");
+std::string spec_text(const proto::JobSpec& spec);
+// Applies "path=value" overrides, path in field names relative to JobSpec ("training.steps")
+// or, when the first name is not a JobSpec field, relative to the job's kind ("steps",
+// "model.image_size"). Repeated scalars take comma-separated values ("impala_channels=4,8,8").
+void apply_overrides(proto::JobSpec& spec, const std::vector<std::string>& kv);
+
+const char* job_kind(const proto::JobSpec& spec);  // training | dataset | flow | none
+
+struct DataSetup {
+  bool synthetic = false;   // "rolling_noise" (no dataset, stage 1 only)
+  std::string dataset_dir;  // otherwise
+  std::string flow_field;   // "obs_sam" | "obs_of"; "" when the method has no flow loss
+  std::string train_split = "train", test_split = "test";
+};
+
+struct ProbeSetup {
+  int64_t every = 0;  // stage-1 steps between probes; 0: only at the end
+  int samples = 2048;
+  methods::ProbeConfig cfg;
+};
+
+struct DistillSetup {       // stage 2
+  int64_t steps = 0;        // 0: stages 2 and 3 are skipped
+  nn::LrSchedule schedule;  // warm-up from 0 to lr, then linear to 0 (the paper's)
+  int batch_size = 32;
+};
+
+struct DecoderSetup {  // stage 3
+  int64_t steps = 500;
+  float lr = 1e-3f;
+  int batch_size = 128;
+  int episodes = 16;
+  uint64_t rollout_seed = 1000000;
+  int max_episode_steps = 0;
+};
+
+struct TrainingSetup {
+  methods::ModelConfig model;
+  methods::TrainConfig train;
+  int64_t steps = 0;  // stage 1
+  int64_t checkpoint_every = 0;
+  DataSetup data;
+  uint64_t data_seed = 0;  // windows of (step, shard) and the labelled subset come from it
+  int image_size = 0;
+  double action_ratio = 0.01;  // labelled share of the training windows (0: none)
+  ProbeSetup probe;
+  DistillSetup distill;
+  DecoderSetup decoder;
+};
+// Checks the TrainingJob and fills the defaults; throws std::invalid_argument naming the
+// field. Does not open the dataset (the service's coordinator checks specs without it).
+TrainingSetup training_setup(const proto::JobSpec& spec);
+
+class BatchData;  // dataset_batches.h
+
+// A model, its data and its trainer built from a setup; opens the dataset when there is one
+// (throws std::runtime_error naming the directory or file when it is unusable).
+struct TrainingRun {
+  explicit TrainingRun(const TrainingSetup& s, int threads = 1);
+  ~TrainingRun();
+  std::shared_ptr<BatchData> data;  // null for synthetic data
+  TrainingSetup setup;              // with the dataset's action space filled in
+  methods::LatentActionModel model;
+  methods::Trainer trainer;
+};
+
+}  // namespace laof::jobs

@@ -1,0 +1,83 @@
+#include "jobs/latent_policy.h"
+
+#include <stdexcept>
+
+#include "nn/ops/loss.h"
+#include "nn/optim/clip.h"
+
+namespace laof::jobs {
+
+LatentPolicy::LatentPolicy(const methods::ModelConfig& cfg)
+    : encoder(store, "policy", 3, cfg.impala_channels, cfg.image_size, cfg.image_size,
+              cfg.impala_features),
+      head(store, "policy.head", cfg.impala_features, cfg.latent_dim()) {}
+
+nn::Var LatentPolicy::operator()(nn::Graph& g, nn::Var obs) const {
+  return head(g, encoder(g, obs));
+}
+
+nn::Tensor idm_latents(const methods::LatentActionModel& model, const std::vector<float>& params,
+                       const std::vector<float>& buffers, const methods::Batch& b) {
+  nn::Graph g(model.store(), params.data(), nullptr, buffers.data(), nullptr, nn::Mode::kEval);
+  return g.value(model.idm_latent(g, b));
+}
+
+Distiller::Distiller(const methods::LatentActionModel& model, const std::vector<float>& idm_params,
+                     const std::vector<float>& idm_buffers, BatchData& data, const TrainingSetup& s,
+                     int threads)
+    : model_(model),
+      idm_params_(idm_params),
+      idm_buffers_(idm_buffers),
+      data_(data),
+      setup_(s),
+      threads_(threads),
+      policy_(s.model),
+      params_(policy_.store.init_params(nn::hash_u64(s.train.seed, kDistillStream))),
+      adam_(policy_.store.params.total(), s.train.adamw) {}
+
+DistillMetrics Distiller::step() {
+  const int shards = setup_.train.micro_shards;
+  const int n = setup_.distill.batch_size / shards;
+  const int64_t s = step_;
+  nn::ShardBuffers& total = nn::run_shards(
+      policy_.store, shards, threads_, 1,
+      [&](int shard, nn::ShardBuffers& out) {
+        const methods::Batch b =
+            data_.draw(Pool::kAll, static_cast<uint64_t>(s), kDistillStream + shard, n);
+        const nn::Tensor z = idm_latents(model_, idm_params_, idm_buffers_, b);
+        nn::Graph g(policy_.store, params_.data(), out.grads.data(), nullptr, nullptr,
+                    nn::Mode::kTrain);
+        nn::Var loss = nn::mse_loss(g, policy_(g, g.constant(b.obs_t)), g.constant(z));
+        const float share = 1.f / static_cast<float>(shards);
+        g.backward(loss, share);
+        out.metrics[0] = share * g.value(loss)[0];
+      },
+      scratch_);
+  DistillMetrics m;
+  m.step = step_;
+  m.lr = setup_.distill.schedule.lr(step_);
+  m.grad_norm = nn::clip_grad_norm(total.grads.data(), static_cast<int64_t>(total.grads.size()),
+                                   setup_.train.clip_norm);
+  adam_.step(params_.data(), total.grads.data(), m.lr);
+  m.loss = static_cast<float>(total.metrics[0]);
+  ++step_;
+  return m;
+}
+
+double Distiller::evaluate(Pool pool, uint64_t stream, int n) {
+  double sum = 0.0;
+  int done = 0;
+  const std::vector<data::Window> all = data_.choose(pool, 0, stream, n);
+  for (int start = 0; start < n; start += 64) {
+    const std::vector<data::Window> w(all.begin() + start, all.begin() + std::min(n, start + 64));
+    const methods::Batch b = data_.read(pool, w);
+    const nn::Tensor z = idm_latents(model_, idm_params_, idm_buffers_, b);
+    nn::Graph g(policy_.store, params_.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+    const nn::Tensor p = g.value(policy_(g, g.constant(b.obs_t)));
+    for (int64_t i = 0; i < p.size(); ++i) sum += (p[i] - z[i]) * (p[i] - z[i]);
+    done += static_cast<int>(w.size());
+  }
+  return sum / (static_cast<double>(done) * setup_.model.latent_dim());
+}
+
+}  // namespace laof::jobs

@@ -1,0 +1,69 @@
+#pragma once
+// Stage 2: latent labelling by the frozen IDM and distillation of the latent policy.
+//
+//   pi(o_t) = Linear_F->D(ImpalaEncoder_3->F(o_t))                       [B,3,S,S] -> [B,D]
+//   z_t     = the frozen stage-1 IDM's continuous latent of (o_t, o_t+1) (eval mode; the
+//             pre-quantisation z for vq, mu for gaussian: what the probe sees)
+//   loss    = mse(pi(o_t), z_t)
+// (reference-facts.md: IMPALA CNN on o_t -> Linear(256) -> Linear(128), MSE to the IDM's
+// continuous latent; lr 2e-4, warm-up then linear to 0.) The IMPALA widths are the IDM's.
+// A step is micro-shard gradients (windows of (step, shard) from the training pool, stream
+// offset kDistillStream so they differ from stage 1's) reduced in shard order, clipped at the
+// stage-1 clip norm, then AdamW: the same determinism contract as stage 1.
+#include <cstdint>
+#include <vector>
+
+#include "jobs/dataset_batches.h"
+#include "methods/latent_action_model.h"
+#include "nn/blocks/impala.h"
+#include "nn/modules.h"
+#include "nn/optim/adamw.h"
+#include "nn/shards.h"
+
+namespace laof::jobs {
+
+inline constexpr uint64_t kDistillStream = 1u << 20;
+
+struct LatentPolicy {
+  nn::ParamStore store;
+  nn::ImpalaEncoder encoder;
+  nn::Linear head;
+  explicit LatentPolicy(const methods::ModelConfig& cfg);
+  nn::Var operator()(nn::Graph& g, nn::Var obs) const;  // [B,D]
+};
+
+// The frozen IDM's continuous latents of a batch: [B, D] (eval mode, single-threaded).
+nn::Tensor idm_latents(const methods::LatentActionModel& model, const std::vector<float>& params,
+                       const std::vector<float>& buffers, const methods::Batch& b);
+
+struct DistillMetrics {
+  int64_t step = 0;
+  float lr = 0.f, loss = 0.f, grad_norm = 0.f;
+};
+
+class Distiller {
+ public:
+  Distiller(const methods::LatentActionModel& model, const std::vector<float>& idm_params,
+            const std::vector<float>& idm_buffers, BatchData& data, const TrainingSetup& s,
+            int threads);
+  DistillMetrics step();
+  const LatentPolicy& policy() const { return policy_; }
+  const std::vector<float>& params() const { return params_; }
+  // Mean squared error of pi on n windows of `pool` (eval; windows of step 0, stream `stream`).
+  double evaluate(Pool pool, uint64_t stream, int n);
+
+ private:
+  const methods::LatentActionModel& model_;
+  const std::vector<float>& idm_params_;
+  const std::vector<float>& idm_buffers_;
+  BatchData& data_;
+  TrainingSetup setup_;
+  int threads_;
+  LatentPolicy policy_;
+  std::vector<float> params_;
+  nn::AdamW adam_;
+  int64_t step_ = 0;
+  std::vector<nn::ShardBuffers> scratch_;
+};
+
+}  // namespace laof::jobs

@@ -1,0 +1,336 @@
+#include "jobs/run.h"
+
+#include <google/protobuf/text_format.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <stdexcept>
+
+#include "data/window_reader.h"
+#include "io/run_log.h"
+#include "io/sha256.h"
+#include "jobs/action_stage.h"
+#include "jobs/dataset_batches.h"
+#include "jobs/latent_policy.h"
+#include "methods/probe.h"
+#include "methods/synthetic.h"
+#include "nn/checkpoint.h"
+
+namespace laof::jobs {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void write_text(const std::string& path, const std::string& text) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    f << text;
+    if (!f) throw std::runtime_error(path + ": cannot write");
+  }
+  fs::rename(tmp, path);
+}
+
+std::string fmt(const char* f, double a) {
+  char b[64];
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wformat-nonliteral"
+  std::snprintf(b, sizeof b, f, a);  // f: one of the literals below
+#pragma GCC diagnostic pop
+  return b;
+}
+
+// Means of the last `tail` recorded values.
+struct Tail {
+  explicit Tail(int64_t total) : keep(std::max<int64_t>(1, total / 10)) {}
+  void add(double v, int64_t step, int64_t total) {
+    if (step >= total - keep) {
+      sum += v;
+      ++n;
+    }
+  }
+  double mean() const { return n ? sum / static_cast<double>(n) : 0.0; }
+  int64_t keep;
+  double sum = 0;
+  int64_t n = 0;
+};
+
+}  // namespace
+
+proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s) {
+  proto::JobSpec r = spec;
+  proto::TrainingJob& t = *r.mutable_training();
+  proto::ModelSpec& m = *t.mutable_model();
+  m.set_method(methods::method_name(s.model.method));
+  m.set_latent(s.model.latent == methods::Latent::kVq ? "vq" : "gaussian");
+  m.set_image_size(s.model.image_size);
+  m.clear_impala_channels();
+  for (int c : s.model.impala_channels) m.add_impala_channels(c);
+  m.set_impala_features(s.model.impala_features);
+  m.set_unet_base(s.model.unet_base);
+  m.set_flow_weight(s.model.flow_weight);
+  m.set_kl_weight(s.model.kl_weight);
+  m.set_vq_decay(s.model.vq.decay);
+  m.set_vq_codes(s.model.vq.num_codes);
+  proto::OptimSpec& o = *t.mutable_optim();
+  o.set_lr(s.train.schedule.base_lr);
+  o.set_warmup_steps(s.train.schedule.warmup_steps);
+  o.set_warmup_start_factor(s.train.schedule.start_factor);
+  o.set_end_factor(s.train.schedule.end_factor);
+  o.set_clip_norm(s.train.clip_norm);
+  o.set_weight_decay(s.train.adamw.weight_decay);
+  t.set_steps(s.steps);
+  t.set_batch_size(s.train.batch_size);
+  t.set_micro_shards(s.train.micro_shards);
+  t.set_seed(s.train.seed);
+  t.set_checkpoint_every(s.checkpoint_every);
+  t.set_action_ratio(static_cast<float>(s.action_ratio));
+  t.set_threads(s.train.threads);
+  if (!s.data.synthetic) {
+    t.mutable_data()->set_flow_field(s.data.flow_field.empty() ? "obs_sam" : s.data.flow_field);
+    t.mutable_data()->set_train_split(s.data.train_split);
+    t.mutable_data()->set_test_split(s.data.test_split);
+  }
+  proto::ProbeSpec& p = *t.mutable_probe();
+  p.set_every(s.probe.every);
+  p.set_steps(s.probe.cfg.steps);
+  p.set_samples(s.probe.samples);
+  p.set_held_out_fraction(s.probe.cfg.held_out_fraction);
+  proto::DistillSpec& d = *t.mutable_distill();
+  d.set_steps(s.distill.steps);
+  d.set_lr(s.distill.schedule.base_lr);
+  d.set_warmup_steps(s.distill.schedule.warmup_steps);
+  d.set_batch_size(s.distill.batch_size);
+  proto::DecoderSpec& dec = *t.mutable_decoder();
+  dec.set_steps(s.decoder.steps);
+  dec.set_lr(s.decoder.lr);
+  dec.set_batch_size(s.decoder.batch_size);
+  dec.set_episodes(s.decoder.episodes);
+  dec.set_rollout_seed(s.decoder.rollout_seed);
+  dec.set_max_episode_steps(s.decoder.max_episode_steps);
+  return r;
+}
+
+proto::ProbePoint probe_latent(TrainingRun& run, int64_t step) {
+  const TrainingSetup& s = run.setup;
+  const int d = s.model.latent_dim();
+  std::vector<float> z;
+  std::vector<int> labels;
+  std::vector<float> targets;
+  int n = 0;
+  auto add = [&](const methods::Batch& b) {
+    const nn::Tensor lat = idm_latents(run.model, run.trainer.params(), run.trainer.buffers(), b);
+    z.insert(z.end(), lat.data(), lat.data() + lat.size());
+    labels.insert(labels.end(), b.actions.begin(), b.actions.end());
+    if (b.actions_cont.defined())
+      targets.insert(targets.end(), b.actions_cont.data(),
+                     b.actions_cont.data() + b.actions_cont.size());
+    n += b.size();
+  };
+  int num_actions = s.model.num_actions;
+  if (run.data) {
+    const std::vector<data::Window> w =
+        run.data->windows_up_to(Pool::kTest, s.probe.samples, 0x70726f6265ULL);
+    for (size_t start = 0; start < w.size(); start += 64)
+      add(run.data->read(
+          Pool::kTest, std::vector<data::Window>(w.begin() + static_cast<std::ptrdiff_t>(start),
+                                                 w.begin() + static_cast<std::ptrdiff_t>(
+                                                                 std::min(w.size(), start + 64)))));
+  } else {
+    const methods::BatchSource src =
+        methods::rolling_noise(s.image_size, nn::hash_u64(s.data_seed, 0x70726f6265ULL));
+    for (int done = 0; done < s.probe.samples; done += 64)
+      add(src(0, done / 64, std::min(64, s.probe.samples - done)));
+    num_actions = 4;
+  }
+  methods::ProbeResult r =
+      targets.empty()
+          ? methods::probe_discrete(z, n, d, labels, num_actions, s.probe.cfg)
+          : methods::probe_continuous(z, n, d, targets, s.model.action_dim, s.probe.cfg);
+  proto::ProbePoint p;
+  p.set_step(step);
+  p.set_held_out(r.held_out);
+  p.set_fit(r.fit);
+  p.set_chance(r.chance);
+  p.set_n_fit(r.n_fit);
+  p.set_n_held_out(r.n_held_out);
+  return p;
+}
+
+proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions& o) {
+  if (o.out_dir.empty()) throw std::invalid_argument("run_training_job: no output directory");
+  const auto t_start = Clock::now();
+  const TrainingSetup setup0 = training_setup(spec);
+  const int threads = o.threads > 0 ? o.threads : setup0.train.threads;
+  auto say = [&](const std::string& line) {
+    if (o.progress) o.progress(line);
+  };
+  fs::create_directories(o.out_dir);
+  TrainingRun run(setup0, threads);
+  const TrainingSetup& s = run.setup;
+  const proto::JobSpec resolved = resolved_spec(spec, s);
+  std::string text;
+  google::protobuf::TextFormat::PrintToString(resolved, &text);
+  write_text(o.out_dir + "/spec.textproto", text);
+  say("resolved spec (" + o.out_dir + "/spec.textproto):\n" + text);
+
+  proto::RunSummary sum;
+  sum.set_name(spec.name());
+  *sum.mutable_resolved_spec() = resolved;
+  sum.set_method(methods::method_name(s.model.method));
+  sum.set_latent(s.model.latent == methods::Latent::kVq ? "vq" : "gaussian");
+  sum.set_discrete_actions(s.model.action_dim == 0);
+  if (run.data) {
+    sum.set_train_windows(run.data->windows(Pool::kAll));
+    sum.set_labelled_trajectories(static_cast<int64_t>(run.data->labelled_trajectories().size()));
+    sum.set_labelled_windows(run.data->windows(Pool::kLabelled));
+    sum.set_test_windows(run.data->windows(Pool::kTest));
+    say("data: " + std::to_string(sum.train_windows()) + " training windows, " +
+        std::to_string(sum.labelled_windows()) + " labelled (" +
+        std::to_string(sum.labelled_trajectories()) + " trajectories, action_ratio " +
+        fmt("%g", s.action_ratio) + "), " + std::to_string(sum.test_windows()) + " test windows");
+  }
+  io::RunLog log(o.out_dir);
+  const bool discrete = s.model.action_dim == 0;
+  auto save = [&](int64_t step) {
+    nn::TrainingState st;
+    st.model = methods::method_name(s.model.method);
+    st.params = run.trainer.params();
+    st.buffers = run.trainer.buffers();
+    st.has_optimizer = true;
+    st.optimizer = run.trainer.optimizer();
+    st.step = step;
+    nn::save_checkpoint(o.out_dir + "/ckpt-" + std::to_string(step) + ".safetensors",
+                        run.model.store(), st);
+  };
+  auto probe = [&](int64_t step) {
+    const auto t0 = Clock::now();
+    proto::ProbePoint p = probe_latent(run, step);
+    *sum.add_probe() = p;
+    const char* name = discrete ? "probe/acc" : "probe/mse";
+    log.log(step, {{name, p.held_out()},
+                   {discrete ? "probe/fit_acc" : "probe/fit_mse", p.fit()},
+                   {"probe/chance", p.chance()}});
+    say("  probe at step " + std::to_string(step) + ": held-out " +
+        fmt(discrete ? "%.3f" : "%.5f", p.held_out()) + " (fit part " +
+        fmt(discrete ? "%.3f" : "%.5f", p.fit()) +
+        (discrete ? ", chance " + fmt("%.3f", p.chance()) : std::string()) + ", " +
+        fmt("%.1f", seconds_since(t0)) + " s)");
+  };
+
+  // Stage 1.
+  say("stage 1: " + std::string(sum.method()) + " (" + sum.latent() + "), " +
+      std::to_string(s.steps) + " steps of " + std::to_string(s.train.batch_size) + " in " +
+      std::to_string(s.train.micro_shards) + " micro-shards on " + std::to_string(threads) +
+      " threads");
+  const auto t1 = Clock::now();
+  double probe_seconds = 0;
+  Tail loss(s.steps), fdm(s.steps), flow(s.steps), perp(s.steps);
+  for (int64_t step = 0; step < s.steps; ++step) {
+    const methods::StepMetrics m = run.trainer.step();
+    loss.add(m.loss, step, s.steps);
+    fdm.add(m.fdm, step, s.steps);
+    flow.add(m.flow, step, s.steps);
+    perp.add(m.perplexity, step, s.steps);
+    log.log(step + 1, {{"loss", m.loss},
+                       {"wm_loss", m.fdm},
+                       {"vq_loss", m.vq},
+                       {"fm_loss", m.flow},
+                       {"action_loss", m.action},
+                       {"kl", m.kl},
+                       {"vq_perp", m.perplexity},
+                       {"grad_norm", m.grad_norm},
+                       {"lr", m.lr}});
+    const int64_t done = step + 1;
+    if (o.progress_every > 0 && (done % o.progress_every == 0 || done == s.steps)) {
+      const double el = seconds_since(t1) - probe_seconds;
+      say("  stage 1 step " + std::to_string(done) + "/" + std::to_string(s.steps) + "  loss " +
+          fmt("%.4f", m.loss) + "  wm " + fmt("%.4f", m.fdm) + "  fm " + fmt("%.4f", m.flow) +
+          "  vq_perp " + fmt("%.1f", m.perplexity) + "  " +
+          fmt("%.1f", static_cast<double>(done) * s.train.batch_size / el) + " samples/s  ETA " +
+          fmt("%.0f", el / static_cast<double>(done) * static_cast<double>(s.steps - done)) + " s");
+    }
+    if (s.checkpoint_every > 0 && done % s.checkpoint_every == 0 && done != s.steps) save(done);
+    if (s.probe.every > 0 && done % s.probe.every == 0 && done != s.steps) {
+      const auto tp = Clock::now();
+      probe(done);
+      probe_seconds += seconds_since(tp);
+    }
+  }
+  save(s.steps);
+  sum.set_stage1_steps(s.steps);
+  sum.set_stage1_seconds(seconds_since(t1) - probe_seconds);
+  sum.set_final_loss(static_cast<float>(loss.mean()));
+  sum.set_final_fdm(static_cast<float>(fdm.mean()));
+  sum.set_final_flow(static_cast<float>(flow.mean()));
+  sum.set_final_perplexity(static_cast<float>(perp.mean()));
+  sum.set_params_sha256(io::sha256_floats(run.trainer.params()));
+  probe(s.steps);
+
+  // Stages 2 and 3.
+  if (s.distill.steps > 0 && run.data) {
+    say("stage 2: latent policy, " + std::to_string(s.distill.steps) + " steps of " +
+        std::to_string(s.distill.batch_size));
+    const auto t2 = Clock::now();
+    Distiller dist(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s, threads);
+    Tail dl(s.distill.steps);
+    for (int64_t step = 0; step < s.distill.steps; ++step) {
+      const DistillMetrics m = dist.step();
+      dl.add(m.loss, step, s.distill.steps);
+      log.log(s.steps + step + 1, {{"distill/loss", m.loss}, {"distill/lr", m.lr}});
+      if (o.progress_every > 0 &&
+          ((step + 1) % o.progress_every == 0 || step + 1 == s.distill.steps))
+        say("  stage 2 step " + std::to_string(step + 1) + "/" + std::to_string(s.distill.steps) +
+            "  loss " + fmt("%.5f", m.loss));
+    }
+    sum.set_distill_steps(s.distill.steps);
+    sum.set_distill_loss(static_cast<float>(dl.mean()));
+    if (run.data->windows(Pool::kTest) > 0)
+      sum.set_distill_test_mse(dist.evaluate(Pool::kTest, 0x6576616cULL, 256));
+    sum.set_distill_seconds(seconds_since(t2));
+    nn::TrainingState st;
+    st.model = "latent_policy";
+    st.params = dist.params();
+    nn::save_checkpoint(o.out_dir + "/policy.safetensors", dist.policy().store, st);
+    if (run.data->windows(Pool::kLabelled) == 0) {
+      say("stage 3 skipped: no labelled data (action_ratio 0)");
+    } else {
+      const auto t3 = Clock::now();
+      ActionStage act(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s);
+      const DecoderResult dr = act.train_decoder();
+      sum.set_decoder_train_score(dr.train_score);
+      say("stage 3: action decoder on " + std::to_string(dr.labelled_windows) +
+          " labelled windows (" + (discrete ? "accuracy " : "MSE ") + fmt("%.3f", dr.train_score) +
+          " on them); " + std::to_string(s.decoder.episodes) + " rollouts");
+      const RolloutResult rr = act.rollout(dist.policy(), dist.params());
+      proto::RolloutSummary& ro = *sum.mutable_rollout();
+      ro.set_episodes(rr.episodes);
+      ro.set_mean_return(rr.mean_return);
+      ro.set_std_return(rr.std_return);
+      ro.set_normalised_return(rr.normalised_return);
+      ro.set_success_rate(rr.success_rate);
+      ro.set_random_return(rr.random_return);
+      ro.set_expert_return(rr.expert_return);
+      sum.set_stage3_seconds(seconds_since(t3));
+      say("  rollouts: return " + fmt("%.2f", rr.mean_return) + " +- " +
+          fmt("%.2f", rr.std_return) + ", normalised " + fmt("%.3f", rr.normalised_return) +
+          " (random " + fmt("%.2f", rr.random_return) + ", expert " +
+          fmt("%.2f", rr.expert_return) + "), success " + fmt("%.2f", rr.success_rate));
+    }
+  }
+  sum.set_wall_seconds(seconds_since(t_start));
+  std::string st;
+  google::protobuf::TextFormat::PrintToString(sum, &st);
+  write_text(o.out_dir + "/summary.textproto", st);
+  return sum;
+}
+
+}  // namespace laof::jobs

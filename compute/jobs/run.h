@@ -1,0 +1,39 @@
+#pragma once
+// A whole training job in one process (`laof train`): stage 1 with probes every K steps,
+// stage 2 (latent policy), stage 3 (action decoder + rollouts), with everything written to
+// an output directory:
+//   spec.textproto       the resolved spec (every default filled in)
+//   metrics.jsonl, events.out.tfevents.*   scalars (io/run_log.h) named like the authors':
+//                        wm_loss, vq_loss, fm_loss, vq_perp, grad_norm, lr, action_loss, kl,
+//                        loss; probe/acc (or probe/mse), probe/fit_acc, probe/chance;
+//                        distill/loss, distill/lr
+//   ckpt-<step>.safetensors  stage-1 checkpoints every checkpoint_every steps and at the end
+//   policy.safetensors   the stage-2 policy parameters
+//   summary.textproto    proto/laof/run.proto RunSummary
+// The same spec and seed give bitwise the same parameters whatever `threads` is.
+#include <functional>
+#include <string>
+
+#include "jobs/job_spec.h"
+#include "laof/run.pb.h"
+
+namespace laof::jobs {
+
+struct RunOptions {
+  std::string out_dir;  // required; created; files in it are replaced
+  int threads = 0;      // 0: the spec's threads
+  // Progress lines (stage, step, losses, probe); called on the calling thread.
+  std::function<void(const std::string&)> progress;
+  int64_t progress_every = 50;  // stage-1 / stage-2 steps between progress lines
+};
+
+// The spec with every default that training_setup() fills in written back.
+proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s);
+
+proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions& o);
+
+// The latent probe of the current stage-1 parameters on setup.probe.samples test windows
+// (or, for synthetic data, on samples of a separate stream).
+proto::ProbePoint probe_latent(TrainingRun& run, int64_t step);
+
+}  // namespace laof::jobs
