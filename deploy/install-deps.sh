@@ -23,6 +23,8 @@ PACKAGES=(
   cyclonedds-dev cyclonedds-tools libddsc0debian
   libssl-dev openssl
   iproute2
+  # fuzzing (tests/fuzz: clang's libFuzzer, ASan, UBSan) and DDS Security (deploy/security)
+  clang libclang-rt-dev
 )
 
 die() {

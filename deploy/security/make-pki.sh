@@ -1,0 +1,218 @@
+#!/usr/bin/env bash
+# Makes everything DDS Security needs for one laof pool, with openssl only:
+#
+#   OUT/ca.pem, ca.key                 the pool's CA (identity CA and permissions CA)
+#   OUT/<role>/cert.pem, key.pem        an identity per role: coordinator, worker, client
+#   OUT/governance.xml -> .p7s          domain rules: no unauthenticated participants, join
+#                                       access control, discovery/liveliness/RTPS protection,
+#                                       every laof_* topic read/write access controlled and
+#                                       encrypted (or signed only with --sign-only)
+#   OUT/permissions.xml -> .p7s         one grant per role: which topics it may publish and
+#                                       subscribe (see below)
+#   OUT/<role>.xml                      a Cyclone configuration for that role: the base
+#                                       configuration (--base, default deploy/dds/loopback.xml)
+#                                       with the <Security> section added; pass it as
+#                                       --dds-config OUT/<role>.xml or CYCLONEDDS_URI=file://...
+#
+# Grants (the IDL's topic table, idl/laof_service.idl):
+#   coordinator  publishes job_status, job_result, assign, params, log;
+#                subscribes submit, cancel, worker_status, shard_result
+#   worker       publishes worker_status, shard_result, log; subscribes assign, params
+#   client       publishes submit, cancel; subscribes job_status, job_result, worker_status, log
+# Every participant also needs to create the topics it does not use (server/service/topics.cpp
+# creates all nine); topic creation is allowed by the governance rules, not by the grants.
+#
+# Usage: make-pki.sh [--out DIR] [--base FILE] [--domain N] [--days N] [--sign-only]
+#                    [--extra-ca NAME]     also make a second, unrelated CA with a "rogue"
+#                                          identity and OUT/NAME.xml trusting only itself
+# Idempotent only in the sense that it overwrites OUT. Keys are unencrypted (mode 0600): keep
+# OUT on the host that runs the role, and give each host only its own key.
+set -euo pipefail
+
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+out="${here}/out"
+base="${here}/../dds/loopback.xml"
+domain="*"
+days=365
+protection=ENCRYPT
+extra_ca=""
+while (($#)); do
+  case "$1" in
+    --out) out="$2"; shift 2 ;;
+    --base) base="$2"; shift 2 ;;
+    --domain) domain="$2"; shift 2 ;;
+    --days) days="$2"; shift 2 ;;
+    --sign-only) protection=SIGN; shift ;;
+    --extra-ca) extra_ca="$2"; shift 2 ;;
+    -h | --help) sed -n '2,31p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    *) echo "make-pki.sh: unknown option '$1'" >&2; exit 2 ;;
+  esac
+done
+command -v openssl >/dev/null || { echo "make-pki.sh: openssl not found (deploy/install-deps.sh)" >&2; exit 1; }
+[[ -f "$base" ]] || { echo "make-pki.sh: base configuration '$base' not found" >&2; exit 1; }
+grep -q '</Domain>' "$base" || { echo "make-pki.sh: '$base' has no </Domain>" >&2; exit 1; }
+
+mkdir -p "$out"
+out="$(cd "$out" && pwd)"
+base="$(cd "$(dirname "$base")" && pwd)/$(basename "$base")"
+umask 077
+plugins=/usr/lib/x86_64-linux-gnu/libddsc0debian
+[[ -f "$plugins/libdds_security_auth.so" ]] || plugins=""  # elsewhere: found on the library path
+lib() { [[ -n "$plugins" ]] && echo "$plugins/libdds_security_$1.so" || echo "dds_security_$1"; }
+
+# dds domain ids in the documents: "*" means any (a range 0-230).
+if [[ "$domain" == "*" ]]; then
+  domains='<id_range><min>0</min><max>230</max></id_range>'
+else
+  domains="<id>${domain}</id>"
+fi
+
+make_ca() {  # dir subject
+  openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -sha256 \
+    -days "$days" -subj "$2" -keyout "$1/ca.key" -out "$1/ca.pem" 2>/dev/null
+}
+make_identity() {  # cadir dir subject
+  mkdir -p "$2"
+  openssl req -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes -sha256 \
+    -subj "$3" -keyout "$2/key.pem" -out "$2/req.csr" 2>/dev/null
+  openssl x509 -req -in "$2/req.csr" -CA "$1/ca.pem" -CAkey "$1/ca.key" -CAcreateserial \
+    -days "$days" -sha256 -out "$2/cert.pem" 2>/dev/null
+  rm -f "$2/req.csr"
+}
+sign() {  # cadir in out
+  openssl smime -sign -in "$2" -text -out "$3" -signer "$1/ca.pem" -inkey "$1/ca.key"
+}
+
+subject() { echo "/C=NL/O=laof/CN=laof-$1"; }
+# The subject as it appears in the permissions document (RFC 4514 order of the certificate).
+subject_dn() { echo "CN=laof-$1,O=laof,C=NL"; }
+
+make_ca "$out" "/C=NL/O=laof/CN=laof pool CA"
+for role in coordinator worker client; do
+  make_identity "$out" "$out/$role" "$(subject "$role")"
+done
+
+topic_rule() {  # topic expression
+  cat <<EOF
+        <topic_rule>
+          <topic_expression>$1</topic_expression>
+          <enable_discovery_protection>true</enable_discovery_protection>
+          <enable_liveliness_protection>true</enable_liveliness_protection>
+          <enable_read_access_control>true</enable_read_access_control>
+          <enable_write_access_control>true</enable_write_access_control>
+          <metadata_protection_kind>${protection}</metadata_protection_kind>
+          <data_protection_kind>${protection}</data_protection_kind>
+        </topic_rule>
+EOF
+}
+
+cat >"$out/governance.xml" <<EOF
+<?xml version="1.0" encoding="UTF-8"?>
+<dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
+     xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_governance.xsd">
+  <domain_access_rules>
+    <domain_rule>
+      <domains>${domains}</domains>
+      <allow_unauthenticated_participants>false</allow_unauthenticated_participants>
+      <enable_join_access_control>true</enable_join_access_control>
+      <discovery_protection_kind>${protection}</discovery_protection_kind>
+      <liveliness_protection_kind>${protection}</liveliness_protection_kind>
+      <rtps_protection_kind>${protection}</rtps_protection_kind>
+      <topic_access_rules>
+$(topic_rule 'laof_*')
+      </topic_access_rules>
+    </domain_rule>
+  </domain_access_rules>
+</dds>
+EOF
+
+topics_xml() {  # publish|subscribe topic...
+  local kind="$1"
+  shift
+  echo "          <${kind}>"
+  echo "            <topics>"
+  for t in "$@"; do echo "              <topic>laof_${t}</topic>"; done
+  echo "            </topics>"
+  echo "            <partitions><partition>*</partition></partitions>"
+  echo "          </${kind}>"
+}
+grant() {  # role "publish topics" "subscribe topics"
+  local notbefore notafter
+  notbefore="$(date -u +%Y-%m-%dT%H:%M:%S)"
+  notafter="$(date -u -d "+${days} days" +%Y-%m-%dT%H:%M:%S)"
+  cat <<EOF
+    <grant name="laof_$1">
+      <subject_name>$(subject_dn "$1")</subject_name>
+      <validity><not_before>${notbefore}</not_before><not_after>${notafter}</not_after></validity>
+      <allow_rule>
+        <domains>${domains}</domains>
+$(topics_xml publish $2)
+$(topics_xml subscribe $3)
+      </allow_rule>
+      <default>DENY</default>
+    </grant>
+EOF
+}
+
+cat >"$out/permissions.xml" <<EOF
+<?xml version="1.0" encoding="UTF-8"?>
+<dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
+     xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_permissions.xsd">
+  <permissions>
+$(grant coordinator "job_status job_result assign params log" "submit cancel worker_status shard_result")
+$(grant worker "worker_status shard_result log" "assign params")
+$(grant client "submit cancel" "job_status job_result worker_status log")
+  </permissions>
+</dds>
+EOF
+
+sign "$out" "$out/governance.xml" "$out/governance.p7s"
+sign "$out" "$out/permissions.xml" "$out/permissions.p7s"
+
+security_xml() {  # identity-dir ca.pem governance.p7s permissions.p7s
+  cat <<EOF
+    <Security>
+      <Authentication>
+        <Library path="$(lib auth)" initFunction="init_authentication" finalizeFunction="finalize_authentication"/>
+        <IdentityCA>file:$2</IdentityCA>
+        <IdentityCertificate>file:$1/cert.pem</IdentityCertificate>
+        <PrivateKey>file:$1/key.pem</PrivateKey>
+      </Authentication>
+      <AccessControl>
+        <Library path="$(lib ac)" initFunction="init_access_control" finalizeFunction="finalize_access_control"/>
+        <PermissionsCA>file:$2</PermissionsCA>
+        <Governance>file:$3</Governance>
+        <Permissions>file:$4</Permissions>
+      </AccessControl>
+      <Cryptographic>
+        <Library path="$(lib crypto)" initFunction="init_crypto" finalizeFunction="finalize_crypto"/>
+      </Cryptographic>
+    </Security>
+EOF
+}
+role_config() {  # name identity-dir ca.pem governance.p7s permissions.p7s
+  local block
+  block="$(security_xml "$2" "$3" "$4" "$5")"
+  awk -v block="$block" '
+    /<\/Domain>/ && !done { print block; done = 1 }
+    { print }' "$base" >"$out/$1.xml"
+  chmod 0644 "$out/$1.xml"
+}
+for role in coordinator worker client; do
+  role_config "$role" "$out/$role" "$out/ca.pem" "$out/governance.p7s" "$out/permissions.p7s"
+done
+
+if [[ -n "$extra_ca" ]]; then
+  # A CA nobody trusts, with an identity whose subject copies the worker's, and its own
+  # governance and permissions (allowing everything): what an intruder can make on its own.
+  rogue="$out/$extra_ca"
+  mkdir -p "$rogue"
+  make_ca "$rogue" "/C=NL/O=laof/CN=laof pool CA"
+  make_identity "$rogue" "$rogue/id" "$(subject worker)"
+  sed 's#<default>DENY</default>#<default>ALLOW</default>#' "$out/permissions.xml" >"$rogue/permissions.xml"
+  sign "$rogue" "$out/governance.xml" "$rogue/governance.p7s"
+  sign "$rogue" "$rogue/permissions.xml" "$rogue/permissions.p7s"
+  role_config "$extra_ca" "$rogue/id" "$rogue/ca.pem" "$rogue/governance.p7s" "$rogue/permissions.p7s"
+fi
+chmod 0644 "$out"/*.pem "$out"/*.p7s "$out"/*.xml "$out"/*/cert.pem 2>/dev/null || true
+echo "make-pki.sh: wrote CA, identities (coordinator worker client), signed governance and permissions, and configurations to $out"
