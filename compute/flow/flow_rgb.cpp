@@ -1,6 +1,8 @@
 #include "flow/flow_rgb.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -66,24 +68,55 @@ Hsv8 flow_hsv8_fast(double u, double v, double sigma, int H, int W) {
   return {static_cast<uint8_t>(hue8_fast(u, v)), sv, sv};
 }
 
-Hsv8 flow_hsv8(double u, double v, double sigma, int H, int W) {
+namespace {
+// hue8_reference of a vector on an axis (u or v zero, not both): atan2 of such a vector is
+// exactly 0, +-pi/2 or +-pi whatever its length (C / IEEE 754), so its hue depends on the signs
+// only; the eight cases are computed once with hue8_reference itself.
+int hue8_axis(double u, double v) {
+  static const int table[8] = {hue8_reference(1.0, 0.0),  hue8_reference(1.0, -0.0),
+                               hue8_reference(-1.0, 0.0), hue8_reference(-1.0, -0.0),
+                               hue8_reference(0.0, 1.0),  hue8_reference(-0.0, 1.0),
+                               hue8_reference(0.0, -1.0), hue8_reference(-0.0, -1.0)};
+  if (v == 0.0) return table[(u < 0 ? 2 : 0) + (std::signbit(v) ? 1 : 0)];
+  return table[4 + (v < 0 ? 2 : 0) + (std::signbit(u) ? 1 : 0)];
+}
+
+// flow_hsv8 with full = sigma * sqrt(H^2 + W^2) computed by the caller (the same expression).
+// `axes`: vectors on an axis take their hue from hue8_axis (the same value, no atan2).
+Hsv8 hsv8_full(double u, double v, double full, bool axes = false) {
   if (!(std::isfinite(u) && std::isfinite(v))) return {};
   const double m = std::sqrt(u * u + v * v);
-  const double diag = std::sqrt(static_cast<double>(H) * H + static_cast<double>(W) * W);
-  const double m_norm = std::min(1.0, m / (sigma * diag));
+  const double m_norm = std::min(1.0, m / full);
   const auto sv = static_cast<uint8_t>(std::floor(255.0 * m_norm));
-  return {static_cast<uint8_t>(hue8_reference(u, v)), sv, sv};
+  const bool on_axis = axes && (u == 0.0) != (v == 0.0);
+  return {static_cast<uint8_t>(on_axis ? hue8_axis(u, v) : hue8_reference(u, v)), sv, sv};
+}
+}  // namespace
+
+Hsv8 flow_hsv8(double u, double v, double sigma, int H, int W) {
+  const double diag = std::sqrt(static_cast<double>(H) * H + static_cast<double>(W) * W);
+  return hsv8_full(u, v, sigma * diag);
 }
 
 namespace {
 struct HsvTable {
   std::vector<cv::Vec3b> rgb;  // [h8 * 256 + v8]
+  std::vector<uint32_t> rgb0;  // the same as the bytes (R, G, B, 0), for 4-byte stores
   HsvTable() {
     cv::Mat hsv(180, 256, CV_8UC3), out;
     for (int h = 0; h < 180; ++h)
       for (int v = 0; v < 256; ++v) hsv.at<cv::Vec3b>(h, v) = cv::Vec3b(h, v, v);
     cv::cvtColor(hsv, out, cv::COLOR_HSV2RGB);
     rgb.assign(out.begin<cv::Vec3b>(), out.end<cv::Vec3b>());
+    for (const cv::Vec3b& c : rgb) {
+      const uint8_t b[4] = {c[0], c[1], c[2], 0};
+      uint32_t w = 0;
+      std::memcpy(&w, b, 4);
+      rgb0.push_back(w);
+    }
+    for (int h = 0; h < 180; ++h)  // V8 = 0 is black for every hue (flow_to_rgb relies on it)
+      if (rgb[static_cast<size_t>(h) * 256] != cv::Vec3b(0, 0, 0))
+        throw std::logic_error("flow_rgb: OpenCV's HSV2RGB of V = 0 is not black");
   }
 };
 const HsvTable& table() {
@@ -99,54 +132,73 @@ cv::Vec3b hsv8_to_rgb(uint8_t h8, uint8_t v8) {
 
 namespace {
 
-// One row of flow_to_rgb in two passes: a branch-free pass the compiler vectorises (the fast
-// hue sector, the magnitude level, and a flag where the fast sector is not certain), then a
-// scalar pass that fixes the flagged pixels with the reference formula and looks up the RGB.
-void colour_row(const cv::Vec2f* f, cv::Vec3b* o, int W, double full,
-                const std::vector<cv::Vec3b>& lut, std::vector<int>& h8, std::vector<int>& sv,
+// One row of flow_to_rgb in two passes: a branch-free pass in float that the compiler
+// vectorises (16 pixels per AVX-512 instruction), giving the hue sector and the magnitude
+// level with a flag where either is not certain, then a scalar pass that looks up the RGB and
+// recomputes the flagged pixels with the reference formula (flow_hsv8, in double).
+// Why the float values are exact where not flagged: every float step has a relative error of
+// at most 2^-24 (u, v are floats, so the inputs are exact). The angle a comes from at most
+// ~12 float operations on values <= pi plus the polynomial's truncation error (< 3e-8 rad), so
+// |a - atan2(v, u)| < 2e-6 rad; the sector position xs = a * 90/pi + 90 then errs by less than
+// 6e-5 + 2 ulp(180) < 1e-4 sectors. The level 255 * m / full (m = sqrt(u^2 + v^2)) has a
+// relative error below 1e-6, i.e. < 3e-4 levels at 255. A pixel is flagged when xs or the level
+// lies within 2e-3 of an integer (where floor could differ from the reference's), when u^2 +
+// v^2 is outside [1e-30, 1e30] (float under- / overflow) or not finite, or for (0, 0) handled
+// below. Outside the flags both floors equal the exact value's floor, and so the reference's.
+void colour_row(const cv::Vec2f* f, uint8_t* o, int W, double full,
+                const std::vector<uint32_t>& lut, std::vector<int>& index,
                 std::vector<int>& unsure) {
-  constexpr double pi = std::numbers::pi, kTanPi8 = 0.41421356237309503;
-  int* hp = h8.data();
-  int* sp = sv.data();
+  constexpr float pi = std::numbers::pi_v<float>, kTanPi8 = 0.41421356f, kMargin = 2e-3f;
+  const float k = static_cast<float>(255.0 / full);
+  int* ip = index.data();
   int* up = unsure.data();
+  const float* fp = f[0].val;  // u0 v0 u1 v1 ... (cv::Vec2f is two packed floats)
   for (int x = 0; x < W; ++x) {
-    const double u = f[x][0], v = f[x][1];
-    const double ax = std::fabs(u), ay = std::fabs(v);
-    const double mx = std::max(ax, ay), mn = std::min(ax, ay);
-    const bool zero = !(mx > 0.0);  // also NaN
-    const double t0 = mn / (zero ? 1.0 : mx);
+    const float u = fp[2 * x], v = fp[2 * x + 1];
+    const float ax = std::fabs(u), ay = std::fabs(v);
+    const float mx = std::max(ax, ay), mn = std::min(ax, ay);
+    const float m2 = u * u + v * v;
+    const bool odd = !(m2 >= 1e-30f && m2 <= 1e30f);  // also NaN, infinities and (0, 0)
+    const float t0 = mn / (odd ? 1.0f : mx);
     const bool big = t0 > kTanPi8;
-    const double tb = (t0 - 1.0) / (t0 + 1.0);  // unconditional: keeps the loop branch-free
-    const double t = big ? tb : t0;
-    const double t2 = t * t;
-    const double p =
-        t * (1.0 + t2 * (-1.0 / 3 +
-                         t2 * (1.0 / 5 +
-                               t2 * (-1.0 / 7 +
-                                     t2 * (1.0 / 9 + t2 * (-1.0 / 11 +
-                                                           t2 * (1.0 / 13 + t2 * (-1.0 / 15))))))));
-    double a = (big ? pi / 4 : 0.0) + p;
+    const float tb = (t0 - 1.0f) / (t0 + 1.0f);  // unconditional: keeps the loop branch-free
+    const float t = big ? tb : t0;
+    const float t2 = t * t;
+    const float p =
+        t * (1.0f +
+             t2 * (-1.0f / 3 +
+                   t2 * (1.0f / 5 +
+                         t2 * (-1.0f / 7 +
+                               t2 * (1.0f / 9 +
+                                     t2 * (-1.0f / 11 + t2 * (1.0f / 13 + t2 * (-1.0f / 15))))))));
+    float a = (big ? pi / 4 : 0.0f) + p;
     a = ay > ax ? pi / 2 - a : a;
     a = u < 0 ? pi - a : a;
     a = v < 0 ? -a : a;
-    const double xs = 90.0 * (a / pi + 1.0);
-    const double fl = std::floor(xs), frac = xs - fl;
-    const double m = std::sqrt(u * u + v * v);
-    const double m_norm = std::min(1.0, m / full);
-    const double level = std::floor(255.0 * m_norm);
-    const bool finite = std::fabs(u) <= 1e300 && std::fabs(v) <= 1e300;
-    hp[x] = static_cast<int>(fl);
-    sp[x] = finite ? static_cast<int>(level) : 0;
-    up[x] = (zero || frac < 1e-4 || frac > 1.0 - 1e-4) ? 1 : 0;
+    const float xs = a * (90.0f / pi) + 90.0f;
+    const float fl = std::floor(xs), frac = xs - fl;
+    const float level = std::min(std::sqrt(odd ? 0.0f : m2) * k, 256.0f);
+    const float lfl = std::floor(level), lfrac = level - lfl;
+    // distance of xs and (below saturation) the level to the nearest integer; written as a
+    // float expression because GCC 12 does not vectorise the loop with the flags OR-ed as bools
+    const float dist = std::min(std::min(frac, 1 - frac),
+                                level < 255.0f + kMargin ? std::min(lfrac, 1 - lfrac) : 1.0f);
+    // the table index h8 * 256 + v8 (clamped to the table for the flagged pixels)
+    ip[x] = 256 * static_cast<int>(std::clamp(fl, 0.0f, 179.0f)) +
+            static_cast<int>(std::clamp(lfl, 0.0f, 255.0f));
+    up[x] = (odd ? 0.0f : dist) < kMargin ? 1 : 0;
   }
+  // The RGB of each pixel as 4 bytes (R, G, B, 0) stored at o + 3x: the next pixel overwrites
+  // the fourth byte; the row's last pixel is stored with 3 bytes.
   for (int x = 0; x < W; ++x) {
-    if (sp[x] == 0) {
-      o[x] = cv::Vec3b(0, 0, 0);  // V = 0: black whatever the hue
-      continue;
+    uint32_t rgb0 = lut[static_cast<size_t>(ip[x])];  // V8 = 0 entries are black
+    if (up[x]) {
+      const double u = f[x][0], v = f[x][1];
+      const Hsv8 c =
+          (u == 0.0 && v == 0.0) ? Hsv8{} : hsv8_full(u, v, full, true);  // (0, 0): black
+      rgb0 = lut[static_cast<size_t>(c.h >= 180 ? 0 : c.h) * 256 + c.v];
     }
-    int h = up[x] ? hue8_reference(f[x][0], f[x][1]) : hp[x];
-    if (h >= 180) h = 0;
-    o[x] = lut[static_cast<size_t>(h) * 256 + static_cast<size_t>(sp[x])];
+    std::memcpy(o + 3 * static_cast<size_t>(x), &rgb0, x + 1 < W ? 4 : 3);
   }
 }
 
@@ -158,14 +210,13 @@ cv::Mat flow_to_rgb(const cv::Mat& flow, double sigma) {
                                 std::to_string(flow.type()));
   if (!(sigma > 0.0)) throw std::invalid_argument("flow_to_rgb: sigma must be > 0");
   const int H = flow.rows, W = flow.cols;
-  const std::vector<cv::Vec3b>& lut = table().rgb;
+  const std::vector<uint32_t>& lut = table().rgb0;
   const double diag = std::sqrt(static_cast<double>(H) * H + static_cast<double>(W) * W);
   const double full = sigma * diag;  // the same expression as flow_hsv8's
   cv::Mat rgb(H, W, CV_8UC3);
-  std::vector<int> h8(static_cast<size_t>(W)), sv(static_cast<size_t>(W)),
-      unsure(static_cast<size_t>(W));
+  std::vector<int> index(static_cast<size_t>(W)), unsure(static_cast<size_t>(W));
   for (int y = 0; y < H; ++y)
-    colour_row(flow.ptr<cv::Vec2f>(y), rgb.ptr<cv::Vec3b>(y), W, full, lut, h8, sv, unsure);
+    colour_row(flow.ptr<cv::Vec2f>(y), rgb.ptr<uint8_t>(y), W, full, lut, index, unsure);
   return rgb;
 }
 

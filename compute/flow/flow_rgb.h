@@ -43,9 +43,9 @@ struct Hsv8 {
 // The 8-bit HSV of one flow vector for a flow computed at H x W. sigma > 0. The reference:
 // the formulas above with std::atan2, in double.
 Hsv8 flow_hsv8(double u, double v, double sigma, int H, int W);
-// What flow_to_rgb uses: equal to flow_hsv8 for every input (a fast atan2 decides the hue
-// sector unless the angle is within 1e-4 sectors of a sector boundary, where std::atan2
-// decides), about 5x faster.
+// The same result by flow_to_rgb's fast path (a polynomial atan2 decides the hue sector
+// unless the angle is within 1e-4 sectors of a sector boundary, where std::atan2 decides);
+// equal to flow_hsv8 for every input (tests/flow/test_flow_rgb.cpp).
 Hsv8 flow_hsv8_fast(double u, double v, double sigma, int H, int W);
 
 // flow: CV_32FC2 (u, v), H x W. Returns CV_8UC3 RGB of the same size. Throws

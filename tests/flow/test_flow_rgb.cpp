@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <opencv2/imgproc.hpp>
 
@@ -66,6 +67,56 @@ TEST(FlowRgb, TableEqualsCvtColorOnFullWidthImages) {
   }
 }
 
+// flow_to_rgb's float pass hands the pixels whose hue sector or magnitude level it cannot be
+// sure of to the reference: magnitudes on and next to every level boundary, non-finite and
+// extreme vectors, and rows of every width up to 17 (the 4-byte stores at a row's end).
+TEST(FlowRgb, FloatPathEqualsTheReferenceAtLevelBoundaries) {
+  const double inf = std::numeric_limits<double>::infinity(), nan = std::nan("");
+  for (double sigma : {0.01, 0.05, 1e-6}) {
+    std::vector<std::pair<double, double>> vs;
+    const double full = sigma * std::sqrt(2.0) * 48;  // the image below is 48 x 48
+    for (int level = 0; level <= 256; ++level)
+      for (double rel : {0.0, 1e-7, -1e-7, 1e-6, -1e-6, 1e-4, -1e-4, 3e-3, -3e-3})
+        for (double ang : {0.3, 1.9, -2.4}) {
+          const double m = level * full / 255.0 * (1.0 + rel);
+          vs.emplace_back(m * std::cos(ang), m * std::sin(ang));
+        }
+    for (double w : {0.5, -0.5, 3.0, -3.0, 1e3, -1e3})  // on the axes, with signed zeros
+      for (double z : {0.0, -0.0}) {
+        vs.emplace_back(w, z);
+        vs.emplace_back(z, w);
+      }
+    for (double w : {inf, -inf, nan, 1e20, -1e20, 1e-20, 1e-40, 3e38, 0.0})
+      for (double z : {0.0, 1.0, -0.5}) {
+        vs.emplace_back(w, z);
+        vs.emplace_back(z, w);
+      }
+    vs.resize(48 * 48, {0.25, -0.75});
+    cv::Mat f(48, 48, CV_32FC2);
+    for (size_t i = 0; i < vs.size(); ++i)
+      f.at<cv::Vec2f>(static_cast<int>(i / 48), static_cast<int>(i % 48)) =
+          cv::Vec2f(static_cast<float>(vs[i].first), static_cast<float>(vs[i].second));
+    const cv::Mat rgb = flow_to_rgb(f, sigma);
+    for (int y = 0; y < 48; ++y)
+      for (int x = 0; x < 48; ++x) {
+        const cv::Vec2f g = f.at<cv::Vec2f>(y, x);
+        const Hsv8 c = flow_hsv8(g[0], g[1], sigma, 48, 48);
+        ASSERT_EQ(rgb.at<cv::Vec3b>(y, x), hsv8_to_rgb(c.h, c.v))
+            << g[0] << "," << g[1] << " sigma " << sigma;
+      }
+    for (int w = 1; w <= 17; ++w) {  // narrow rows: each pixel as in the wide image
+      const cv::Mat part = f(cv::Rect(0, 0, w, 48)).clone();
+      const cv::Mat got = flow_to_rgb(part, sigma);
+      for (int y = 0; y < 48; ++y)
+        for (int x = 0; x < w; ++x) {
+          const cv::Vec2f g = part.at<cv::Vec2f>(y, x);
+          const Hsv8 c = flow_hsv8(g[0], g[1], sigma, 48, w);
+          ASSERT_EQ(got.at<cv::Vec3b>(y, x), hsv8_to_rgb(c.h, c.v)) << "width " << w;
+        }
+    }
+  }
+}
+
 TEST(FlowRgb, FastPathEqualsTheReferenceFormula) {
   nn::CounterRng rng(42, {1});
   std::vector<std::pair<double, double>> vs;
@@ -93,6 +144,21 @@ TEST(FlowRgb, FastPathEqualsTheReferenceFormula) {
     }
   }
   EXPECT_GT(checked, 800000);
+  // flow_to_rgb's vectorised rows on the same vectors
+  const int cols = 512, rows = static_cast<int>((vs.size() + cols - 1) / cols);
+  cv::Mat all(rows, cols, CV_32FC2, cv::Scalar(0, 0));
+  for (size_t i = 0; i < vs.size(); ++i)
+    all.at<cv::Vec2f>(static_cast<int>(i) / cols, static_cast<int>(i) % cols) =
+        cv::Vec2f(static_cast<float>(vs[i].first), static_cast<float>(vs[i].second));
+  for (double sigma : {1e-6, 0.3}) {  // nearly all saturated (every hue is seen); graded
+    const cv::Mat all_rgb = flow_to_rgb(all, sigma);
+    for (int y = 0; y < rows; ++y)
+      for (int x = 0; x < cols; ++x) {
+        const cv::Vec2f g = all.at<cv::Vec2f>(y, x);
+        const Hsv8 c = flow_hsv8(g[0], g[1], sigma, rows, cols);
+        ASSERT_EQ(all_rgb.at<cv::Vec3b>(y, x), hsv8_to_rgb(c.h, c.v)) << g[0] << "," << g[1];
+      }
+  }
   // flow_to_rgb == the table at the reference HSV, pixel by pixel
   cv::Mat f(64, 128, CV_32FC2);
   for (int y = 0; y < f.rows; ++y)
