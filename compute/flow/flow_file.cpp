@@ -5,12 +5,18 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <set>
 #include <stdexcept>
 #include <utility>
 
 #include "data/trajectory_file.h"
+#if LAOF_FLOW_HAVE_LIBDEFLATE
+#include <libdeflate.h>
+#else
+#include <zlib.h>
+#endif
 
 namespace laof::flow {
 namespace {
@@ -112,10 +118,55 @@ void write_string_attr(hid_t loc, const std::string& name, const std::string& va
   check(H5Awrite(a.get(), type.get(), &p), where, "H5Awrite");
 }
 
+// The zlib stream HDF5's deflate filter (level `level`) would store for `n` bytes: compressed
+// here, outside HDF5's global lock, with libdeflate when built with it (a valid zlib stream
+// that any HDF5 reader decodes to the same bytes; libdeflate is about 3x faster than zlib at
+// the same level), else with zlib's compress2 as HDF5 itself does.
+class Deflater {
+ public:
+  explicit Deflater(int level) : level_(level) {
+#if LAOF_FLOW_HAVE_LIBDEFLATE
+    c_ = libdeflate_alloc_compressor(level);
+    if (!c_) throw std::bad_alloc();
+#endif
+  }
+  ~Deflater() {
+#if LAOF_FLOW_HAVE_LIBDEFLATE
+    libdeflate_free_compressor(c_);
+#endif
+  }
+  Deflater(const Deflater&) = delete;
+  Deflater& operator=(const Deflater&) = delete;
+  // Returns the stream's size in out (resized), or 0 on failure.
+  size_t operator()(const uint8_t* in, size_t n, std::vector<uint8_t>& out) {
+#if LAOF_FLOW_HAVE_LIBDEFLATE
+    out.resize(libdeflate_zlib_compress_bound(c_, n));
+    const size_t got = libdeflate_zlib_compress(c_, in, n, out.data(), out.size());
+#else
+    uLongf got = compressBound(static_cast<uLong>(n));
+    out.resize(got);
+    if (compress2(out.data(), &got, in, static_cast<uLong>(n), level_) != Z_OK) got = 0;
+#endif
+    out.resize(got);
+    return got;
+  }
+
+ private:
+  int level_;
+#if LAOF_FLOW_HAVE_LIBDEFLATE
+  libdeflate_compressor* c_ = nullptr;
+#endif
+};
+
+constexpr int kGzipLevel = 4;
+
 // laof_data's layout: chunks of whole rows of the trailing dimensions, about 64 KiB, at most 8
-// rows for images (16384 otherwise), gzip 4.
+// rows for images (16384 otherwise), gzip 4. Images (uint8, rank 4) are compressed chunk by
+// chunk by `deflate` and stored with H5Dwrite_chunk (the dataset still declares the deflate
+// filter, so the file is the same standard layout); other datasets go through H5Dwrite.
 void write_dataset(hid_t group, const std::string& name, hid_t type,
-                   const std::vector<hsize_t>& dims, const void* data, const std::string& where) {
+                   const std::vector<hsize_t>& dims, const void* data, const std::string& where,
+                   Deflater* deflate = nullptr) {
   H space(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), H5Sclose);
   H dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
   std::vector<hsize_t> chunk = dims;
@@ -126,12 +177,31 @@ void write_dataset(hid_t group, const std::string& name, hid_t type,
       std::min(std::clamp<hsize_t>((64 * 1024) / std::max<hsize_t>(row, 1), 1, max_rows), dims[0]);
   check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), where,
         "H5Pset_chunk");
-  check(H5Pset_deflate(dcpl.get(), 4), where, "H5Pset_deflate");
+  check(H5Pset_deflate(dcpl.get(), kGzipLevel), where, "H5Pset_deflate");
   H ds(H5Dcreate2(group, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
        H5Dclose);
-  if (!ds.ok()) fail(where + ", field '" + name + "'", "cannot create the dataset");
-  check(H5Dwrite(ds.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data),
-        where + ", field '" + name + "'", "H5Dwrite");
+  const std::string at = where + ", field '" + name + "'";
+  if (!ds.ok()) fail(at, "cannot create the dataset");
+  if (!deflate || dims.size() != 4 || H5Tget_size(type) != 1 || dims[0] == 0) {
+    check(H5Dwrite(ds.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), at, "H5Dwrite");
+    return;
+  }
+  const auto* bytes = static_cast<const uint8_t*>(data);
+  const size_t chunk_bytes = static_cast<size_t>(chunk[0] * row);
+  std::vector<uint8_t> packed, edge;
+  for (hsize_t t0 = 0; t0 < dims[0]; t0 += chunk[0]) {
+    const size_t rows = static_cast<size_t>(std::min(chunk[0], dims[0] - t0));
+    const uint8_t* in = bytes + static_cast<size_t>(t0 * row);
+    if (rows < chunk[0]) {  // the partial last chunk is stored whole, padded with the fill value 0
+      edge.assign(chunk_bytes, 0);
+      std::memcpy(edge.data(), in, rows * static_cast<size_t>(row));
+      in = edge.data();
+    }
+    if ((*deflate)(in, chunk_bytes, packed) == 0) fail(at, "compressing a chunk failed");
+    const hsize_t off[4] = {t0, 0, 0, 0};
+    check(H5Dwrite_chunk(ds.get(), H5P_DEFAULT, 0, off, packed.size(), packed.data()), at,
+          "H5Dwrite_chunk");
+  }
 }
 
 // obs dims of a group: (T, H, W, 3).
@@ -162,12 +232,110 @@ SourceInfo inspect_source(const std::string& path) {
   return s;
 }
 
+namespace {
+
+// Inflates one zlib stream (HDF5's deflate filter writes zlib format) into exactly `n` bytes;
+// false when the stream is corrupt or does not hold exactly n bytes.
+class Inflater {
+ public:
+#if LAOF_FLOW_HAVE_LIBDEFLATE
+  Inflater() : d_(libdeflate_alloc_decompressor()) {
+    if (!d_) throw std::bad_alloc();
+  }
+  ~Inflater() {
+    libdeflate_free_decompressor(d_);
+  }
+  bool operator()(const uint8_t* in, size_t in_n, uint8_t* out, size_t n) {
+    return libdeflate_zlib_decompress(d_, in, in_n, out, n, nullptr) == LIBDEFLATE_SUCCESS;
+  }
+#else
+  bool operator()(const uint8_t* in, size_t in_n, uint8_t* out, size_t n) {
+    uLongf got = static_cast<uLongf>(n);
+    return uncompress(out, &got, in, static_cast<uLong>(in_n)) == Z_OK && got == n;
+  }
+#endif
+  Inflater(const Inflater&) = delete;
+  Inflater& operator=(const Inflater&) = delete;
+
+ private:
+#if LAOF_FLOW_HAVE_LIBDEFLATE
+  libdeflate_decompressor* d_;
+#endif
+};
+
+}  // namespace
+
 struct FlowSourceReader::Impl {
   data::TrajectoryFileReader reader;
+  std::string path;
   unsigned fields = data::kObs;
   bool want_render = false;
-  explicit Impl(const std::string& path) : reader(path) {}
+  hid_t file = -1;  // a second read-only handle for the direct chunk reads
+  Inflater inflate;
+  std::vector<uint8_t> raw;
+  explicit Impl(const std::string& p) : reader(p), path(p) {}
+  ~Impl() {
+    if (file >= 0) H5Fclose(file);
+  }
+  // obs_render by whole stored chunks; see FlowSourceReader::read.
+  bool read_render_direct(const std::string& group, int T, int R, std::vector<uint8_t>& out);
 };
+
+bool FlowSourceReader::Impl::read_render_direct(const std::string& group, int T, int R,
+                                                std::vector<uint8_t>& out) {
+  if (file < 0) {
+    H fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+    H5Pset_file_locking(fapl.get(), false, true);
+    file = H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get());
+    if (file < 0) return false;
+  }
+  const std::string name = group + "/obs_render";
+  H ds(H5Dopen2(file, name.c_str(), H5P_DEFAULT), H5Dclose);
+  if (!ds.ok()) return false;
+  H type(H5Dget_type(ds.get()), H5Tclose), dcpl(H5Dget_create_plist(ds.get()), H5Pclose);
+  if (!type.ok() || !dcpl.ok() || H5Tget_class(type.get()) != H5T_INTEGER ||
+      H5Tget_size(type.get()) != 1 || H5Tget_sign(type.get()) != H5T_SGN_NONE)
+    return false;
+  if (H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return false;
+  hsize_t chunk[4] = {0, 0, 0, 0};
+  if (H5Pget_chunk(dcpl.get(), 4, chunk) != 4 || chunk[0] < 1 ||
+      chunk[1] != static_cast<hsize_t>(R) || chunk[2] != static_cast<hsize_t>(R) || chunk[3] != 3)
+    return false;
+  const int nf = H5Pget_nfilters(dcpl.get());
+  if (nf < 0 || nf > 1) return false;
+  if (nf == 1) {
+    unsigned flags = 0, cd[8];
+    size_t ncd = 8;
+    if (H5Pget_filter2(dcpl.get(), 0, &flags, &ncd, cd, 0, nullptr, nullptr) != H5Z_FILTER_DEFLATE)
+      return false;
+  }
+  const size_t frame = static_cast<size_t>(R) * static_cast<size_t>(R) * 3;
+  const size_t chunk_bytes = static_cast<size_t>(chunk[0]) * frame;
+  const size_t total = static_cast<size_t>(T) * frame;
+  out.resize(total);  // a recycled buffer of this size is reused as it is
+  std::vector<uint8_t> edge;
+  for (hsize_t t0 = 0; t0 < static_cast<hsize_t>(T); t0 += chunk[0]) {
+    const hsize_t off[4] = {t0, 0, 0, 0};
+    hsize_t stored = 0;
+    if (H5Dget_chunk_storage_size(ds.get(), off, &stored) < 0 || stored == 0) return false;
+    raw.resize(static_cast<size_t>(stored));
+    uint32_t mask = 0;
+    if (H5Dread_chunk(ds.get(), H5P_DEFAULT, off, &mask, raw.data()) < 0) return false;
+    const size_t frames = std::min<size_t>(chunk[0], static_cast<size_t>(T) - t0);
+    const bool full = frames == chunk[0];
+    uint8_t* dst = out.data() + static_cast<size_t>(t0) * frame;
+    if (!full) edge.resize(chunk_bytes);
+    uint8_t* into = full ? dst : edge.data();
+    if (nf == 0 || (mask & 1u)) {  // stored unfiltered
+      if (raw.size() != chunk_bytes) return false;
+      std::memcpy(into, raw.data(), chunk_bytes);
+    } else if (!inflate(raw.data(), raw.size(), into, chunk_bytes)) {
+      return false;
+    }
+    if (!full) std::memcpy(dst, edge.data(), frames * frame);
+  }
+  return true;
+}
 
 FlowSourceReader::FlowSourceReader(const std::string& path, const FlowSettings& s)
     : impl_(std::make_unique<Impl>(path)) {
@@ -179,11 +347,16 @@ FlowSourceReader::FlowSourceReader(const std::string& path, const FlowSettings& 
 
 FlowSourceReader::~FlowSourceReader() = default;
 
-data::Trajectory FlowSourceReader::read(const std::string& group) const {
-  unsigned fields = impl_->fields;
-  if (impl_->want_render && impl_->reader.inspect(group).has("obs_render"))
-    fields |= data::kObsRender;
-  return impl_->reader.read(group, fields);
+data::Trajectory FlowSourceReader::read(const std::string& group,
+                                        std::vector<uint8_t> recycled) const {
+  // Every field but obs_render through laof_data (which also checks obs_render's type and
+  // shape and sets render_size), then obs_render by direct chunk reads when it can.
+  data::Trajectory t = impl_->reader.read(group, impl_->fields);
+  if (!impl_->want_render || t.render_size == 0) return t;
+  t.obs_render = std::move(recycled);
+  if (impl_->read_render_direct(group, t.T, t.render_size, t.obs_render)) return t;
+  // Any other layout, a missing or corrupt chunk: laof_data reads it (and names the error).
+  return impl_->reader.read(group, impl_->fields | data::kObsRender);
 }
 
 std::vector<data::Trajectory> read_for_flow(const std::string& path,
@@ -225,6 +398,7 @@ void write_flow_outputs(const SourceInfo& srcinfo,
             path + ": object '" + name + "'", "H5Ocopy");
     }
     H u8(H5Tcopy(H5T_NATIVE_UINT8), H5Tclose), i8(H5Tcopy(H5T_NATIVE_INT8), H5Tclose);
+    Deflater deflate(kGzipLevel);
     for (size_t i = 0; i < srcinfo.groups.size(); ++i) {
       const std::string& g = srcinfo.groups[i];
       const std::string where = path + ": group '" + g + "'";
@@ -243,8 +417,8 @@ void write_flow_outputs(const SourceInfo& srcinfo,
       const size_t frames = static_cast<size_t>(d[0] * d[1] * d[2] * d[3]);
       if (f.obs_of.size() != frames || f.obs_sam.size() != frames || f.mask_nums.size() != d[0])
         fail(where, "flow outputs do not match obs (T,H,W,3)");
-      write_dataset(dg.get(), "obs_of", u8.get(), d, f.obs_of.data(), where);
-      write_dataset(dg.get(), "obs_sam", u8.get(), d, f.obs_sam.data(), where);
+      write_dataset(dg.get(), "obs_of", u8.get(), d, f.obs_of.data(), where, &deflate);
+      write_dataset(dg.get(), "obs_sam", u8.get(), d, f.obs_sam.data(), where, &deflate);
       write_dataset(dg.get(), "mask_nums", i8.get(), {d[0]}, f.mask_nums.data(), where);
     }
     std::set<std::string> skip;

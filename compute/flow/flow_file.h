@@ -9,7 +9,10 @@
 //   - for each trajectory group: a new group with the source group's attributes, every child
 //     except obs_of / obs_sam / mask_nums copied with H5Ocopy, and the new obs_of (T,H,W,3)
 //     uint8, obs_sam (T,H,W,3) uint8, mask_nums (T,) int8 written with laof_data's layout
-//     (chunks of whole frames, about 64 KiB and at most 8 frames; gzip level 4);
+//     (chunks of whole frames, about 64 KiB and at most 8 frames; gzip level 4). obs_of and
+//     obs_sam are compressed here chunk by chunk, outside HDF5's global lock (libdeflate when
+//     built with it, else zlib), and stored with H5Dwrite_chunk: the same standard deflate
+//     chunks, which every HDF5 reader decodes to the same bytes;
 //   - the source's root attributes, with `attrs` added or replaced (scalar variable-length
 //     UTF-8 strings, as laof_data writes them).
 // It is written to "<dir>/.<name>.flow-tmp.<pid>" and moved over the source with
@@ -39,11 +42,18 @@ SourceInfo inspect_source(const std::string& path);
 // Reads trajectories with the fields the settings need (obs; gt_flow for the oracle; gt_mask
 // for mask "gt"; obs_render when the group has it and the settings do not ask for scale 1).
 // Keeps the file open between reads. Errors name file, group and field (laof_data).
+// obs_render, the bulk of the data (T*R*R*3 bytes), is read by whole stored chunks
+// (H5Dread_chunk) and inflated here, outside HDF5's global lock, with libdeflate when built
+// with it (else zlib): the same bytes as laof_data's read, several times faster. Only the
+// layout laof_data writes takes this path (uint8, chunks of whole frames, no filter or
+// deflate alone); any other layout or a missing or corrupt chunk is read by laof_data.
+// `recycled`: a buffer whose storage becomes obs_render (no allocation, page faults or
+// zeroing when it already has the size).
 class FlowSourceReader {
  public:
   FlowSourceReader(const std::string& path, const FlowSettings& s);
   ~FlowSourceReader();
-  data::Trajectory read(const std::string& group) const;
+  data::Trajectory read(const std::string& group, std::vector<uint8_t> recycled = {}) const;
 
  private:
   struct Impl;
