@@ -1,8 +1,10 @@
 #include "flow/part.h"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
@@ -14,8 +16,9 @@ namespace {
 constexpr char kMagic[8] = {'L', 'A', 'O', 'F', 'P', 'A', 'R', 'T'};
 constexpr uint32_t kFormat = 1;
 
-uint64_t fnv1a(std::string_view s) {
-  uint64_t h = 0xcbf29ce484222325ull;
+constexpr uint64_t kFnvBasis = 0xcbf29ce484222325ull;
+
+uint64_t fnv1a(std::string_view s, uint64_t h = kFnvBasis) {
   for (unsigned char c : s) {
     h ^= c;
     h *= 0x100000001b3ull;
@@ -23,14 +26,105 @@ uint64_t fnv1a(std::string_view s) {
   return h;
 }
 
-void put_u32(std::string& out, uint32_t v) {
-  char b[4];
-  std::memcpy(b, &v, 4);
-  out.append(b, 4);
-}
-void put_str(std::string& out, const std::string& s) {
-  put_u32(out, static_cast<uint32_t>(s.size()));
-  out += s;
+// Where encode() puts the bytes: piece by piece, with the running checksum.
+class Sink {
+ public:
+  virtual ~Sink() = default;
+  void put(const void* p, size_t n) {
+    const std::string_view v(static_cast<const char*>(p), n);
+    h_ = fnv1a(v, h_);
+    write(v);
+  }
+  void put_u32(uint32_t v) { put(&v, 4); }
+  void put_str(const std::string& s) {
+    put_u32(static_cast<uint32_t>(s.size()));
+    put(s.data(), s.size());
+  }
+  void finish() {  // the checksum of everything before it
+    const uint64_t h = h_;
+    write(std::string_view(reinterpret_cast<const char*>(&h), 8));
+  }
+
+ protected:
+  virtual void write(std::string_view v) = 0;
+
+ private:
+  uint64_t h_ = kFnvBasis;
+};
+
+class StringSink final : public Sink {
+ public:
+  explicit StringSink(std::string& out) : out_(out) {}
+
+ private:
+  void write(std::string_view v) override { out_.append(v); }
+  std::string& out_;
+};
+
+// Buffered writes to a file descriptor (no copy of the whole part in memory).
+class FdSink final : public Sink {
+ public:
+  FdSink(int fd, const std::string& path) : fd_(fd), path_(path) { buf_.reserve(kBuf); }
+  void flush() {
+    size_t done = 0;
+    while (done < buf_.size()) {
+      const ssize_t w = ::write(fd_, buf_.data() + done, buf_.size() - done);
+      if (w < 0) {
+        if (errno == EINTR) continue;
+        throw std::runtime_error(path_ + ": cannot write flow part: " + std::strerror(errno));
+      }
+      done += static_cast<size_t>(w);
+    }
+    buf_.clear();
+  }
+
+ private:
+  static constexpr size_t kBuf = 1 << 16;
+  void write(std::string_view v) override {
+    while (!v.empty()) {
+      const size_t n = std::min(v.size(), kBuf - buf_.size());
+      buf_.append(v.substr(0, n));
+      v.remove_prefix(n);
+      if (buf_.size() == kBuf) flush();
+    }
+  }
+  int fd_;
+  const std::string& path_;
+  std::string buf_;
+};
+
+void encode(const FlowPart& p, Sink& out) {
+  const size_t n = static_cast<size_t>(p.end - p.begin);
+  if (p.end < p.begin || p.groups.size() != n || p.flows.size() != n || p.T.size() != n ||
+      p.H.size() != n || p.W.size() != n)
+    throw std::invalid_argument("encode_part: inconsistent part");
+  for (size_t i = 0; i < n; ++i) {
+    const TrajectoryFlow& f = p.flows[i];
+    const size_t frames = static_cast<size_t>(p.T[i]) * p.H[i] * p.W[i] * 3;
+    if (f.obs_of.size() != frames || f.obs_sam.size() != frames ||
+        f.mask_nums.size() != static_cast<size_t>(p.T[i]))
+      throw std::invalid_argument("encode_part: flow of " + p.groups[i] + " has wrong sizes");
+  }
+  out.put(kMagic, 8);
+  out.put_u32(kFormat);
+  out.put_u32(static_cast<uint32_t>(p.attributes.size()));
+  for (const auto& [k, v] : p.attributes) {
+    out.put_str(k);
+    out.put_str(v);
+  }
+  out.put_u32(static_cast<uint32_t>(p.begin));
+  out.put_u32(static_cast<uint32_t>(p.end));
+  for (size_t i = 0; i < n; ++i) {
+    const TrajectoryFlow& f = p.flows[i];
+    out.put_str(p.groups[i]);
+    out.put_u32(static_cast<uint32_t>(p.T[i]));
+    out.put_u32(static_cast<uint32_t>(p.H[i]));
+    out.put_u32(static_cast<uint32_t>(p.W[i]));
+    out.put(f.obs_of.data(), f.obs_of.size());
+    out.put(f.obs_sam.data(), f.obs_sam.size());
+    out.put(f.mask_nums.data(), f.mask_nums.size());
+  }
+  out.finish();
 }
 
 struct Cursor {
@@ -57,37 +151,9 @@ struct Cursor {
 }  // namespace
 
 std::string encode_part(const FlowPart& p) {
-  const size_t n = static_cast<size_t>(p.end - p.begin);
-  if (p.end < p.begin || p.groups.size() != n || p.flows.size() != n || p.T.size() != n ||
-      p.H.size() != n || p.W.size() != n)
-    throw std::invalid_argument("encode_part: inconsistent part");
-  std::string out(kMagic, 8);
-  put_u32(out, kFormat);
-  put_u32(out, static_cast<uint32_t>(p.attributes.size()));
-  for (const auto& [k, v] : p.attributes) {
-    put_str(out, k);
-    put_str(out, v);
-  }
-  put_u32(out, static_cast<uint32_t>(p.begin));
-  put_u32(out, static_cast<uint32_t>(p.end));
-  for (size_t i = 0; i < n; ++i) {
-    const TrajectoryFlow& f = p.flows[i];
-    const size_t frames = static_cast<size_t>(p.T[i]) * p.H[i] * p.W[i] * 3;
-    if (f.obs_of.size() != frames || f.obs_sam.size() != frames ||
-        f.mask_nums.size() != static_cast<size_t>(p.T[i]))
-      throw std::invalid_argument("encode_part: flow of " + p.groups[i] + " has wrong sizes");
-    put_str(out, p.groups[i]);
-    put_u32(out, static_cast<uint32_t>(p.T[i]));
-    put_u32(out, static_cast<uint32_t>(p.H[i]));
-    put_u32(out, static_cast<uint32_t>(p.W[i]));
-    out.append(reinterpret_cast<const char*>(f.obs_of.data()), frames);
-    out.append(reinterpret_cast<const char*>(f.obs_sam.data()), frames);
-    out.append(reinterpret_cast<const char*>(f.mask_nums.data()), f.mask_nums.size());
-  }
-  const uint64_t h = fnv1a(out);
-  char b[8];
-  std::memcpy(b, &h, 8);
-  out.append(b, 8);
+  std::string out;
+  StringSink sink(out);
+  encode(p, sink);
   return out;
 }
 
@@ -130,23 +196,19 @@ FlowPart decode_part(std::string_view bytes, const std::string& name) {
 }
 
 void write_part_file(const std::string& path, const FlowPart& p) {
-  const std::string bytes = encode_part(p);
   std::error_code dir_ec;
   std::filesystem::create_directories(std::filesystem::path(path).parent_path(), dir_ec);
   const std::string tmp = path + ".tmp." + std::to_string(::getpid());
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw std::runtime_error(path + ": cannot create flow part: " + std::strerror(errno));
-  size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      const std::string err = std::strerror(errno);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      throw std::runtime_error(path + ": cannot write flow part: " + err);
-    }
-    done += static_cast<size_t>(w);
+  try {
+    FdSink sink(fd, path);
+    encode(p, sink);
+    sink.flush();
+  } catch (...) {
+    ::close(fd);
+    ::unlink(tmp.c_str());
+    throw;
   }
   // No fsync: a part torn by a power loss fails its checksum and is recomputed; a killed
   // process cannot tear it (the rename publishes only complete files).
@@ -166,6 +228,8 @@ FlowPart read_part_file(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) throw std::runtime_error(path + ": cannot open flow part: " + std::strerror(errno));
   std::string bytes;
+  struct stat st {};
+  if (::fstat(fd, &st) == 0 && st.st_size > 0) bytes.reserve(static_cast<size_t>(st.st_size));
   char buf[1 << 16];
   for (;;) {
     const ssize_t r = ::read(fd, buf, sizeof buf);
