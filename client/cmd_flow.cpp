@@ -197,6 +197,7 @@ int flow_extract(const Args& a) {
   o.log = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
   std::fprintf(stderr, "laof flow extract %s: %s, %d thread(s)\n", dir.c_str(),
                o.settings.describe().c_str(), o.threads);
+  flow::keep_freed_memory();
   const flow::JobReport r = flow::run_flow_job(dir, o);
   std::printf(
       "files %d: written %d, already finished %d, failed %zu; trajectories computed %lld "

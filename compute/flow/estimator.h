@@ -7,8 +7,10 @@
 //   dis-medium      flow     cv::DISOpticalFlow, PRESET_MEDIUM
 //   farneback       flow     cv::calcOpticalFlowFarneback(pyr 0.5, 3 levels, win 15, 3 its,
 //                            poly_n 5, poly_sigma 1.2)                 (Farneback 2003)
-//   tvl1            flow     cv::optflow::DualTVL1OpticalFlow, OpenCV defaults
-//                            (Zach, Pock, Bischof 2007)
+//   tvl1            flow     cv::optflow::DualTVL1OpticalFlow, OpenCV defaults except the
+//                            pyramid scale step 0.5 (default 0.8: with 5 levels it leaves
+//                            the sprites' motion too large at the coarsest level; agent EPE
+//                            1.95 -> 1.11 px on the test sprite) (Zach, Pock, Bischof 2007)
 //   oracle          flow     the environment's ground-truth flow (trajectory gt_flow), at
 //                            the stored size; throws if the trajectory has none
 //   diff            rgb      frame difference, the analogue of the paper's LAOF-Delta

@@ -1,5 +1,8 @@
 #include "flow/job.h"
 
+#include <malloc.h>
+#include <pthread.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -164,6 +167,14 @@ class Queue {
     q_.push_back(std::move(v));
     not_empty_.notify_one();
   }
+  // Pushes only when there is room (never waits); false when full or closed.
+  bool try_push(T& v) {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (closed_ || (cap_ != 0 && q_.size() >= cap_)) return false;
+    q_.push_back(std::move(v));
+    not_empty_.notify_one();
+    return true;
+  }
   bool pop(T& out) {
     std::unique_lock<std::mutex> lock(mu_);
     not_empty_.wait(lock, [&] { return closed_ || !q_.empty(); });
@@ -199,7 +210,9 @@ struct FileWork {
   std::vector<int> chunk_left;  // trajectories still to compute per chunk
   int chunks_left = 0;
   bool in_memory = false;             // one chunk, merged without a part file
-  std::vector<TrajectoryFlow> flows;  // per trajectory of a pending chunk
+  std::vector<TrajectoryFlow> flows;  // per trajectory of a pending or kept chunk
+  std::vector<char> kept;             // per chunk: written as a part and still in flows
+  size_t kept_bytes = 0;
   std::vector<int> T, H, W;
   std::string error;
 };
@@ -208,6 +221,8 @@ struct Task {  // reader -> compute
   size_t file = 0;
   int index = 0;
   data::Trajectory traj;
+  std::vector<MaskResult> masks;  // computed by the reader (FlowPipeline::masks)
+  std::string error;              // the masks failed
 };
 
 struct Event {  // reader / compute -> writer
@@ -219,6 +234,57 @@ struct Event {  // reader / compute -> writer
   std::string error;
 };
 
+// One trajectory between the compute threads and the colour threads.
+struct InFlight {
+  Task task;
+  TrajectoryFlow out;
+  std::atomic<int> left{1};  // steps still to colour, + 1 while the compute thread queues them
+  std::atomic<bool> failed{false};
+  std::mutex mu;
+  std::string error;  // the first failure; read once `left` is 0
+  void fail(const std::string& e) {
+    std::lock_guard<std::mutex> lock(mu);
+    if (error.empty()) error = e.empty() ? std::string("unknown error") : e;
+    failed = true;
+  }
+};
+
+struct Step {  // compute -> colour: the estimator's output of step t
+  std::shared_ptr<InFlight> traj;
+  int t = 0;
+  cv::Mat motion;
+};
+
+// Render buffers handed back by the compute threads for the reader to fill again, so that a
+// trajectory's obs_render (T*R*R*3 bytes, mostly above malloc's mmap threshold) costs no
+// fresh pages and no zeroing.
+class BufferPool {
+ public:
+  explicit BufferPool(size_t keep) : keep_(keep) {}
+  std::vector<uint8_t> take() {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (free_.empty()) return {};
+    std::vector<uint8_t> v = std::move(free_.back());
+    free_.pop_back();
+    return v;
+  }
+  void give(std::vector<uint8_t> v) {
+    if (v.empty()) return;
+    std::lock_guard<std::mutex> lock(mu_);
+    if (free_.size() < keep_) free_.push_back(std::move(v));
+  }
+
+ private:
+  size_t keep_;
+  std::mutex mu_;
+  std::vector<std::vector<uint8_t>> free_;
+};
+
+// Names the calling thread (seen in top -H, perf, gdb).
+void name_thread(const char* name) {
+  pthread_setname_np(pthread_self(), name);
+}
+
 int chunk_of(const FileWork& f, int index) {
   for (size_t c = 0; c < f.chunks.size(); ++c)
     if (index >= f.chunks[c].first && index < f.chunks[c].second) return static_cast<int>(c);
@@ -227,14 +293,24 @@ int chunk_of(const FileWork& f, int index) {
 
 }  // namespace
 
-// The job runs as three stages connected by queues:
+// The job runs as four stages connected by queues:
 //   reader  (1 thread)          reads the trajectories still to compute, file by file, in
-//                               order, one at a time (the queue holds at most threads + 1);
-//   compute (o.threads threads)  one FlowPipeline each: estimate, colour, mask;
+//                               order, one at a time (the queue holds at most threads + 1),
+//                               and segments their masks (FlowPipeline::masks);
+//   compute (o.threads threads)  one FlowPipeline (estimator) each: estimates every step of a
+//                               trajectory and queues the outputs for the colour threads; when
+//                               that queue is full it colours the step itself;
+//   colour  (colour_threads)    colour_step: flow -> RGB at the stored size, mask applied;
 //   writer  (this thread)       collects the outputs; writes a chunk's part file when the
 //                               chunk is complete; merges a file when all its chunks are.
-// So reading and writing overlap the estimators. Which thread computed what does not matter:
-// outputs are keyed by (file, trajectory) and every trajectory is computed on its own.
+// So reading, colouring and writing overlap the estimators. Which thread computed what does not
+// matter: outputs are keyed by (file, trajectory, step) and every step is a pure function of
+// the trajectory and the settings.
+void keep_freed_memory() {
+  mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
+}
+
 JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o) {
   single_threaded_opencv();
   o.settings.validate();
@@ -274,6 +350,7 @@ JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o) {
       }
       f.in_memory = f.chunks.size() == 1 && f.chunks_left == 1;
       f.flows.resize(static_cast<size_t>(n));
+      f.kept.assign(f.chunks.size(), 0);
       f.T.assign(static_cast<size_t>(n), 0);
       f.H = f.W = f.T;
       f.src = std::move(src);
@@ -285,9 +362,16 @@ JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o) {
   }
 
   // 2. Run the stages.
+  const int colour_threads = o.colour_threads < 0 ? o.threads : o.colour_threads;
   Queue<Task> tasks(static_cast<size_t>(o.threads) + 1);
+  Queue<Step> steps(static_cast<size_t>(8 * std::max(1, colour_threads)));
   Queue<Event> events;
+  BufferPool buffers(static_cast<size_t>(o.threads) + 3);
+  // The reader also segments the masks: they depend on the frames only, and the reader waits
+  // on I/O anyway, so the compute threads only estimate.
+  const FlowPipeline mask_maker(o.settings);
   std::thread reader([&] {
+    name_thread("flow-read");
     for (size_t fi = 0; fi < work.size(); ++fi) {
       const FileWork& f = work[fi];
       if (f.todo.empty()) {
@@ -297,8 +381,15 @@ JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o) {
       try {
         const FlowSourceReader r(f.path, o.settings);
         for (const size_t c : f.todo) {
-          for (int i = f.chunks[c].first; i < f.chunks[c].second; ++i)
-            tasks.push({fi, i, r.read(f.src.groups[static_cast<size_t>(i)])});
+          for (int i = f.chunks[c].first; i < f.chunks[c].second; ++i) {
+            Task t{fi, i, r.read(f.src.groups[static_cast<size_t>(i)], buffers.take()), {}, {}};
+            try {
+              t.masks = mask_maker.masks(t.traj);
+            } catch (const std::exception& e) {
+              t.error = e.what();
+            }
+            tasks.push(std::move(t));
+          }
         }
       } catch (const std::exception& e) {
         events.push({Event::Kind::kError, fi, 0, {}, 0, 0, 0, e.what()});
@@ -306,36 +397,108 @@ JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o) {
     }
     tasks.close();
   });
+  // The last of a trajectory's steps (or its compute thread, whichever ends later) reports it.
+  auto finish_one = [&](const std::shared_ptr<InFlight>& st) {
+    if (--st->left > 0) return;
+    const Task& t = st->task;
+    Event ev{Event::Kind::kResult, t.file, t.index, {}, t.traj.T, t.traj.H, t.traj.W, {}};
+    if (!st->failed) {
+      ev.flow = std::move(st->out);
+    } else {
+      ev.kind = Event::Kind::kError;
+      ev.error = work[t.file].path + ": group '" +
+                 work[t.file].src.groups[static_cast<size_t>(t.index)] + "': " + st->error;
+    }
+    events.push(std::move(ev));
+  };
+  auto colour = [&](Step& s) {
+    InFlight& st = *s.traj;
+    const data::Trajectory& tr = st.task.traj;
+    try {
+      const size_t frame = static_cast<size_t>(tr.H) * static_cast<size_t>(tr.W) * 3;
+      colour_step(o.settings, s.motion, st.task.masks[static_cast<size_t>(s.t)].mask, tr.H, tr.W,
+                  st.out.obs_of.data() + static_cast<size_t>(s.t) * frame,
+                  st.out.obs_sam.data() + static_cast<size_t>(s.t) * frame);
+    } catch (const std::exception& e) {
+      st.fail(e.what());
+    }
+    s.motion.release();
+    finish_one(s.traj);
+  };
+  std::atomic<int> computing{o.threads}, producing{o.threads + colour_threads};
   std::vector<std::thread> computers;
-  std::atomic<int> running{o.threads};
   for (int w = 0; w < o.threads; ++w)
     computers.emplace_back([&] {
+      name_thread("flow-estimate");
       FlowPipeline pipeline(o.settings);
       Task t;
       while (tasks.pop(t)) {
-        Event ev{Event::Kind::kResult, t.file, t.index, {}, t.traj.T, t.traj.H, t.traj.W, {}};
+        auto st = std::make_shared<InFlight>();
+        st->task = std::move(t);
+        data::Trajectory& tr = st->task.traj;
         try {
-          ev.flow = pipeline.run(t.traj);
+          if (!st->task.error.empty()) throw std::invalid_argument(st->task.error);
+          pipeline.check(tr);
+          if (st->task.masks.size() != static_cast<size_t>(tr.T))
+            throw std::invalid_argument("flow job: masks must have one entry per step");
+          const size_t frame = static_cast<size_t>(tr.H) * static_cast<size_t>(tr.W) * 3;
+          st->out.obs_of.assign(static_cast<size_t>(tr.T) * frame, 0);
+          st->out.obs_sam.assign(static_cast<size_t>(tr.T) * frame, 0);
+          st->out.mask_nums.resize(static_cast<size_t>(tr.T));
+          for (int k = 0; k < tr.T; ++k)
+            st->out.mask_nums[static_cast<size_t>(k)] =
+                st->task.masks[static_cast<size_t>(k)].components;
+          const bool needs_frames = o.settings.estimator != "oracle";
+          const ComputeFrames frames(tr, needs_frames ? o.settings.scale : 1);
+          auto frame_at = [&](int k) { return needs_frames ? frames.frame(k) : cv::Mat(); };
+          cv::Mat next = frame_at(0);
+          for (int k = 0; k + 1 < tr.T; ++k) {
+            const cv::Mat cur = next;
+            next = frame_at(k + 1);
+            ++st->left;
+            Step s{st, k, pipeline.estimate(cur, next, gt_flow_view(tr, k))};
+            if (colour_threads == 0 || !steps.try_push(s)) colour(s);  // busy: do it here
+            if (st->failed) break;
+          }
         } catch (const std::exception& e) {
-          ev.kind = Event::Kind::kError;
-          ev.error = work[t.file].path + ": group '" +
-                     work[t.file].src.groups[static_cast<size_t>(t.index)] + "': " + e.what();
+          st->fail(e.what());
         }
-        events.push(std::move(ev));
+        buffers.give(std::move(tr.obs_render));  // the colour steps do not need the renders
+        finish_one(st);
       }
-      if (--running == 0) events.close();
+      if (--computing == 0) steps.close();
+      if (--producing == 0) events.close();
+    });
+  std::vector<std::thread> colourers;
+  for (int w = 0; w < colour_threads; ++w)
+    colourers.emplace_back([&] {
+      name_thread("flow-colour");
+      single_threaded_opencv();
+      Step s;
+      while (steps.pop(s)) colour(s);
+      if (--producing == 0) events.close();
     });
 
-  // The writer: this thread.
+  // The writer: this thread. Parts computed in this run stay in memory for the merge (up to
+  // kKeepBytes in all), so they are written but not read back; the others are read.
+  constexpr size_t kKeepBytes = size_t{256} << 20;
+  size_t kept_bytes = 0;
+  auto release = [&](FileWork& f) {
+    std::vector<TrajectoryFlow>().swap(f.flows);
+    kept_bytes -= f.kept_bytes;
+    f.kept_bytes = 0;
+  };
   auto merge = [&](FileWork& f) {
-    size_t part_idx = 0;
+    int loaded = -1;
     FlowPart current;
     auto flow_of = [&](size_t i) -> const TrajectoryFlow& {
-      if (f.in_memory) return f.flows[i];
-      while (static_cast<int>(i) >= current.end || current.flows.empty()) {
-        const auto [b, e] = f.chunks[part_idx++];
+      const int c = chunk_of(f, static_cast<int>(i));
+      if (f.in_memory || f.kept[static_cast<size_t>(c)]) return f.flows[i];
+      if (loaded != c) {
+        const auto [b, e] = f.chunks[static_cast<size_t>(c)];
         if (!usable_part(part_path(f.path, b, e), f.want, b, e, &current))
           throw std::runtime_error(part_path(f.path, b, e) + ": flow part vanished or changed");
+        loaded = c;
       }
       return current.flows[i - static_cast<size_t>(current.begin)];
     };
@@ -351,7 +514,7 @@ JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o) {
     f.error = msg;
     rep.failed.emplace_back(f.path, msg);
     say(o, f.path + ": FAILED: " + msg);
-    std::vector<TrajectoryFlow>().swap(f.flows);
+    release(f);
   };
   Event ev;
   while (events.pop(ev)) {
@@ -389,17 +552,27 @@ JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o) {
             part.flows.push_back(std::move(f.flows[kk]));
           }
           write_part_file(part_path(f.path, b, e), part);
+          size_t bytes = 0;
+          for (const TrajectoryFlow& tf : part.flows) bytes += 2 * tf.obs_of.size();
+          if (kept_bytes + bytes <= kKeepBytes) {
+            for (int k = b; k < e; ++k)
+              f.flows[static_cast<size_t>(k)] = std::move(part.flows[static_cast<size_t>(k - b)]);
+            f.kept[static_cast<size_t>(c)] = 1;
+            f.kept_bytes += bytes;
+            kept_bytes += bytes;
+          }
         }
         if (f.chunks_left > 0) continue;
       }
       merge(f);  // kNoWork, or the last chunk is in
-      std::vector<TrajectoryFlow>().swap(f.flows);
+      release(f);
     } catch (const std::exception& e) {
       fail_file(f, e.what());
     }
   }
   reader.join();
   for (auto& t : computers) t.join();
+  for (auto& t : colourers) t.join();
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return rep;
 }

@@ -14,9 +14,10 @@
 //      a part file (temporary name + rename) as soon as its last trajectory is done (a file
 //      that is a single chunk is kept in memory instead).
 //   Threads: one reader (the trajectories to compute, in order, at most threads + 1 in
-//   flight), `threads` compute threads (one FlowPipeline, hence one estimator instance,
-//   each), and the calling thread writing parts and files; reading and writing overlap the
-//   estimators.
+//   flight; it also segments the masks), `threads` compute threads (one FlowPipeline, hence one
+//   estimator instance, each), `colour_threads` turning the estimators' outputs into obs_of /
+//   obs_sam (colour_step), and the calling thread writing parts and files; reading, colouring
+//   and writing overlap the estimators.
 //   3. When every chunk is there, F is rewritten with the outputs (flow_file.h: temporary file,
 //      then atomic rename over F) and its parts are deleted.
 // A job killed at any moment leaves F either as it was or complete, plus finished part files;
@@ -38,8 +39,11 @@ namespace laof::flow {
 
 struct JobOptions {
   FlowSettings settings;
-  int threads = 1;
-  int chunk = 16;                               // trajectories per part
+  int threads = 1;          // estimator threads (one FlowPipeline each)
+  int colour_threads = -1;  // threads colouring the estimators' outputs (flow -> RGB, mask);
+                            // -1: as many as `threads`; 0: the estimator threads colour their
+                            // own steps. The result does not depend on it.
+  int chunk = 16;           // trajectories per part
   std::function<void(const std::string&)> log;  // progress lines (optional)
 };
 
@@ -68,6 +72,14 @@ FlowPart process_trajectories(const std::string& file, int begin, int end, const
                               FlowPipeline* pipeline = nullptr);
 
 JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o);
+
+// Makes glibc's malloc keep freed memory for reuse (M_MMAP_THRESHOLD 64 MiB, M_TRIM_THRESHOLD
+// 512 MiB). A flow job allocates and frees buffers of 0.1-10 MB for every step and trajectory
+// (the estimators' pyramids, flows, renders, outputs); by default glibc hands many of them back
+// to the kernel and the next one is faulted in page by page (about a third fewer page faults
+// and 10-15 % less CPU time with it on the bench's job). Process-wide and idempotent; for
+// processes that run flow jobs (`laof flow extract`, `laof bench flow`; the worker later).
+void keep_freed_memory();
 
 // For distributed runs (issue 6): a worker computes process_trajectories(F, i, j) for one of
 // chunk_ranges(trajectories in F, chunk) and stores it with

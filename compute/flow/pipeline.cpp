@@ -148,20 +148,65 @@ FlowPipeline::FlowPipeline(const FlowSettings& settings) : settings_(settings) {
   mask_ = parse_mask_spec(settings_.mask, settings_.min_area);
 }
 
-cv::Mat FlowPipeline::motion_rgb(const cv::Mat& r0, const cv::Mat& r1, const cv::Mat& gt_flow,
-                                 cv::Size stored) {
-  MotionInput in{r0, r1, gt_flow};
-  const cv::Mat out = estimator_->estimate(in);
-  if (estimator_->output() == Output::kRgb) return resize_rgb_bicubic(out, stored);
-  return flow_to_rgb_stored(out, settings_.sigma, stored);
+cv::Mat FlowPipeline::estimate(const cv::Mat& r0, const cv::Mat& r1, const cv::Mat& gt_flow) {
+  return estimator_->estimate(MotionInput{r0, r1, gt_flow});
 }
 
-TrajectoryFlow FlowPipeline::run(const data::Trajectory& tr, const RenderFrame& render) {
+cv::Mat colour_motion(const FlowSettings& s, const cv::Mat& motion, cv::Size stored) {
+  if (motion.type() == CV_8UC3) return resize_rgb_bicubic(motion, stored);  // Output::kRgb
+  return flow_to_rgb_stored(motion, s.sigma, stored);
+}
+
+void colour_step(const FlowSettings& s, const cv::Mat& motion, const cv::Mat& mask, int H, int W,
+                 uint8_t* obs_of, uint8_t* obs_sam) {
+  const cv::Size stored(W, H);
+  const cv::Mat rgb = colour_motion(s, motion, stored);
+  if (mask.type() != CV_8UC1 || mask.size() != stored)
+    throw std::invalid_argument("colour_step: the mask must be CV_8UC1 at the stored size");
+  const size_t row = static_cast<size_t>(W) * 3;
+  for (int y = 0; y < H; ++y) {
+    const uint8_t* p = rgb.ptr<uint8_t>(y);
+    const uint8_t* m = mask.ptr<uint8_t>(y);
+    uint8_t* of = obs_of + static_cast<size_t>(y) * row;
+    uint8_t* sm = obs_sam + static_cast<size_t>(y) * row;
+    std::copy(p, p + row, of);
+    for (int x = 0; x < W; ++x) {  // apply_mask: mask * rgb
+      const uint8_t k = m[x] ? 0xff : 0;
+      sm[3 * x] = p[3 * x] & k;
+      sm[3 * x + 1] = p[3 * x + 1] & k;
+      sm[3 * x + 2] = p[3 * x + 2] & k;
+    }
+  }
+}
+
+cv::Mat FlowPipeline::motion_rgb(const cv::Mat& r0, const cv::Mat& r1, const cv::Mat& gt_flow,
+                                 cv::Size stored) {
+  return colour_motion(settings_, estimate(r0, r1, gt_flow), stored);
+}
+
+std::vector<MaskResult> FlowPipeline::masks(const data::Trajectory& tr) const {
+  check_trajectory_shapes(tr);
+  if (mask_.kind == MaskSpec::Kind::kGroundTruth && tr.gt_mask.empty())
+    throw std::invalid_argument("mask 'gt' needs gt_mask, which the trajectory lacks");
+  const bool needs_frames = settings_.estimator != "oracle";
+  const ComputeFrames frames(tr, needs_frames ? settings_.scale : 1);
+  std::vector<MaskResult> out;
+  out.reserve(static_cast<size_t>(tr.T));
+  for (int t = 0; t < tr.T; ++t) out.push_back(step_mask(mask_, tr, frames, t));
+  return out;
+}
+
+void FlowPipeline::check(const data::Trajectory& tr) const {
   check_trajectory_shapes(tr);
   if (settings_.estimator == "oracle" && tr.gt_flow.empty())
     throw std::invalid_argument("estimator 'oracle' needs gt_flow, which the trajectory lacks");
   if (mask_.kind == MaskSpec::Kind::kGroundTruth && tr.gt_mask.empty())
     throw std::invalid_argument("mask 'gt' needs gt_mask, which the trajectory lacks");
+}
+
+TrajectoryFlow FlowPipeline::run(const data::Trajectory& tr, const RenderFrame& render,
+                                 const std::vector<MaskResult>* masks) {
+  check(tr);
   const size_t frame = static_cast<size_t>(tr.H) * static_cast<size_t>(tr.W) * 3;
   TrajectoryFlow out;
   out.obs_of.assign(static_cast<size_t>(tr.T) * frame, 0);
@@ -173,24 +218,21 @@ TrajectoryFlow FlowPipeline::run(const data::Trajectory& tr, const RenderFrame& 
   auto compute_frame = [&](int t) -> cv::Mat { return needs_frames ? frames.frame(t) : cv::Mat(); };
   const bool render_masks =
       needs_frames && frames.real_renders() && mask_.kind == MaskSpec::Kind::kColour;
+  if (masks && masks->size() != static_cast<size_t>(tr.T))
+    throw std::invalid_argument("FlowPipeline::run: masks must have one entry per step");
   cv::Mat next = compute_frame(0);
   for (int t = 0; t < tr.T; ++t) {
     const cv::Mat o = obs_view(tr, t);
-    const MaskResult m = render_masks ? compute_mask_render(mask_, next, stored)
-                                      : compute_mask(mask_, o, gt_mask_view(tr, t));
+    const MaskResult m = masks          ? (*masks)[static_cast<size_t>(t)]
+                         : render_masks ? compute_mask_render(mask_, next, stored)
+                                        : compute_mask(mask_, o, gt_mask_view(tr, t));
     out.mask_nums[static_cast<size_t>(t)] = m.components;
     if (t + 1 == tr.T) break;  // last frame: zero motion, already black
     const cv::Mat cur = next;
     next = compute_frame(t + 1);
-    const cv::Mat rgb = motion_rgb(cur, next, gt_flow_view(tr, t), stored);
-    const cv::Mat sam = apply_mask(rgb, m.mask);
-    uint8_t* of = out.obs_of.data() + static_cast<size_t>(t) * frame;
-    uint8_t* sm = out.obs_sam.data() + static_cast<size_t>(t) * frame;
-    for (int y = 0; y < tr.H; ++y) {
-      const size_t row = static_cast<size_t>(tr.W) * 3;
-      std::copy(rgb.ptr<uint8_t>(y), rgb.ptr<uint8_t>(y) + row, of + static_cast<size_t>(y) * row);
-      std::copy(sam.ptr<uint8_t>(y), sam.ptr<uint8_t>(y) + row, sm + static_cast<size_t>(y) * row);
-    }
+    colour_step(settings_, estimate(cur, next, gt_flow_view(tr, t)), m.mask, tr.H, tr.W,
+                out.obs_of.data() + static_cast<size_t>(t) * frame,
+                out.obs_sam.data() + static_cast<size_t>(t) * frame);
   }
   return out;
 }

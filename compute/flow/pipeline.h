@@ -14,7 +14,7 @@
 //   obs_sam[t] = mask_t * obs_of[t]
 // and at t = T-1 (no next frame) obs_of = obs_sam = 0 (zero motion is black) while mask_nums
 // is still the count on o_T-1.
-// Compute frames r_t (compute_frames below), in this order of preference:
+// Compute frames r_t (ComputeFrames below), in this order of preference:
 //   1. a caller's RenderFrame (e.g. an environment re-rendering the episode);
 //   2. the trajectory's own renders obs_render (R x R, written by the generator with
 //      store_render) when scale is 0 (auto) or R == H * scale;
@@ -105,16 +105,36 @@ class FlowPipeline {
 
   // Throws std::invalid_argument naming the missing field (gt_flow for the oracle, gt_mask
   // for mask "gt") or a bad shape.
-  TrajectoryFlow run(const data::Trajectory& tr, const RenderFrame& render = {});
+  // `masks`: this trajectory's masks() computed beforehand (e.g. by the job's reader thread,
+  // so that the compute threads only estimate and colour); the result is the same.
+  TrajectoryFlow run(const data::Trajectory& tr, const RenderFrame& render = {},
+                     const std::vector<MaskResult>* masks = nullptr);
+  // The checks run() makes before computing anything (throws as run()).
+  void check(const data::Trajectory& tr) const;
+  // The mask of every step as run() computes it without a RenderFrame (step_mask).
+  std::vector<MaskResult> masks(const data::Trajectory& tr) const;
 
-  // One step's flow RGB at the stored size from compute frames (and gt flow for the oracle).
+  // One step's flow RGB at the stored size from compute frames (and gt flow for the oracle):
+  // colour_motion(estimate(...)).
   cv::Mat motion_rgb(const cv::Mat& r0, const cv::Mat& r1, const cv::Mat& gt_flow, cv::Size stored);
+  // The estimator's raw output for one step (CV_32FC2 flow, or CV_8UC3 for diff).
+  cv::Mat estimate(const cv::Mat& r0, const cv::Mat& r1, const cv::Mat& gt_flow);
 
  private:
   FlowSettings settings_;
   std::unique_ptr<Estimator> estimator_;
   MaskSpec mask_;
 };
+
+// The steps after the estimator, split out so that they can run on another thread than the
+// estimator (the flow job does so; the result is the same, they are pure functions):
+// colour_motion: an estimator's output -> RGB at `stored` (flow: flow_to_rgb_stored with
+// s.sigma; CV_8UC3 (diff): resize_rgb_bicubic);
+cv::Mat colour_motion(const FlowSettings& s, const cv::Mat& motion, cv::Size stored);
+// colour_step: colour_motion, then writes obs_of[t] (H*W*3 bytes at obs_of) and
+// obs_sam[t] = mask * obs_of[t] (apply_mask) at obs_sam.
+void colour_step(const FlowSettings& s, const cv::Mat& motion, const cv::Mat& mask, int H, int W,
+                 uint8_t* obs_of, uint8_t* obs_sam);
 
 // Checks that a trajectory's arrays match T, H, W (throws std::invalid_argument naming the
 // field) before any pixel is read.

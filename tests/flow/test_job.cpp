@@ -8,8 +8,10 @@
 #include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <tuple>
 
 #include "data/trajectory_file.h"
+#include "flow/flow_file.h"
 #include "flow/job.h"
 #include "flow/synthetic.h"
 
@@ -294,6 +296,118 @@ TEST(FlowJob, MissingGroundTruthForOracleIsNamed) {
   ASSERT_EQ(rep.failed.size(), 1u);
   EXPECT_NE(rep.failed[0].second.find("a.hdf5"), std::string::npos) << rep.failed[0].second;
   EXPECT_NE(rep.failed[0].second.find("gt_flow"), std::string::npos) << rep.failed[0].second;
+}
+
+// A synthetic trajectory with its renders stored (obs_render at 2x: 64 px frames, so the
+// renders are chunked by 5 frames and T = 7 leaves a partial last chunk).
+data::Trajectory with_renders(uint64_t seed, int T) {
+  SyntheticOptions o;
+  o.seed = seed;
+  o.T = T;
+  o.size = 32;
+  o.sprite = 6;
+  o.scale = 2;
+  std::vector<cv::Mat> render;
+  data::Trajectory t = make_synthetic_trajectory(o, &render);
+  t.render_size = 64;
+  for (const cv::Mat& r : render) t.obs_render.insert(t.obs_render.end(), r.datastart, r.dataend);
+  return t;
+}
+
+TEST(FlowJob, RendersReadByChunksEqualLaofDataRead) {
+  TempDir d;
+  FlowSettings s = settings();
+  s.scale = 0;
+  for (int gzip : {4, 0}) {  // deflate, and no filter at all
+    const fs::path f = d.path / ("r" + std::to_string(gzip) + ".hdf5");
+    data::WriteOptions w;
+    w.gzip_level = gzip;
+    data::write_trajectory_file(f.string(), {}, {with_renders(1, 7), with_renders(2, 5)}, w);
+    const FlowSourceReader r(f.string(), s);
+    for (const char* g : {"demo1", "demo2"}) {
+      const data::Trajectory want = data::read_trajectory(f.string(), g);
+      ASSERT_FALSE(want.obs_render.empty());
+      const data::Trajectory fresh = r.read(g);
+      EXPECT_EQ(fresh.obs_render, want.obs_render) << g << " gzip " << gzip;
+      EXPECT_EQ(fresh.render_size, 64);
+      EXPECT_EQ(fresh.obs, want.obs);
+      // recycled buffers: the same size (reused as it is), bigger and smaller
+      for (size_t n : {want.obs_render.size(), want.obs_render.size() + 999, size_t{10}}) {
+        const data::Trajectory again = r.read(g, std::vector<uint8_t>(n, 0xab));
+        EXPECT_EQ(again.obs_render, want.obs_render) << g << " gzip " << gzip << " buffer " << n;
+      }
+    }
+    // scale 1 asks for no renders
+    FlowSettings s1 = s;
+    s1.scale = 1;
+    EXPECT_TRUE(FlowSourceReader(f.string(), s1).read("demo1").obs_render.empty());
+  }
+}
+
+TEST(FlowJob, CorruptRenderChunksAreReportedByName) {
+  TempDir d;
+  const fs::path f = d.path / "bad.hdf5";
+  data::write_trajectory_file(f.string(), {}, {with_renders(1, 7), with_renders(2, 7)});
+  {
+    std::fstream io(f, std::ios::in | std::ios::out | std::ios::binary);
+    const auto size = static_cast<std::streamoff>(fs::file_size(f));
+    for (std::streamoff at : {size / 2, size * 3 / 4}) {  // inside the renders, the bulk
+      io.seekp(at);
+      const std::string junk(64, '\x5a');
+      io.write(junk.data(), static_cast<std::streamsize>(junk.size()));
+    }
+  }
+  JobOptions o = options(1, 2);
+  o.settings.scale = 0;
+  const JobReport rep = run_flow_job(d.path.string(), o);
+  ASSERT_EQ(rep.failed.size(), 1u);
+  EXPECT_NE(rep.failed[0].second.find("bad.hdf5"), std::string::npos) << rep.failed[0].second;
+}
+
+// The colour work (flow -> RGB, mask) runs on other threads than the estimators, or on the
+// estimators' own threads when the colour threads are busy; none of it changes the outputs.
+TEST(FlowJob, ColourThreadsDoNotChangeTheResult) {
+  const std::vector<std::vector<data::Trajectory>> trajs{
+      {with_renders(1, 7), with_renders(2, 5), with_renders(3, 6)},
+      {with_renders(4, 7), with_renders(5, 2)}};
+  for (const char* est : {"dis-ultrafast", "diff"}) {
+    JobOptions base = options(1, 2);
+    base.settings.estimator = est;
+    base.settings.scale = 0;
+    FlowPipeline p(base.settings);
+    std::vector<std::vector<TrajectoryFlow>> want;
+    for (const auto& file : trajs) {
+      want.emplace_back();
+      for (const auto& t : file) want.back().push_back(p.run(t));
+    }
+    for (const auto& [threads, colour, chunk] :
+         std::vector<std::tuple<int, int, int>>{{1, 0, 2}, {1, 1, 1}, {2, 3, 2}, {1, -1, 5}}) {
+      TempDir d;
+      for (size_t f = 0; f < trajs.size(); ++f)
+        data::write_trajectory_file((d.path / ("f" + std::to_string(f) + ".hdf5")).string(), {},
+                                    trajs[f]);
+      JobOptions o = base;
+      o.threads = threads;
+      o.colour_threads = colour;
+      o.chunk = chunk;
+      const JobReport rep = run_flow_job(d.path.string(), o);
+      ASSERT_TRUE(rep.failed.empty()) << rep.failed[0].second;
+      EXPECT_EQ(rep.written, 2);
+      for (size_t f = 0; f < trajs.size(); ++f) {
+        const Outputs got = read_outputs(d.path / ("f" + std::to_string(f) + ".hdf5"));
+        ASSERT_EQ(got.of.size(), want[f].size());
+        for (size_t i = 0; i < want[f].size(); ++i) {
+          const std::string at = std::string(est) + " threads " + std::to_string(threads) +
+                                 " colour " + std::to_string(colour) + " chunk " +
+                                 std::to_string(chunk) + " file " + std::to_string(f) + " traj " +
+                                 std::to_string(i);
+          EXPECT_EQ(got.of[i], want[f][i].obs_of) << at;
+          EXPECT_EQ(got.sam[i], want[f][i].obs_sam) << at;
+          EXPECT_EQ(got.nums[i], want[f][i].mask_nums) << at;
+        }
+      }
+    }
+  }
 }
 
 }  // namespace
