@@ -144,7 +144,8 @@ namespace {
 // relative error below 1e-6, i.e. < 3e-4 levels at 255. A pixel is flagged when xs or the level
 // lies within 2e-3 of an integer (where floor could differ from the reference's), when u^2 +
 // v^2 is outside [1e-30, 1e30] (float under- / overflow) or not finite, or for (0, 0) handled
-// below. Outside the flags both floors equal the exact value's floor, and so the reference's.
+// below; not when the level is below 1 - 2e-3 (then it is 0 and the pixel black for any hue).
+// Outside the flags both floors equal the exact value's floor, and so the reference's.
 void colour_row(const cv::Vec2f* f, uint8_t* o, int W, double full,
                 const std::vector<uint32_t>& lut, std::vector<int>& index,
                 std::vector<int>& unsure) {
@@ -179,10 +180,14 @@ void colour_row(const cv::Vec2f* f, uint8_t* o, int W, double full,
     const float fl = std::floor(xs), frac = xs - fl;
     const float level = std::min(std::sqrt(odd ? 0.0f : m2) * k, 256.0f);
     const float lfl = std::floor(level), lfrac = level - lfl;
-    // distance of xs and (below saturation) the level to the nearest integer; written as a
-    // float expression because GCC 12 does not vectorise the loop with the flags OR-ed as bools
-    const float dist = std::min(std::min(frac, 1 - frac),
-                                level < 255.0f + kMargin ? std::min(lfrac, 1 - lfrac) : 1.0f);
+    // Distance of xs and (below saturation) the level to the nearest integer; written as a
+    // float expression because GCC 12 does not vectorise the loop with the flags OR-ed as bools.
+    // A level below 1 - kMargin is certainly 0 (black, whatever the hue): most pixels of a
+    // mostly static scene, so they must not take the slow path.
+    const float dist = level < 1.0f - kMargin
+                           ? 1.0f
+                           : std::min(std::min(frac, 1 - frac),
+                                      level < 255.0f + kMargin ? std::min(lfrac, 1 - lfrac) : 1.0f);
     // the table index h8 * 256 + v8 (clamped to the table for the flagged pixels)
     ip[x] = 256 * static_cast<int>(std::clamp(fl, 0.0f, 179.0f)) +
             static_cast<int>(std::clamp(lfl, 0.0f, 255.0f));

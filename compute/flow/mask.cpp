@@ -161,12 +161,64 @@ MaskResult compute_mask(const MaskSpec& spec, const cv::Mat& rgb, const cv::Mat&
   return keep_components(colour_hits(spec, rgb), spec.min_area);
 }
 
+namespace {
+
+// The stored-size hits of compute_mask_render when the render is k x k stored pixels with k a
+// power of two (2 .. 16), in one pass: a render pixel is a hit when its HSV lies in one of the
+// prompt's boxes (per channel tables of box bits; the same inclusive bounds and red's wrap as
+// inRange in colour_hits), and a stored pixel when at least half of its k x k block is. The
+// general path's INTER_AREA average over an integer block is sum / k^2 with an exact sum of
+// ones and an exact 1/k^2 (k a power of two), so "average >= 0.5" is "2 * count >= k^2".
+cv::Mat block_hits(const MaskSpec& spec, const cv::Mat& rgb, cv::Size stored, int k) {
+  uint32_t bh[256] = {}, bs[256] = {}, bv[256] = {};
+  uint32_t bit = 1;
+  for (const auto& w : spec.colours) {
+    const HsvBox* found = find_colour(w);
+    if (found == nullptr) throw std::invalid_argument("mask: unknown colour '" + w + "'");
+    if (bit == 0) throw std::invalid_argument("mask: more than 32 colours in one prompt");
+    const HsvBox b = *found;
+    for (int h = 0; h < 256; ++h) {
+      const bool in_h = b.h_lo <= b.h_hi ? (h >= b.h_lo && h <= b.h_hi)
+                                         : ((h >= b.h_lo && h <= 179) || (h >= 0 && h <= b.h_hi));
+      if (in_h) bh[h] |= bit;
+      if (h >= b.s_lo && h <= b.s_hi) bs[h] |= bit;
+      if (h >= b.v_lo && h <= b.v_hi) bv[h] |= bit;
+    }
+    bit <<= 1;
+  }
+  cv::Mat hsv;
+  cv::cvtColor(rgb, hsv, cv::COLOR_RGB2HSV);
+  std::vector<int> count(static_cast<size_t>(stored.width) * stored.height, 0);
+  for (int y = 0; y < hsv.rows; ++y) {
+    const uint8_t* p = hsv.ptr<uint8_t>(y);
+    int* c = count.data() + static_cast<size_t>(y / k) * stored.width;
+    for (int bx = 0; bx < stored.width; ++bx) {
+      int n = 0;
+      for (int j = 0; j < k; ++j, p += 3) n += (bh[p[0]] & bs[p[1]] & bv[p[2]]) != 0 ? 1 : 0;
+      c[bx] += n;
+    }
+  }
+  cv::Mat out(stored, CV_8UC1);
+  for (int y = 0; y < stored.height; ++y) {
+    auto* o = out.ptr<uint8_t>(y);
+    const int* c = count.data() + static_cast<size_t>(y) * stored.width;
+    for (int x = 0; x < stored.width; ++x) o[x] = 2 * c[x] >= k * k ? 255 : 0;
+  }
+  return out;
+}
+
+}  // namespace
+
 MaskResult compute_mask_render(const MaskSpec& spec, const cv::Mat& render_rgb, cv::Size stored) {
   if (spec.kind != MaskSpec::Kind::kColour)
     throw std::invalid_argument("compute_mask_render: only colour prompts");
   if (render_rgb.type() != CV_8UC3)
     throw std::invalid_argument("compute_mask_render: frame must be CV_8UC3");
   if (render_rgb.size() == stored) return compute_mask(spec, render_rgb, cv::Mat());
+  const int k = stored.width > 0 ? render_rgb.cols / stored.width : 0;
+  if (k >= 2 && k <= 16 && (k & (k - 1)) == 0 && render_rgb.cols == k * stored.width &&
+      render_rgb.rows == k * stored.height)
+    return keep_components(block_hits(spec, render_rgb, stored, k), spec.min_area);
   cv::Mat hits, frac;
   colour_hits(spec, render_rgb).convertTo(hits, CV_32F, 1.0 / 255.0);
   cv::resize(hits, frac, stored, 0, 0, cv::INTER_AREA);

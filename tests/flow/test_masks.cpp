@@ -89,5 +89,72 @@ TEST(Masks, ObsSamIsMaskTimesObsOf) {
     ASSERT_EQ(f.obs_of[k], 0);
 }
 
+// compute_mask_render as first written: inRange per colour box, OR, the float INTER_AREA
+// reduction, >= 0.5, then the components; the block-count path must equal it exactly.
+MaskResult area_resize_render_mask(const MaskSpec& spec, const cv::Mat& rgb, cv::Size stored) {
+  cv::Mat hsv, hits(rgb.size(), CV_8UC1, cv::Scalar(0)), one;
+  cv::cvtColor(rgb, hsv, cv::COLOR_RGB2HSV);
+  for (const std::string& w : spec.colours) {
+    HsvBox b;
+    for (const NamedColour& c : named_colours())
+      if (c.name == w) b = c.box;
+    auto add = [&](int lo, int hi) {
+      cv::inRange(hsv, cv::Scalar(lo, b.s_lo, b.v_lo), cv::Scalar(hi, b.s_hi, b.v_hi), one);
+      hits |= one;
+    };
+    if (b.h_lo <= b.h_hi) {
+      add(b.h_lo, b.h_hi);
+    } else {
+      add(b.h_lo, 179);
+      add(0, b.h_hi);
+    }
+  }
+  cv::Mat f, frac, labels, stats, centroids;
+  hits.convertTo(f, CV_32F, 1.0 / 255.0);
+  cv::resize(f, frac, stored, 0, 0, cv::INTER_AREA);
+  const cv::Mat bin = frac >= 0.5f;
+  const int n = cv::connectedComponentsWithStats(bin, labels, stats, centroids, 8, CV_32S);
+  MaskResult r;
+  r.mask = cv::Mat(stored, CV_8UC1, cv::Scalar(0));
+  int kept = 0;
+  for (int i = 1; i < n; ++i) {
+    if (stats.at<int>(i, cv::CC_STAT_AREA) < spec.min_area) continue;
+    ++kept;
+    r.mask.setTo(1, labels == i);
+  }
+  r.components = static_cast<int8_t>(std::min(kept, 127));
+  return r;
+}
+
+TEST(Masks, RenderMasksByBlockCountsEqualTheAreaResize) {
+  cv::RNG rng(7);
+  int checked = 0;
+  for (const char* prompt : {"green", "orange-white", "red", "purple pink black grey blue"}) {
+    const MaskSpec spec = parse_mask_spec(prompt);
+    for (int k : {2, 3, 4, 8}) {  // 3: not a power of two, the general path
+      for (int img = 0; img < 6; ++img) {
+        const cv::Size stored(32, 24);
+        cv::Mat rgb(stored.height * k, stored.width * k, CV_8UC3);
+        if (img % 2 == 0) {
+          rng.fill(rgb, cv::RNG::UNIFORM, 0, 256);  // noise: every box edge somewhere
+        } else {  // blobs of random colours, several pixels wide, so blocks are partly covered
+          rgb.setTo(cv::Scalar(20, 20, 20));
+          for (int b = 0; b < 40; ++b) {
+            const cv::Point c(rng.uniform(0, rgb.cols), rng.uniform(0, rgb.rows));
+            const cv::Scalar col(rng.uniform(0, 256), rng.uniform(0, 256), rng.uniform(0, 256));
+            cv::circle(rgb, c, rng.uniform(1, 3 * k), col, -1);
+          }
+        }
+        const MaskResult got = compute_mask_render(spec, rgb, stored);
+        const MaskResult want = area_resize_render_mask(spec, rgb, stored);
+        ASSERT_EQ(cv::countNonZero(got.mask != want.mask), 0) << prompt << " k " << k;
+        ASSERT_EQ(got.components, want.components) << prompt << " k " << k;
+        checked += cv::countNonZero(want.mask) > 0;
+      }
+    }
+  }
+  EXPECT_GT(checked, 30);  // most cases found something
+}
+
 }  // namespace
 }  // namespace laof::flow
