@@ -93,7 +93,9 @@ class Progress {
       const int fill = p.episodes_total ? kWidth * p.episodes_done / p.episodes_total : kWidth;
       std::string bar(static_cast<size_t>(fill), '#');
       bar.resize(kWidth, '.');
-      std::fprintf(stderr, "\r[%s] %d/%d episodes  %lld frames  %.0f frames/s", bar.c_str(),
+      // \x1b[K clears the rest of the line: the line gets shorter when frames/s loses a digit,
+      // which left the old line's last characters behind ("... 999 frames/ss").
+      std::fprintf(stderr, "\r[%s] %d/%d episodes  %lld frames  %.0f frames/s\x1b[K", bar.c_str(),
                    p.episodes_done, p.episodes_total, static_cast<long long>(p.frames), fps);
       std::fflush(stderr);
       open_ = true;
