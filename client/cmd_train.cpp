@@ -1,6 +1,8 @@
-// `laof train JOB.textproto [key=value ...] [--out DIR] [--threads N] [--quiet]`: runs a
-// training job (all three stages) locally in one process with the code the workers run
-// (compute/jobs/run.h). Results go to --out (default runs/<job name or file stem>).
+// `laof train JOB.textproto [key=value ...] [--out DIR] [--threads N] [--quiet]
+//  [--from-checkpoint CKPT]`: runs a training job (all three stages) locally in one process
+// with the code the workers run (compute/jobs/run.h). Results go to --out (default
+// runs/<job name or file stem>). --from-checkpoint takes stage 1 from a checkpoint of the
+// same spec (e.g. a service job's) and runs the probe and stages 2 and 3.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -15,7 +17,7 @@
 namespace laof::cli {
 
 int cmd_train(const Args& args) {
-  std::string file, out;
+  std::string file, out, from;
   std::vector<std::string> overrides;
   int threads = 0;
   bool quiet = false;
@@ -26,6 +28,8 @@ int cmd_train(const Args& args) {
     } else if (a == "--threads" && i + 1 < args.size()) {
       threads = std::stoi(args[++i]);
       if (threads < 1) throw std::invalid_argument("--threads must be >= 1");
+    } else if (a == "--from-checkpoint" && i + 1 < args.size()) {
+      from = args[++i];
     } else if (a == "--quiet") {
       quiet = true;
     } else if (a.rfind("--", 0) == 0) {
@@ -40,7 +44,8 @@ int cmd_train(const Args& args) {
   }
   if (file.empty())
     throw std::invalid_argument(
-        "usage: laof train JOB.textproto [key=value ...] [--out DIR] [--threads N] [--quiet]");
+        "usage: laof train JOB.textproto [key=value ...] [--out DIR] [--threads N] [--quiet] "
+        "[--from-checkpoint CKPT]");
   std::ifstream in(file);
   if (!in) throw std::runtime_error(file + ": cannot read the job spec");
   std::stringstream ss;
@@ -56,6 +61,7 @@ int cmd_train(const Args& args) {
   jobs::RunOptions o;
   o.out_dir = out;
   o.threads = threads;
+  o.stage1_checkpoint = from;
   if (!quiet)
     o.progress = [](const std::string& line) {
       std::printf("%s\n", line.c_str());

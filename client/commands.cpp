@@ -13,6 +13,7 @@ void usage() {
       "  dataset generate|info     synthetic datasets in the paper's HDF5 layout\n"
       "  flow extract|eval|show    optical-flow pseudo-labels\n"
       "  train JOB.textproto       run a training job in this process\n"
+      "  cca DIR                   CCA of flow representations vs true actions\n"
       "  submit|status|watch|workers|cancel|results|logs   talk to a coordinator over DDS\n");
 }
 }  // namespace
@@ -29,6 +30,7 @@ int dispatch(const Args& args) {
   if (name == "dataset") return cmd_dataset(rest);
   if (name == "flow") return cmd_flow(rest);
   if (name == "train") return cmd_train(rest);
+  if (name == "cca") return cmd_cca(rest);
   for (const char* svc : {"submit", "status", "watch", "workers", "cancel", "results", "logs"})
     if (name == svc) return cmd_service(name, rest);
   usage();

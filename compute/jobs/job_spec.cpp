@@ -220,6 +220,8 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
           "model.unet_base must be in [1, 512]");
   s.model.flow_weight = or_default(m.flow_weight(), 1.f);
   s.model.kl_weight = or_default(m.kl_weight(), 1e-6f);
+  s.model.flow_pool = m.flow_pool();
+  require(s.model.flow_pool >= 0 && s.model.flow_pool <= 64, "model.flow_pool must be in [0, 64]");
   require(s.model.flow_weight >= 0.f && s.model.kl_weight >= 0.f,
           "model.flow_weight and model.kl_weight must be >= 0");
   s.model.vq.decay = or_default(m.vq_decay(), 0.999f);

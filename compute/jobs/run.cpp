@@ -77,6 +77,7 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
   m.set_impala_features(s.model.impala_features);
   m.set_unet_base(s.model.unet_base);
   m.set_flow_weight(s.model.flow_weight);
+  m.set_flow_pool(s.model.flow_pool);
   m.set_kl_weight(s.model.kl_weight);
   m.set_vq_decay(s.model.vq.decay);
   m.set_vq_codes(s.model.vq.num_codes);
@@ -234,7 +235,17 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
   const auto t1 = Clock::now();
   double probe_seconds = 0;
   Tail loss(s.steps), fdm(s.steps), flow(s.steps), perp(s.steps);
-  for (int64_t step = 0; step < s.steps; ++step) {
+  int64_t first_step = 0;
+  if (!o.stage1_checkpoint.empty()) {
+    nn::TrainingState st = nn::load_checkpoint(o.stage1_checkpoint, run.model.store());
+    run.trainer.params() = st.params;
+    run.trainer.buffers() = st.buffers;
+    run.trainer.set_steps_done(st.step);
+    first_step = s.steps;
+    say("  stage 1 parameters from " + o.stage1_checkpoint + " (step " + std::to_string(st.step) +
+        ")");
+  }
+  for (int64_t step = first_step; step < s.steps; ++step) {
     const methods::StepMetrics m = run.trainer.step();
     loss.add(m.loss, step, s.steps);
     fdm.add(m.fdm, step, s.steps);
@@ -265,7 +276,7 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       probe_seconds += seconds_since(tp);
     }
   }
-  save(s.steps);
+  if (o.stage1_checkpoint.empty()) save(s.steps);
   sum.set_stage1_steps(s.steps);
   sum.set_stage1_seconds(seconds_since(t1) - probe_seconds);
   sum.set_final_loss(static_cast<float>(loss.mean()));

@@ -25,6 +25,10 @@ struct RunOptions {
   // Progress lines (stage, step, losses, probe); called on the calling thread.
   std::function<void(const std::string&)> progress;
   int64_t progress_every = 50;  // stage-1 / stage-2 steps between progress lines
+  // A stage-1 checkpoint of this spec (e.g. a service job's result): stage 1 is not run, its
+  // parameters and buffers are loaded from here (the model's slots must match), then the
+  // final probe and stages 2 and 3 run as usual.
+  std::string stage1_checkpoint;
 };
 
 // The spec with every default that training_setup() fills in written back.

@@ -1,5 +1,6 @@
 #include "methods/latent_action_model.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -94,6 +95,37 @@ ModelConfig ModelConfig::procgen(Method m, float width) {
   return c;
 }
 
+nn::Tensor agent_mean_pool(const nn::Tensor& flow, int k) {
+  const int B = flow.dim(0), S = flow.dim(2);
+  if (flow.dim(1) != 3 || flow.dim(3) != S || k < 1 || S % k != 0)
+    throw std::invalid_argument("agent_mean_pool: flow must be [B,3,S,S] with S % k == 0");
+  const int c = S / k;
+  const int64_t plane = static_cast<int64_t>(S) * S;
+  nn::Tensor out = nn::Tensor::empty({B, 3 * k * k});
+  for (int b = 0; b < B; ++b) {
+    const float* f = flow.data() + static_cast<int64_t>(b) * 3 * plane;
+    for (int cy = 0; cy < k; ++cy)
+      for (int cx = 0; cx < k; ++cx) {
+        double sum[3] = {0, 0, 0};
+        int n = 0;
+        for (int y = cy * c; y < (cy + 1) * c; ++y)
+          for (int x = cx * c; x < (cx + 1) * c; ++x) {
+            const int64_t p = static_cast<int64_t>(y) * S + x;
+            const float r = f[p], gg = f[plane + p], bl = f[2 * plane + p];
+            if (std::max({r, gg, bl}) <= -0.5f + 0.5f / 255.f) continue;  // black: no motion
+            sum[0] += r;
+            sum[1] += gg;
+            sum[2] += bl;
+            ++n;
+          }
+        for (int ch = 0; ch < 3; ++ch)
+          out[static_cast<int64_t>(b) * 3 * k * k + (static_cast<int64_t>(ch) * k + cy) * k + cx] =
+              n ? static_cast<float>(sum[ch] / n) : -0.5f;
+      }
+  }
+  return out;
+}
+
 LatentActionModel::LatentActionModel(ModelConfig cfg)
     : cfg_(std::move(cfg)), traits_(traits(cfg_.method)) {
   const int d = cfg_.latent_dim();
@@ -112,7 +144,16 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
   if (traits_.fdm)
     fdm_ = nn::UNet(store_, "fdm", 3, d, cfg_.unet_base, cfg_.image_size,
                     traits_.fdm_predicts_flow ? 6 : 3);
-  if (traits_.flow_decoder)
+  if (cfg_.flow_pool < 0 || (cfg_.flow_pool > 0 && cfg_.image_size % cfg_.flow_pool != 0))
+    throw std::invalid_argument("flow_pool " + std::to_string(cfg_.flow_pool) +
+                                " must be >= 0 and divide image_size " +
+                                std::to_string(cfg_.image_size));
+  if (cfg_.flow_pool > 0 && (!traits_.flow_decoder || traits_.flow_decoder_sees_state))
+    throw std::invalid_argument(std::string(method_name(cfg_.method)) +
+                                ": flow_pool needs a flow decoder that sees only the latent");
+  if (traits_.flow_decoder && cfg_.flow_pool > 0)
+    flow_head_ = nn::Mlp(store_, "flow_head", {d, 256, 256, 3 * cfg_.flow_pool * cfg_.flow_pool});
+  else if (traits_.flow_decoder)
     flow_ = nn::UNet(store_, "flow", traits_.flow_decoder_sees_state ? 3 : 0, d, cfg_.unet_base,
                      cfg_.image_size);
   if (traits_.action_decoder)
@@ -188,7 +229,11 @@ LossTerms LatentActionModel::loss(nn::Graph& g, const Batch& b, nn::CounterRng* 
       add_term(nn::mse_loss(g, nn::slice_channels(g, pred, 3, 6), g.constant(b.flow)),
                cfg_.flow_weight, &out.flow);
   }
-  if (traits_.flow_decoder && use_flow) {
+  if (traits_.flow_decoder && use_flow && cfg_.flow_pool > 0) {
+    add_term(
+        nn::mse_loss(g, flow_head_(g, z_dec), g.constant(agent_mean_pool(b.flow, cfg_.flow_pool))),
+        cfg_.flow_weight, &out.flow);
+  } else if (traits_.flow_decoder && use_flow) {
     nn::Var state = traits_.flow_decoder_sees_state ? g.constant(b.obs_t) : nn::Var{};
     add_term(nn::mse_loss(g, flow_(g, state, z_dec), g.constant(b.flow)), cfg_.flow_weight,
              &out.flow);

@@ -12,6 +12,12 @@
 //          laof_flowfdm: UNet(o_t, z_dec) has 6 output channels = (o_hat, f_hat)
 //   flow:  f_hat = UNet(-, z_dec)            flow = mse(f_hat, f_t)     f_t = obs_sam[t]
 //          laof_only_zs: UNet(o_t, z_dec)
+//   pooled flow target (flow_pool = k > 0, an extension beyond the paper, see README):
+//          p_t = agent_mean_k(f_t)  [B, 3k^2]: the k x k grid of cells over the image; in each
+//                cell the mean colour of the pixels whose flow RGB is not black (the agent's
+//                moving pixels in obs_sam), black (-0.5) where there are none
+//          p_hat = Mlp_D-256-256-3k^2(z_dec)   flow = mse(p_hat, p_t)
+//          k = 1 asks the latent for the agent's mean motion only, not where the agent is.
 //   action decoder (laom_action, laof_action): logits = Mlp_D-192-128-64-n(z_dec), ce to a_t
 //
 //   method        unlabelled batch loss                 labelled batch loss (even steps)
@@ -80,6 +86,7 @@ struct ModelConfig {
   int unet_base = 24;
   nn::VqConfig vq;  // latent_dim() = 128 by default; also the gaussian latent's dim
   float flow_weight = 1.f;
+  int flow_pool = 0;  // 0: the paper's U-Net flow image; k > 0: the pooled target above
   float kl_weight = 1e-6f;
   int num_actions = 9;       // discrete action count (action decoder output)
   int action_dim = 0;        // > 0: continuous actions of this size (MSE instead of CE)
@@ -89,6 +96,9 @@ struct ModelConfig {
   // 0.25 -> (16,32,32), base 8.
   static ModelConfig procgen(Method m, float width);
 };
+
+// The pooled flow target above: flow [B,3,S,S] in [-0.5, 0.5] -> [B, 3k^2], S % k == 0.
+nn::Tensor agent_mean_pool(const nn::Tensor& flow, int k);
 
 struct Batch {
   nn::Tensor obs_t;          // [B,3,S,S]
@@ -131,6 +141,7 @@ class LatentActionModel {
   nn::VectorQuantizerEMA vq_;
   nn::UNet fdm_;
   nn::UNet flow_;
+  nn::Mlp flow_head_;  // flow_pool > 0
   nn::Mlp action_dec_;
 };
 

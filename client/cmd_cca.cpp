@@ -1,0 +1,75 @@
+// `laof cca DIR [--split S] [--samples N] [--seed K] [--pca D]`: the paper's appendix table.
+// Canonical correlations between representations of the transition o_t -> o_t+1 and the true
+// action a_t on N windows of a split: the global flow RGB (obs_of), the object-centric one
+// (obs_sam), the frame difference o_t+1 - o_t, and Gaussian noise of the same size as the
+// control (its correlations are the finite-sample bias). Each representation is reduced to
+// its top D principal components first (methods/cca.h).
+#include <cstdio>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "commands.h"
+#include "data/dataset.h"
+#include "data/window_reader.h"
+#include "methods/cca.h"
+
+namespace laof::cli {
+
+int cmd_cca(const Args& args) {
+  std::string dir, split = "test";
+  int samples = 2000, pca = 50;
+  uint64_t seed = 1;
+  for (size_t i = 0; i < args.size(); ++i) {
+    auto value = [&]() -> const std::string& {
+      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
+      return args[++i];
+    };
+    if (args[i] == "--split") {
+      split = value();
+    } else if (args[i] == "--samples") {
+      samples = std::stoi(value());
+    } else if (args[i] == "--seed") {
+      seed = std::stoull(value());
+    } else if (args[i] == "--pca") {
+      pca = std::stoi(value());
+    } else if (args[i].rfind("--", 0) == 0 || !dir.empty()) {
+      throw std::invalid_argument("laof cca: unexpected argument '" + args[i] + "'");
+    } else {
+      dir = args[i];
+    }
+  }
+  if (dir.empty())
+    throw std::invalid_argument(
+        "usage: laof cca DIR [--split S] [--samples N] [--seed K] [--pca D]");
+  if (samples < 10 || pca < 1) throw std::invalid_argument("--samples >= 10 and --pca >= 1");
+  const data::Dataset ds = data::Dataset::open(dir);
+  std::printf("CCA vs true actions on %d windows of %s (split '%s'), PCA to %d dims\n", samples,
+              dir.c_str(), split.c_str(), pca);
+  std::printf("%-22s %10s %10s\n", "representation", "first", "mean");
+  const int num_actions = 9;
+  for (const std::string rep : {"obs_of", "obs_sam", "frame difference", "gaussian noise"}) {
+    data::WindowOptions o;
+    o.split = split;
+    o.seed = seed;
+    o.flow_field = rep.rfind("obs_", 0) == 0 ? rep : "";
+    o.require_flow = !o.flow_field.empty();
+    data::WindowReader r(ds, o);
+    if (r.action_dim() != 0) throw std::invalid_argument("laof cca: discrete actions only");
+    const data::WindowBatch b = r.batch(0, 0, samples);
+    const int p = b.H * b.W * 3;
+    std::vector<float> x(static_cast<size_t>(samples) * p);
+    for (size_t i = 0; i < x.size(); ++i)
+      x[i] = rep == "frame difference"
+                 ? (static_cast<float>(b.obs1[i]) - static_cast<float>(b.obs0[i])) / 255.f
+                 : static_cast<float>(b.flow.empty() ? 0 : b.flow[i]) / 255.f;
+    if (rep == "gaussian noise") x = methods::gaussian_noise(samples, p, seed + 17);
+    std::vector<int> labels(b.ta.begin(), b.ta.end());
+    const methods::CcaResult c =
+        methods::cca(x, samples, p, methods::one_hot(labels, num_actions), num_actions, pca);
+    std::printf("%-22s %10.3f %10.3f\n", rep.c_str(), c.first(), c.mean());
+  }
+  return 0;
+}
+
+}  // namespace laof::cli

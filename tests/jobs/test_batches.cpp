@@ -1,0 +1,118 @@
+// Dataset-backed batches: the labelled subset by trajectory, the alternating schedule of the
+// *_action methods, clear errors for missing data.
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "jobs/dataset_batches.h"
+#include "jobs_test_util.h"
+
+namespace laof::jobs {
+namespace {
+
+TEST(Labelled, WholeTrajectoriesCoveringTheRatio) {
+  const std::vector<int64_t> w = {100, 50, 0, 200, 10, 40, 100, 500};  // 1000 windows
+  for (double r : {0.001, 0.01, 0.05, 0.2, 0.5, 1.0}) {
+    const std::vector<size_t> l = choose_labelled(w, r, 7);
+    ASSERT_FALSE(l.empty()) << r;
+    int64_t have = 0;
+    for (size_t i : l) {
+      EXPECT_GT(w[i], 0) << "an empty trajectory was chosen";
+      have += w[i];
+    }
+    EXPECT_GE(have, static_cast<int64_t>(r * 1000 - 1e-9)) << r;
+    // Minimal: dropping the last trajectory taken would fall below the ratio... at least it
+    // never takes more than needed plus one trajectory.
+    EXPECT_EQ(l, choose_labelled(w, r, 7)) << "not deterministic";
+  }
+  EXPECT_EQ(choose_labelled(w, 1.0, 7).size(), 7u);  // every non-empty trajectory
+  EXPECT_TRUE(choose_labelled(w, 0.0, 7).empty());
+  // Another seed, another subset (for some ratio).
+  bool differs = false;
+  for (uint64_t s = 1; s < 6; ++s)
+    differs |= choose_labelled(w, 0.1, s) != choose_labelled(w, 0.1, 7);
+  EXPECT_TRUE(differs);
+}
+
+TEST(Batches, ActionMethodsAlternateLabelledAndUnlabelledSteps) {
+  const std::string& dir = test::tiny_fish();
+  TrainingSetup s =
+      training_setup(parse_spec("training { data { dataset_dir: \"" + dir +
+                                "\" } steps: 10 action_ratio: 0.05 "
+                                "model { method: \"laof_action\" image_size: 16 } }"));
+  BatchData data(s);
+  ASSERT_FALSE(data.labelled_trajectories().empty());
+  EXPECT_GE(data.windows(Pool::kLabelled), static_cast<int64_t>(0.05 * data.windows(Pool::kAll)));
+  EXPECT_LT(data.windows(Pool::kLabelled), data.windows(Pool::kAll));
+  const std::set<size_t> lab(data.labelled_trajectories().begin(),
+                             data.labelled_trajectories().end());
+  std::set<size_t> unlabelled_seen;
+  for (int64_t step = 0; step < 8; ++step) {
+    const methods::Batch b = data.batch(step, 1, 16);
+    EXPECT_EQ(b.labelled, step % 2 == 0) << step;
+    ASSERT_EQ(b.size(), 16);
+    EXPECT_EQ(b.actions.size(), 16u);
+    if (step % 2 == 1) {
+      ASSERT_TRUE(b.flow.defined()) << "unlabelled batches carry the flow target";
+      for (const auto& w : data.choose(Pool::kAll, static_cast<uint64_t>(step), 1, 16))
+        unlabelled_seen.insert(w.traj);
+    }
+  }
+  // Unlabelled batches draw from every trajectory, not only the labelled ones.
+  bool outside = false;
+  for (size_t t : unlabelled_seen) outside |= lab.count(t) == 0;
+  EXPECT_TRUE(outside);
+  // The same (step, shard) gives the same batch: the data of a shard is a pure function.
+  const methods::Batch a = data.batch(5, 2, 8), b = data.batch(5, 2, 8);
+  for (int64_t i = 0; i < a.obs_t.size(); ++i) ASSERT_EQ(a.obs_t[i], b.obs_t[i]);
+  EXPECT_EQ(a.actions, b.actions);
+}
+
+TEST(Batches, MismatchedImageSizeAndMissingFlowAreClearErrors) {
+  const std::string& dir = test::tiny_fish();
+  auto message = [&](const std::string& extra) -> std::string {
+    try {
+      BatchData d(training_setup(
+          parse_spec("training { data { dataset_dir: \"" + dir + "\" " + extra +
+                     " } steps: 1 model { image_size: " + (extra.empty() ? "32" : "16") + " } }")));
+    } catch (const std::exception& e) {
+      return e.what();
+    }
+    return "";
+  };
+  const std::string size = message("");
+  EXPECT_NE(size.find("image_size 32"), std::string::npos) << size;
+  EXPECT_NE(size.find(dir), std::string::npos) << size;
+  const std::string missing = message("train_split: \"nosuch\"");
+  EXPECT_NE(missing.find("nosuch"), std::string::npos) << missing;
+}
+
+TEST(Batches, MissingFlowFieldNamesTheFieldAndTheFix) {
+  const std::string d = test::temp_dir("noflow");
+  envs::GenerateOptions g;
+  g.env = "fish";
+  g.knobs.obs_size = 16;
+  g.knobs.max_steps = 20;
+  g.episodes = 4;
+  g.out_dir = d;
+  g.level_episodes = 0;
+  envs::generate_dataset(g);
+  std::string e;
+  try {
+    BatchData b(training_setup(parse_spec("training { data { dataset_dir: \"" + d +
+                                          "\" } steps: 1 model { method: \"laof\" "
+                                          "image_size: 16 } }")));
+  } catch (const std::exception& x) {
+    e = x.what();
+  }
+  EXPECT_NE(e.find("obs_sam"), std::string::npos) << e;
+  EXPECT_NE(e.find("laof flow extract"), std::string::npos) << e;
+  // lapo has no flow loss and trains on the same dataset.
+  EXPECT_NO_THROW(BatchData(training_setup(parse_spec("training { data { dataset_dir: \"" + d +
+                                                      "\" } steps: 1 model { method: \"lapo\" "
+                                                      "image_size: 16 } }"))));
+  std::filesystem::remove_all(d);
+}
+
+}  // namespace
+}  // namespace laof::jobs

@@ -1,0 +1,97 @@
+// Job specs: positions in errors, defaults, the rules for labels, the example specs.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "jobs/job_spec.h"
+#include "jobs/run.h"
+
+namespace laof::jobs {
+namespace {
+
+std::string error_of(const std::string& text) {
+  try {
+    training_setup(parse_spec(text, "job.textproto"));
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(JobSpec, ParseErrorsNameFileLineAndColumn) {
+  const std::string e = error_of("name: \"x\"\ntraining {\n  steps: \"ten\"\n}\n");
+  EXPECT_EQ(e.rfind("job.textproto:3:10:", 0), 0u) << e;
+  const std::string u = error_of("training { nosuch: 1 }");
+  EXPECT_EQ(u.rfind("job.textproto:1:18:", 0), 0u) << u;
+  EXPECT_NE(u.find("nosuch"), std::string::npos) << u;
+}
+
+TEST(JobSpec, DefaultsAreThePapers) {
+  const TrainingSetup s = training_setup(
+      parse_spec("training { data { dataset_dir: \"d\" } steps: 10 model { method: \"laof\" } }"));
+  EXPECT_EQ(s.model.latent_dim(), 128);
+  EXPECT_FLOAT_EQ(s.model.vq.decay, 0.999f);
+  EXPECT_FLOAT_EQ(s.model.kl_weight, 1e-6f);
+  EXPECT_FLOAT_EQ(s.train.schedule.base_lr, 3e-4f);
+  EXPECT_FLOAT_EQ(s.train.clip_norm, 2.f);
+  EXPECT_EQ(s.data.flow_field, "obs_sam");
+  EXPECT_DOUBLE_EQ(s.action_ratio, 0.01);
+  EXPECT_EQ(s.probe.cfg.steps, 1300);
+  EXPECT_FLOAT_EQ(s.distill.schedule.base_lr, 2e-4f);
+  const TrainingSetup lapo = training_setup(
+      parse_spec("training { data { dataset_dir: \"d\" } steps: 10 model { method: \"lapo\" } }"));
+  EXPECT_EQ(lapo.data.flow_field, "");  // no flow loss: the dataset needs no flow
+}
+
+TEST(JobSpec, LabelsRules) {
+  const std::string d = "data { dataset_dir: \"d\" } steps: 10 ";
+  EXPECT_NE(error_of("training { " + d + "model { method: \"laof_action\" } action_ratio: 0 }")
+                .find("action_ratio must be > 0"),
+            std::string::npos);
+  EXPECT_NE(error_of("training { " + d + "action_ratio: 1.5 }").find("action_ratio"),
+            std::string::npos);
+  EXPECT_NE(error_of("training { data { synthetic: \"rolling_noise\" } steps: 5 "
+                     "model { method: \"laom_action\" } }")
+                .find("no labelled split"),
+            std::string::npos);
+  EXPECT_EQ(error_of("training { " + d + "model { method: \"laof_action\" } action_ratio: 0.02 }"),
+            "");
+  EXPECT_NE(error_of("training { " + d + "model { latent: \"other\" } }").find("latent"),
+            std::string::npos);
+  // A pooled flow target must tile the image; the model says so when it is built.
+  const TrainingSetup pooled =
+      training_setup(parse_spec("training { " + d + "model { flow_pool: 3 image_size: 64 } }"));
+  EXPECT_THROW(methods::LatentActionModel{pooled.model}, std::invalid_argument);
+}
+
+TEST(JobSpec, ResolvedSpecRoundTrips) {
+  const proto::JobSpec spec = parse_spec(
+      "name: \"r\" training { data { dataset_dir: \"d\" } steps: 7 model { method: \"como\" } }");
+  const TrainingSetup s = training_setup(spec);
+  const proto::JobSpec r = resolved_spec(spec, s);
+  const TrainingSetup again = training_setup(parse_spec(spec_text(r)));
+  EXPECT_EQ(spec_text(resolved_spec(r, again)), spec_text(r));
+  EXPECT_EQ(r.training().model().impala_channels_size(), 3);
+  EXPECT_EQ(r.training().probe().steps(), 1300);
+}
+
+TEST(JobSpec, EveryExampleSpecIsValid) {
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(LAOF_EXAMPLE_JOBS)) {
+    if (e.path().extension() != ".textproto") continue;
+    std::ifstream f(e.path());
+    std::stringstream ss;
+    ss << f.rdbuf();
+    const proto::JobSpec spec = parse_spec(ss.str(), e.path().string());
+    if (spec.has_training()) {
+      EXPECT_NO_THROW(training_setup(spec)) << e.path();
+    }
+    ++n;
+  }
+  EXPECT_GE(n, 4);
+}
+
+}  // namespace
+}  // namespace laof::jobs

@@ -1,0 +1,105 @@
+// The pooled flow target on a hand-made case; whole jobs: bitwise determinism across thread
+// counts and a short run that must learn a latent above chance.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "jobs/run.h"
+#include "jobs_test_util.h"
+#include "methods/latent_action_model.h"
+
+namespace laof::jobs {
+namespace {
+
+test::TinyFishCleanup cleanup;
+
+TEST(AgentMeanPool, HandCheckedCells) {
+  // 4x4 image, k = 2: cell (0,0) has two coloured pixels, cell (1,1) one, the others none.
+  nn::Tensor f = nn::Tensor::empty({1, 3, 4, 4});
+  for (int64_t i = 0; i < f.size(); ++i) f[i] = -0.5f;
+  auto set = [&](int y, int x, float r, float g, float b) {
+    f[(0 * 4 + y) * 4 + x] = r;
+    f[(1 * 4 + y) * 4 + x] = g;
+    f[(2 * 4 + y) * 4 + x] = b;
+  };
+  set(0, 0, 0.5f, -0.5f, 0.1f);
+  set(1, 1, 0.1f, 0.3f, -0.5f);
+  set(3, 2, -0.2f, 0.0f, 0.4f);
+  const nn::Tensor p = methods::agent_mean_pool(f, 2);
+  ASSERT_EQ(p.dim(1), 12);
+  // channel-major: [ch][cy][cx]
+  EXPECT_FLOAT_EQ(p[0], 0.3f);   // r, cell (0,0): (0.5 + 0.1) / 2
+  EXPECT_FLOAT_EQ(p[4], -0.1f);  // g, cell (0,0): (-0.5 + 0.3) / 2
+  EXPECT_FLOAT_EQ(p[8], -0.2f);  // b, cell (0,0): (0.1 - 0.5) / 2
+  EXPECT_FLOAT_EQ(p[1], -0.5f);  // r, cell (0,1): nothing moves -> black
+  EXPECT_FLOAT_EQ(p[3], -0.2f);  // r, cell (1,1)
+  EXPECT_FLOAT_EQ(p[11], 0.4f);  // b, cell (1,1)
+  const nn::Tensor one = methods::agent_mean_pool(f, 1);
+  EXPECT_FLOAT_EQ(one[0], (0.5f + 0.1f - 0.2f) / 3.f);
+  EXPECT_THROW(methods::agent_mean_pool(f, 3), std::invalid_argument);
+}
+
+proto::JobSpec tiny_job(const std::string& method, int64_t steps) {
+  return parse_spec(
+      "name: \"t\" training { data { dataset_dir: \"" + test::tiny_fish() +
+      "\" } model { method: \"" + method +
+      "\" image_size: 16 impala_channels: [4, 8, 8] impala_features: 32 "
+      "unet_base: 4 } steps: " +
+      std::to_string(steps) +
+      " batch_size: 16 micro_shards: 4 action_ratio: 0.1 optim { lr: 1e-3 } "
+      "probe { steps: 200 samples: 256 } "
+      "distill { steps: 4 } decoder { steps: 20 episodes: 2 max_episode_steps: 10 } }");
+}
+
+TEST(Run, SameSpecGivesBitwiseTheSameResultWhateverTheThreads) {
+  const proto::JobSpec spec = tiny_job("laof_action", 6);
+  RunOptions a, b;
+  a.out_dir = test::temp_dir("run_a");
+  b.out_dir = test::temp_dir("run_b");
+  a.threads = 1;
+  b.threads = 2;
+  const proto::RunSummary sa = run_training_job(spec, a);
+  const proto::RunSummary sb = run_training_job(spec, b);
+  EXPECT_EQ(sa.params_sha256(), sb.params_sha256());
+  EXPECT_EQ(sa.probe(0).held_out(), sb.probe(0).held_out());
+  EXPECT_EQ(sa.distill_loss(), sb.distill_loss());
+  EXPECT_EQ(sa.rollout().mean_return(), sb.rollout().mean_return());
+  EXPECT_EQ(sa.rollout().episodes(), 2);
+  for (const char* f : {"spec.textproto", "summary.textproto", "metrics.jsonl",
+                        "ckpt-6.safetensors", "policy.safetensors"})
+    EXPECT_TRUE(std::filesystem::exists(a.out_dir + "/" + f)) << f;
+  // Stage 1 from the checkpoint: stages 2 and 3 give the same result.
+  RunOptions d = a;
+  d.out_dir = test::temp_dir("run_d");
+  d.stage1_checkpoint = a.out_dir + "/ckpt-6.safetensors";
+  const proto::RunSummary sd = run_training_job(spec, d);
+  EXPECT_EQ(sd.params_sha256(), sa.params_sha256());
+  EXPECT_EQ(sd.distill_loss(), sa.distill_loss());
+  EXPECT_EQ(sd.rollout().mean_return(), sa.rollout().mean_return());
+  std::filesystem::remove_all(d.out_dir);
+  // Another seed, other parameters.
+  proto::JobSpec other = spec;
+  other.mutable_training()->set_seed(2);
+  RunOptions c = a;
+  c.out_dir = test::temp_dir("run_c");
+  EXPECT_NE(run_training_job(other, c).params_sha256(), sa.params_sha256());
+  for (const auto& dir : {a.out_dir, b.out_dir, c.out_dir}) std::filesystem::remove_all(dir);
+}
+
+TEST(Run, ShortLapoRunLearnsALatentAboveChance) {
+  proto::JobSpec spec = tiny_job("lapo", 150);
+  spec.mutable_training()->mutable_probe()->set_steps(1300);
+  spec.mutable_training()->mutable_probe()->set_samples(1024);
+  spec.mutable_training()->mutable_distill()->set_steps(0);
+  RunOptions o;
+  o.out_dir = test::temp_dir("learn");
+  const proto::RunSummary s = run_training_job(spec, o);
+  const proto::ProbePoint& p = s.probe(s.probe_size() - 1);
+  // Measured: see README "Verification". The margin is well below what the run reaches.
+  EXPECT_GT(p.held_out(), p.chance() + 0.15)
+      << "held-out " << p.held_out() << " chance " << p.chance();
+  std::filesystem::remove_all(o.out_dir);
+}
+
+}  // namespace
+}  // namespace laof::jobs
