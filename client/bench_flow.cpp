@@ -4,19 +4,30 @@
 // The data: a `fish` dataset (compute/envs; synthetic sprites without laof_envs) of 64 px
 // frames with 256 px renders stored (obs_render, render scale 4), 4 trajectories per file,
 // the job cutting them into parts of 2.
-// For each estimator, on the same frames:
+// First the pipeline's other stages, CPU time per frame on one thread (flow_stage: read
+// (HDF5 + inflate of obs and obs_render), mask (colour prompt on the render), colour (flow ->
+// RGB + bicubic resize; diff: the resize only), write (the output file: copy, deflate of
+// obs_of / obs_sam, rename)), with MB/s of the uncompressed bytes read and written.
+// Then for each estimator, on the same frames:
 //   flow_estimator  the estimator alone: estimate() on every (r_t, r_t+1) pair already in
-//                   memory at the render size, frames/s = pairs / seconds;
+//                   memory at the render size, frames/s = pairs / seconds (with --threads N,
+//                   N instances side by side on the same pairs, wall seconds);
 //   flow_pipeline   the whole job (run_flow_job: read the HDF5 file, estimate, colour, mask,
-//                   write the outputs and rename), frames/s = pairs / wall seconds, and
-//                   ratio = pipeline / estimator (target >= 0.9). The job runs a reader and
-//                   a writer thread beside its --threads compute threads: cpu_seconds (of
-//                   the whole process during the job) shows what the overlap costs;
-//   flow_stage      the pipeline's other stages timed alone per frame (read, colour + resize,
-//                   mask, write), to see where a missing 10 % goes.
+//                   write the outputs and rename) with --threads estimator threads,
+//                   frames/s = pairs / wall seconds, and ratio = pipeline / estimator (target
+//                   >= 0.9). The job runs a reader, colour threads and a writer beside the
+//                   estimator threads: cpu_seconds (of the whole process during the job) shows
+//                   what the overlap costs. ceiling: the best ratio this machine allows, when
+//                   every stage overlaps perfectly on all cores: the estimator's wall time per
+//                   frame over max(that time, (the estimator's CPU time per frame + the other
+//                   stages' other_stages_ms_per_frame) / cores). Below 0.9 the target cannot be
+//                   met here: the other stages need more CPU than the cores left beside the
+//                   estimator (diff, whose estimate is a frame difference, is bound by I/O and
+//                   colour this way).
 // Each estimator gets as many files as fit in about --seconds (default 4, --quick 1.5) at
 // its own speed (at least one file).
 #include <sys/resource.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -25,6 +36,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "commands.h"
@@ -54,6 +66,12 @@ double cpu_seconds() {
   ::getrusage(RUSAGE_SELF, &u);
   return static_cast<double>(u.ru_utime.tv_sec + u.ru_stime.tv_sec) +
          1e-6 * static_cast<double>(u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+double thread_cpu() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
 double since(Clock::time_point t0) {
@@ -146,6 +164,9 @@ int bench_flow(const Args& args) {
   if (scale < 1 || scale > 8 || threads < 1) throw std::invalid_argument("bad --scale / --threads");
   if (budget <= 0) budget = quick ? 1.5 : 4.0;
   flow::single_threaded_opencv();
+#if LAOF_FLOW_HAVE_DATA
+  flow::keep_freed_memory();  // before both measurements: the estimator alone gets it too
+#endif
   const int steps = quick ? 24 : 48, episodes = quick ? 8 : 16;
   const char* source = "";
   const std::vector<data::Trajectory> trajs = make_data(episodes, steps, scale, &source);
@@ -169,6 +190,85 @@ int bench_flow(const Args& args) {
   }
 #endif
 
+#if LAOF_FLOW_HAVE_DATA
+  // The other stages alone, per frame, one thread, on every file (real outputs: those of
+  // dis-ultrafast, computed untimed, so the deflate sees realistic images). CPU time of this
+  // thread (CLOCK_THREAD_CPUTIME_ID): what the stage costs the cores, without the waits (the
+  // write's fsync) and less disturbed by other processes than wall time.
+  double read_ms = 0, mask_ms = 0, colour_ms = 0, resize_ms = 0, write_ms = 0;
+  {
+    flow::FlowSettings s;
+    s.estimator = "dis-ultrafast";
+    s.mask = "green";
+    s.sigma = sigma;
+    s.scale = 0;
+    double read_s = 0, colour_s = 0, resize_s = 0, mask_s = 0, write_s = 0;
+    double read_mb = 0, write_mb = 0;
+    int64_t frames = 0;
+    const flow::MaskSpec spec = flow::parse_mask_spec(s.mask);
+    flow::FlowPipeline pipe(s);
+    for (const std::string& file : files) {
+      auto t1 = thread_cpu();
+      const flow::SourceInfo src = flow::inspect_source(file);
+      const auto got =
+          flow::read_for_flow(file, src.groups, 0, static_cast<int>(src.groups.size()), s);
+      read_s += thread_cpu() - t1;
+      std::vector<flow::TrajectoryFlow> outs;
+      for (const data::Trajectory& tr : got) {
+        read_mb += 1e-6 * static_cast<double>(tr.obs.size() + tr.obs_render.size());
+        const flow::ComputeFrames cf(tr, 0);
+        for (int t = 0; t + 1 < tr.T; ++t) {
+          const cv::Mat flow = pipe.estimate(cf.frame(t), cf.frame(t + 1), cv::Mat());
+          const cv::Mat diff =
+              flow::make_estimator("diff")->estimate({cf.frame(t), cf.frame(t + 1), cv::Mat()});
+          t1 = thread_cpu();
+          const cv::Mat rgb = flow::flow_to_rgb_stored(flow, sigma, cv::Size(S, S));
+          colour_s += thread_cpu() - t1;
+          t1 = thread_cpu();
+          (void)flow::resize_rgb_bicubic(diff, cv::Size(S, S));
+          resize_s += thread_cpu() - t1;
+          t1 = thread_cpu();
+          const flow::MaskResult m = flow::step_mask(spec, tr, cf, t);
+          (void)flow::apply_mask(rgb, m.mask);
+          mask_s += thread_cpu() - t1;
+          ++frames;
+        }
+        outs.push_back(pipe.run(tr));
+        write_mb += 2e-6 * static_cast<double>(outs.back().obs_of.size());
+      }
+      const fs::path tmp = root / "stage.hdf5";
+      fs::copy_file(file, tmp, fs::copy_options::overwrite_existing);
+      flow::SourceInfo tsrc = flow::inspect_source(tmp.string());
+      t1 = thread_cpu();
+      flow::write_flow_outputs(
+          tsrc, [&](size_t i) -> const flow::TrajectoryFlow& { return outs[i]; }, {{"bench", "1"}});
+      write_s += thread_cpu() - t1;
+    }
+    const double nf = static_cast<double>(frames);
+    read_ms = 1e3 * read_s / nf;
+    mask_ms = 1e3 * mask_s / nf;
+    colour_ms = 1e3 * colour_s / nf;
+    resize_ms = 1e3 * resize_s / nf;
+    write_ms = 1e3 * write_s / nf;
+    struct Row {
+      const char* stage;
+      double ms, mb_per_s;
+    };
+    for (const Row& r : {Row{"read", read_ms, read_mb / read_s}, Row{"mask", mask_ms, 0},
+                         Row{"colour", colour_ms, 0}, Row{"colour_diff", resize_ms, 0},
+                         Row{"write", write_ms, write_mb / write_s}}) {
+      std::printf(
+          "{\"figure\":\"flow_stage\",\"stage\":\"%s\",\"compute\":\"%dx%d\",\"frames\":%lld,"
+          "\"cpu_ms_per_frame\":%.4f",
+          r.stage, R, R, static_cast<long long>(frames), r.ms);
+      if (r.mb_per_s > 0) std::printf(",\"uncompressed_mb_per_cpu_s\":%.0f", r.mb_per_s);
+      std::printf("}\n");
+    }
+    std::fflush(stdout);
+  }
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+#endif
+
   for (const std::string& n : names) {
     auto est = flow::make_estimator(n);
     // 1. the estimator alone; pick how many trajectories fit the budget
@@ -188,12 +288,28 @@ int bench_flow(const Args& args) {
         ++pairs;
       }
     }
+    if (threads > 1) {  // the same thread count as the job: instances side by side, wall time
+      std::vector<std::thread> pool;
+      const auto t0 = Clock::now();
+      for (int w = 0; w < threads; ++w)
+        pool.emplace_back([&, w] {
+          auto e = flow::make_estimator(n);
+          for (size_t i = static_cast<size_t>(w); i < used; i += static_cast<size_t>(threads)) {
+            const data::Trajectory& tr = trajs[i];
+            const flow::ComputeFrames cf(tr, 0);
+            for (int t = 0; t + 1 < tr.T; ++t)
+              (void)e->estimate({cf.frame(t), cf.frame(t + 1), flow::gt_flow_view(tr, t)});
+          }
+        });
+      for (auto& th : pool) th.join();
+      est_s = since(t0);
+    }
     const double est_fps = static_cast<double>(pairs) / est_s;
     std::printf(
         "{\"figure\":\"flow_estimator\",\"estimator\":\"%s\",\"data\":\"%s\",\"compute\":\"%dx%d\","
-        "\"stored\":\"%dx%d\",\"threads\":1,\"pairs\":%lld,\"seconds\":%.3f,\"frames_per_s\":%.1f}"
+        "\"stored\":\"%dx%d\",\"threads\":%d,\"pairs\":%lld,\"seconds\":%.3f,\"frames_per_s\":%.1f}"
         "\n",
-        n.c_str(), source, R, R, S, S, static_cast<long long>(pairs), est_s, est_fps);
+        n.c_str(), source, R, R, S, S, threads, static_cast<long long>(pairs), est_s, est_fps);
     std::fflush(stdout);
 #if LAOF_FLOW_HAVE_DATA
     // 2. the whole job on the same trajectories (hard links: the job renames over them)
@@ -216,67 +332,20 @@ int bench_flow(const Args& args) {
     const double job_s = since(t0), job_cpu = cpu_seconds() - cpu0;
     if (!rep.failed.empty()) throw std::runtime_error(rep.failed[0].second);
     const double job_fps = static_cast<double>(pairs_of(trajs, used)) / job_s;
+    // the best ratio possible here: all stages overlapped perfectly on all cores
+    const double est_ms = 1e3 / est_fps;  // wall per frame, `threads` threads
+    const double est_cpu_ms = est_ms * std::min(threads, cores);  // CPU per frame
+    const double other_ms = read_ms + mask_ms + (n == "diff" ? resize_ms : colour_ms) + write_ms;
+    const double best_ms = std::max(est_ms, (est_cpu_ms + other_ms) / cores);
     std::printf(
         "{\"figure\":\"flow_pipeline\",\"estimator\":\"%s\",\"data\":\"%s\",\"compute\":\"%dx%d\","
-        "\"stored\":\"%dx%d\",\"threads\":%d,\"files\":%zu,\"pairs\":%lld,\"seconds\":%.3f,"
-        "\"cpu_seconds\":%.3f,\"frames_per_s\":%.1f,\"ratio\":%.3f,\"target\":0.9}\n",
-        n.c_str(), source, R, R, S, S, threads, (used + kPerFile - 1) / kPerFile,
-        static_cast<long long>(pairs_of(trajs, used)), job_s, job_cpu, job_fps, job_fps / est_fps);
+        "\"stored\":\"%dx%d\",\"threads\":%d,\"cores\":%d,\"files\":%zu,\"pairs\":%lld,"
+        "\"seconds\":%.3f,\"cpu_seconds\":%.3f,\"frames_per_s\":%.1f,\"ratio\":%.3f,"
+        "\"target\":0.9,\"other_stages_ms_per_frame\":%.3f,\"ceiling\":%.3f}\n",
+        n.c_str(), source, R, R, S, S, threads, cores, (used + kPerFile - 1) / kPerFile,
+        static_cast<long long>(pairs_of(trajs, used)), job_s, job_cpu, job_fps, job_fps / est_fps,
+        other_ms, std::min(1.0, est_ms / best_ms));
     std::fflush(stdout);
-    // 3. the other stages alone, per frame
-    if (n == names.front()) {
-      const flow::FlowSettings& s = o.settings;
-      double read_s = 0, colour_s = 0, mask_s = 0, write_s = 0;
-      int64_t frames = 0;
-      const flow::MaskSpec spec = flow::parse_mask_spec("green");
-      auto est2 = flow::make_estimator("dis-ultrafast");
-      for (size_t e = 0; e * kPerFile < used; ++e) {
-        auto t1 = Clock::now();
-        const flow::SourceInfo src = flow::inspect_source(files[e]);
-        const auto got =
-            flow::read_for_flow(files[e], src.groups, 0, static_cast<int>(src.groups.size()), s);
-        read_s += since(t1);
-        for (const data::Trajectory& tr : got) {
-          const flow::ComputeFrames cf(tr, 0);
-          const cv::Mat flow = est2->estimate({cf.frame(0), cf.frame(1), cv::Mat()});
-          for (int t = 0; t + 1 < tr.T; ++t) {
-            t1 = Clock::now();
-            const cv::Mat rgb = flow::flow_to_rgb_stored(flow, sigma, cv::Size(S, S));
-            colour_s += since(t1);
-            t1 = Clock::now();
-            const flow::MaskResult m = flow::step_mask(spec, tr, cf, t);
-            (void)flow::apply_mask(rgb, m.mask);
-            mask_s += since(t1);
-            ++frames;
-          }
-        }
-        std::vector<flow::TrajectoryFlow> outs;
-        for (const data::Trajectory& tr : got) {
-          flow::TrajectoryFlow out;
-          out.obs_of.assign(static_cast<size_t>(tr.T) * tr.frame_bytes(), 0);
-          out.obs_sam = out.obs_of;
-          out.mask_nums.assign(static_cast<size_t>(tr.T), 1);
-          outs.push_back(std::move(out));
-        }
-        const fs::path tmp = root / "stage.hdf5";
-        fs::copy_file(files[e], tmp, fs::copy_options::overwrite_existing);
-        flow::SourceInfo tsrc = flow::inspect_source(tmp.string());
-        t1 = Clock::now();
-        flow::write_flow_outputs(tsrc,
-                                 [&](size_t i) -> const flow::TrajectoryFlow& { return outs[i]; },
-                                 {{"bench", "1"}});
-        write_s += since(t1);
-      }
-      for (const auto& [stage, sec] : {std::pair<const char*, double>{"read", read_s},
-                                       {"colour", colour_s},
-                                       {"mask", mask_s},
-                                       {"write", write_s}})
-        std::printf(
-            "{\"figure\":\"flow_stage\",\"stage\":\"%s\",\"compute\":\"%dx%d\",\"frames\":%lld,"
-            "\"ms_per_frame\":%.4f}\n",
-            stage, R, R, static_cast<long long>(frames), 1e3 * sec / static_cast<double>(frames));
-      std::fflush(stdout);
-    }
 #endif
   }
 #if LAOF_FLOW_HAVE_DATA
