@@ -225,9 +225,10 @@ GenerateSummary generate_dataset(const GenerateOptions& o,
     const int n = static_cast<int>(std::min<int64_t>(threads, max_played - played));
     auto work = [&](int k) {
       const int64_t ep = played + k;
-      data::Trajectory tr =
-          record_episode(*envs[static_cast<size_t>(k)], policies[static_cast<size_t>(k)],
-                         episode_seed(o.seed, ep), o.store_render);
+      data::Trajectory tr;
+      if (!o.recorded || !o.recorded(ep, tr))
+        tr = record_episode(*envs[static_cast<size_t>(k)], policies[static_cast<size_t>(k)],
+                            episode_seed(o.seed, ep), o.store_render);
       tr.attributes["episode"] = std::to_string(ep);
       batch[static_cast<size_t>(k)] = std::move(tr);
     };

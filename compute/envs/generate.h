@@ -61,6 +61,10 @@ struct GenerateOptions {
   double min_return = -1e300;    // keep only episodes with at least this return
   int max_attempts_factor = 50;  // give up after episodes * this many episodes were played
   int gzip_level = 4;
+  // Optional: episodes recorded elsewhere (the service's workers record them in parallel).
+  // Called with an episode number, possibly from several threads at once; returns true with
+  // the trajectory record_episode would give for it, or false to play the episode here.
+  std::function<bool(int64_t episode, data::Trajectory& out)> recorded;
 };
 
 struct GenerateProgress {
