@@ -153,6 +153,13 @@ void read_all(const Group& g, const std::string& field, Opened& o, std::vector<T
   if (raw > (1u << 20) && static_cast<uint64_t>(stored) * 1100 < raw)
     h5::fail(w, "claims " + std::to_string(raw) + " bytes but stores only " +
                     std::to_string(stored) + " (corrupt or never written)");
+  // Nor can it store more than the file holds (a forged or truncated header; found by
+  // tests/fuzz): checked before the allocation below.
+  std::error_code ec;
+  const uint64_t file_bytes = std::filesystem::file_size(g.file, ec);
+  if (!ec && static_cast<uint64_t>(stored) > file_bytes)
+    h5::fail(w, "claims " + std::to_string(stored) + " stored bytes in a file of " +
+                    std::to_string(file_bytes) + " (corrupt)");
   try {
     out.resize(static_cast<size_t>(n));
   } catch (const std::bad_alloc&) {
