@@ -19,8 +19,8 @@
 #                subscribes submit, cancel, worker_status, shard_result
 #   worker       publishes worker_status, shard_result, log; subscribes assign, params
 #   client       publishes submit, cancel; subscribes job_status, job_result, worker_status, log
-# Every participant also needs to create the topics it does not use (server/service/topics.cpp
-# creates all nine); topic creation is allowed by the governance rules, not by the grants.
+# Every participant also creates the topics it does not use (server/service/topics.cpp creates
+# all nine): each grant has a second rule naming every topic in a partition no program uses.
 #
 # Usage: make-pki.sh [--out DIR] [--base FILE] [--domain N] [--days N] [--sign-only]
 #                    [--extra-ca NAME]     also make a second, unrelated CA with a "rogue"
@@ -149,11 +149,22 @@ grant() {  # role "publish topics" "subscribe topics"
 $(topics_xml publish $2)
 $(topics_xml subscribe $3)
       </allow_rule>
+      <allow_rule>
+        <domains>${domains}</domains>
+$(topics_xml subscribe $all_topics | sed "s#<partition>\*</partition>#<partition>${topic_only}</partition>#")
+      </allow_rule>
       <default>DENY</default>
     </grant>
 EOF
 }
 
+# Every program creates all nine topics (server/service/topics.cpp), and Cyclone allows a
+# topic only to a participant whose grant names it. The second allow rule of each grant names
+# every topic for a partition no laof program uses (its characters are outside the partition
+# alphabet laof accepts), so topics can be created while readers and writers stay limited to
+# the first rule.
+all_topics="submit cancel job_status job_result worker_status assign params shard_result log"
+topic_only='!create-topics-only!'
 cat >"$out/permissions.xml" <<EOF
 <?xml version="1.0" encoding="UTF-8"?>
 <dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
