@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <functional>
 #include <stdexcept>
 #include <thread>
@@ -161,12 +162,19 @@ int watch_job(ClientSession& s, const std::string& job, bool quiet_json) {
         bar = "[" + std::string(static_cast<size_t>(filled), '#') +
               std::string(static_cast<size_t>(w - filled), '.') + "] ";
       }
-      std::snprintf(line, sizeof line,
-                    "%s%s %s %s step %lld/%lld loss %.4f %.0f samples/s ETA %s%s%s", bar.c_str(),
-                    st.job_id.c_str(), st.state.c_str(), st.stage.empty() ? "-" : st.stage.c_str(),
-                    static_cast<long long>(st.step), static_cast<long long>(st.total),
-                    static_cast<double>(st.loss), st.samples_per_s, fmt_eta(st.eta_s).c_str(),
-                    st.message.empty() ? "" : "  ", st.message.c_str());
+      if (st.kind == "training")
+        std::snprintf(
+            line, sizeof line, "%s%s %s %s step %lld/%lld loss %.4f %.0f samples/s ETA %s%s%s",
+            bar.c_str(), st.job_id.c_str(), st.state.c_str(),
+            st.stage.empty() ? "-" : st.stage.c_str(), static_cast<long long>(st.step),
+            static_cast<long long>(st.total), static_cast<double>(st.loss), st.samples_per_s,
+            fmt_eta(st.eta_s).c_str(), st.message.empty() ? "" : "  ", st.message.c_str());
+      else  // flow / dataset jobs: tasks (parts, then merges)
+        std::snprintf(line, sizeof line, "%s%s %s %s %s tasks %lld/%lld ETA %s%s%s", bar.c_str(),
+                      st.job_id.c_str(), st.kind.c_str(), st.state.c_str(),
+                      st.stage.empty() ? "-" : st.stage.c_str(), static_cast<long long>(st.step),
+                      static_cast<long long>(st.total), fmt_eta(st.eta_s).c_str(),
+                      st.message.empty() ? "" : "  ", st.message.c_str());
       if (!quiet_json && line != last_line) {
         if (tty)
           std::printf("\r\033[K%s", line);
@@ -190,6 +198,15 @@ int submit(const Opts& o) {
   proto::JobSpec spec = jobs::parse_spec(service::read_file(o.positional[0]));
   jobs::apply_overrides(spec,
                         std::vector<std::string>(o.positional.begin() + 1, o.positional.end()));
+  // Directories travel as absolute paths: the coordinator and the workers resolve them in
+  // the same (shared) filesystem, not relative to their own working directories.
+  auto absolute = [](std::string* p) {
+    if (!p->empty()) *p = std::filesystem::absolute(*p).lexically_normal().string();
+  };
+  if (spec.has_dataset()) absolute(spec.mutable_dataset()->mutable_out_dir());
+  if (spec.has_flow()) absolute(spec.mutable_flow()->mutable_dataset_dir());
+  if (spec.has_training() && spec.training().data().has_dataset_dir())
+    absolute(spec.mutable_training()->mutable_data()->mutable_dataset_dir());
   auto s = connect(o, true);
   char host[64] = {0};
   gethostname(host, sizeof host - 1);
@@ -230,10 +247,14 @@ int submit(const Opts& o) {
   if (auto r = s->results().find(job); r != s->results().end()) {
     if (o.json)
       std::printf("%s\n", result_json(r->second).c_str());
-    else
+    else if (spec.has_training())
       std::printf("result: %lld steps, final loss %.6f, params sha256 %s\n",
                   static_cast<long long>(r->second.steps),
                   static_cast<double>(r->second.final_loss), r->second.params_sha256.c_str());
+    else
+      std::printf("result: %lld tasks, outputs in %s\n%s\n",
+                  static_cast<long long>(r->second.steps), r->second.checkpoint.c_str(),
+                  r->second.details_json.c_str());
   } else if (auto j = s->jobs().find(job); j != s->jobs().end()) {
     if (o.json)
       std::printf("%s\n", status_json(j->second).c_str());

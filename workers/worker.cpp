@@ -4,6 +4,12 @@
 #include <unistd.h>
 
 #include <exception>
+#include <functional>
+
+#include "flow/job.h"
+#include "flow/opencv_threads.h"
+#include "flow/part.h"
+#include "service/task_specs.h"
 
 namespace laof::service {
 namespace {
@@ -24,7 +30,7 @@ Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
       opt_(std::move(opt)),
       participant_(args.dds),
       topics_(participant_),
-      pub_(make_publisher(participant_, args.ns)),
+      pub_(make_status_publisher(participant_, args)),
       coord_pub_(make_publisher(participant_, coord_partition(args.ns))),
       own_sub_(make_subscriber(participant_, worker_partition(args.ns, opt_.id))),
       status_writer_(make_writer(pub_.get(), topics_.worker_status, Profile::kState)),
@@ -147,6 +153,14 @@ void Worker::run(const StopSignals& stop) {
         pending_.pop_front();
         continue;
       }
+      if (p.assign.kind != "train_shard") {  // no parameters to wait for
+        AssignMsg a = std::move(p.assign);
+        pending_.pop_front();
+        std::vector<float> none;
+        execute(a, none, 0);
+        if (stop.stopping()) break;
+        continue;
+      }
       if (it == incoming_.end() || !it->second.tensor.complete()) break;
       AssignMsg a = std::move(p.assign);
       pending_.pop_front();
@@ -169,15 +183,126 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t par
     }
   };
   try {
-    if (a.kind != "train_shard") throw std::invalid_argument("unknown task kind '" + a.kind + "'");
-    if (cached_job_ != a.job_id || cached_spec_ != a.spec_text) {
-      cached_run_.reset();
-      cached_run_ =
-          std::make_unique<jobs::TrainingRun>(jobs::training_setup(jobs::parse_spec(a.spec_text)));
-      cached_job_ = a.job_id;
-      cached_spec_ = a.spec_text;
+    if (a.kind == "train_shard")
+      execute_training(a, tensor, params_ready_ns);
+    else
+      execute_tasks(a);
+  } catch (const std::exception& e) {
+    log(a.job_id, SPDLOG_LEVEL_ERROR, std::string("assignment failed: ") + e.what());
+    try {
+      report_all(e.what());
+    } catch (const std::exception&) {
     }
-    jobs::TrainingRun& run = *cached_run_;
+  }
+  set_state("idle", "");
+}
+
+jobs::TrainingRun& Worker::training_run(const AssignMsg& a) {
+  for (auto it = cache_.begin(); it != cache_.end(); ++it)
+    if (it->job == a.job_id && it->spec == a.spec_text) {
+      if (it != cache_.begin()) {
+        CachedRun c = std::move(*it);
+        cache_.erase(it);
+        cache_.push_front(std::move(c));
+      }
+      return *cache_.front().run;
+    }
+  while (cache_.size() >= 3) cache_.pop_back();
+  auto run =
+      std::make_unique<jobs::TrainingRun>(jobs::training_setup(jobs::parse_spec(a.spec_text)));
+  cache_.push_front({a.job_id, a.spec_text, std::move(run)});
+  return *cache_.front().run;
+}
+
+// Flow and dataset tasks: up to `threads` tasks side by side, one thread each (a merge of the
+// whole dataset uses every thread); each result is reported as soon as it is done, with
+// metrics {frames, seconds}.
+void Worker::execute_tasks(const AssignMsg& a) {
+  const proto::JobSpec spec = jobs::parse_spec(a.spec_text);
+  std::function<double(int64_t)> run_one;  // returns the frames
+  int per_task_threads = 1;
+  if (a.kind == "flow_part" || a.kind == "flow_merge") {
+    if (!spec.has_flow()) throw std::invalid_argument("flow task of a job that is not a flow job");
+    flow::single_threaded_opencv();
+    const flow::FlowSettings s = flow_settings(spec.flow());
+    if (a.kind == "flow_part") {
+      run_one = [&spec, s](int64_t t) {
+        const FlowPartTask p = flow_part_task(spec.flow(), t);
+        const flow::FlowPart part = flow::process_trajectories(p.file, p.begin, p.end, s);
+        flow::write_part_file(flow::part_file_path(p.file, p.begin, p.end), part);
+        double frames = 0;
+        for (int T : part.T) frames += T;
+        return frames;
+      };
+    } else {
+      run_one = [&spec, s](int64_t t) {
+        flow::JobOptions o;
+        o.settings = s;
+        o.threads = 1;
+        o.colour_threads = 0;
+        o.chunk = flow_chunk(spec.flow());
+        const flow::JobReport r = flow::run_flow_job(flow_merge_file(spec.flow(), t), o);
+        if (!r.failed.empty())
+          throw std::runtime_error(r.failed[0].first + ": " + r.failed[0].second);
+        return static_cast<double>(r.frames);  // frames computed here (0 when all parts were in)
+      };
+    }
+  } else if (a.kind == "dataset_episodes" || a.kind == "dataset_merge") {
+    if (!spec.has_dataset())
+      throw std::invalid_argument("dataset task of a job that is not a dataset job");
+    if (a.kind == "dataset_episodes") {
+      const envs::GenerateOptions o = generate_options(spec.dataset());
+      run_one = [&spec, o](int64_t t) {
+        const auto [b, e] = dataset_task_episodes(spec.dataset(), t);
+        return static_cast<double>(record_dataset_part(o, b, e));
+      };
+    } else {
+      per_task_threads = opt_.threads;
+      run_one = [&spec, this](int64_t) {
+        return static_cast<double>(merge_dataset(spec.dataset(), opt_.threads).frames);
+      };
+    }
+  } else {
+    throw std::invalid_argument("unknown task kind '" + a.kind + "'");
+  }
+  std::atomic<size_t> next{0};
+  std::mutex err_mu;
+  std::string first_error;
+  auto loop = [&] {
+    for (size_t i = next++; i < a.tasks.size(); i = next++) {
+      const int64_t t = a.tasks[i];
+      TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, t, {}, ""};
+      try {
+        const auto t0 = Clock::now();
+        const double frames = run_one(t);
+        h.metrics = {frames, std::chrono::duration<double>(Clock::now() - t0).count()};
+        write_tensor(result_writer_, h, {});
+      } catch (const std::exception& e) {
+        h.error = e.what();
+        try {
+          write_tensor(result_writer_, h, {});
+        } catch (const std::exception&) {
+        }
+        std::lock_guard<std::mutex> lock(err_mu);
+        if (first_error.empty()) first_error = e.what();
+      }
+      std::lock_guard<std::mutex> lock(status_mu_);
+      ++status_.tasks_done;
+    }
+  };
+  const int n_threads =
+      std::max(1, std::min<int>(opt_.threads / per_task_threads, static_cast<int>(a.tasks.size())));
+  std::vector<std::thread> pool;
+  for (int i = 1; i < n_threads; ++i) pool.emplace_back(loop);
+  loop();
+  for (auto& th : pool) th.join();
+  if (!first_error.empty()) log(a.job_id, SPDLOG_LEVEL_ERROR, "task failed: " + first_error);
+}
+
+void Worker::execute_training(const AssignMsg& a, std::vector<float>& tensor,
+                              int64_t params_ready_ns) {
+  {
+    jobs::TrainingRun& run = training_run(a);
     const nn::ParamStore& store = run.model.store();
     const auto np = static_cast<uint64_t>(store.params.total());
     const auto nb = static_cast<uint64_t>(store.buffers.total());
@@ -233,14 +358,7 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t par
       std::lock_guard<std::mutex> lock(status_mu_);
       status_.tasks_done += static_cast<int64_t>(a.tasks.size());
     }
-  } catch (const std::exception& e) {
-    log(a.job_id, SPDLOG_LEVEL_ERROR, std::string("assignment failed: ") + e.what());
-    try {
-      report_all(e.what());
-    } catch (const std::exception&) {
-    }
   }
-  set_state("idle", "");
 }
 
 }  // namespace laof::service

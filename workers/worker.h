@@ -5,8 +5,10 @@
 // and returns each task's result in chunks. Stateless apart from a cache of built models, so
 // workers can join and leave between steps.
 //
-// Task kinds: "train_shard" (Trainer::shard_gradient of (step, shard)). Dataset and flow task
-// kinds are added in run_task() when compute/data and compute/flow exist.
+// Task kinds: "train_shard" (Trainer::shard_gradient of (step, shard), after the parameters
+// of the step have arrived); "flow_part", "flow_merge", "dataset_episodes", "dataset_merge"
+// (service/task_specs.h: outputs written to the shared dataset directory, no parameters).
+// Assignments run one at a time in arrival order, whatever job they belong to.
 #include <atomic>
 #include <chrono>
 #include <deque>
@@ -44,6 +46,9 @@ class Worker {
   void set_state(const std::string& state, const std::string& job);
   void on_params(const ChunkView& c);
   void execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
+  void execute_training(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
+  void execute_tasks(const AssignMsg& a);
+  jobs::TrainingRun& training_run(const AssignMsg& a);
   void log(const std::string& job, int level, const std::string& text);
 
   ServiceArgs args_;
@@ -62,8 +67,12 @@ class Worker {
     int64_t complete_ns = 0;
   };
   std::map<std::tuple<std::string, int64_t, int64_t>, Incoming> incoming_;
-  std::string cached_job_, cached_spec_;
-  std::unique_ptr<jobs::TrainingRun> cached_run_;
+  // Built models of the most recent training jobs (several jobs may be interleaved).
+  struct CachedRun {
+    std::string job, spec;
+    std::unique_ptr<jobs::TrainingRun> run;
+  };
+  std::deque<CachedRun> cache_;
   std::mutex status_mu_;
   WorkerStatusMsg status_;
   std::atomic<bool> stop_heartbeat_{false};

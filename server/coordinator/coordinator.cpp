@@ -6,9 +6,11 @@
 #include <algorithm>
 #include <filesystem>
 
+#include "coordinator/task_drivers.h"
 #include "coordinator/training_driver.h"
 #include "jobs/job_spec.h"
 #include "methods/latent_action_model.h"
+#include "service/task_specs.h"
 
 namespace laof::service {
 namespace {
@@ -37,20 +39,47 @@ std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::st
                                        const std::string& id, const std::string& dir,
                                        const JournalState& j, Journal& journal) {
   if (spec.has_training()) return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
-  // Dataset and flow jobs plug in here once compute/data and compute/flow exist.
-  throw std::invalid_argument(std::string(jobs::job_kind(spec)) +
-                              " jobs are not supported by this coordinator yet");
+  if (spec.has_flow()) return make_flow_driver(spec, text, id, j);
+  if (spec.has_dataset()) return make_dataset_driver(spec, text, id, j);
+  throw std::invalid_argument("job spec has no kind (training, dataset or flow)");
+}
+
+// The directories a job reads or writes: (normalised absolute path, writes).
+std::vector<std::pair<std::string, bool>> job_paths(const proto::JobSpec& spec) {
+  auto norm = [](const std::string& p) {
+    std::error_code ec;
+    std::filesystem::path a = std::filesystem::absolute(p, ec);
+    std::string s = (ec ? std::filesystem::path(p) : a).lexically_normal().string();
+    while (s.size() > 1 && s.back() == '/') s.pop_back();
+    return s;
+  };
+  if (spec.has_dataset()) return {{norm(spec.dataset().out_dir()), true}};
+  if (spec.has_flow()) return {{norm(spec.flow().dataset_dir()), true}};
+  if (spec.has_training() && !spec.training().data().dataset_dir().empty())
+    return {{norm(spec.training().data().dataset_dir()), false}};
+  return {};
+}
+
+bool within(const std::string& a, const std::string& b) {  // a == b or a below b
+  return a == b || (a.size() > b.size() && a.compare(0, b.size(), b) == 0 && a[b.size()] == '/');
+}
+
+bool conflict(const proto::JobSpec& x, const proto::JobSpec& y) {
+  for (const auto& [p, w] : job_paths(x))
+    for (const auto& [q, v] : job_paths(y))
+      if ((w || v) && (within(p, q) || within(q, p))) return true;
+  return false;
 }
 
 // Everything a job needs before it is accepted; throws std::invalid_argument with the reason.
 void check_spec(const proto::JobSpec& spec) {
-  if (!spec.has_training()) {
-    if (spec.kind_case() == proto::JobSpec::KIND_NOT_SET)
-      throw std::invalid_argument("job spec has no kind (training, dataset or flow)");
-    throw std::invalid_argument(std::string(jobs::job_kind(spec)) +
-                                " jobs are not supported by this coordinator yet (they need "
-                                "compute/data and compute/flow)");
+  if (spec.has_flow()) return check_flow_job(spec.flow());
+  if (spec.has_dataset()) {
+    generate_options(spec.dataset());
+    return;
   }
+  if (!spec.has_training())
+    throw std::invalid_argument("job spec has no kind (training, dataset or flow)");
   const jobs::TrainingSetup s = jobs::training_setup(spec);
   if (s.distill.steps > 0)
     throw std::invalid_argument(
@@ -65,7 +94,7 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
       opt_(std::move(opt)),
       participant_(args.dds),
       topics_(participant_),
-      pub_(make_publisher(participant_, args.ns)),
+      pub_(make_status_publisher(participant_, args)),
       sub_(make_subscriber(participant_, args.ns)),
       coord_sub_(make_subscriber(participant_, coord_partition(args.ns))),
       status_writer_(make_writer(pub_.get(), topics_.job_status, Profile::kState)),
@@ -122,7 +151,9 @@ void Coordinator::recover() {
         job->result.steps = js.result_steps;
         job->result.final_loss = js.result_loss;
         job->result.params_sha256 = js.result_sha;
-        job->result.checkpoint = dir + "/" + js.result_file;
+        job->result.checkpoint = js.result_file != "-"  ? dir + "/" + js.result_file
+                                 : job->spec.has_flow() ? job->spec.flow().dataset_dir()
+                                                        : job->spec.dataset().out_dir();
         try {
           job->result.details_json = read_file(dir + "/result.json");
         } catch (const std::exception&) {
@@ -297,8 +328,8 @@ void Coordinator::lose_worker(const std::string& id, const std::string& why) {
   if (it == workers_.end()) return;
   workers_.erase(it);
   spdlog::warn("worker {} {}", id, why);
-  if (!active_.empty()) {
-    Job& job = *jobs_[active_];
+  for (const std::string& active : active_) {
+    Job& job = *jobs_[active];
     const auto back = job.sched.lost(id);
     if (!back.empty()) {
       std::string tasks;
@@ -309,12 +340,18 @@ void Coordinator::lose_worker(const std::string& id, const std::string& why) {
   }
 }
 
+Coordinator::Job* Coordinator::active_job(const std::string& id) {
+  if (std::find(active_.begin(), active_.end(), id) == active_.end()) return nullptr;
+  return jobs_.at(id).get();
+}
+
 void Coordinator::on_chunk(const ChunkView& c) {
-  if (active_.empty() || c.job_id != active_) {
+  Job* running = active_job(c.job_id);
+  if (!running) {
     spdlog::debug("result chunk for job '{}' that is not running: dropped", c.job_id);
     return;
   }
-  Job& job = *jobs_[active_];
+  Job& job = *running;
   int64_t task = -1;
   try {
     task = job.driver->on_chunk(c);
@@ -335,7 +372,14 @@ void Coordinator::on_chunk(const ChunkView& c) {
   if (task < 0 || !job.sched.complete(task)) return;
   job.journal.append("task " + job.driver->task_kind() + " " + std::to_string(task) + " " +
                      c.worker_id);
-  if (!job.sched.idle()) return;
+  if (!job.sched.idle()) {
+    if (job.driver->task_kind() != "train_shard" &&
+        Clock::now() - job.last_publish > std::chrono::milliseconds(250)) {
+      job.status.step = job.driver->progress();  // long batches: progress per task
+      publish(job);
+    }
+    return;
+  }
   job.driver->batch_done();
   if (auto r = job.driver->batch_record(); !r.empty()) job.journal.append(r);
   job.status.step = job.driver->progress();
@@ -374,12 +418,30 @@ void Coordinator::tick() {
     }
   }
   for (const auto& id : stale) lose_worker(id, "sent no heartbeat within the worker timeout");
-  if (active_.empty() && !queue_.empty()) {
-    const std::string id = queue_.front();
-    queue_.pop_front();
-    start(*jobs_[id]);
+  for (size_t i = 0; i < queue_.size() && static_cast<int>(active_.size()) < opt_.max_jobs;) {
+    Job& job = *jobs_[queue_[i]];
+    if (!may_start(job)) {
+      ++i;
+      continue;
+    }
+    queue_.erase(queue_.begin() + static_cast<std::ptrdiff_t>(i));
+    start(job);
   }
-  if (!active_.empty()) advance(*jobs_[active_]);
+  const std::vector<std::string> running = active_;  // advance() may end a job
+  for (const std::string& id : running)
+    if (Job* job = active_job(id)) advance(*job);
+}
+
+// A queued job may start unless an unfinished job submitted before it (running, or queued
+// ahead of it) conflicts with it (writes a directory it uses, or uses one it writes).
+bool Coordinator::may_start(const Job& job) const {
+  for (const std::string& id : active_)
+    if (conflict(jobs_.at(id)->spec, job.spec)) return false;
+  for (const std::string& id : queue_) {
+    if (id == job.id) break;
+    if (conflict(jobs_.at(id)->spec, job.spec)) return false;
+  }
+  return true;
 }
 
 void Coordinator::start(Job& job) {
@@ -390,7 +452,7 @@ void Coordinator::start(Job& job) {
     end_job(job, "failed", std::string("cannot start: ") + e.what());
     return;
   }
-  active_ = job.id;
+  active_.push_back(job.id);
   job.journal.append("state running");
   job.status.state = "running";
   job.status.stage = job.driver->stage();
@@ -420,11 +482,14 @@ void Coordinator::advance(Job& job) {
       char loss[32];
       std::snprintf(loss, sizeof loss, "%.9g", static_cast<double>(job.result.final_loss));
       job.journal.append("result " + std::to_string(job.result.steps) + " " + loss + " " +
-                         job.result.params_sha256 + " final.safetensors");
+                         (job.result.params_sha256.empty() ? "-" : job.result.params_sha256) +
+                         (job.spec.has_training() ? " final.safetensors" : " -"));
       write_msg(result_writer_, job.result);
       job_log(job.id, SPDLOG_LEVEL_INFO,
-              "done: " + std::to_string(job.result.steps) + " steps, params sha256 " +
-                  job.result.params_sha256);
+              job.spec.has_training() ? "done: " + std::to_string(job.result.steps) +
+                                            " steps, params sha256 " + job.result.params_sha256
+                                      : "done: " + std::to_string(job.result.steps) + " tasks, " +
+                                            job.result.details_json);
       end_job(job, "done", "");
       return;
     }
@@ -448,8 +513,10 @@ void Coordinator::advance(Job& job) {
     const auto waiting = job.sched.waiting_for();
     const double late = std::chrono::duration<double>(now - job.batch_started).count();
     job.status.waiting_for = join(waiting, ",");
-    job.status.message = "step " + std::to_string(job.driver->progress()) + " late (" +
-                         std::to_string(int(late)) + " s): " +
+    const std::string what = job.driver->task_kind() == "train_shard"
+                                 ? "step " + std::to_string(job.driver->progress())
+                                 : job.driver->stage() + " tasks";
+    job.status.message = what + " late (" + std::to_string(int(late)) + " s): " +
                          (waiting.empty() ? std::string("no live workers to run it")
                                           : "waiting for " + join(waiting, ", "));
     publish(job);
@@ -465,7 +532,7 @@ void Coordinator::end_job(Job& job, const std::string& state, const std::string&
   if (job.driver) job.status.step = job.driver->progress();
   job.driver.reset();
   job.sched.clear();
-  if (active_ == job.id) active_.clear();
+  active_.erase(std::remove(active_.begin(), active_.end(), job.id), active_.end());
   queue_.erase(std::remove(queue_.begin(), queue_.end(), job.id), queue_.end());
   publish(job);
   if (state != "done")
@@ -475,6 +542,7 @@ void Coordinator::end_job(Job& job, const std::string& state, const std::string&
 
 void Coordinator::publish(Job& job) {
   job.status.updated_ms = now_ms();
+  job.last_publish = Clock::now();
   try {
     write_msg(status_writer_, job.status);
   } catch (const DdsError& e) {

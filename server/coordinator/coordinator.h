@@ -1,8 +1,15 @@
 #pragma once
 // The coordinator: accepts jobs (laof_submit), keeps the worker pool (laof_worker_status,
-// liveliness through the participant lease), runs one job at a time in submission order
-// through its JobDriver, journals everything in the state directory and publishes job status,
-// results and log lines. Single-threaded: one loop over a waitset, no listeners.
+// liveliness through the participant lease), runs jobs through their JobDrivers, journals
+// everything in the state directory and publishes job status, results and log lines.
+// Single-threaded: one loop over a waitset, no listeners.
+//
+// Several jobs at once: up to max_jobs jobs run interleaved (each has its own scheduler; a
+// worker runs the assignments it gets in the order they arrive). Queued jobs start in
+// submission order, except that a job waits while an earlier unfinished job writes a directory
+// it reads or writes (dataset out_dir, flow dataset_dir; training reads data.dataset_dir), so
+// `dataset -> flow -> train` submitted in that order runs in that order, while independent
+// jobs share the pool. max_jobs 1 runs one job at a time in submission order.
 #include <chrono>
 #include <deque>
 #include <map>
@@ -23,6 +30,7 @@ struct CoordinatorOptions {
   std::chrono::milliseconds step_timeout{30000};   // a step later than this names its workers
   std::chrono::milliseconds worker_timeout{5000};  // no heartbeat for this long: worker lost
   int max_task_errors = 3;                         // worker-reported errors before a job fails
+  int max_jobs = 4;                                // jobs running at once
 };
 
 class Coordinator : public Outbox {
@@ -55,6 +63,7 @@ class Coordinator : public Outbox {
     Scheduler sched;
     Clock::time_point batch_started, last_late_report, started;
     int64_t progress_at_start = 0;
+    Clock::time_point last_publish;
     int errors = 0;
     bool has_result = false;
     JobResultMsg result;
@@ -73,6 +82,8 @@ class Coordinator : public Outbox {
   void publish(Job& job);
   void job_log(const std::string& job, int level, const std::string& text);
   std::vector<WorkerSlot> live_workers() const;
+  bool may_start(const Job& job) const;
+  Job* active_job(const std::string& id);
 
   ServiceArgs args_;
   CoordinatorOptions opt_;
@@ -87,7 +98,7 @@ class Coordinator : public Outbox {
   std::map<std::string, std::unique_ptr<Job>> jobs_;
   std::map<std::string, std::string> requests_;  // request id -> job id
   std::deque<std::string> queue_;                // queued job ids in order
-  std::string active_;                           // running job id
+  std::vector<std::string> active_;              // running job ids, in start order
   int64_t next_seq_ = 1;
   int64_t attempt_ = 0;
 };

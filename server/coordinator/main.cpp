@@ -1,5 +1,5 @@
 // laof-coordinator --state DIR [--dds-config FILE] [--domain N] [--partition NS]
-//                  [--step-timeout S] [--worker-timeout S] [--log-level LEVEL]
+//                  [--step-timeout S] [--worker-timeout S] [--max-jobs N] [--log-level LEVEL]
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -29,12 +29,17 @@ int main(int argc, char** argv) {
       } else if (a == "--worker-timeout") {
         opt.worker_timeout =
             std::chrono::milliseconds(static_cast<int64_t>(std::stod(value()) * 1e3));
+      } else if (a == "--max-jobs") {
+        opt.max_jobs = std::stoi(value());
+        if (opt.max_jobs < 1) throw std::invalid_argument("--max-jobs must be >= 1");
       } else if (a == "--log-level") {
         spdlog::set_level(spdlog::level::from_str(value()));
       } else if (a == "-h" || a == "--help") {
         std::printf(
             "usage: laof-coordinator --state DIR [--dds-config FILE] [--domain N]\n"
-            "         [--partition NS] [--step-timeout S] [--worker-timeout S] [--log-level L]\n");
+            "         [--partition NS] [--step-timeout S] [--worker-timeout S] [--max-jobs N]\n"
+            "         [--log-level L]\n"
+            "--max-jobs N: jobs running at once (default 4; 1: one at a time in order)\n");
         return 0;
       } else {
         throw std::invalid_argument("unknown option '" + a + "'");

@@ -90,7 +90,7 @@ JournalState replay_journal(const std::string& text) {
     } else if (rec == "result") {
       const auto g = fields(line, 4);
       int64_t steps = 0;
-      ok = g.size() == 5 && to_i64(g[1], steps) && g[3].size() == 64;
+      ok = g.size() == 5 && to_i64(g[1], steps) && (g[3].size() == 64 || g[3] == "-");
       if (ok) {
         try {
           st.result_loss = std::stof(g[2]);
@@ -101,7 +101,7 @@ JournalState replay_journal(const std::string& text) {
       if (ok) {
         st.has_result = true;
         st.result_steps = steps;
-        st.result_sha = g[3];
+        st.result_sha = g[3] == "-" ? "" : g[3];
         st.result_file = g[4];
       }
     }

@@ -9,7 +9,8 @@
 //   state <queued|running|done|failed|cancelled> [message]
 //   task <kind> <index> <worker>          a task's result is in (and, for outputs, on disk)
 //   checkpoint <step> <file>              a checkpoint holding <step> completed steps
-//   result <steps> <final_loss> <sha256> <file>
+//   result <steps> <final_loss> <sha256> <file>   (flow / dataset jobs: "-" for both; steps =
+//                                         tasks; the outputs are in the dataset directory)
 // Replay reads the records in order; a torn last line (no newline) and unknown records are
 // skipped (and reported), so a kill -9 during an append loses at most that record.
 #include <cstdint>

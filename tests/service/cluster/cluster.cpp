@@ -118,6 +118,19 @@ JobStatusMsg Cluster::wait_done(const std::string& job, std::chrono::seconds dea
       deadline);
 }
 
+void Cluster::wait_workers(size_t n, std::chrono::seconds deadline) {
+  const auto end = std::chrono::steady_clock::now() + deadline;
+  while (std::chrono::steady_clock::now() < end) {
+    session().poll();
+    if (session().workers().size() >= n) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(700));
+      return;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ADD_FAILURE() << n << " workers did not announce themselves in " << deadline.count() << " s";
+}
+
 std::string Cluster::result_sha(const std::string& job) {
   const CliResult r = cli({"results", job, "--json"});
   EXPECT_EQ(r.rc, 0) << r.out;

@@ -39,6 +39,9 @@ class Cluster {
                         std::chrono::seconds deadline);
   JobStatusMsg wait_done(const std::string& job,
                          std::chrono::seconds deadline = std::chrono::seconds(120));
+  // Waits until n workers announce themselves, plus a moment for the coordinator to match
+  // their partitions (a job submitted at once would otherwise go to the first one only).
+  void wait_workers(size_t n, std::chrono::seconds deadline = std::chrono::seconds(20));
   // `laof results JOB --json`'s params_sha256.
   std::string result_sha(const std::string& job);
   ClientSession& session();

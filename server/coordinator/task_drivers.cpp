@@ -1,0 +1,228 @@
+#include "coordinator/task_drivers.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "flow/flow_file.h"
+#include "flow/job.h"
+#include "service/task_specs.h"
+
+namespace laof::service {
+namespace fs = std::filesystem;
+
+PhasedDriver::PhasedDriver(std::string job_id, std::string spec_text, std::vector<Phase> phases,
+                           const JournalState& j)
+    : job_id_(std::move(job_id)), spec_text_(std::move(spec_text)), phases_(std::move(phases)) {
+  for (Phase& p : phases_)  // p.done holds what the factory found on disk
+    for (int64_t t : p.tasks)
+      if (j.tasks_done.count({p.kind, t})) p.done.insert(t);
+  for (const Phase& p : phases_) skipped_ += static_cast<int64_t>(p.done.size());
+}
+
+std::string PhasedDriver::task_kind() const {
+  return current_ < phases_.size() ? phases_[current_].kind : "";
+}
+std::string PhasedDriver::stage() const {
+  return current_ < phases_.size() ? phases_[current_].label : "done";
+}
+int64_t PhasedDriver::total() const {
+  int64_t n = 0;
+  for (const Phase& p : phases_) n += static_cast<int64_t>(p.tasks.size());
+  return n;
+}
+int64_t PhasedDriver::progress() const {
+  int64_t n = 0;
+  for (const Phase& p : phases_) n += static_cast<int64_t>(p.done.size());
+  return n;
+}
+bool PhasedDriver::finished() const {
+  return progress() >= total();
+}
+
+std::vector<int64_t> PhasedDriver::next_batch() {
+  batch_.clear();
+  attempts_.clear();
+  for (current_ = 0; current_ < phases_.size(); ++current_) {
+    const Phase& p = phases_[current_];
+    for (int64_t t : p.tasks)
+      if (!p.done.count(t)) batch_.insert(t);
+    if (!batch_.empty()) break;
+  }
+  return {batch_.begin(), batch_.end()};
+}
+
+void PhasedDriver::dispatch(const std::string& worker, const std::vector<int64_t>& tasks,
+                            Outbox& out) {
+  AssignMsg a;
+  a.worker_id = worker;
+  a.job_id = job_id_;
+  a.kind = task_kind();
+  a.step = static_cast<int64_t>(current_);
+  a.attempt = out.next_attempt();
+  a.tasks = tasks;
+  a.spec_text = spec_text_;
+  attempts_[a.attempt] = worker;
+  out.send_assign(worker, a);
+  workers_used_.insert(worker);
+}
+
+int64_t PhasedDriver::on_chunk(const ChunkView& c) {
+  if (c.step != static_cast<int64_t>(current_))
+    throw std::runtime_error("result for phase " + std::to_string(c.step) + ", current phase is " +
+                             std::to_string(current_));
+  if (!attempts_.count(c.attempt))
+    throw std::runtime_error("result for unknown attempt " + std::to_string(c.attempt));
+  if (!batch_.count(c.task))
+    throw std::runtime_error("result for task " + std::to_string(c.task) +
+                             " that is not in the current batch");
+  if (!c.error.empty()) throw TaskFailed(c.task, c.error);
+  if (auto e = validate(c, 0); !e.empty()) throw std::runtime_error(e);
+  Phase& p = phases_[current_];
+  if (!p.done.insert(c.task).second) return -1;  // duplicate
+  // metrics: [0] frames (or episodes' frames), [1] task seconds.
+  if (c.metrics.size() >= 2) {
+    frames_ += c.metrics[0];
+    task_seconds_ += c.metrics[1];
+  }
+  return c.task;
+}
+
+std::string PhasedDriver::details_json() const {
+  std::string workers;
+  for (const auto& w : workers_used_) workers += (workers.empty() ? "\"" : ",\"") + w + "\"";
+  std::string phases;
+  for (const Phase& p : phases_)
+    phases += (phases.empty() ? "" : ",") + std::string("\"") + p.label +
+              "\":" + std::to_string(p.tasks.size());
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "{\"tasks\":%lld,\"skipped\":%lld,\"frames\":%.0f,\"task_seconds\":%.3f,"
+                "\"wall_seconds\":%.3f,",
+                static_cast<long long>(total()), static_cast<long long>(skipped_), frames_,
+                task_seconds_,
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count());
+  return std::string(buf) + phases + ",\"workers\":[" + workers + "]}";
+}
+
+JobResultMsg PhasedDriver::finish() {
+  JobResultMsg r;
+  r.job_id = job_id_;
+  r.state = "done";
+  r.steps = progress();
+  r.details_json = details_json();
+  return r;
+}
+
+namespace {
+
+class FlowDriver : public PhasedDriver {
+ public:
+  FlowDriver(std::string id, std::string text, std::vector<Phase> phases, const JournalState& j,
+             std::string dir, int files, int finished)
+      : PhasedDriver(std::move(id), std::move(text), std::move(phases), j),
+        dir_(std::move(dir)),
+        files_(files),
+        finished_(finished) {}
+  JobResultMsg finish() override {
+    JobResultMsg r = PhasedDriver::finish();
+    r.checkpoint = dir_;
+    return r;
+  }
+
+ protected:
+  std::string details_json() const override {
+    std::string d = PhasedDriver::details_json();
+    d.pop_back();
+    return d + ",\"files\":" + std::to_string(files_) +
+           ",\"already_finished\":" + std::to_string(finished_) + ",\"dataset_dir\":\"" + dir_ +
+           "\"}";
+  }
+
+ private:
+  std::string dir_;
+  int files_, finished_;
+};
+
+}  // namespace
+
+std::unique_ptr<JobDriver> make_flow_driver(const proto::JobSpec& spec,
+                                            const std::string& spec_text, const std::string& job_id,
+                                            const JournalState& j) {
+  const proto::FlowJob& fj = spec.flow();
+  const flow::FlowSettings s = flow_settings(fj);
+  const int chunk = flow_chunk(fj);
+  const std::vector<std::string> files = flow::dataset_files(fj.dataset_dir());
+  PhasedDriver::Phase parts{"flow_part", "flow", {}, {}}, merges{"flow_merge", "merge", {}, {}};
+  int finished = 0;
+  for (size_t f = 0; f < files.size(); ++f) {
+    const flow::SourceInfo src = flow::inspect_source(files[f]);  // throws naming the file
+    if (s.recorded_in(src.attributes)) {
+      ++finished;
+      continue;
+    }
+    const auto ranges = flow::chunk_ranges(static_cast<int>(src.groups.size()), chunk);
+    if (static_cast<int64_t>(ranges.size()) >= kFlowFileStride)
+      throw std::invalid_argument(files[f] + ": too many chunks; raise flow.chunk");
+    std::error_code ec;
+    for (size_t c = 0; c < ranges.size(); ++c) {
+      const int64_t t = static_cast<int64_t>(f) * kFlowFileStride + static_cast<int64_t>(c);
+      parts.tasks.push_back(t);
+      // A part on disk (this job before a restart, or a killed `laof flow extract`) is not
+      // recomputed here; run_flow_job in the merge checks it and recomputes it if stale.
+      if (fs::exists(flow::part_file_path(files[f], ranges[c].first, ranges[c].second), ec))
+        parts.done.insert(t);
+    }
+    merges.tasks.push_back(static_cast<int64_t>(f));
+  }
+  auto d = std::make_unique<FlowDriver>(job_id, spec_text,
+                                        std::vector<PhasedDriver::Phase>{parts, merges}, j,
+                                        fj.dataset_dir(), static_cast<int>(files.size()), finished);
+  return d;
+}
+
+namespace {
+
+class DatasetDriver : public PhasedDriver {
+ public:
+  DatasetDriver(std::string id, std::string text, std::vector<Phase> phases, const JournalState& j,
+                std::string out)
+      : PhasedDriver(std::move(id), std::move(text), std::move(phases), j), out_(std::move(out)) {}
+  JobResultMsg finish() override {
+    JobResultMsg r = PhasedDriver::finish();
+    r.checkpoint = out_;
+    return r;
+  }
+
+ private:
+  std::string out_;
+};
+
+}  // namespace
+
+std::unique_ptr<JobDriver> make_dataset_driver(const proto::JobSpec& spec,
+                                               const std::string& spec_text,
+                                               const std::string& job_id, const JournalState& j) {
+  const proto::DatasetJob& dj = spec.dataset();
+  const envs::GenerateOptions o = generate_options(dj);
+  const bool resumed = j.state == "running" || !j.tasks_done.empty();
+  if (!resumed) {
+    if (holds_dataset(o.out_dir) && !o.overwrite)
+      throw std::runtime_error(o.out_dir + ": already holds a dataset (set dataset.overwrite)");
+    std::error_code ec;
+    fs::remove_all(fs::path(o.out_dir) / ".dataset-parts", ec);  // leftovers of another job
+  }
+  PhasedDriver::Phase parts{"dataset_episodes", "episodes", {}, {}},
+      merge{"dataset_merge", "merge", {0}, {}};
+  for (int64_t t = 0; t < dataset_tasks(dj); ++t) {
+    parts.tasks.push_back(t);
+    const auto [b, e] = dataset_task_episodes(dj, t);
+    std::error_code ec;
+    if (resumed && fs::exists(dataset_part_path(o.out_dir, b, e), ec)) parts.done.insert(t);
+  }
+  auto d = std::make_unique<DatasetDriver>(
+      job_id, spec_text, std::vector<PhasedDriver::Phase>{parts, merge}, j, o.out_dir);
+  return d;
+}
+
+}  // namespace laof::service

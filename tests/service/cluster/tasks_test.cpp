@@ -1,0 +1,256 @@
+// Dataset-generation, flow-extraction and dataset-backed training jobs over the service,
+// checked against the single-process commands (`laof dataset generate`, `laof flow extract`,
+// jobs::TrainingRun) on the same inputs.
+#include <signal.h>
+
+#include <cstring>
+#include <filesystem>
+#include <thread>
+
+#include "cluster.h"
+#include "data/dataset.h"
+#include "data/trajectory_file.h"
+#include "envs/generate.h"
+#include "flow/job.h"
+#include "flow/part.h"
+#include "jobs/job_spec.h"
+#include "service/journal.h"
+#include "service/task_specs.h"
+
+namespace laof::service::testing {
+namespace {
+
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+std::string jobs_file(const std::string& f) {
+  return std::string(LAOF_TEST_JOBS) + "/" + f;
+}
+
+proto::JobSpec load(const std::string& file, const std::vector<std::string>& ov) {
+  proto::JobSpec spec = jobs::parse_spec(read_file(jobs_file(file)));
+  jobs::apply_overrides(spec, ov);
+  return spec;
+}
+
+template <typename T>
+bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+}
+
+// Every file, attribute and field of two datasets, bit for bit (floats by their bits).
+void expect_same_dataset(const std::string& a, const std::string& b) {
+  const auto fa = flow::dataset_files(a), fb = flow::dataset_files(b);
+  ASSERT_EQ(fa.size(), fb.size());
+  ASSERT_FALSE(fa.empty());
+  for (size_t i = 0; i < fa.size(); ++i) {
+    EXPECT_EQ(fs::path(fa[i]).filename(), fs::path(fb[i]).filename());
+    const data::TrajectoryFileReader ra(fa[i]), rb(fb[i]);
+    EXPECT_EQ(ra.attributes(), rb.attributes()) << fa[i];
+    ASSERT_EQ(ra.groups(), rb.groups()) << fa[i];
+    for (const std::string& g : ra.groups()) {
+      const data::Trajectory x = ra.read(g), y = rb.read(g);
+      const std::string where = fa[i] + ":" + g;
+      EXPECT_EQ(x.T, y.T) << where;
+      EXPECT_EQ(x.H, y.H) << where;
+      EXPECT_EQ(x.W, y.W) << where;
+      EXPECT_TRUE(same_bits(x.obs, y.obs)) << where;
+      EXPECT_TRUE(same_bits(x.ta, y.ta)) << where;
+      EXPECT_TRUE(same_bits(x.actions, y.actions)) << where;
+      EXPECT_TRUE(same_bits(x.done, y.done)) << where;
+      EXPECT_TRUE(same_bits(x.rewards, y.rewards)) << where;
+      EXPECT_TRUE(same_bits(x.ep_returns, y.ep_returns)) << where;
+      EXPECT_TRUE(same_bits(x.gt_mask, y.gt_mask)) << where;
+      EXPECT_TRUE(same_bits(x.gt_flow, y.gt_flow)) << where;
+      EXPECT_TRUE(same_bits(x.obs_of, y.obs_of)) << where;
+      EXPECT_TRUE(same_bits(x.obs_sam, y.obs_sam)) << where;
+      EXPECT_TRUE(same_bits(x.mask_nums, y.mask_nums)) << where;
+      EXPECT_TRUE(same_bits(x.obs_render, y.obs_render)) << where;
+      EXPECT_EQ(x.attributes, y.attributes) << where;
+    }
+  }
+  const fs::path ma = fs::path(a) / data::kManifestName, mb = fs::path(b) / data::kManifestName;
+  ASSERT_EQ(fs::exists(ma), fs::exists(mb));
+  if (fs::exists(ma)) {
+    EXPECT_EQ(data::manifest_to_json(data::read_manifest(ma.string())).dump(),
+              data::manifest_to_json(data::read_manifest(mb.string())).dump());
+  }
+}
+
+// What `laof dataset generate` writes for the spec (one process).
+void generate_locally(const proto::JobSpec& spec, const std::string& out) {
+  envs::GenerateOptions o = generate_options(spec.dataset());
+  o.out_dir = out;
+  envs::generate_dataset(o);
+}
+
+// What `laof flow extract DIR` (the task's defaults) writes.
+void extract_locally(const std::string& dir, const proto::JobSpec& flow_spec) {
+  flow::JobOptions o;
+  o.settings = flow_settings(flow_spec.flow());
+  o.threads = 2;
+  flow::run_flow_job(dir, o);
+}
+
+void copy_dir(const std::string& from, const std::string& to) {
+  fs::remove_all(to);
+  fs::copy(from, to, fs::copy_options::recursive);
+}
+
+TEST(ClusterTasks, DatasetJobEqualsLocalGenerate) {
+  Cluster c;
+  const std::string out = c.dir() + "/svc", ref = c.dir() + "/ref";
+  const proto::JobSpec spec = load("fish16-dataset.textproto", {"out_dir=" + out});
+  generate_locally(spec, ref);
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  const std::string job = c.submit("fish16-dataset.textproto", {"out_dir=" + out});
+  const JobStatusMsg st = c.wait_done(job, 60s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(st.total, 4 + 1);  // 12 episodes in tasks of 3, then the merge
+  expect_same_dataset(ref, out);
+  EXPECT_FALSE(fs::exists(out + "/.dataset-parts"));
+  const CliResult r = c.cli({"results", job, "--json"});
+  EXPECT_NE(r.out.find("\"workers\":[\"w1\",\"w2\"]"), std::string::npos) << r.out;
+  // A second job into the same directory is refused (no overwrite), with the reason.
+  const std::string again = c.submit("fish16-dataset.textproto", {"out_dir=" + out});
+  const JobStatusMsg st2 = c.wait_done(again, 30s);
+  EXPECT_EQ(st2.state, "failed");
+  EXPECT_NE(st2.message.find("already holds a dataset"), std::string::npos) << st2.message;
+}
+
+TEST(ClusterTasks, FlowJobEqualsLocalExtractAndReusesParts) {
+  Cluster c;
+  const std::string base = c.dir() + "/base", svc = c.dir() + "/svc", ref = c.dir() + "/ref";
+  generate_locally(load("fish16-dataset.textproto", {}), base);
+  copy_dir(base, svc);
+  copy_dir(base, ref);
+  const proto::JobSpec fspec = load("fish16-flow.textproto", {"dataset_dir=" + ref});
+  extract_locally(ref, fspec);
+  // One part computed beforehand (as by an earlier, killed run): the job must not redo it.
+  const std::string first = flow::dataset_files(svc)[0];
+  const flow::FlowSettings s = flow_settings(fspec.flow());
+  flow::write_part_file(flow::part_file_path(first, 0, 2),
+                        flow::process_trajectories(first, 0, 2, s));
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  // `laof submit --wait` follows the job to its end and prints the result.
+  const CliResult r =
+      c.cli({"submit", jobs_file("fish16-flow.textproto"), "dataset_dir=" + svc, "--wait"}, 90s);
+  ASSERT_EQ(r.rc, 0) << r.out;
+  EXPECT_NE(r.out.find("result: "), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("\"skipped\":1"), std::string::npos) << r.out;
+  expect_same_dataset(ref, svc);
+  EXPECT_FALSE(fs::exists(svc + "/.flow-parts"));
+  // Finished files are not touched again: a rerun has no tasks.
+  const std::string job2 = c.submit("fish16-flow.textproto", {"dataset_dir=" + svc});
+  const JobStatusMsg st2 = c.wait_done(job2, 30s);
+  EXPECT_EQ(st2.state, "done") << st2.message;
+  EXPECT_EQ(st2.total, 0);
+}
+
+TEST(ClusterTasks, FlowJobSurvivesWorkerAndCoordinatorKills) {
+  Cluster c;
+  const std::string svc = c.dir() + "/svc", ref = c.dir() + "/ref";
+  generate_locally(load("fish16-dataset.textproto", {}), ref);
+  copy_dir(ref, svc);
+  const std::vector<std::string> ov = {"chunk=1", "estimator=tvl1"};  // slower: room to kill
+  std::vector<std::string> ref_ov = ov;
+  ref_ov.push_back("dataset_dir=" + ref);
+  extract_locally(ref, load("fish16-flow.textproto", ref_ov));
+  c.start_coordinator();
+  c.start_worker("w1", 1);
+  c.start_worker("w2", 1);
+  c.wait_workers(2);
+  std::vector<std::string> svc_ov = ov;
+  svc_ov.push_back("dataset_dir=" + svc);
+  const std::string job = c.submit("fish16-flow.textproto", svc_ov);
+  auto at_least = [](int64_t n) {
+    return [n](const JobStatusMsg& s) {
+      return (s.state == "running" && s.step >= n) || s.state == "done" || s.state == "failed";
+    };
+  };
+  c.wait_job(job, at_least(1), 60s);
+  c.worker("w2").signal(SIGKILL);
+  const JobStatusMsg before = c.wait_job(job, at_least(3), 60s);
+  c.coordinator().signal(SIGKILL);
+  ASSERT_GE(c.coordinator().wait(5s), 0);
+  c.start_coordinator();
+  const JobStatusMsg st = c.wait_done(job, 120s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  expect_same_dataset(ref, svc);
+  std::printf("coordinator killed at %s %lld/%lld\n", before.state.c_str(),
+              static_cast<long long>(before.step), static_cast<long long>(before.total));
+  if (before.state == "running") {
+    const CliResult r = c.cli({"results", job, "--json"});
+    const std::string skipped = json_field(r.out, "skipped");
+    ASSERT_FALSE(skipped.empty()) << r.out;
+    EXPECT_GE(std::stoll(skipped), before.step) << r.out;  // done before the kill: not redone
+  }
+}
+
+// dataset -> flow -> training submitted at once: each waits for the one writing its directory;
+// the trained parameters equal one in-process TrainingRun, with 2 workers and with 1.
+TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
+  Cluster c;
+  const std::string data = c.dir() + "/fish16";
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  const std::string gen = c.submit("fish16-dataset.textproto", {"out_dir=" + data});
+  const std::string flow = c.submit("fish16-flow.textproto", {"dataset_dir=" + data});
+  const std::vector<std::string> tov = {"data.dataset_dir=" + data};
+  const std::string train = c.submit("fish16-train.textproto", tov);
+  const JobStatusMsg st = c.wait_done(train, 120s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(c.wait_done(gen, 5s).state, "done");
+  EXPECT_EQ(c.wait_done(flow, 5s).state, "done");
+  const std::string expect = reference_sha("fish16-train.textproto", tov);
+  EXPECT_EQ(c.result_sha(train), expect);
+  // The order held: flow started after the dataset was done, training after the flow.
+  const std::string log = c.log("coordinator");
+  const auto pos = [&](const std::string& job, const std::string& what) {
+    return log.find("job " + job + ": " + what);
+  };
+  EXPECT_LT(pos(gen, "done"), pos(flow, "running")) << log;
+  EXPECT_LT(pos(flow, "done"), pos(train, "running")) << log;
+  // One worker: the same parameters.
+  c.worker("w2").signal(SIGTERM);
+  EXPECT_EQ(c.worker("w2").wait(5s), 0);
+  std::this_thread::sleep_for(300ms);
+  const std::string one = c.submit("fish16-train.textproto", tov);
+  ASSERT_EQ(c.wait_done(one, 60s).state, "done");
+  EXPECT_EQ(c.result_sha(one), expect);
+  const CliResult r = c.cli({"results", one, "--json"});
+  EXPECT_NE(r.out.find("\"workers\":[\"w1\"]"), std::string::npos) << r.out;
+}
+
+// Independent jobs run interleaved on the same pool, each with the result it has alone.
+TEST(ClusterTasks, SeveralJobsAtOnce) {
+  const std::vector<std::string> a = {"steps=30", "seed=1"}, b = {"steps=30", "seed=2"};
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  const std::string ja = c.submit("tiny.textproto", a);
+  const std::string jb = c.submit("tiny.textproto", b);
+  const JobStatusMsg sb = c.wait_job(
+      jb, [](const JobStatusMsg& s) { return s.state != "queued"; }, 30s);
+  const JobStatusMsg sa = c.wait_done(ja);
+  ASSERT_EQ(sa.state, "done") << sa.message;
+  ASSERT_EQ(c.wait_done(jb).state, "done");
+  EXPECT_EQ(c.result_sha(ja), reference_sha("tiny.textproto", a));
+  EXPECT_EQ(c.result_sha(jb), reference_sha("tiny.textproto", b));
+  const std::string log = c.log("coordinator");
+  EXPECT_LT(log.find("job " + jb + ": running"), log.find("job " + ja + ": done")) << log;
+  (void)sb;
+}
+
+}  // namespace
+}  // namespace laof::service::testing

@@ -1,0 +1,95 @@
+// Flow and dataset job specs as tasks (service/task_specs.h), without DDS or files.
+#include "service/task_specs.h"
+
+#include <gtest/gtest.h>
+
+#include "jobs/job_spec.h"
+#include "service/journal.h"
+
+namespace laof::service {
+namespace {
+
+proto::JobSpec spec(const std::string& text) {
+  return jobs::parse_spec(text);
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(TaskSpecs, DatasetJobTranslatesToTheGeneratorsOptions) {
+  const proto::JobSpec s = spec(
+      "dataset { env: \"fish\" episodes: 10 seed: 4 out_dir: \"/d\" knobs { key: \"obs_size\" "
+      "value: \"16\" } test_fraction: 0.2 levels: 0 chunk: 4 }");
+  const envs::GenerateOptions o = generate_options(s.dataset());
+  EXPECT_EQ(o.env, "fish");
+  EXPECT_EQ(o.episodes, 10);
+  EXPECT_EQ(o.seed, 4u);
+  EXPECT_EQ(o.knobs.obs_size, 16);
+  EXPECT_EQ(o.test_fraction, 0.2);  // a double: the same value as --test-fraction 0.2
+  EXPECT_EQ(o.epsilon, 0.1);        // unset: the command's default
+  EXPECT_EQ(o.level_episodes, 0);
+  EXPECT_EQ(o.episodes_per_file, 32);
+  EXPECT_EQ(dataset_tasks(s.dataset()), 3);
+  EXPECT_EQ(dataset_task_episodes(s.dataset(), 0), std::make_pair(0, 4));
+  EXPECT_EQ(dataset_task_episodes(s.dataset(), 2), std::make_pair(8, 10));
+  EXPECT_THROW(dataset_task_episodes(s.dataset(), 3), std::invalid_argument);
+}
+
+TEST(TaskSpecs, InvalidDatasetAndFlowJobsNameTheField) {
+  EXPECT_NE(
+      error_of([] {
+        generate_options(spec("dataset { env: \"nosuch\" episodes: 1 out_dir: \"d\" }").dataset());
+      }).find("dataset.env"),
+      std::string::npos);
+  EXPECT_NE(error_of([] {
+              generate_options(spec("dataset { env: \"fish\" episodes: 1 out_dir: \"d\" knobs { "
+                                    "key: \"nosuch\" value: \"1\" } }")
+                                   .dataset());
+            }).find("dataset.knobs"),
+            std::string::npos);
+  EXPECT_NE(
+      error_of([] {
+        generate_options(spec("dataset { env: \"fish\" episodes: 0 out_dir: \"d\" }").dataset());
+      }).find("dataset.episodes"),
+      std::string::npos);
+  EXPECT_NE(
+      error_of([] { check_flow_job(spec("flow { sigma: 0.1 }").flow()); }).find("flow.dataset_dir"),
+      std::string::npos);
+  EXPECT_NE(error_of([] {
+              check_flow_job(spec("flow { dataset_dir: \"d\" estimator: \"nosuch\" }").flow());
+            }).find("flow:"),
+            std::string::npos);
+  // No manifest to take the task's sigma from: it is required.
+  EXPECT_NE(error_of([] {
+              flow_settings(spec("flow { dataset_dir: \"/nonexistent\" }").flow());
+            }).find("flow.sigma is required"),
+            std::string::npos);
+}
+
+TEST(TaskSpecs, FlowSigmaIsTheDecimalWritten) {
+  const flow::FlowSettings s = flow_settings(
+      spec("flow { dataset_dir: \"/nonexistent\" sigma: 0.05 mask: \"none\" }").flow());
+  EXPECT_EQ(s.sigma, 0.05);  // as `laof flow extract --sigma 0.05`, not float(0.05)
+  EXPECT_EQ(s.mask, "none");
+  EXPECT_EQ(s.estimator, "dis-medium");
+}
+
+TEST(TaskSpecs, JournalKeepsResultsOfJobsWithoutParameters) {
+  const JournalState st = replay_journal(
+      "submitted 1 1700000000000 r\nstate running\ntask flow_part 1000001 w1\n"
+      "result 5 0 - -\nstate done\n");
+  EXPECT_TRUE(st.skipped.empty());
+  EXPECT_TRUE(st.has_result);
+  EXPECT_EQ(st.result_steps, 5);
+  EXPECT_EQ(st.result_sha, "");
+  EXPECT_TRUE(st.tasks_done.count({"flow_part", 1000001}));
+}
+
+}  // namespace
+}  // namespace laof::service
