@@ -23,9 +23,13 @@ ServiceArgs take_service_args(std::vector<std::string>& args) {
   ServiceArgs s;
   s.dds = take_domain_args(args);
   if (const char* env = std::getenv("LAOF_PARTITION"); env != nullptr && *env != 0) s.ns = env;
+  if (const char* env = std::getenv("LAOF_PUBLIC_STATUS"); env != nullptr)
+    s.public_status = std::string(env) == "1";
   std::vector<std::string> rest;
   for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--partition") {
+    if (args[i] == "--public-status") {
+      s.public_status = true;
+    } else if (args[i] == "--partition") {
       if (i + 1 >= args.size()) throw std::invalid_argument("--partition needs a value");
       s.ns = args[++i];
     } else {
@@ -35,6 +39,15 @@ ServiceArgs take_service_args(std::vector<std::string>& args) {
   if (auto e = check_id(s.ns, "partition"); !e.empty()) throw std::invalid_argument(e);
   args = rest;
   return s;
+}
+
+Entity make_status_publisher(const Participant& p, const ServiceArgs& a) {
+  if (!a.public_status) return make_publisher(p, a.ns);
+  Qos q;
+  const char* names[2] = {a.ns.c_str(), ""};
+  dds_qset_partition(q.get(), 2, names);
+  return Entity(dds_create_publisher(p.get(), q.get(), nullptr),
+                "dds_create_publisher(" + a.ns + " + default partition)");
 }
 
 }  // namespace laof::service

@@ -24,12 +24,21 @@ inline std::string worker_partition(const std::string& ns, const std::string& wo
   return ns + ".w." + worker;
 }
 
-// Options every program takes: --dds-config FILE, --domain N, --partition NS.
+// Options every program takes: --dds-config FILE, --domain N, --partition NS, and
+// --public-status: the coordinator and workers also publish their status, results and log
+// lines in DDS's default partition, where a tool that sets no partition (Cyclone's dynsub
+// example) reads them. Commands and payloads stay in the pool's own partitions.
 struct ServiceArgs {
   DomainConfig dds;
   std::string ns = "laof";
+  bool public_status = false;
 };
-// Removes the options above from args. --partition defaults to $LAOF_PARTITION or "laof".
+// Removes the options above from args. --partition defaults to $LAOF_PARTITION or "laof";
+// --public-status is also set by LAOF_PUBLIC_STATUS=1.
 ServiceArgs take_service_args(std::vector<std::string>& args);
+
+// The publisher of status topics and logs: partition <ns>, plus the default partition with
+// --public-status.
+Entity make_status_publisher(const Participant& p, const ServiceArgs& a);
 
 }  // namespace laof::service
