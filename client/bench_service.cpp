@@ -3,8 +3,9 @@
 //   - the share of step time the coordinator spends aggregating (shard-ordered reduction +
 //     optimizer step; target <= 10 %);
 //   - parameter-sync MB/s (coordinator starts sending params | buffers -> a worker holds all of
-//     them; both on this host, same steady clock) next to ddsperf pub/sub of the same sample
-//     size on the same configuration.
+//     them; both on this host, same steady clock; the median over the steps, and the mean)
+//     next to ddsperf pub/sub on the same configuration, with samples of the whole tensor's
+//     size and of the chunk size the service sends (1 MiB).
 // One JSON line per figure. Options: --quick, --steps N, --dds-config FILE, --domain N.
 #include <signal.h>
 #include <unistd.h>
@@ -22,6 +23,7 @@
 #include "service/client_session.h"
 #include "service/journal.h"
 #include "service/process.h"
+#include "service/wire.h"
 
 namespace laof::cli {
 namespace {
@@ -174,14 +176,18 @@ int bench_service(const Args& args) {
   for (auto& w : workers) w.wait(5s);
   coord.wait(5s);
   const double ddsperf = ddsperf_mb_s(config, domain, bytes, quick ? 3 : 5, dir);
-  const double sync1 = field(details[0], "param_sync_mb_s"),
-               sync2 = field(details[1], "param_sync_mb_s");
+  const uint64_t chunk_bytes = service::kChunkFloats * 4;
+  const double ddsperf_chunk = ddsperf_mb_s(config, domain, chunk_bytes, quick ? 3 : 5, dir);
+  const double sync1 = field(details[0], "param_sync_median_mb_s"),
+               sync2 = field(details[1], "param_sync_median_mb_s");
   std::printf(
-      "{\"figure\":\"param_sync\",\"sample_bytes\":%llu,\"sync_mb_s_1_worker\":%.1f,\"sync_mb_s_2_"
-      "workers\":%.1f,"
-      "\"ddsperf_mb_s\":%.1f,\"ratio_1_worker\":%.3f,\"target_ratio\":0.70}\n",
-      static_cast<unsigned long long>(bytes), sync1, sync2, ddsperf,
-      ddsperf > 0 ? sync1 / ddsperf : 0.0);
+      "{\"figure\":\"param_sync\",\"sample_bytes\":%llu,\"sync_mb_s_1_worker\":%.1f,"
+      "\"sync_mb_s_2_workers\":%.1f,\"sync_mean_mb_s_1_worker\":%.1f,\"ddsperf_mb_s\":%.1f,"
+      "\"ratio_1_worker\":%.3f,\"chunk_bytes\":%llu,\"ddsperf_chunk_mb_s\":%.1f,"
+      "\"ratio_1_worker_vs_chunk\":%.3f,\"target_ratio\":0.70}\n",
+      static_cast<unsigned long long>(bytes), sync1, sync2, field(details[0], "param_sync_mb_s"),
+      ddsperf, ddsperf > 0 ? sync1 / ddsperf : 0.0, static_cast<unsigned long long>(chunk_bytes),
+      ddsperf_chunk, ddsperf_chunk > 0 ? sync1 / ddsperf_chunk : 0.0);
   fs::remove_all(dir);
   return 0;
 }

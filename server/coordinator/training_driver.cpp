@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cstdio>
 
 #include "io/sha256.h"
@@ -115,6 +116,9 @@ int64_t TrainingDriver::on_chunk(const ChunkView& c) {
     sync_s_ += (recv_ns - sent_ns) * 1e-9;
     sync_bytes_ += static_cast<double>((n_params_ + n_buffers_) * 4);
     ++sync_samples_;
+    if (sync_rates_.size() < 100000)
+      sync_rates_.push_back(static_cast<double>((n_params_ + n_buffers_) * 4) /
+                            ((recv_ns - sent_ns) * 1e-9) / 1e6);
   }
   return c.task;
 }
@@ -156,21 +160,26 @@ std::string TrainingDriver::batch_record() const {
 
 std::string TrainingDriver::details_json() const {
   const double n = timed_steps_ > 0 ? static_cast<double>(timed_steps_) : 1.0;
+  // The median transfer: one descheduled worker (a busy host) does not set the figure.
+  std::vector<double> rates = sync_rates_;
+  std::sort(rates.begin(), rates.end());
+  const double median = rates.empty() ? 0.0 : rates[rates.size() / 2];
   std::string workers;
   for (const auto& w : workers_used_) workers += (workers.empty() ? "\"" : ",\"") + w + "\"";
   char buf[1024];
-  std::snprintf(
-      buf, sizeof buf,
-      "{\"steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,\"batch_size\":%d,"
-      "\"param_floats\":%lld,\"buffer_floats\":%lld,\"timed_steps\":%lld,"
-      "\"step_ms\":%.3f,\"aggregate_ms\":%.3f,\"aggregate_share\":%.4f,"
-      "\"param_send_ms\":%.3f,\"checkpoint_ms\":%.3f,\"param_sync_mb_s\":%.1f,"
-      "\"workers\":[%s]}",
-      static_cast<long long>(total()), static_cast<long long>(resumed_from_), n_shards_,
-      run_->setup.train.batch_size, static_cast<long long>(n_params_),
-      static_cast<long long>(n_buffers_), static_cast<long long>(timed_steps_), 1e3 * step_s_ / n,
-      1e3 * aggregate_s_ / n, step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, 1e3 * send_s_ / n,
-      1e3 * checkpoint_s_ / n, sync_s_ > 0 ? sync_bytes_ / sync_s_ / 1e6 : 0.0, workers.c_str());
+  std::snprintf(buf, sizeof buf,
+                "{\"steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,\"batch_size\":%d,"
+                "\"param_floats\":%lld,\"buffer_floats\":%lld,\"timed_steps\":%lld,"
+                "\"step_ms\":%.3f,\"aggregate_ms\":%.3f,\"aggregate_share\":%.4f,"
+                "\"param_send_ms\":%.3f,\"checkpoint_ms\":%.3f,\"param_sync_mb_s\":%.1f,"
+                "\"param_sync_median_mb_s\":%.1f,\"param_syncs\":%lld,\"workers\":[%s]}",
+                static_cast<long long>(total()), static_cast<long long>(resumed_from_), n_shards_,
+                run_->setup.train.batch_size, static_cast<long long>(n_params_),
+                static_cast<long long>(n_buffers_), static_cast<long long>(timed_steps_),
+                1e3 * step_s_ / n, 1e3 * aggregate_s_ / n,
+                step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, 1e3 * send_s_ / n,
+                1e3 * checkpoint_s_ / n, sync_s_ > 0 ? sync_bytes_ / sync_s_ / 1e6 : 0.0, median,
+                static_cast<long long>(sync_samples_), workers.c_str());
   return buf;
 }
 

@@ -60,6 +60,7 @@ class TrainingDriver : public JobDriver {
   double step_s_ = 0, aggregate_s_ = 0, send_s_ = 0, sync_s_ = 0, sync_bytes_ = 0,
          checkpoint_s_ = 0;
   int64_t timed_steps_ = 0, sync_samples_ = 0;
+  std::vector<double> sync_rates_;  // MB/s of each parameter transfer (timed steps)
 };
 
 }  // namespace laof::service
