@@ -25,6 +25,9 @@
 # Usage: make-pki.sh [--out DIR] [--base FILE] [--domain N] [--days N] [--sign-only]
 #                    [--extra-ca NAME]     also make a second, unrelated CA with a "rogue"
 #                                          identity and OUT/NAME.xml trusting only itself
+#                    [--bench]             also an identity "bench" allowed every topic, for
+#                                          `laof bench service`, which runs every role with one
+#                                          configuration (deploy/security/bench.sh); not for pools
 # Idempotent only in the sense that it overwrites OUT. Keys are unencrypted (mode 0600): keep
 # OUT on the host that runs the role, and give each host only its own key.
 set -euo pipefail
@@ -36,6 +39,7 @@ domain="*"
 days=365
 protection=ENCRYPT
 extra_ca=""
+bench=0
 while (($#)); do
   case "$1" in
     --out) out="$2"; shift 2 ;;
@@ -44,6 +48,7 @@ while (($#)); do
     --days) days="$2"; shift 2 ;;
     --sign-only) protection=SIGN; shift ;;
     --extra-ca) extra_ca="$2"; shift 2 ;;
+    --bench) bench=1; shift ;;
     -h | --help) sed -n '2,31p' "${BASH_SOURCE[0]}"; exit 0 ;;
     *) echo "make-pki.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
@@ -88,7 +93,9 @@ subject() { echo "/C=NL/O=laof/CN=laof-$1"; }
 subject_dn() { echo "CN=laof-$1,O=laof,C=NL"; }
 
 make_ca "$out" "/C=NL/O=laof/CN=laof pool CA"
-for role in coordinator worker client; do
+roles=(coordinator worker client)
+((bench)) && roles+=(bench)
+for role in "${roles[@]}"; do
   make_identity "$out" "$out/$role" "$(subject "$role")"
 done
 
@@ -173,6 +180,7 @@ cat >"$out/permissions.xml" <<EOF
 $(grant coordinator "job_status job_result assign params log" "submit cancel worker_status shard_result")
 $(grant worker "worker_status shard_result log" "assign params")
 $(grant client "submit cancel" "job_status job_result worker_status log")
+$( ((bench)) && grant bench "$all_topics" "$all_topics")
   </permissions>
 </dds>
 EOF
@@ -209,7 +217,7 @@ role_config() {  # name identity-dir ca.pem governance.p7s permissions.p7s
     { print }' "$base" >"$out/$1.xml"
   chmod 0644 "$out/$1.xml"
 }
-for role in coordinator worker client; do
+for role in "${roles[@]}"; do
   role_config "$role" "$out/$role" "$out/ca.pem" "$out/governance.p7s" "$out/permissions.p7s"
 done
 

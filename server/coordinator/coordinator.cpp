@@ -346,6 +346,12 @@ Coordinator::Job* Coordinator::active_job(const std::string& id) {
 }
 
 void Coordinator::on_chunk(const ChunkView& c) {
+  // Results (and task failures) count only from workers of the pool (issue 8: anyone on an
+  // unsecured domain can write this topic; a forged failure would count against the job).
+  if (workers_.find(c.worker_id) == workers_.end()) {
+    spdlog::debug("result chunk from unknown worker '{}': dropped", c.worker_id.substr(0, 64));
+    return;
+  }
   Job* running = active_job(c.job_id);
   if (!running) {
     spdlog::debug("result chunk for job '{}' that is not running: dropped", c.job_id);

@@ -239,6 +239,12 @@ int flood(Rogue& r, double seconds, const std::string& job) {
           s.metrics._length = s.metrics._maximum =
               static_cast<uint32_t>(i % 2 ? many_metrics.size() : 3);
           if (i % 9 == 0) err = huge.substr(0, 1 << 20);
+          if (i % 12 == 11) {  // a plausible task failure from a worker nobody assigned it to
+            s.step = static_cast<int64_t>((i / 12) % 30);
+            s.attempt = static_cast<int64_t>(1 + (i / 12) % 60);
+            s.task = s.step * 4 + static_cast<int64_t>((i / 12) % 4);
+            err = "forged failure";
+          }
           s.error = err.data();
           write(shard, &s, "flood chunk");
           ++n["laof_shard_result"];
