@@ -143,8 +143,9 @@ namespace {
 // 6e-5 + 2 ulp(180) < 1e-4 sectors. The level 255 * m / full (m = sqrt(u^2 + v^2)) has a
 // relative error below 1e-6, i.e. < 3e-4 levels at 255. A pixel is flagged when xs or the level
 // lies within 2e-3 of an integer (where floor could differ from the reference's), when u^2 +
-// v^2 is outside [1e-30, 1e30] (float under- / overflow) or not finite, or for (0, 0) handled
-// below; not when the level is below 1 - 2e-3 (then it is 0 and the pixel black for any hue).
+// v^2 is outside [1e-30, 1e30] (float under- / overflow) or not finite, but not for (0, 0)
+// (its level is exactly 0), nor when the level is below 1 - 2e-3 (then it is 0 and the pixel
+// black for any hue).
 // Outside the flags both floors equal the exact value's floor, and so the reference's.
 void colour_row(const cv::Vec2f* f, uint8_t* o, int W, double full,
                 const std::vector<uint32_t>& lut, std::vector<int>& index,
@@ -160,6 +161,7 @@ void colour_row(const cv::Vec2f* f, uint8_t* o, int W, double full,
     const float mx = std::max(ax, ay), mn = std::min(ax, ay);
     const float m2 = u * u + v * v;
     const bool odd = !(m2 >= 1e-30f && m2 <= 1e30f);  // also NaN, infinities and (0, 0)
+    const bool zero = (u == 0.0f) & (v == 0.0f);      // exactly: level 0, black
     const float t0 = mn / (odd ? 1.0f : mx);
     const bool big = t0 > kTanPi8;
     const float tb = (t0 - 1.0f) / (t0 + 1.0f);  // unconditional: keeps the loop branch-free
@@ -188,20 +190,21 @@ void colour_row(const cv::Vec2f* f, uint8_t* o, int W, double full,
                            ? 1.0f
                            : std::min(std::min(frac, 1 - frac),
                                       level < 255.0f + kMargin ? std::min(lfrac, 1 - lfrac) : 1.0f);
-    // the table index h8 * 256 + v8 (clamped to the table for the flagged pixels)
-    ip[x] = 256 * static_cast<int>(std::clamp(fl, 0.0f, 179.0f)) +
-            static_cast<int>(std::clamp(lfl, 0.0f, 255.0f));
-    up[x] = (odd ? 0.0f : dist) < kMargin ? 1 : 0;
+    // the table index h8 * 256 + v8, kept inside the table for every input (NaN: 0)
+    ip[x] = 256 * static_cast<int>(fl >= 0.0f ? std::min(fl, 179.0f) : 0.0f) +
+            static_cast<int>(lfl >= 0.0f ? std::min(lfl, 255.0f) : 0.0f);
+    // odd vectors go to the reference, except (0, 0): its level is exactly 0 (black)
+    up[x] = (std::max(odd ? 0.0f : 1.0f, zero ? 1.0f : 0.0f) > 0.5f ? dist : 0.0f) < kMargin;
   }
   // The RGB of each pixel as 4 bytes (R, G, B, 0) stored at o + 3x: the next pixel overwrites
   // the fourth byte; the row's last pixel is stored with 3 bytes.
   for (int x = 0; x < W; ++x) {
-    uint32_t rgb0 = lut[static_cast<size_t>(ip[x])];  // V8 = 0 entries are black
+    uint32_t rgb0;
     if (up[x]) {
-      const double u = f[x][0], v = f[x][1];
-      const Hsv8 c =
-          (u == 0.0 && v == 0.0) ? Hsv8{} : hsv8_full(u, v, full, true);  // (0, 0): black
+      const Hsv8 c = hsv8_full(f[x][0], f[x][1], full, true);
       rgb0 = lut[static_cast<size_t>(c.h >= 180 ? 0 : c.h) * 256 + c.v];
+    } else {
+      rgb0 = lut[static_cast<size_t>(ip[x])];  // V8 = 0 entries are black
     }
     std::memcpy(o + 3 * static_cast<size_t>(x), &rgb0, x + 1 < W ? 4 : 3);
   }

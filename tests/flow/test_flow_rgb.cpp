@@ -86,7 +86,7 @@ TEST(FlowRgb, FloatPathEqualsTheReferenceAtLevelBoundaries) {
         vs.emplace_back(w, z);
         vs.emplace_back(z, w);
       }
-    for (double w : {inf, -inf, nan, 1e20, -1e20, 1e-20, 1e-40, 3e38, 0.0})
+    for (double w : {inf, -inf, nan, 1e20, -1e20, 1e-20, 1e-40, 3e38, 0.0, -0.0})
       for (double z : {0.0, 1.0, -0.5}) {
         vs.emplace_back(w, z);
         vs.emplace_back(z, w);
