@@ -8,3 +8,5 @@ foreach(lib laof_envs laof_data laof_flow laof_jobs laof_service)
     target_link_libraries(laof PRIVATE ${lib})
   endif()
 endforeach()
+# The demo finds deploy/ (DDS configuration, job specs) in the source tree.
+target_compile_definitions(laof PRIVATE LAOF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

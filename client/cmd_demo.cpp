@@ -1,56 +1,337 @@
-// `laof demo`: the README's main job. Until the environment, flow and service issues land it
-// runs what exists: a short LAPO-vs-LAOF stage-1 comparison on a synthetic task with a known
-// answer (see README "Status").
+// `laof demo`: the README's main job (issue 7). On loopback it starts a coordinator and two
+// workers, generates a small fish dataset with moving distractors, extracts flow (DIS, colour
+// mask), trains LAPO, LAOF, LAOF with the pooled flow target, LAOM-Action and LAOF-Action (1 %
+// labels) as distributed jobs, then evaluates each (held-out probe over the checkpoints, latent
+// policy, action decoder, rollouts) and writes a report folder. Dataset and flow jobs run on
+// the service when the coordinator accepts them and locally otherwise (the output says which).
+//   laof demo [--out DIR] [--local] [--workers N] [--steps N] [--methods a,b,...]
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
 #include <stdexcept>
 
 #include "commands.h"
-#include "methods/synthetic.h"
-#include "methods/trainer.h"
-#include "nn/rng.h"
+#include "demo_cluster.h"
+#include "envs/generate.h"
+#include "flow/job.h"
+#include "jobs/dataset_batches.h"
+#include "jobs/job_spec.h"
+#include "jobs/run.h"
+#include "nn/checkpoint.h"
+#include "report_plot.h"
 
 namespace laof::cli {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw std::runtime_error(path + ": cannot read");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+void say(const std::string& s) {
+  std::printf("%s\n", s.c_str());
+  std::fflush(stdout);
+}
+
+struct MethodRun {
+  std::string key;  // spec file suffix
+  std::string label;
+  proto::JobSpec spec;
+  proto::RunSummary summary;
+  std::vector<double> probe_steps, probe_acc;
+  std::string where = "local";
+};
+
+const std::map<std::string, std::string> kLabels = {
+    {"lapo", "LAPO"},
+    {"laof", "LAOF (paper's flow decoder)"},
+    {"laof-pool", "LAOF, pooled flow target"},
+    {"laom_action", "LAOM-Action (1 %)"},
+    {"laof_action", "LAOF-Action (1 %)"},
+    {"laof_action-pool", "LAOF-Action, pooled (1 %)"},
+};
+
+}  // namespace
 
 int cmd_demo(const Args& args) {
-  int steps = 200;
+  std::string out = "runs/demo";
+  bool local = false;
+  int workers = 2;
+  int64_t steps = 0;
+  std::vector<std::string> methods = {"lapo", "laof", "laof-pool", "laom_action",
+                                      "laof_action-pool"};
   for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--steps" && i + 1 < args.size()) {
-      steps = std::stoi(args[++i]);
+    auto value = [&]() -> const std::string& {
+      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
+      return args[++i];
+    };
+    if (args[i] == "--out") {
+      out = value();
+    } else if (args[i] == "--local") {
+      local = true;
+    } else if (args[i] == "--workers") {
+      workers = std::stoi(value());
+      if (workers < 1 || workers > 16) throw std::invalid_argument("--workers must be in [1, 16]");
+    } else if (args[i] == "--steps") {
+      steps = std::stoll(value());
       if (steps <= 0) throw std::invalid_argument("--steps must be positive");
+    } else if (args[i] == "--methods") {
+      methods.clear();
+      std::stringstream ss(value());
+      for (std::string m; std::getline(ss, m, ',');)
+        if (!m.empty()) methods.push_back(m);
     } else {
       throw std::invalid_argument("laof demo: unknown option '" + args[i] + "'");
     }
   }
-  std::printf(
-      "laof demo (foundation stage): stage-1 training of LAPO and LAOF on a synthetic\n"
-      "task whose frames are noise rolled one pixel by a hidden action. The environments,\n"
-      "flow estimators, DDS service and the full demo of issue 7 are not built yet.\n\n");
-  for (methods::Method m : {methods::Method::kLapo, methods::Method::kLaof}) {
-    methods::ModelConfig mc;
-    mc.method = m;
-    mc.image_size = 16;
-    mc.impala_channels = {8, 16, 16};
-    mc.impala_features = 64;
-    mc.unet_base = 8;
-    methods::LatentActionModel model(mc);
-    methods::TrainConfig tc;
-    tc.batch_size = 32;
-    tc.micro_shards = 2;
-    tc.schedule = nn::LrSchedule{2e-3f, 10, steps, 0.1f, 0.1f};
-    methods::Trainer tr(model, tc, methods::rolling_noise(16, 42));
-    methods::StepMetrics last;
-    for (int s = 0; s < steps; ++s) {
-      last = tr.step();
-      if (s % 50 == 0 || s + 1 == steps)
-        std::printf(
-            "  %-4s step %4d/%d  loss %.4f  fdm %.4f  vq %.5f  flow %.4f  perplexity %.2f\n",
-            methods::method_name(m), s + 1, steps, last.loss, last.fdm, last.vq, last.flow,
-            last.perplexity);
+  install_interrupt_handler();
+  const auto t_start = Clock::now();
+  const std::string src = LAOF_SOURCE_DIR;
+  const std::string data_dir = out + "/data/fish16", report = out + "/report";
+  fs::create_directories(report + "/specs");
+  say("laof demo: latent actions with and without the optical-flow constraint on fish (16 px, 8\n"
+      "moving distractor fish), " +
+      std::string(local ? "in this process"
+                        : "on a local service: a coordinator and " + std::to_string(workers) +
+                              " workers over DDS on loopback") +
+      ". Output: " + out + "\n");
+  std::unique_ptr<LocalCluster> cluster;
+  if (!local) {
+    say("[1/5] starting the coordinator and " + std::to_string(workers) + " workers (logs in " +
+        out + "/cluster)");
+    cluster = std::make_unique<LocalCluster>(out + "/cluster", workers, 1,
+                                             src + "/deploy/dds/loopback.xml");
+  }
+  auto on_service = [&](const proto::JobSpec& spec, const std::string& what) -> bool {
+    if (!cluster) return false;
+    const std::vector<JobOutcome> r =
+        run_jobs(*cluster, {spec}, std::chrono::seconds(300), [](const std::string& l) { say(l); });
+    if (r[0].state == "done") return true;
+    if (r[0].state == "rejected" && r[0].message.find("not supported") != std::string::npos) {
+      say("  the coordinator does not run " + what + " jobs yet (" + r[0].message +
+          "); running it in this process");
+      return false;
+    }
+    throw std::runtime_error(what + " job " + r[0].state + ": " + r[0].message);
+  };
+
+  // 2. Dataset.
+  const auto t_data = Clock::now();
+  if (!fs::exists(data_dir + "/dataset.json")) {
+    say("[2/5] dataset: fish, 120 episodes, 16 px, 8 moving distractors");
+    proto::JobSpec ds;
+    ds.set_name("demo-dataset");
+    ds.mutable_dataset()->set_env("fish");
+    ds.mutable_dataset()->set_episodes(120);
+    ds.mutable_dataset()->set_seed(1);
+    ds.mutable_dataset()->set_out_dir(data_dir);
+    (*ds.mutable_dataset()->mutable_knobs())["obs_size"] = "16";
+    if (!on_service(ds, "dataset")) {
+      envs::GenerateOptions g;
+      g.env = "fish";
+      g.knobs.obs_size = 16;
+      g.episodes = 120;
+      g.seed = 1;
+      g.out_dir = data_dir;
+      g.threads = 2;
+      const envs::GenerateSummary s = envs::generate_dataset(g);
+      (void)s;
+    }
+  } else {
+    say("[2/5] dataset: reusing " + data_dir);
+  }
+  // 3. Flow.
+  say("[3/5] flow: DIS (medium preset) at the stored size, colour mask \"green\", sigma 0.01");
+  proto::JobSpec fl;
+  fl.set_name("demo-flow");
+  fl.mutable_flow()->set_dataset_dir(data_dir);
+  fl.mutable_flow()->set_estimator("dis-medium");
+  fl.mutable_flow()->set_mask("green");
+  fl.mutable_flow()->set_sigma(0.01f);
+  if (!on_service(fl, "flow")) {
+    flow::JobOptions f;
+    f.settings.estimator = "dis-medium";
+    f.settings.mask = "green";
+    f.settings.sigma = 0.01;
+    f.threads = 2;
+    const flow::JobReport r = flow::run_flow_job(data_dir, f);
+    if (!r.failed.empty()) throw std::runtime_error(r.failed[0].first + ": " + r.failed[0].second);
+  }
+  const double data_seconds = since(t_data);
+  cmd_flow({"show", data_dir, "--out", report + "/flow-strip.png"});
+
+  // 4. Stage 1.
+  std::vector<MethodRun> runs;
+  for (const std::string& m : methods) {
+    MethodRun r;
+    r.key = m;
+    r.label = kLabels.count(m) ? kLabels.at(m) : m;
+    const std::string file = src + "/deploy/jobs/fish16-" + m + ".textproto";
+    r.spec = jobs::parse_spec(read_text(file), file);
+    std::vector<std::string> ov = {"data.dataset_dir=" + fs::absolute(data_dir).string(),
+                                   "name=demo-" + m};
+    if (steps > 0) ov.push_back("steps=" + std::to_string(steps));
+    jobs::apply_overrides(r.spec, ov);
+    std::ofstream(report + "/specs/fish16-" + m + ".textproto") << jobs::spec_text(r.spec);
+    runs.push_back(r);
+  }
+  say("[4/5] stage 1 of " + std::to_string(runs.size()) + " methods" +
+      (cluster ? " as distributed jobs" : " in this process"));
+  const auto t1 = Clock::now();
+  std::vector<std::string> ckpt_dirs(runs.size());
+  std::vector<std::string> finals(runs.size());
+  if (cluster) {
+    std::vector<proto::JobSpec> specs;
+    for (const MethodRun& r : runs) {
+      proto::JobSpec s = r.spec;
+      jobs::apply_overrides(s, {"distill.steps=0", "checkpoint_every=250"});
+      specs.push_back(s);
+    }
+    const std::vector<JobOutcome> res =
+        run_jobs(*cluster, specs, std::chrono::seconds(900), [](const std::string& l) { say(l); });
+    for (size_t i = 0; i < res.size(); ++i) {
+      if (res[i].state != "done")
+        throw std::runtime_error(runs[i].key + ": job " + res[i].state + ": " + res[i].message);
+      finals[i] = res[i].result.checkpoint;
+      ckpt_dirs[i] = fs::path(finals[i]).parent_path().string();
+      runs[i].where = "service (" + std::to_string(workers) + " workers)";
     }
   }
-  std::printf(
-      "\nThe flow loss of LAOF falls below 0.1 (the best a decoder that ignores the latent\n"
-      "can do) only if the latent action carries the hidden action.\n");
+  const double stage1_seconds = since(t1);
+
+  // 5. Evaluation: probes over the checkpoints, stages 2 and 3.
+  say("[5/5] evaluation: held-out probe, latent policy, action decoder, rollouts");
+  for (size_t i = 0; i < runs.size(); ++i) {
+    MethodRun& r = runs[i];
+    jobs::RunOptions o;
+    o.out_dir = out + "/runs/" + r.key;
+    o.threads = 2;
+    o.progress_every = 0;
+    o.progress = [&](const std::string& l) {
+      if (l.rfind("  probe", 0) == 0 || l.rfind("  rollouts", 0) == 0 || l.rfind("stage", 0) == 0)
+        say("  " + r.key + ": " + l.substr(l.find_first_not_of(' ')));
+    };
+    if (cluster) {
+      o.stage1_checkpoint = finals[i];
+      // The probe curve of the distributed run, from its checkpoints.
+      jobs::TrainingRun tr(jobs::training_setup(r.spec), 2);
+      for (int64_t s = 250; s < tr.setup.steps; s += 250) {
+        const std::string ck = ckpt_dirs[i] + "/ckpt-" + std::to_string(s) + ".safetensors";
+        if (!fs::exists(ck)) continue;
+        const nn::TrainingState st = nn::load_checkpoint(ck, tr.model.store());
+        tr.trainer.params() = st.params;
+        tr.trainer.buffers() = st.buffers;
+        const proto::ProbePoint p = jobs::probe_latent(tr, s);
+        r.probe_steps.push_back(static_cast<double>(s));
+        r.probe_acc.push_back(p.held_out());
+      }
+    }
+    r.summary = jobs::run_training_job(r.spec, o);
+    // Local runs probe every 250 steps themselves; distributed ones add the final probe.
+    for (const proto::ProbePoint& p : r.summary.probe()) {
+      r.probe_steps.push_back(static_cast<double>(p.step()));
+      r.probe_acc.push_back(p.held_out());
+    }
+  }
+  // Report.
+  std::string table =
+      "| method | probe held-out acc. | fit-part acc. | chance | normalised return | stage 1 ran "
+      "on |\n"
+      "|---|---|---|---|---|---|\n";
+  double lapo_acc = NAN, best_laof = NAN;
+  std::string best_laof_label;
+  for (const MethodRun& r : runs) {
+    const proto::ProbePoint& p = r.summary.probe(r.summary.probe_size() - 1);
+    char row[512];
+    std::snprintf(row, sizeof row, "| %s | %.3f | %.3f | %.3f | %.3f | %s |\n", r.label.c_str(),
+                  p.held_out(), p.fit(), p.chance(), r.summary.rollout().normalised_return(),
+                  r.where.c_str());
+    table += row;
+    if (r.key == "lapo") lapo_acc = p.held_out();
+    if (r.key.rfind("laof", 0) == 0 && r.key.find("action") == std::string::npos &&
+        !(p.held_out() <= best_laof)) {
+      best_laof = p.held_out();
+      best_laof_label = r.label;
+    }
+  }
+  std::vector<Series> probe_series, wm_series, fm_series;
+  for (const MethodRun& r : runs) {
+    probe_series.push_back({r.label, r.probe_steps, r.probe_acc});
+    const std::string jl = out + "/runs/" + r.key + "/metrics.jsonl";
+    if (!cluster) {
+      wm_series.push_back(read_metric(jl, "wm_loss", r.label, 25));
+      if (r.key.find("laof") != std::string::npos)
+        fm_series.push_back(read_metric(jl, "fm_loss", r.label, 25));
+    }
+  }
+  PlotOptions po;
+  po.title = "held-out probe accuracy of the IDM latent (fish 16 px, distractors)";
+  po.xlabel = "stage-1 step";
+  po.ylabel = "accuracy";
+  po.has_reference = true;
+  po.reference = runs[0].summary.probe(runs[0].summary.probe_size() - 1).chance();
+  po.reference_label = "chance";
+  line_plot(report + "/probe.png", probe_series, po);
+  if (!wm_series.empty()) {
+    PlotOptions lo;
+    lo.title = "FDM loss (wm_loss)";
+    lo.xlabel = "stage-1 step";
+    lo.ylabel = "pixel MSE";
+    lo.log_y = true;
+    line_plot(report + "/wm_loss.png", wm_series, lo);
+    lo.title = "flow loss (fm_loss)";
+    line_plot(report + "/fm_loss.png", fm_series, lo);
+  }
+  const double wall = since(t_start);
+  std::string verdict;
+  if (!std::isnan(lapo_acc) && !std::isnan(best_laof)) {
+    char b[256];
+    std::snprintf(b, sizeof b, "%s %s LAPO: %.3f vs %.3f held-out probe accuracy (one seed).",
+                  best_laof_label.c_str(), best_laof > lapo_acc ? "is ahead of" : "is NOT ahead of",
+                  best_laof, lapo_acc);
+    verdict = b;
+  }
+  std::ofstream md(report + "/report.md");
+  md << "# laof demo report\n\n"
+     << "fish at 16 px with 8 moving distractor fish; 120 episodes (108 train, 12 test); flow: DIS "
+        "medium, colour mask \"green\", sigma 0.01. Stage 1 "
+     << (cluster ? "ran as distributed jobs on " + std::to_string(workers) + " workers"
+                 : "ran in this process")
+     << "; the probe, the latent policy (stage 2), the action decoder and rollouts (stage 3) ran "
+        "in this process.\n\n"
+     << table << "\n"
+     << verdict << "\n\n"
+     << "Wall time " << static_cast<int>(wall) << " s (data and flow "
+     << static_cast<int>(data_seconds) << " s, stage 1 " << static_cast<int>(stage1_seconds)
+     << " s).\n\n"
+     << "The probe is a fresh MLP trained on half of the test windows' latents and scored on the "
+        "other half (held-out); the fit-part column is the number the authors' protocol "
+        "reports. One seed only: see docs/RESULTS.md for three seeds.\n\n"
+     << "![probe](probe.png)\n\n"
+     << (wm_series.empty() ? "" : "![wm loss](wm_loss.png) ![fm loss](fm_loss.png)\n\n")
+     << "![flow strip](flow-strip.png)\n\n"
+     << "Job specs: specs/. Runs (metrics.jsonl, TensorBoard events, checkpoints, summaries): "
+        "../runs/.\n";
+  md.close();
+  say("\n" + table);
+  if (!verdict.empty()) say(verdict);
+  char tail[256];
+  std::snprintf(tail, sizeof tail, "wall time %.0f s; report: %s/report.md", wall, report.c_str());
+  say(tail);
   return 0;
 }
 

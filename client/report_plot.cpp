@@ -1,0 +1,126 @@
+#include "report_plot.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <limits>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+namespace laof::cli {
+namespace {
+
+const cv::Scalar kColours[] = {{31, 119, 180},  {214, 39, 40}, {44, 160, 44},   {255, 127, 14},
+                               {148, 103, 189}, {140, 86, 75}, {227, 119, 194}, {127, 127, 127}};
+
+std::string tick(double v) {
+  char b[32];
+  if (std::fabs(v) >= 1000 || (std::fabs(v) < 0.01 && v != 0))
+    std::snprintf(b, sizeof b, "%.1e", v);
+  else
+    std::snprintf(b, sizeof b, "%.3g", v);
+  return b;
+}
+
+}  // namespace
+
+void line_plot(const std::string& path, const std::vector<Series>& series, const PlotOptions& o) {
+  const double inf = std::numeric_limits<double>::infinity();
+  double x0 = inf, x1 = -inf, y0 = inf, y1 = -inf;
+  auto ty = [&](double v) { return o.log_y ? std::log10(v) : v; };
+  for (const Series& s : series)
+    for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
+      if (o.log_y && !(s.y[i] > 0)) continue;
+      x0 = std::min(x0, s.x[i]);
+      x1 = std::max(x1, s.x[i]);
+      y0 = std::min(y0, ty(s.y[i]));
+      y1 = std::max(y1, ty(s.y[i]));
+    }
+  if (o.has_reference) {
+    y0 = std::min(y0, ty(o.reference));
+    y1 = std::max(y1, ty(o.reference));
+  }
+  if (!(x1 >= x0)) x0 = 0, x1 = 1;
+  if (!(y1 >= y0)) y0 = 0, y1 = 1;
+  if (!o.log_y && y0 >= 0) y0 = 0;
+  if (x1 == x0) x1 = x0 + 1;
+  if (y1 == y0) y1 = y0 + 1;
+  const double pad = 0.05 * (y1 - y0);
+  y1 += pad;
+  if (o.log_y || y0 < 0) y0 -= pad;
+  cv::Mat img(o.height, o.width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int L = 70, R = 170, T = 36, B = 50;
+  const int W = o.width - L - R, H = o.height - T - B;
+  auto px = [&](double x) { return L + static_cast<int>(std::lround((x - x0) / (x1 - x0) * W)); };
+  auto py = [&](double y) {
+    return T + H - static_cast<int>(std::lround((ty(y) - y0) / (y1 - y0) * H));
+  };
+  const cv::Scalar black(0, 0, 0), grey(200, 200, 200);
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  for (int k = 0; k <= 4; ++k) {
+    const double xv = x0 + (x1 - x0) * k / 4, yv = y0 + (y1 - y0) * k / 4;
+    const int gx = L + W * k / 4, gy = T + H - H * k / 4;
+    cv::line(img, {gx, T}, {gx, T + H}, grey, 1);
+    cv::line(img, {L, gy}, {L + W, gy}, grey, 1);
+    cv::putText(img, tick(xv), {gx - 15, T + H + 18}, font, 0.4, black, 1, cv::LINE_AA);
+    cv::putText(img, o.log_y ? "1e" + tick(yv) : tick(yv), {4, gy + 4}, font, 0.4, black, 1,
+                cv::LINE_AA);
+  }
+  cv::rectangle(img, {L, T}, {L + W, T + H}, black, 1);
+  cv::putText(img, o.title, {L, 22}, font, 0.55, black, 1, cv::LINE_AA);
+  cv::putText(img, o.xlabel, {L + W / 2 - 30, o.height - 12}, font, 0.45, black, 1, cv::LINE_AA);
+  cv::putText(img, o.ylabel, {4, T - 8}, font, 0.4, black, 1, cv::LINE_AA);
+  int legend_y = T + 14;
+  if (o.has_reference) {
+    const int ry = py(o.reference);
+    for (int x = L; x < L + W; x += 10) cv::line(img, {x, ry}, {x + 5, ry}, black, 1);
+    cv::putText(img, o.reference_label, {L + W + 10, legend_y}, font, 0.42, black, 1, cv::LINE_AA);
+    legend_y += 18;
+  }
+  for (size_t si = 0; si < series.size(); ++si) {
+    const Series& s = series[si];
+    const cv::Scalar c = kColours[si % 8];
+    const cv::Scalar bgr(c[2], c[1], c[0]);
+    std::vector<cv::Point> pts;
+    for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i)
+      if (!o.log_y || s.y[i] > 0) pts.emplace_back(px(s.x[i]), py(s.y[i]));
+    if (pts.size() > 1) cv::polylines(img, pts, false, bgr, 2, cv::LINE_AA);
+    for (const cv::Point& p : pts)
+      if (pts.size() < 40) cv::circle(img, p, 3, bgr, cv::FILLED, cv::LINE_AA);
+    cv::line(img, {L + W + 10, legend_y - 4}, {L + W + 30, legend_y - 4}, bgr, 2);
+    cv::putText(img, s.name, {L + W + 34, legend_y}, font, 0.42, black, 1, cv::LINE_AA);
+    legend_y += 18;
+  }
+  cv::Mat bgr_img;
+  cv::cvtColor(img, bgr_img, cv::COLOR_RGB2BGR);
+  if (!cv::imwrite(path, bgr_img)) throw std::runtime_error(path + ": cannot write the PNG");
+}
+
+Series read_metric(const std::string& jsonl, const std::string& key, const std::string& name,
+                   int every) {
+  std::ifstream f(jsonl);
+  if (!f) throw std::runtime_error(jsonl + ": cannot read");
+  Series s;
+  s.name = name;
+  std::string line;
+  const std::string k = "\"" + key + "\":";
+  double sx = 0, sy = 0;
+  int n = 0;
+  while (std::getline(f, line)) {
+    const size_t p = line.find(k), q = line.find("\"step\":");
+    if (p == std::string::npos || q == std::string::npos) continue;
+    sx += std::strtod(line.c_str() + q + 7, nullptr);
+    sy += std::strtod(line.c_str() + p + k.size(), nullptr);
+    if (++n == std::max(1, every)) {
+      s.x.push_back(sx / n);
+      s.y.push_back(sy / n);
+      sx = sy = 0;
+      n = 0;
+    }
+  }
+  return s;
+}
+
+}  // namespace laof::cli

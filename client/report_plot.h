@@ -1,0 +1,32 @@
+#pragma once
+// Line plots as PNG files for the demo's report (OpenCV drawing; no plotting library here).
+// Axes span the data (y from 0 when every value is >= 0), 5 ticks per axis with their values,
+// one colour per series with a legend, optional horizontal reference line (e.g. chance).
+#include <string>
+#include <vector>
+
+namespace laof::cli {
+
+struct Series {
+  std::string name;
+  std::vector<double> x, y;
+};
+
+struct PlotOptions {
+  std::string title, xlabel, ylabel;
+  int width = 720, height = 420;
+  bool has_reference = false;
+  double reference = 0.0;
+  std::string reference_label;
+  bool log_y = false;  // log10 of y (values <= 0 are skipped)
+};
+
+// Throws std::runtime_error naming the path when the PNG cannot be written.
+void line_plot(const std::string& path, const std::vector<Series>& series, const PlotOptions& o);
+
+// Reads the scalars `key` of a run's metrics.jsonl (io/run_log.h) as (step, value) pairs;
+// `every` > 1 keeps the mean of each block of that many records (smoothing).
+Series read_metric(const std::string& jsonl, const std::string& key, const std::string& name,
+                   int every = 1);
+
+}  // namespace laof::cli
