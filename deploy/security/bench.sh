@@ -28,7 +28,8 @@ trap 'rm -rf "$pki"' EXIT
 bash "$here/make-pki.sh" --out "$pki" --bench "${sign[@]}" >/dev/null
 for ((r = 0; r < repeat; r++)); do for mode in plain secure; do
   cfg="$root/deploy/dds/loopback.xml"
-  [[ $mode == secure ]] && cfg="$pki/bench.xml"
+  label=$mode
+  [[ $mode == secure ]] && cfg="$pki/bench.xml" && label="secure${sign[*]:+ sign-only}"
   "$build/client/laof" bench service --steps "$steps" --dds-config "$cfg" --domain 228 2>/dev/null |
-    sed "s/^{/{\"security\":\"$mode${sign[*]:+ sign-only}\",/"
+    sed "s/^{/{\"security\":\"$label\",/"
 done; done

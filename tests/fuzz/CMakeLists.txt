@@ -56,10 +56,12 @@ message(STATUS "libFuzzer targets: ${LAOF_FUZZ_TARGETS} (with ${LAOF_FUZZ_CLANGX
 
 # What the clang project needs from this build: our static libraries and generated headers.
 set(libs)
+set(lib_targets)
 foreach(lib laof_service laof_jobs laof_flow laof_data laof_envs laof_compute laof_proto
             laof_wire)
   if(TARGET ${lib})
     list(APPEND libs "$<TARGET_FILE:${lib}>")
+    list(APPEND lib_targets ${lib})
   endif()
 endforeach()
 file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/parent.cmake CONTENT
@@ -76,7 +78,7 @@ ExternalProject_Add(laof_fuzzers
              -DLAOF_PARENT=${CMAKE_CURRENT_BINARY_DIR}/parent.cmake -G ${CMAKE_GENERATOR}
   BUILD_ALWAYS ON
   INSTALL_COMMAND ""
-  DEPENDS laof_service laof_jobs laof_data laof_compute laof_proto laof_wire)
+  DEPENDS ${lib_targets})
 
 foreach(t ${LAOF_FUZZ_TARGETS})
   add_test(NAME fuzz.${t}
