@@ -18,7 +18,10 @@ target_compile_definitions(laof_fuzz_regression_tests PRIVATE
 find_package(HDF5 REQUIRED COMPONENTS C)  # targets/trajectory.cpp writes files with the C API
 target_include_directories(laof_fuzz_regression_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_link_libraries(laof_fuzz_regression_tests PRIVATE ${HDF5_C_LIBRARIES})
-gtest_discover_tests(laof_fuzz_regression_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+# Under the sanitizer build: malloc may fail as it does without ASan (libhdf5 checks for that
+# on corrupt sizes), and libhdf5's own leaks are suppressed (lsan.supp).
+gtest_discover_tests(laof_fuzz_regression_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120
+  ENVIRONMENT "ASAN_OPTIONS=allocator_may_return_null=1;LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
 
 set(LAOF_FUZZ_SECONDS 20 CACHE STRING "Seconds each fuzz.<target> ctest test fuzzes")
 # Run by ctest; trajectory_raw is built too, for longer runs by hand (README).
@@ -29,7 +32,7 @@ set(LAOF_FUZZ_TARGETS job_spec trajectory checkpoint wire)
 set(LAOF_FUZZ_WHY "")
 find_program(LAOF_FUZZ_CLANGXX NAMES clang++ clang++-14 clang++-15 clang++-16)
 if(LAOF_SANITIZE)
-  set(LAOF_FUZZ_WHY "this is a LAOF_SANITIZE build (GCC's ASan runtime)")
+  set(LAOF_FUZZ_WHY "this is a LAOF_SANITIZE build (the GCC ASan runtime)")
 elseif(NOT LAOF_FUZZ_CLANGXX)
   set(LAOF_FUZZ_WHY "clang++ not found (deploy/install-deps.sh installs clang)")
 else()
@@ -48,7 +51,7 @@ endif()
 
 if(LAOF_FUZZ_WHY)
   message(STATUS "libFuzzer targets: NOT built: ${LAOF_FUZZ_WHY}")
-  add_test(NAME fuzz.NOT_RUN COMMAND sh -c "echo 'fuzzing NOT RUN: ${LAOF_FUZZ_WHY}'; exit 77")
+  add_test(NAME fuzz.NOT_RUN COMMAND sh -c "echo \"fuzzing NOT RUN: $0\"; exit 77" "${LAOF_FUZZ_WHY}")
   set_tests_properties(fuzz.NOT_RUN PROPERTIES SKIP_RETURN_CODE 77 LABELS fuzz)
   return()
 endif()
