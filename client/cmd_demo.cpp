@@ -1,9 +1,10 @@
 // `laof demo`: the README's main job (issue 7). On loopback it starts a coordinator and two
 // workers, generates a small fish dataset with moving distractors, extracts flow (DIS, colour
-// mask), trains LAPO, LAOF, LAOF with the pooled flow target, LAOM-Action and LAOF-Action (1 %
-// labels) as distributed jobs, then evaluates each (held-out probe over the checkpoints, latent
-// policy, action decoder, rollouts) and writes a report folder. Dataset and flow jobs run on
-// the service when the coordinator accepts them and locally otherwise (the output says which).
+// mask), trains LAPO, LAOF, LAOM-Action and LAOF-Action (1 % labels) as distributed jobs
+// (--methods also takes laof-pool, laof_action-pool, como, ...), then evaluates each (held-out
+// probe over the checkpoints, latent policy, action decoder, rollouts) and writes a report folder.
+// Dataset and flow jobs run on the service when the coordinator accepts them and locally otherwise
+// (the output says which).
 //   laof demo [--out DIR] [--local] [--workers N] [--steps N] [--methods a,b,...]
 #include <chrono>
 #include <cmath>
@@ -72,8 +73,7 @@ int cmd_demo(const Args& args) {
   bool local = false;
   int workers = 2;
   int64_t steps = 0;
-  std::vector<std::string> methods = {"lapo", "laof", "laof-pool", "laom_action",
-                                      "laof_action-pool"};
+  std::vector<std::string> methods = {"lapo", "laof", "laom_action", "laof_action"};
   for (size_t i = 0; i < args.size(); ++i) {
     auto value = [&]() -> const std::string& {
       if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
@@ -271,12 +271,12 @@ int cmd_demo(const Args& args) {
   std::vector<Series> probe_series, wm_series, fm_series;
   for (const MethodRun& r : runs) {
     probe_series.push_back({r.label, r.probe_steps, r.probe_acc});
-    const std::string jl = out + "/runs/" + r.key + "/metrics.jsonl";
-    if (!cluster) {
-      wm_series.push_back(read_metric(jl, "wm_loss", r.label, 25));
-      if (r.key.find("laof") != std::string::npos)
-        fm_series.push_back(read_metric(jl, "fm_loss", r.label, 25));
-    }
+    // Stage-1 losses: the coordinator's job log for distributed runs, the run's own otherwise.
+    const std::string jl =
+        (cluster ? ckpt_dirs[&r - runs.data()] : out + "/runs/" + r.key) + "/metrics.jsonl";
+    wm_series.push_back(read_metric(jl, "wm_loss", r.label, 25));
+    if (r.key.find("laof") != std::string::npos)
+      fm_series.push_back(read_metric(jl, "fm_loss", r.label, 25));
   }
   PlotOptions po;
   po.title = "held-out probe accuracy of the IDM latent (fish 16 px, distractors)";

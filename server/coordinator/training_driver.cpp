@@ -21,6 +21,7 @@ TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& sp
                                const JournalState& j, Journal& journal)
     : job_id_(job_id), dir_(job_dir), spec_text_(spec_text), journal_(journal) {
   run_ = std::make_unique<jobs::TrainingRun>(jobs::training_setup(spec));
+  log_ = std::make_unique<io::RunLog>(dir_);
   const nn::ParamStore& store = run_->model.store();
   n_shards_ = run_->setup.train.micro_shards;
   n_params_ = store.params.total();
@@ -130,6 +131,17 @@ void TrainingDriver::batch_done() {
   const auto t1 = Clock::now();
   last_loss_ = m.loss;
   const int64_t done = run_->trainer.steps_done();
+  // The scalars `laof train` logs, named like the authors' (a step replayed after a restart
+  // appears twice; readers keep the last).
+  log_->log(done, {{"loss", m.loss},
+                   {"wm_loss", m.fdm},
+                   {"vq_loss", m.vq},
+                   {"fm_loss", m.flow},
+                   {"action_loss", m.action},
+                   {"kl", m.kl},
+                   {"vq_perp", m.perplexity},
+                   {"grad_norm", m.grad_norm},
+                   {"lr", m.lr}});
   const int64_t every = run_->setup.checkpoint_every;
   if (every > 0 && done % every == 0 && done < total()) {
     nn::TrainingState st;

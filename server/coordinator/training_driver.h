@@ -13,6 +13,7 @@
 #include <string>
 
 #include "coordinator/job_driver.h"
+#include "io/run_log.h"
 #include "jobs/job_spec.h"
 #include "service/journal.h"
 #include "service/reducer.h"
@@ -46,6 +47,7 @@ class TrainingDriver : public JobDriver {
   std::string job_id_, dir_, spec_text_;
   Journal& journal_;
   std::unique_ptr<jobs::TrainingRun> run_;
+  std::unique_ptr<io::RunLog> log_;  // job_dir/metrics.jsonl + TensorBoard events, appended
   int n_shards_ = 0;
   int64_t n_params_ = 0, n_buffers_ = 0, n_stats_ = 0;
   ShardReducer reducer_;
