@@ -109,6 +109,8 @@ WindowReader::WindowReader(const Dataset& ds, WindowOptions opts)
     else
       sm.actions = std::move(t.actions);
     sm.has_flow = fbit != 0 && gi.has(opts_.flow_field);
+    if (auto it = gi.attributes.find("instruction"); it != gi.attributes.end())
+      sm.instruction = it->second;
     if (opts_.require_flow && !sm.has_flow)
       throw std::runtime_error(where + ", field '" + opts_.flow_field +
                                "': missing (run the flow job)");

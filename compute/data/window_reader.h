@@ -85,6 +85,8 @@ class WindowReader {
   // This shard's trajectories, in order.
   const std::vector<TrajectoryRef>& trajectories() const { return trajs_; }
   int64_t num_windows() const { return total_; }
+  // The `instruction` attribute of trajectory `traj` (`reach`), "" when it has none.
+  const std::string& instruction_of(size_t traj) const { return small_.at(traj).instruction; }
   // Windows of trajectory `traj` (index into trajectories()).
   int64_t windows_of(size_t traj) const { return prefix_.at(traj + 1) - prefix_.at(traj); }
   int H() const { return H_; }
@@ -114,6 +116,7 @@ class WindowReader {
     bool all_valid = true;
     bool has_flow = false;
     int64_t windows = 0;
+    std::string instruction;
   };
   struct Images {
     std::vector<uint8_t> obs, flow;

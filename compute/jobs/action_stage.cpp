@@ -175,8 +175,16 @@ RolloutResult ActionStage::rollout(const LatentPolicy& policy,
     for (int k = 0; k < B; ++k)
       data::to_nchw_float(env[static_cast<size_t>(live[static_cast<size_t>(k)])]->obs().data(), 1,
                           S, S, 3, obs.data() + static_cast<int64_t>(k) * 3 * S * S);
+    std::vector<int> instr;
+    const std::vector<std::string>& vocab = data_.instructions();
+    for (int k = 0; k < B && !vocab.empty(); ++k) {
+      const std::string text =
+          env[static_cast<size_t>(live[static_cast<size_t>(k)])]->instruction();
+      const auto it = std::lower_bound(vocab.begin(), vocab.end(), text);
+      instr.push_back(it != vocab.end() && *it == text ? static_cast<int>(it - vocab.begin()) : -1);
+    }
     nn::Graph g(policy.store, policy_params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
-    const nn::Tensor z = g.value(policy(g, g.constant(obs)));
+    const nn::Tensor z = g.value(policy(g, g.constant(obs), instr));
     const nn::Tensor a = decode(z);
     const std::vector<int> pick = discrete ? nn::argmax_rows(a) : std::vector<int>{};
     for (int k = 0; k < B; ++k) {

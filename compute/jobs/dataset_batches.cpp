@@ -69,6 +69,10 @@ BatchData::BatchData(const TrainingSetup& s) : setup_(s) {
                                 std::to_string(all_->H()) + "x" + std::to_string(all_->W()) + ")");
   if (all_->num_windows() == 0) throw std::runtime_error(dir + ": the train split has no windows");
   action_dim_ = all_->action_dim();
+  for (size_t i = 0; i < all_->trajectories().size(); ++i)
+    if (!all_->instruction_of(i).empty()) instructions_.push_back(all_->instruction_of(i));
+  std::sort(instructions_.begin(), instructions_.end());
+  instructions_.erase(std::unique(instructions_.begin(), instructions_.end()), instructions_.end());
   // Labelled subset, by trajectory.
   std::vector<int64_t> per;
   for (size_t i = 0; i < all_->trajectories().size(); ++i) per.push_back(all_->windows_of(i));
@@ -148,6 +152,16 @@ methods::Batch BatchData::read(Pool pool, const std::vector<data::Window>& windo
   }
   const int n = wb.n, S = wb.H;
   methods::Batch b;
+  if (!instructions_.empty()) {
+    const data::WindowReader& r = reader(pool);
+    for (const data::Window& w : wb.windows) {
+      const std::string& text = r.instruction_of(w.traj);
+      const auto it = std::lower_bound(instructions_.begin(), instructions_.end(), text);
+      b.instruction.push_back(it != instructions_.end() && *it == text
+                                  ? static_cast<int>(it - instructions_.begin())
+                                  : -1);
+    }
+  }
   b.obs_t = nn::Tensor::empty({n, 3, S, S});
   b.obs_t1 = nn::Tensor::empty({n, 3, S, S});
   data::to_nchw_float(wb.obs0.data(), n, S, S, 3, b.obs_t.data());

@@ -53,6 +53,9 @@ class BatchData {
   // Indices into dataset().trajectories(train split) of the labelled subset.
   const std::vector<size_t>& labelled_trajectories() const { return labelled_; }
   bool discrete() const { return action_dim_ == 0; }
+  // The distinct instructions of the training trajectories, sorted (empty for tasks without
+  // instructions); Batch::instruction holds indices into it, -1 for an instruction not in it.
+  const std::vector<std::string>& instructions() const { return instructions_; }
   int action_dim() const { return action_dim_; }
 
  private:
@@ -63,6 +66,7 @@ class BatchData {
   std::unique_ptr<data::Dataset> ds_;
   std::unique_ptr<data::WindowReader> all_, labelled_reader_, test_;
   std::vector<size_t> labelled_;
+  std::vector<std::string> instructions_;
   int action_dim_ = 0;
   std::mutex mu_;
 };

@@ -4,6 +4,7 @@
 #include <google/protobuf/io/tokenizer.h>
 #include <google/protobuf/text_format.h>
 
+#include <cmath>
 #include <stdexcept>
 
 #include "jobs/dataset_batches.h"
@@ -184,12 +185,35 @@ namespace {
 void require(bool ok, const std::string& what) {
   if (!ok) throw std::invalid_argument(what);
 }
+
+// Every float / double field set anywhere in `m` must be finite (NaN passes most range checks).
+void require_finite(const pb::Message& m, const std::string& prefix) {
+  const pb::Reflection* r = m.GetReflection();
+  std::vector<const pb::FieldDescriptor*> fields;
+  r->ListFields(m, &fields);
+  for (const pb::FieldDescriptor* f : fields) {
+    const std::string name = prefix + f->name();
+    const int n = f->is_repeated() ? r->FieldSize(m, f) : 1;
+    for (int i = 0; i < n; ++i) {
+      double v = 0;
+      if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_FLOAT)
+        v = f->is_repeated() ? r->GetRepeatedFloat(m, f, i) : r->GetFloat(m, f);
+      else if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_DOUBLE)
+        v = f->is_repeated() ? r->GetRepeatedDouble(m, f, i) : r->GetDouble(m, f);
+      else if (f->cpp_type() == pb::FieldDescriptor::CPPTYPE_MESSAGE)
+        require_finite(f->is_repeated() ? r->GetRepeatedMessage(m, f, i) : r->GetMessage(m, f),
+                       name + ".");
+      require(std::isfinite(v), name + " must be a finite number");
+    }
+  }
+}
 }  // namespace
 
 TrainingSetup training_setup(const proto::JobSpec& spec) {
   if (!spec.has_training())
     throw std::invalid_argument(std::string("not a training job (kind: ") + job_kind(spec) + ")");
   const proto::TrainingJob& t = spec.training();
+  require_finite(t, "");
   TrainingSetup s;
   // Model.
   const proto::ModelSpec& m = t.model();

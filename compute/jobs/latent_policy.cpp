@@ -2,18 +2,35 @@
 
 #include <stdexcept>
 
+#include "nn/ops/elementwise.h"
 #include "nn/ops/loss.h"
 #include "nn/optim/clip.h"
 
 namespace laof::jobs {
 
-LatentPolicy::LatentPolicy(const methods::ModelConfig& cfg)
+LatentPolicy::LatentPolicy(const methods::ModelConfig& cfg, int v)
     : encoder(store, "policy", 3, cfg.impala_channels, cfg.image_size, cfg.image_size,
               cfg.impala_features),
-      head(store, "policy.head", cfg.impala_features, cfg.latent_dim()) {}
+      head(store, "policy.head", cfg.impala_features, cfg.latent_dim()),
+      num_instructions(v) {
+  if (v > 0) instruction = nn::Linear(store, "policy.instruction", v, cfg.latent_dim(), false);
+}
 
-nn::Var LatentPolicy::operator()(nn::Graph& g, nn::Var obs) const {
-  return head(g, encoder(g, obs));
+nn::Var LatentPolicy::operator()(nn::Graph& g, nn::Var obs, const std::vector<int>& instr) const {
+  nn::Var z = head(g, encoder(g, obs));
+  if (num_instructions == 0) return z;
+  const int b = g.value(obs).dim(0);
+  if (static_cast<int>(instr.size()) != b)
+    throw std::invalid_argument("LatentPolicy: " + std::to_string(instr.size()) +
+                                " instruction ids for a batch of " + std::to_string(b));
+  nn::Tensor onehot = nn::Tensor::zeros({b, num_instructions});
+  for (int i = 0; i < b; ++i) {
+    const int k = instr[static_cast<size_t>(i)];
+    if (k >= num_instructions)
+      throw std::invalid_argument("LatentPolicy: instruction id out of range");
+    if (k >= 0) onehot[static_cast<int64_t>(i) * num_instructions + k] = 1.f;
+  }
+  return nn::add(g, z, instruction(g, g.constant(onehot)));
 }
 
 nn::Tensor idm_latents(const methods::LatentActionModel& model, const std::vector<float>& params,
@@ -31,7 +48,7 @@ Distiller::Distiller(const methods::LatentActionModel& model, const std::vector<
       data_(data),
       setup_(s),
       threads_(threads),
-      policy_(s.model),
+      policy_(s.model, static_cast<int>(data.instructions().size())),
       params_(policy_.store.init_params(nn::hash_u64(s.train.seed, kDistillStream))),
       adam_(policy_.store.params.total(), s.train.adamw) {}
 
@@ -47,7 +64,8 @@ DistillMetrics Distiller::step() {
         const nn::Tensor z = idm_latents(model_, idm_params_, idm_buffers_, b);
         nn::Graph g(policy_.store, params_.data(), out.grads.data(), nullptr, nullptr,
                     nn::Mode::kTrain);
-        nn::Var loss = nn::mse_loss(g, policy_(g, g.constant(b.obs_t)), g.constant(z));
+        nn::Var loss =
+            nn::mse_loss(g, policy_(g, g.constant(b.obs_t), b.instruction), g.constant(z));
         const float share = 1.f / static_cast<float>(shards);
         g.backward(loss, share);
         out.metrics[0] = share * g.value(loss)[0];
@@ -73,7 +91,7 @@ double Distiller::evaluate(Pool pool, uint64_t stream, int n) {
     const methods::Batch b = data_.read(pool, w);
     const nn::Tensor z = idm_latents(model_, idm_params_, idm_buffers_, b);
     nn::Graph g(policy_.store, params_.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
-    const nn::Tensor p = g.value(policy_(g, g.constant(b.obs_t)));
+    const nn::Tensor p = g.value(policy_(g, g.constant(b.obs_t), b.instruction));
     for (int64_t i = 0; i < p.size(); ++i) sum += (p[i] - z[i]) * (p[i] - z[i]);
     done += static_cast<int>(w.size());
   }

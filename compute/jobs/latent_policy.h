@@ -2,6 +2,8 @@
 // Stage 2: latent labelling by the frozen IDM and distillation of the latent policy.
 //
 //   pi(o_t) = Linear_F->D(ImpalaEncoder_3->F(o_t))                       [B,3,S,S] -> [B,D]
+//             + E onehot(instruction)   for tasks with instructions (`reach`): E [V, D] a
+//             learned embedding of the V training instructions (an unknown one adds 0)
 //   z_t     = the frozen stage-1 IDM's continuous latent of (o_t, o_t+1) (eval mode; the
 //             pre-quantisation z for vq, mu for gaussian: what the probe sees)
 //   loss    = mse(pi(o_t), z_t)
@@ -28,8 +30,11 @@ struct LatentPolicy {
   nn::ParamStore store;
   nn::ImpalaEncoder encoder;
   nn::Linear head;
-  explicit LatentPolicy(const methods::ModelConfig& cfg);
-  nn::Var operator()(nn::Graph& g, nn::Var obs) const;  // [B,D]
+  nn::Linear instruction;  // V > 0 only: one-hot [B,V] -> [B,D], no bias
+  int num_instructions = 0;
+  LatentPolicy(const methods::ModelConfig& cfg, int num_instructions);
+  // instr: [B] ids in [0, V) or -1 (ignored when V = 0; required then otherwise).
+  nn::Var operator()(nn::Graph& g, nn::Var obs, const std::vector<int>& instr) const;  // [B,D]
 };
 
 // The frozen IDM's continuous latents of a batch: [B, D] (eval mode, single-threaded).

@@ -107,6 +107,7 @@ struct Batch {
   bool labelled = false;     // an action-labelled batch (*_action methods, even steps)
   std::vector<int> actions;  // [B] discrete labels (labelled batches; probes)
   nn::Tensor actions_cont;   // [B,A] continuous labels
+  std::vector<int> instruction;  // [B] instruction ids (`reach`; the latent policy), or empty
   int size() const { return obs_t.dim(0); }
 };
 

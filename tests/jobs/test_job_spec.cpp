@@ -60,6 +60,10 @@ TEST(JobSpec, LabelsRules) {
             "");
   EXPECT_NE(error_of("training { " + d + "model { latent: \"other\" } }").find("latent"),
             std::string::npos);
+  EXPECT_NE(error_of("training { " + d + "optim { clip_norm: nan } }").find("optim.clip_norm"),
+            std::string::npos);
+  EXPECT_NE(error_of("training { " + d + "optim { weight_decay: inf } }").find("finite"),
+            std::string::npos);
   // A pooled flow target must tile the image; the model says so when it is built.
   const TrainingSetup pooled =
       training_setup(parse_spec("training { " + d + "model { flow_pool: 3 image_size: 64 } }"));
