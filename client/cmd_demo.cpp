@@ -5,7 +5,8 @@
 // probe over the checkpoints, latent policy, action decoder, rollouts) and writes a report folder.
 // Dataset and flow jobs run on the service when the coordinator accepts them and locally otherwise
 // (the output says which).
-//   laof demo [--out DIR] [--local] [--workers N] [--steps N] [--methods a,b,...]
+//   laof demo [--out DIR] [--local] [--workers N] [--steps N] [--methods a,b,...] [--quick]
+// --quick shrinks every stage to a smoke run (the test of the demo), not a measurement.
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -59,11 +60,11 @@ struct MethodRun {
 
 const std::map<std::string, std::string> kLabels = {
     {"lapo", "LAPO"},
-    {"laof", "LAOF (paper's flow decoder)"},
-    {"laof-pool", "LAOF, pooled flow target"},
+    {"laof", "LAOF"},
+    {"laof-pool", "LAOF-pooled"},
     {"laom_action", "LAOM-Action (1 %)"},
     {"laof_action", "LAOF-Action (1 %)"},
-    {"laof_action-pool", "LAOF-Action, pooled (1 %)"},
+    {"laof_action-pool", "LAOF-Action-pooled (1 %)"},
 };
 
 }  // namespace
@@ -73,6 +74,7 @@ int cmd_demo(const Args& args) {
   bool local = false;
   int workers = 2;
   int64_t steps = 0;
+  bool quick = false;
   std::vector<std::string> methods = {"lapo", "laof", "laom_action", "laof_action"};
   for (size_t i = 0; i < args.size(); ++i) {
     auto value = [&]() -> const std::string& {
@@ -81,6 +83,8 @@ int cmd_demo(const Args& args) {
     };
     if (args[i] == "--out") {
       out = value();
+    } else if (args[i] == "--quick") {
+      quick = true;
     } else if (args[i] == "--local") {
       local = true;
     } else if (args[i] == "--workers") {
@@ -185,6 +189,11 @@ int cmd_demo(const Args& args) {
     std::vector<std::string> ov = {"data.dataset_dir=" + fs::absolute(data_dir).string(),
                                    "name=demo-" + m};
     if (steps > 0) ov.push_back("steps=" + std::to_string(steps));
+    if (quick)  // a smoke run of every part (tests/CMakeLists.txt), not a measurement
+      for (const char* q :
+           {"steps=30", "probe.steps=100", "probe.samples=256", "distill.steps=10",
+            "decoder.steps=10", "decoder.episodes=2", "decoder.max_episode_steps=20"})
+        ov.push_back(q);
     jobs::apply_overrides(r.spec, ov);
     std::ofstream(report + "/specs/fish16-" + m + ".textproto") << jobs::spec_text(r.spec);
     runs.push_back(r);
@@ -229,7 +238,7 @@ int cmd_demo(const Args& args) {
       o.stage1_checkpoint = finals[i];
       // The probe curve of the distributed run, from its checkpoints.
       jobs::TrainingRun tr(jobs::training_setup(r.spec), 2);
-      for (int64_t s = 250; s < tr.setup.steps; s += 250) {
+      for (int64_t s = 250; s < tr.setup.steps; s += 250) {  // checkpoint_every below
         const std::string ck = ckpt_dirs[i] + "/ckpt-" + std::to_string(s) + ".safetensors";
         if (!fs::exists(ck)) continue;
         const nn::TrainingState st = nn::load_checkpoint(ck, tr.model.store());
@@ -252,7 +261,7 @@ int cmd_demo(const Args& args) {
       "| method | probe held-out acc. | fit-part acc. | chance | normalised return | stage 1 ran "
       "on |\n"
       "|---|---|---|---|---|---|\n";
-  double lapo_acc = NAN, best_laof = NAN;
+  double best_laof = NAN;
   std::string best_laof_label;
   for (const MethodRun& r : runs) {
     const proto::ProbePoint& p = r.summary.probe(r.summary.probe_size() - 1);
@@ -261,7 +270,6 @@ int cmd_demo(const Args& args) {
                   p.held_out(), p.fit(), p.chance(), r.summary.rollout().normalised_return(),
                   r.where.c_str());
     table += row;
-    if (r.key == "lapo") lapo_acc = p.held_out();
     if (r.key.rfind("laof", 0) == 0 && r.key.find("action") == std::string::npos &&
         !(p.held_out() <= best_laof)) {
       best_laof = p.held_out();
@@ -297,14 +305,27 @@ int cmd_demo(const Args& args) {
     line_plot(report + "/fm_loss.png", fm_series, lo);
   }
   const double wall = since(t_start);
+  // The verdict: a difference below 0.02 is called level (the seed-to-seed spread of one
+  // method is +-0.02-0.07, docs/RESULTS.md).
+  auto compare = [](const std::string& a, double x, const std::string& b, double y) {
+    char buf[256];
+    const char* rel = x > y + 0.02 ? "ahead of" : x < y - 0.02 ? "behind" : "level with";
+    std::snprintf(buf, sizeof buf, "%s is %s %s: %.3f vs %.3f held-out probe accuracy.", a.c_str(),
+                  rel, b.c_str(), x, y);
+    return std::string(buf);
+  };
   std::string verdict;
-  if (!std::isnan(lapo_acc) && !std::isnan(best_laof)) {
-    char b[256];
-    std::snprintf(b, sizeof b, "%s %s LAPO: %.3f vs %.3f held-out probe accuracy (one seed).",
-                  best_laof_label.c_str(), best_laof > lapo_acc ? "is ahead of" : "is NOT ahead of",
-                  best_laof, lapo_acc);
-    verdict = b;
-  }
+  std::map<std::string, double> acc;
+  for (const MethodRun& r : runs)
+    acc[r.key] = r.summary.probe(r.summary.probe_size() - 1).held_out();
+  if (acc.count("lapo") && !std::isnan(best_laof))
+    verdict += compare(best_laof_label, best_laof, "LAPO", acc["lapo"]) + "\n";
+  if (acc.count("laom_action") && acc.count("laof_action"))
+    verdict += compare("LAOF-Action", acc["laof_action"], "LAOM-Action", acc["laom_action"]) + "\n";
+  if (!verdict.empty())
+    verdict +=
+        "One seed: differences under ~0.05 are within the seed-to-seed spread (three seeds "
+        "in docs/RESULTS.md).";
   std::ofstream md(report + "/report.md");
   md << "# laof demo report\n\n"
      << "fish at 16 px with 8 moving distractor fish; 120 episodes (108 train, 12 test); flow: DIS "

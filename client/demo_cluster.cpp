@@ -188,7 +188,7 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
                     o.name.c_str(), st->state.c_str(), st->stage.c_str(),
                     static_cast<long long>(st->step), static_cast<long long>(st->total),
                     static_cast<double>(st->loss), st->samples_per_s);
-      const std::string key = st->state + st->stage + std::to_string(st->step / 50);
+      const std::string key = st->state + st->stage + std::to_string(st->step / 100);
       if (progress && last[o.name] != key) {
         progress(line + (st->message.empty() || st->state == "running" ? std::string()
                                                                        : "  " + st->message));

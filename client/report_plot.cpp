@@ -65,7 +65,7 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
     cv::line(img, {gx, T}, {gx, T + H}, grey, 1);
     cv::line(img, {L, gy}, {L + W, gy}, grey, 1);
     cv::putText(img, tick(xv), {gx - 15, T + H + 18}, font, 0.4, black, 1, cv::LINE_AA);
-    cv::putText(img, o.log_y ? "1e" + tick(yv) : tick(yv), {4, gy + 4}, font, 0.4, black, 1,
+    cv::putText(img, tick(o.log_y ? std::pow(10.0, yv) : yv), {4, gy + 4}, font, 0.4, black, 1,
                 cv::LINE_AA);
   }
   cv::rectangle(img, {L, T}, {L + W, T + H}, black, 1);

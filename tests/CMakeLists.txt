@@ -10,3 +10,8 @@ foreach(area envs data flow jobs service fuzz security)
     add_subdirectory(${area})
   endif()
 endforeach()
+
+# The README's main command, shrunk to a smoke run of every part (service, dataset and flow
+# jobs, distributed stage 1, probes, stages 2-3, report).
+add_test(NAME demo.quick COMMAND laof demo --quick --out ${CMAKE_CURRENT_BINARY_DIR}/demo-quick)
+set_tests_properties(demo.quick PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE LABELS demo)

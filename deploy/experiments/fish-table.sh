@@ -73,7 +73,9 @@ field() {  # file name -> last value of "name: v"
     done
     awk -v m="$m" -v a="$vals" -v f="$fits" -v c="$ch" -v r="$ret" -v w="$wall" -v s="$seeds" '
       function stats(str, out,   n, i, x, mu, v) {
-        n = split(str, x, " "); mu = 0; for (i = 1; i <= n; i++) mu += x[i]; mu /= n
+        n = split(str, x, " "); mu = 0; for (i = 1; i <= n; i++) mu += x[i]
+        if (n == 0) { out["mean"] = "nan"; out["std"] = "nan"; return }
+        mu /= n
         v = 0; for (i = 1; i <= n; i++) v += (x[i] - mu) ^ 2
         out["mean"] = mu; out["std"] = (n > 1 ? sqrt(v / (n - 1)) : 0)
       }
