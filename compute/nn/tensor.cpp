@@ -2,6 +2,8 @@
 
 #include <cstdlib>
 #include <cstring>
+#include <algorithm>
+#include <limits>
 #include <mutex>
 #include <new>
 #include <stdexcept>
@@ -87,6 +89,14 @@ Tensor Tensor::empty(Shape s) {
   t.storage_ =
       std::shared_ptr<float>(static_cast<float*>(p), [bytes](float* q) { cache().give(q, bytes); });
   t.data_ = t.storage_.get();
+  // LAOF_POISON_EMPTY=1: uninitialised storage is NaN, so an op that reads what it did not
+  // write shows up as NaN (a debugging aid; off by default).
+  static const bool poison = [] {
+    const char* e = std::getenv("LAOF_POISON_EMPTY");
+    return e != nullptr && e[0] == '1';
+  }();
+  if (poison)
+    std::fill(t.data_, t.data_ + bytes / sizeof(float), std::numeric_limits<float>::quiet_NaN());
   return t;
 }
 

@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <stdexcept>
+#include <vector>
 
 namespace laof::nn {
 namespace {
@@ -32,7 +33,19 @@ Var linear(Graph& g, Var x, Var w, Var b) {
         if (gr.requires_grad(w))
           MapR(gr.grad(w).data(), out, in).noalias() +=
               dY.transpose() * CMapR(gr.value(x).data(), n, in);
-        if (b.valid() && gr.requires_grad(b)) Vec(gr.grad(b).data(), out) += dY.colwise().sum();
+        if (b.valid() && gr.requires_grad(b)) {
+          // db = sum over rows, rows added in order. Not Eigen's colwise().sum(): its
+          // summation order depends on where the gradient buffer starts (packet-aligned
+          // columns vs scalar head / tail), so the result would depend on the heap
+          // (tests/nn/test_alignment.cpp).
+          float* db = gr.grad(b).data();
+          const float* d = gr.grad(self).data();
+          std::vector<float> acc(d, d + out);
+          for (int r = 1; r < n; ++r)
+            for (int j = 0; j < out; ++j)
+              acc[static_cast<size_t>(j)] += d[static_cast<int64_t>(r) * out + j];
+          for (int j = 0; j < out; ++j) db[j] += acc[static_cast<size_t>(j)];
+        }
       });
 }
 
