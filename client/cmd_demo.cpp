@@ -2,11 +2,14 @@
 // workers, generates a small fish dataset with moving distractors, extracts flow (DIS, colour
 // mask), trains LAPO, LAOF, LAOM-Action and LAOF-Action (1 % labels) as distributed jobs
 // (--methods also takes laof-pool, laof_action-pool, como, ...), then evaluates each (held-out
-// probe over the checkpoints, latent policy, action decoder, rollouts) and writes a report folder.
+// probe over the checkpoints; latent policy, action decoder and rollouts as evaluation jobs) and
+// writes a report folder.
 // Dataset and flow jobs run on the service when the coordinator accepts them and locally otherwise
 // (the output says which).
 //   laof demo [--out DIR] [--local] [--workers N] [--steps N] [--methods a,b,...] [--quick]
 // --quick shrinks every stage to a smoke run (the test of the demo), not a measurement.
+#include <google/protobuf/text_format.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -223,22 +226,14 @@ int cmd_demo(const Args& args) {
   const double stage1_seconds = since(t1);
 
   // 5. Evaluation: probes over the checkpoints, stages 2 and 3.
-  say("[5/5] evaluation: held-out probe, latent policy, action decoder, rollouts");
-  for (size_t i = 0; i < runs.size(); ++i) {
-    MethodRun& r = runs[i];
-    jobs::RunOptions o;
-    o.out_dir = out + "/runs/" + r.key;
-    o.threads = 2;
-    o.progress_every = 0;
-    o.progress = [&](const std::string& l) {
-      if (l.rfind("  probe", 0) == 0 || l.rfind("  rollouts", 0) == 0 || l.rfind("stage", 0) == 0)
-        say("  " + r.key + ": " + l.substr(l.find_first_not_of(' ')));
-    };
-    if (cluster) {
-      o.stage1_checkpoint = finals[i];
-      // The probe curve of the distributed run, from its checkpoints.
+  say(std::string("[5/5] evaluation: held-out probe, latent policy, action decoder, rollouts") +
+      (cluster ? " as evaluation jobs (one worker each)" : " in this process"));
+  if (cluster) {
+    // The probe curve of each distributed run, from its checkpoints (in this process).
+    for (size_t i = 0; i < runs.size(); ++i) {
+      MethodRun& r = runs[i];
       jobs::TrainingRun tr(jobs::training_setup(r.spec), 2);
-      for (int64_t s = 250; s < tr.setup.steps; s += 250) {  // checkpoint_every below
+      for (int64_t s = 250; s < tr.setup.steps; s += 250) {  // checkpoint_every above
         const std::string ck = ckpt_dirs[i] + "/ckpt-" + std::to_string(s) + ".safetensors";
         if (!fs::exists(ck)) continue;
         const nn::TrainingState st = nn::load_checkpoint(ck, tr.model.store());
@@ -249,12 +244,50 @@ int cmd_demo(const Args& args) {
         r.probe_acc.push_back(p.held_out());
       }
     }
-    r.summary = jobs::run_training_job(r.spec, o);
+    // The final probe and stages 2-3 on the workers.
+    std::vector<proto::JobSpec> evals;
+    for (size_t i = 0; i < runs.size(); ++i) {
+      proto::JobSpec e;
+      e.set_name("demo-eval-" + runs[i].key);
+      *e.mutable_evaluation()->mutable_training() = runs[i].spec.training();
+      e.mutable_evaluation()->set_checkpoint(finals[i]);
+      e.mutable_evaluation()->set_out_dir(out + "/runs/" + runs[i].key);
+      evals.push_back(e);
+    }
+    const std::vector<JobOutcome> res =
+        run_jobs(*cluster, evals, std::chrono::seconds(900), [](const std::string& l) { say(l); });
+    for (size_t i = 0; i < res.size(); ++i) {
+      if (res[i].state != "done")
+        throw std::runtime_error(runs[i].key + ": evaluation " + res[i].state + ": " +
+                                 res[i].message);
+      const std::string path = res[i].result.checkpoint + "/summary.textproto";
+      if (!google::protobuf::TextFormat::ParseFromString(read_text(path), &runs[i].summary))
+        throw std::runtime_error(path + ": not a RunSummary");
+    }
+  } else {
+    for (MethodRun& r : runs) {
+      jobs::RunOptions o;
+      o.out_dir = out + "/runs/" + r.key;
+      o.threads = 2;
+      o.progress_every = 0;
+      o.progress = [&](const std::string& l) {
+        if (l.rfind("  probe", 0) == 0 || l.rfind("  rollouts", 0) == 0 || l.rfind("stage", 0) == 0)
+          say("  " + r.key + ": " + l.substr(l.find_first_not_of(' ')));
+      };
+      r.summary = jobs::run_training_job(r.spec, o);
+    }
+  }
+  for (MethodRun& r : runs) {
     // Local runs probe every 250 steps themselves; distributed ones add the final probe.
     for (const proto::ProbePoint& p : r.summary.probe()) {
       r.probe_steps.push_back(static_cast<double>(p.step()));
       r.probe_acc.push_back(p.held_out());
     }
+    char line[256];
+    std::snprintf(line, sizeof line, "  %-18s probe held-out %.3f, rollouts normalised %.3f",
+                  r.key.c_str(), r.summary.probe(r.summary.probe_size() - 1).held_out(),
+                  r.summary.rollout().normalised_return());
+    say(line);
   }
   // Report.
   std::string table =
@@ -332,8 +365,10 @@ int cmd_demo(const Args& args) {
         "medium, colour mask \"green\", sigma 0.01. Stage 1 "
      << (cluster ? "ran as distributed jobs on " + std::to_string(workers) + " workers"
                  : "ran in this process")
-     << "; the probe, the latent policy (stage 2), the action decoder and rollouts (stage 3) ran "
-        "in this process.\n\n"
+     << (cluster ? "; the final probe, the latent policy (stage 2), the action decoder and "
+                   "rollouts (stage 3) ran as evaluation jobs on the workers; the earlier probes "
+                   "(from the checkpoints) in this process.\n\n"
+                 : "; everything else too.\n\n")
      << table << "\n"
      << verdict << "\n\n"
      << "Wall time " << static_cast<int>(wall) << " s (data and flow "

@@ -205,6 +205,11 @@ int submit(const Opts& o) {
   };
   if (spec.has_dataset()) absolute(spec.mutable_dataset()->mutable_out_dir());
   if (spec.has_flow()) absolute(spec.mutable_flow()->mutable_dataset_dir());
+  if (spec.has_evaluation()) {
+    absolute(spec.mutable_evaluation()->mutable_checkpoint());
+    absolute(spec.mutable_evaluation()->mutable_out_dir());
+    absolute(spec.mutable_evaluation()->mutable_training()->mutable_data()->mutable_dataset_dir());
+  }
   if (spec.has_training() && spec.training().data().has_dataset_dir())
     absolute(spec.mutable_training()->mutable_data()->mutable_dataset_dir());
   auto s = connect(o, true);

@@ -155,6 +155,12 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
     };
     if (spec.has_dataset()) absolute(spec.mutable_dataset()->mutable_out_dir());
     if (spec.has_flow()) absolute(spec.mutable_flow()->mutable_dataset_dir());
+    if (spec.has_evaluation()) {
+      absolute(spec.mutable_evaluation()->mutable_checkpoint());
+      absolute(spec.mutable_evaluation()->mutable_out_dir());
+      absolute(
+          spec.mutable_evaluation()->mutable_training()->mutable_data()->mutable_dataset_dir());
+    }
     if (spec.has_training() && spec.training().data().has_dataset_dir())
       absolute(spec.mutable_training()->mutable_data()->mutable_dataset_dir());
     service::SubmitMsg m;

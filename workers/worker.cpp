@@ -9,6 +9,7 @@
 #include "flow/job.h"
 #include "flow/opencv_threads.h"
 #include "flow/part.h"
+#include "jobs/run.h"
 #include "service/task_specs.h"
 
 namespace laof::service {
@@ -262,6 +263,18 @@ void Worker::execute_tasks(const AssignMsg& a) {
         return static_cast<double>(merge_dataset(spec.dataset(), opt_.threads).frames);
       };
     }
+  } else if (a.kind == "evaluate") {
+    // Stages 2-3 from a stage-1 checkpoint, on every thread of this worker.
+    const proto::JobSpec t = jobs::evaluation_training_spec(spec);
+    per_task_threads = opt_.threads;
+    run_one = [&spec, t, this](int64_t) {
+      jobs::RunOptions o;
+      o.out_dir = spec.evaluation().out_dir();
+      o.threads = opt_.threads;
+      o.stage1_checkpoint = spec.evaluation().checkpoint();
+      const proto::RunSummary sum = jobs::run_training_job(t, o);
+      return static_cast<double>(sum.distill_steps());
+    };
   } else {
     throw std::invalid_argument("unknown task kind '" + a.kind + "'");
   }

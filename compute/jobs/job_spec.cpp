@@ -154,17 +154,20 @@ void apply_overrides(proto::JobSpec& spec, const std::vector<std::string>& kv) {
       throw std::invalid_argument("override '" + item + "' is not key=value");
     const std::string key = item.substr(0, eq), value = item.substr(eq + 1);
     const std::string first = key.substr(0, key.find('.'));
-    if (spec.GetDescriptor()->FindFieldByName(first) != nullptr) {
+    // The job's kind first (an evaluation job's "training.steps" means its own training
+    // spec, not JobSpec.training), then JobSpec's own fields ("name", "training.seed").
+    pb::Message* kind = spec.has_training()  ? static_cast<pb::Message*>(spec.mutable_training())
+                        : spec.has_dataset() ? static_cast<pb::Message*>(spec.mutable_dataset())
+                        : spec.has_flow()    ? static_cast<pb::Message*>(spec.mutable_flow())
+                        : spec.has_evaluation()
+                            ? static_cast<pb::Message*>(spec.mutable_evaluation())
+                            : nullptr;
+    if (kind != nullptr && kind->GetDescriptor()->FindFieldByName(first) != nullptr)
+      apply_one(*kind, key, value, item);
+    else if (spec.GetDescriptor()->FindFieldByName(first) != nullptr)
       apply_one(spec, key, value, item);
-    } else if (spec.has_training()) {
-      apply_one(*spec.mutable_training(), key, value, item);
-    } else if (spec.has_dataset()) {
-      apply_one(*spec.mutable_dataset(), key, value, item);
-    } else if (spec.has_flow()) {
-      apply_one(*spec.mutable_flow(), key, value, item);
-    } else {
+    else
       throw std::invalid_argument("override '" + item + "': JobSpec has no field '" + first + "'");
-    }
   }
 }
 
@@ -176,6 +179,8 @@ const char* job_kind(const proto::JobSpec& spec) {
       return "dataset";
     case proto::JobSpec::kFlow:
       return "flow";
+    case proto::JobSpec::kEvaluation:
+      return "evaluation";
     default:
       return "none";
   }
@@ -357,6 +362,19 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
               s.decoder.max_episode_steps >= 0,
           "decoder: steps, lr, batch_size, episodes must be positive, max_episode_steps >= 0");
   return s;
+}
+
+proto::JobSpec evaluation_training_spec(const proto::JobSpec& e) {
+  if (!e.has_evaluation())
+    throw std::invalid_argument(std::string("not an evaluation job (kind: ") + job_kind(e) + ")");
+  require(!e.evaluation().checkpoint().empty(), "evaluation.checkpoint is empty");
+  require(!e.evaluation().out_dir().empty(), "evaluation.out_dir is empty");
+  proto::JobSpec t;
+  t.set_name(e.name());
+  *t.mutable_training() = e.evaluation().training();
+  const TrainingSetup s = training_setup(t);
+  require(!s.data.synthetic, "evaluation jobs need a dataset_dir (stages 2 and 3)");
+  return t;
 }
 
 TrainingRun::TrainingRun(const TrainingSetup& s, int threads)

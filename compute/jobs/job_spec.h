@@ -18,12 +18,17 @@ namespace laof::jobs {
 // `where` prefixes the position: "<where>:line:col: reason" ("job spec" by default).
 proto::JobSpec parse_spec(const std::string& text, const std::string& where = "job spec");
 std::string spec_text(const proto::JobSpec& spec);
-// Applies "path=value" overrides, path in field names relative to JobSpec ("training.steps")
-// or, when the first name is not a JobSpec field, relative to the job's kind ("steps",
-// "model.image_size"). Repeated scalars take comma-separated values ("impala_channels=4,8,8").
+// Applies "path=value" overrides, path in field names relative to the job's kind ("steps",
+// "model.image_size"; for an evaluation job "checkpoint", "training.steps") or, when the kind
+// has no such field, relative to JobSpec ("name", "training.steps" of a training job). Repeated
+// scalars take comma-separated values ("impala_channels=4,8,8").
 void apply_overrides(proto::JobSpec& spec, const std::vector<std::string>& kv);
 
-const char* job_kind(const proto::JobSpec& spec);  // training | dataset | flow | none
+// training | dataset | flow | evaluation | none
+const char* job_kind(const proto::JobSpec& spec);
+// The training spec inside an evaluation job (name kept), checked like a training job's, with
+// checkpoint and out_dir required; throws std::invalid_argument.
+proto::JobSpec evaluation_training_spec(const proto::JobSpec& evaluation);
 
 struct DataSetup {
   bool synthetic = false;   // "rolling_noise" (no dataset, stage 1 only)

@@ -41,7 +41,8 @@ std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::st
   if (spec.has_training()) return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
   if (spec.has_flow()) return make_flow_driver(spec, text, id, j);
   if (spec.has_dataset()) return make_dataset_driver(spec, text, id, j);
-  throw std::invalid_argument("job spec has no kind (training, dataset or flow)");
+  if (spec.has_evaluation()) return make_evaluation_driver(spec, text, id, j);
+  throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
 }
 
 // The directories a job reads or writes: (normalised absolute path, writes).
@@ -57,6 +58,9 @@ std::vector<std::pair<std::string, bool>> job_paths(const proto::JobSpec& spec) 
   if (spec.has_flow()) return {{norm(spec.flow().dataset_dir()), true}};
   if (spec.has_training() && !spec.training().data().dataset_dir().empty())
     return {{norm(spec.training().data().dataset_dir()), false}};
+  if (spec.has_evaluation())
+    return {{norm(spec.evaluation().training().data().dataset_dir()), false},
+            {norm(spec.evaluation().out_dir()), true}};
   return {};
 }
 
@@ -78,12 +82,18 @@ void check_spec(const proto::JobSpec& spec) {
     generate_options(spec.dataset());
     return;
   }
+  if (spec.has_evaluation()) {
+    const jobs::TrainingSetup s = jobs::training_setup(jobs::evaluation_training_spec(spec));
+    methods::LatentActionModel probe(s.model);
+    return;
+  }
   if (!spec.has_training())
-    throw std::invalid_argument("job spec has no kind (training, dataset or flow)");
+    throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
   const jobs::TrainingSetup s = jobs::training_setup(spec);
   if (s.distill.steps > 0)
     throw std::invalid_argument(
-        "distill.steps > 0: stages 2 and 3 run in `laof train` only; the service trains stage 1");
+        "distill.steps > 0: a training job runs stage 1; submit an evaluation job with its "
+        "final checkpoint for the probe and stages 2-3 (or use `laof train`)");
   methods::LatentActionModel probe(s.model);  // shape errors surface here
 }
 

@@ -81,6 +81,36 @@ TEST(JobSpec, ResolvedSpecRoundTrips) {
   EXPECT_EQ(r.training().probe().steps(), 1300);
 }
 
+TEST(JobSpec, EvaluationJobsCarryACheckedTrainingSpec) {
+  const std::string t =
+      "training { data { dataset_dir: \"d\" } steps: 5 model { method: \"laof\" } }";
+  const proto::JobSpec ok = parse_spec("name: \"e\" evaluation { " + t +
+                                       " checkpoint: \"c.safetensors\" out_dir: \"o\" }");
+  EXPECT_STREQ(job_kind(ok), "evaluation");
+  const proto::JobSpec inner = evaluation_training_spec(ok);
+  EXPECT_EQ(inner.name(), "e");
+  EXPECT_EQ(inner.training().steps(), 5);
+  proto::JobSpec o = ok;
+  apply_overrides(o, {"checkpoint=x", "training.steps=9"});
+  EXPECT_EQ(o.evaluation().checkpoint(), "x");
+  EXPECT_EQ(o.evaluation().training().steps(), 9);
+  auto fails = [](const std::string& text, const std::string& needle) {
+    try {
+      evaluation_training_spec(parse_spec(text));
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what()).find(needle) != std::string::npos;
+    }
+    return false;
+  };
+  EXPECT_TRUE(fails("evaluation { " + t + " out_dir: \"o\" }", "checkpoint"));
+  EXPECT_TRUE(fails("evaluation { " + t + " checkpoint: \"c\" }", "out_dir"));
+  EXPECT_TRUE(
+      fails("evaluation { training { steps: 5 data { synthetic: \"rolling_noise\" } } "
+            "checkpoint: \"c\" out_dir: \"o\" }",
+            "dataset_dir"));
+  EXPECT_TRUE(fails("training { " + t.substr(11), "not an evaluation job"));
+}
+
 TEST(JobSpec, EveryExampleSpecIsValid) {
   int n = 0;
   for (const auto& e : std::filesystem::directory_iterator(LAOF_EXAMPLE_JOBS)) {

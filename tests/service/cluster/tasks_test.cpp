@@ -1,6 +1,7 @@
 // Dataset-generation, flow-extraction and dataset-backed training jobs over the service,
 // checked against the single-process commands (`laof dataset generate`, `laof flow extract`,
 // jobs::TrainingRun) on the same inputs.
+#include <google/protobuf/text_format.h>
 #include <signal.h>
 
 #include <cstring>
@@ -14,6 +15,7 @@
 #include "flow/job.h"
 #include "flow/part.h"
 #include "jobs/job_spec.h"
+#include "jobs/run.h"
 #include "service/journal.h"
 #include "service/task_specs.h"
 
@@ -229,6 +231,31 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   EXPECT_EQ(c.result_sha(one), expect);
   const CliResult r = c.cli({"results", one, "--json"});
   EXPECT_NE(r.out.find("\"workers\":[\"w1\"]"), std::string::npos) << r.out;
+  // Stages 2-3 as an evaluation job from the final checkpoint: the same summary as
+  // `laof train --from-checkpoint` in this process.
+  const std::string ckpt = json_field(c.cli({"results", train, "--json"}).out, "checkpoint");
+  ASSERT_FALSE(ckpt.empty());
+  const std::vector<std::string> eov = {"checkpoint=" + ckpt, "out_dir=" + c.dir() + "/eval",
+                                        "training.data.dataset_dir=" + data};
+  const std::string ev = c.submit("fish16-eval.textproto", eov);
+  const JobStatusMsg es = c.wait_done(ev, 120s);
+  ASSERT_EQ(es.state, "done") << es.message;
+  proto::RunSummary remote;
+  ASSERT_TRUE(google::protobuf::TextFormat::ParseFromString(
+      read_file(c.dir() + "/eval/summary.textproto"), &remote));
+  proto::JobSpec espec =
+      jobs::parse_spec(read_file(std::string(LAOF_TEST_JOBS) + "/fish16-eval.textproto"));
+  jobs::apply_overrides(espec, eov);
+  jobs::RunOptions o;
+  o.out_dir = c.dir() + "/eval-local";
+  o.stage1_checkpoint = ckpt;
+  const proto::RunSummary local = jobs::run_training_job(jobs::evaluation_training_spec(espec), o);
+  EXPECT_EQ(remote.params_sha256(), local.params_sha256());
+  EXPECT_EQ(remote.params_sha256(), expect);
+  EXPECT_EQ(remote.probe(0).held_out(), local.probe(0).held_out());
+  EXPECT_EQ(remote.distill_loss(), local.distill_loss());
+  EXPECT_EQ(remote.rollout().mean_return(), local.rollout().mean_return());
+  EXPECT_EQ(remote.rollout().episodes(), 2);
 }
 
 // Independent jobs run interleaved on the same pool, each with the result it has alone.
