@@ -28,6 +28,7 @@
 #include "jobs/run.h"
 #include "nn/checkpoint.h"
 #include "report_plot.h"
+#include "service/journal.h"
 
 namespace laof::cli {
 namespace {
@@ -37,14 +38,6 @@ using Clock = std::chrono::steady_clock;
 
 double since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
-}
-
-std::string read_text(const std::string& path) {
-  std::ifstream f(path);
-  if (!f) throw std::runtime_error(path + ": cannot read");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
 }
 
 void say(const std::string& s) {
@@ -188,7 +181,7 @@ int cmd_demo(const Args& args) {
     r.key = m;
     r.label = kLabels.count(m) ? kLabels.at(m) : m;
     const std::string file = src + "/deploy/jobs/fish16-" + m + ".textproto";
-    r.spec = jobs::parse_spec(read_text(file), file);
+    r.spec = jobs::parse_spec(service::read_file(file), file);
     std::vector<std::string> ov = {"data.dataset_dir=" + fs::absolute(data_dir).string(),
                                    "name=demo-" + m};
     if (steps > 0) ov.push_back("steps=" + std::to_string(steps));
@@ -261,7 +254,8 @@ int cmd_demo(const Args& args) {
         throw std::runtime_error(runs[i].key + ": evaluation " + res[i].state + ": " +
                                  res[i].message);
       const std::string path = res[i].result.checkpoint + "/summary.textproto";
-      if (!google::protobuf::TextFormat::ParseFromString(read_text(path), &runs[i].summary))
+      if (!google::protobuf::TextFormat::ParseFromString(service::read_file(path),
+                                                         &runs[i].summary))
         throw std::runtime_error(path + ": not a RunSummary");
     }
   } else {

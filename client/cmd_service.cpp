@@ -5,7 +5,6 @@
 
 #include <chrono>
 #include <cstdio>
-#include <filesystem>
 #include <functional>
 #include <stdexcept>
 #include <thread>
@@ -198,20 +197,7 @@ int submit(const Opts& o) {
   proto::JobSpec spec = jobs::parse_spec(service::read_file(o.positional[0]));
   jobs::apply_overrides(spec,
                         std::vector<std::string>(o.positional.begin() + 1, o.positional.end()));
-  // Directories travel as absolute paths: the coordinator and the workers resolve them in
-  // the same (shared) filesystem, not relative to their own working directories.
-  auto absolute = [](std::string* p) {
-    if (!p->empty()) *p = std::filesystem::absolute(*p).lexically_normal().string();
-  };
-  if (spec.has_dataset()) absolute(spec.mutable_dataset()->mutable_out_dir());
-  if (spec.has_flow()) absolute(spec.mutable_flow()->mutable_dataset_dir());
-  if (spec.has_evaluation()) {
-    absolute(spec.mutable_evaluation()->mutable_checkpoint());
-    absolute(spec.mutable_evaluation()->mutable_out_dir());
-    absolute(spec.mutable_evaluation()->mutable_training()->mutable_data()->mutable_dataset_dir());
-  }
-  if (spec.has_training() && spec.training().data().has_dataset_dir())
-    absolute(spec.mutable_training()->mutable_data()->mutable_dataset_dir());
+  jobs::make_paths_absolute(spec);
   auto s = connect(o, true);
   char host[64] = {0};
   gethostname(host, sizeof host - 1);

@@ -150,19 +150,7 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
   std::vector<std::string> requests;
   for (size_t i = 0; i < specs.size(); ++i) {
     proto::JobSpec spec = specs[i];
-    auto absolute = [](std::string* p) {
-      if (!p->empty()) *p = fs::absolute(*p).lexically_normal().string();
-    };
-    if (spec.has_dataset()) absolute(spec.mutable_dataset()->mutable_out_dir());
-    if (spec.has_flow()) absolute(spec.mutable_flow()->mutable_dataset_dir());
-    if (spec.has_evaluation()) {
-      absolute(spec.mutable_evaluation()->mutable_checkpoint());
-      absolute(spec.mutable_evaluation()->mutable_out_dir());
-      absolute(
-          spec.mutable_evaluation()->mutable_training()->mutable_data()->mutable_dataset_dir());
-    }
-    if (spec.has_training() && spec.training().data().has_dataset_dir())
-      absolute(spec.mutable_training()->mutable_data()->mutable_dataset_dir());
+    jobs::make_paths_absolute(spec);
     service::SubmitMsg m;
     m.request_id = "demo-" + std::to_string(getpid()) + "-" + std::to_string(i) + "-" +
                    std::to_string(service::now_ms());

@@ -76,7 +76,7 @@ DecoderResult ActionStage::train_decoder() {
   nn::AdamW opt(store_.params.total(), nn::AdamWConfig{});
   nn::CounterRng rng(nn::hash_u64(setup_.train.seed, kDecoderStream), {1});
   const int bs = setup_.decoder.batch_size;
-  const bool discrete = out_dim_ == setup_.model.num_actions && setup_.model.action_dim == 0;
+  const bool discrete = setup_.model.action_dim == 0;
   auto gather = [&](const std::vector<int>& rows) {
     nn::Tensor x = nn::Tensor::empty({static_cast<int>(rows.size()), d});
     for (size_t i = 0; i < rows.size(); ++i)

@@ -5,6 +5,7 @@
 #include <numeric>
 #include <stdexcept>
 
+#include "envs/tasks.h"
 #include "nn/rng.h"
 
 namespace laof::jobs {
@@ -102,7 +103,7 @@ TrainingSetup BatchData::resolved(const TrainingSetup& s) const {
     r.model.action_dim = action_dim_;
   } else {
     r.model.action_dim = 0;
-    r.model.num_actions = 9;  // envs::kNumDiscreteActions; ta values are checked on read
+    r.model.num_actions = envs::kNumDiscreteActions;  // ta values are checked on read
   }
   return r;
 }
@@ -119,7 +120,7 @@ int64_t BatchData::windows(Pool pool) const {
   return 0;
 }
 
-data::WindowReader& BatchData::reader(Pool pool) {
+data::WindowReader& BatchData::reader(Pool pool) const {
   data::WindowReader* r = pool == Pool::kAll        ? all_.get()
                           : pool == Pool::kLabelled ? labelled_reader_.get()
                                                     : test_.get();
@@ -133,11 +134,11 @@ data::WindowReader& BatchData::reader(Pool pool) {
 
 std::vector<data::Window> BatchData::choose(Pool pool, uint64_t step, uint64_t stream,
                                             int n) const {
-  return const_cast<BatchData*>(this)->reader(pool).choose(step, stream, n);
+  return reader(pool).choose(step, stream, n);
 }
 
 std::vector<data::Window> BatchData::windows_up_to(Pool pool, int64_t max, uint64_t stream) const {
-  data::WindowReader& r = const_cast<BatchData*>(this)->reader(pool);
+  const data::WindowReader& r = reader(pool);
   if (r.num_windows() > max) return r.choose(0, stream, static_cast<int>(max));
   std::vector<data::Window> out;
   for (int64_t i = 0; i < r.num_windows(); ++i) out.push_back(r.window_at(i));
@@ -174,9 +175,10 @@ methods::Batch BatchData::read(Pool pool, const std::vector<data::Window>& windo
     b.actions.resize(static_cast<size_t>(n));
     for (int i = 0; i < n; ++i) {
       const int64_t a = wb.ta[static_cast<size_t>(i)];
-      if (a < 0 || a >= 9)
-        throw std::runtime_error(ds_->dir() + ": action " + std::to_string(a) +
-                                 " outside 0..8 in a window of trajectory " +
+      if (a < 0 || a >= envs::kNumDiscreteActions)
+        throw std::runtime_error(ds_->dir() + ": action " + std::to_string(a) + " outside 0.." +
+                                 std::to_string(envs::kNumDiscreteActions - 1) +
+                                 " in a window of trajectory " +
                                  std::to_string(wb.windows[static_cast<size_t>(i)].traj));
       b.actions[static_cast<size_t>(i)] = static_cast<int>(a);
     }

@@ -59,7 +59,8 @@ class BatchData {
   int action_dim() const { return action_dim_; }
 
  private:
-  data::WindowReader& reader(Pool pool);
+  // The pool's reader; choose() and window_at() are const, read() goes through mu_.
+  data::WindowReader& reader(Pool pool) const;
 
   TrainingSetup setup_;
   bool alternate_ = false;  // *_action: even steps labelled

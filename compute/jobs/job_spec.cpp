@@ -5,6 +5,7 @@
 #include <google/protobuf/text_format.h>
 
 #include <cmath>
+#include <filesystem>
 #include <stdexcept>
 
 #include "jobs/dataset_batches.h"
@@ -362,6 +363,21 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
               s.decoder.max_episode_steps >= 0,
           "decoder: steps, lr, batch_size, episodes must be positive, max_episode_steps >= 0");
   return s;
+}
+
+void make_paths_absolute(proto::JobSpec& spec) {
+  auto absolute = [](std::string* p) {
+    if (!p->empty()) *p = std::filesystem::absolute(*p).lexically_normal().string();
+  };
+  if (spec.has_dataset()) absolute(spec.mutable_dataset()->mutable_out_dir());
+  if (spec.has_flow()) absolute(spec.mutable_flow()->mutable_dataset_dir());
+  if (spec.has_evaluation()) {
+    absolute(spec.mutable_evaluation()->mutable_checkpoint());
+    absolute(spec.mutable_evaluation()->mutable_out_dir());
+    absolute(spec.mutable_evaluation()->mutable_training()->mutable_data()->mutable_dataset_dir());
+  }
+  if (spec.has_training() && spec.training().data().has_dataset_dir())
+    absolute(spec.mutable_training()->mutable_data()->mutable_dataset_dir());
 }
 
 proto::JobSpec evaluation_training_spec(const proto::JobSpec& e) {

@@ -26,6 +26,10 @@ void apply_overrides(proto::JobSpec& spec, const std::vector<std::string>& kv);
 
 // training | dataset | flow | evaluation | none
 const char* job_kind(const proto::JobSpec& spec);
+// Makes every directory and file path of the spec absolute (lexically normal), as a spec is
+// submitted: the coordinator and the workers resolve paths in the same shared filesystem, not
+// relative to their own working directories. Empty paths stay empty.
+void make_paths_absolute(proto::JobSpec& spec);
 // The training spec inside an evaluation job (name kept), checked like a training job's, with
 // checkpoint and out_dir required; throws std::invalid_argument.
 proto::JobSpec evaluation_training_spec(const proto::JobSpec& evaluation);

@@ -101,12 +101,12 @@ struct ModelConfig {
 nn::Tensor agent_mean_pool(const nn::Tensor& flow, int k);
 
 struct Batch {
-  nn::Tensor obs_t;          // [B,3,S,S]
-  nn::Tensor obs_t1;         // [B,3,S,S]
-  nn::Tensor flow;           // [B,3,S,S] flow-RGB target; undefined for methods without flow
-  bool labelled = false;     // an action-labelled batch (*_action methods, even steps)
-  std::vector<int> actions;  // [B] discrete labels (labelled batches; probes)
-  nn::Tensor actions_cont;   // [B,A] continuous labels
+  nn::Tensor obs_t;              // [B,3,S,S]
+  nn::Tensor obs_t1;             // [B,3,S,S]
+  nn::Tensor flow;               // [B,3,S,S] flow-RGB target; undefined for methods without flow
+  bool labelled = false;         // an action-labelled batch (*_action methods, even steps)
+  std::vector<int> actions;      // [B] discrete labels (labelled batches; probes)
+  nn::Tensor actions_cont;       // [B,A] continuous labels
   std::vector<int> instruction;  // [B] instruction ids (`reach`; the latent policy), or empty
   int size() const { return obs_t.dim(0); }
 };

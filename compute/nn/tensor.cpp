@@ -1,8 +1,8 @@
 #include "nn/tensor.h"
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
-#include <algorithm>
 #include <limits>
 #include <mutex>
 #include <new>

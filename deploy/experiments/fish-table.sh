@@ -42,7 +42,6 @@ run_one() {  # method seed
     { echo "run $1 seed $2 failed, see $dir.log" >&2; return 1; }
   echo "done: $1 seed $2"
 }
-export -f run_one
 pids=()
 for m in $methods; do
   for s in $seeds; do

@@ -21,8 +21,6 @@ TEST(Labelled, WholeTrajectoriesCoveringTheRatio) {
       have += w[i];
     }
     EXPECT_GE(have, static_cast<int64_t>(r * 1000 - 1e-9)) << r;
-    // Minimal: dropping the last trajectory taken would fall below the ratio... at least it
-    // never takes more than needed plus one trajectory.
     EXPECT_EQ(l, choose_labelled(w, r, 7)) << "not deterministic";
   }
   EXPECT_EQ(choose_labelled(w, 1.0, 7).size(), 7u);  // every non-empty trajectory

@@ -96,8 +96,8 @@ TEST(Run, ShortLapoRunLearnsALatentAboveChance) {
   o.out_dir = test::temp_dir("learn");
   const proto::RunSummary s = run_training_job(spec, o);
   const proto::ProbePoint& p = s.probe(s.probe_size() - 1);
-  std::printf("lapo, 150 steps: held-out %.3f, fit part %.3f, chance %.3f\n", p.held_out(),
-              p.fit(), p.chance());
+  std::printf("lapo, 150 steps: held-out %.3f, fit part %.3f, chance %.3f\n", p.held_out(), p.fit(),
+              p.chance());
   EXPECT_GT(p.held_out(), p.chance() + 0.15)
       << "held-out " << p.held_out() << " chance " << p.chance();
   std::filesystem::remove_all(o.out_dir);
