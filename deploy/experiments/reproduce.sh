@@ -91,7 +91,7 @@ continuous=0
 out=${out:-runs/repro/$task}
 data=${data:-$out/${task}16}
 mkdir -p "$out"
-[ -x "$laof" ] || { echo "reproduce.sh: no laof binary at $laof (--laof)" >&2; exit 2; }
+[ $table_only = 1 ] || [ -x "$laof" ] || { echo "reproduce.sh: no laof binary at $laof (--laof)" >&2; exit 2; }
 for m in $methods; do
   [ -f "$here/deploy/jobs/${task}16-$m.textproto" ] ||
     { echo "reproduce.sh: no spec deploy/jobs/${task}16-$m.textproto" >&2; exit 2; }
@@ -229,8 +229,39 @@ fi
         }'
     done
   done
+  # Paired differences: seeds share the common networks' initialisation and the data order, so
+  # "with flow - without" per seed says more than two overlapping mean +- std.
   echo
-  echo "task $task, data $data ($episodes episodes), laof $laof; this invocation: $launched runs" \
+  for pair in "lapo laof" "como como_flow" "laom_action laof_action"; do
+    read -r base flow <<< "$pair"
+    case " $methods " in *" $base "*) ;; *) continue ;; esac
+    case " $methods " in *" $flow "*) ;; *) continue ;; esac
+    for r in $(ratios_of "$flow"); do
+      skip_cell "$flow" "$r" && continue
+      diffs=""
+      for s in $seeds; do
+        a="$out/$(run_name "$base" "$r" "$s")/summary.textproto"
+        b="$out/$(run_name "$flow" "$r" "$s")/summary.textproto"
+        if [ ! -f "$a" ] || [ ! -f "$b" ]; then continue; fi
+        diffs+="$(field "$b" held_out 0),$(field "$a" held_out 0) "
+      done
+      [ -n "$diffs" ] || continue
+      awk -v d="$diffs" -v a="$base" -v b="$flow" -v r="$r" -v cont="$continuous" 'BEGIN {
+        n = split(d, x, " "); sum = 0; ahead = 0; per = ""
+        for (i = 1; i <= n; i++) {
+          split(x[i], v, ","); e = v[1] - v[2]; sum += e
+          if ((cont && e < 0) || (!cont && e > 0)) ahead++
+          per = per (i > 1 ? " / " : "") sprintf(cont ? "%+.4f" : "%+.3f", e)
+        }
+        printf "- paired %s - %s (ratio %s, probe %s): %s, mean %s; %s better on %d of %d seeds\n",
+               b, a, r, cont ? "MSE, lower is better" : "accuracy", per,
+               sprintf(cont ? "%+.4f" : "%+.3f", sum / n), b, ahead, n
+      }'
+    done
+  done
+  echo
+  bin_id=$( [ -f "$laof" ] && sha256sum "$laof" | cut -c1-12 || echo none)
+  echo "task $task, data $data ($episodes episodes), laof $laof (sha256 $bin_id...); this invocation: $launched runs" \
        "launched, $(( $(date +%s) - t_start )) s wall, jobs $jobs, $(nproc) cores, $(date -u +%FT%TZ)"
 } | tee "$out/$table.md"
 # The smoke check also fails when a row has no number (a run that wrote no summary).
