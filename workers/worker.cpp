@@ -10,6 +10,7 @@
 #include "flow/opencv_threads.h"
 #include "flow/part.h"
 #include "jobs/run.h"
+#include "nn/checkpoint.h"
 #include "service/task_specs.h"
 
 namespace laof::service {
@@ -154,7 +155,7 @@ void Worker::run(const StopSignals& stop) {
         pending_.pop_front();
         continue;
       }
-      if (p.assign.kind != "train_shard") {  // no parameters to wait for
+      if (p.assign.kind != "train_shard" && p.assign.kind != "distill_shard") {  // no parameters
         AssignMsg a = std::move(p.assign);
         pending_.pop_front();
         std::vector<float> none;
@@ -184,8 +185,8 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t par
     }
   };
   try {
-    if (a.kind == "train_shard")
-      execute_training(a, tensor, params_ready_ns);
+    if (a.kind == "train_shard" || a.kind == "distill_shard")
+      execute_shards(a, tensor, params_ready_ns);
     else
       execute_tasks(a);
   } catch (const std::exception& e) {
@@ -198,7 +199,7 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t par
   set_state("idle", "");
 }
 
-jobs::TrainingRun& Worker::training_run(const AssignMsg& a) {
+Worker::CachedRun& Worker::cached_run(const AssignMsg& a) {
   for (auto it = cache_.begin(); it != cache_.end(); ++it)
     if (it->job == a.job_id && it->spec == a.spec_text) {
       if (it != cache_.begin()) {
@@ -206,13 +207,26 @@ jobs::TrainingRun& Worker::training_run(const AssignMsg& a) {
         cache_.erase(it);
         cache_.push_front(std::move(c));
       }
-      return *cache_.front().run;
+      return cache_.front();
     }
   while (cache_.size() >= 3) cache_.pop_back();
-  auto run =
-      std::make_unique<jobs::TrainingRun>(jobs::training_setup(jobs::parse_spec(a.spec_text)));
-  cache_.push_front({a.job_id, a.spec_text, std::move(run)});
-  return *cache_.front().run;
+  const proto::JobSpec spec = jobs::parse_spec(a.spec_text);
+  CachedRun c{a.job_id, a.spec_text, nullptr, nullptr};
+  if (spec.has_evaluation()) {
+    c.run = std::make_unique<jobs::TrainingRun>(
+        jobs::training_setup(jobs::evaluation_training_spec(spec)), 1);
+    nn::TrainingState st =
+        nn::load_checkpoint(spec.evaluation().checkpoint(), c.run->model.store());
+    c.run->trainer.params() = std::move(st.params);
+    c.run->trainer.buffers() = std::move(st.buffers);
+    c.dist =
+        std::make_unique<jobs::Distiller>(c.run->model, c.run->trainer.params(),
+                                          c.run->trainer.buffers(), *c.run->data, c.run->setup, 1);
+  } else {
+    c.run = std::make_unique<jobs::TrainingRun>(jobs::training_setup(spec));
+  }
+  cache_.push_front(std::move(c));
+  return cache_.front();
 }
 
 // Flow and dataset tasks: up to `threads` tasks side by side, one thread each (a merge of the
@@ -272,6 +286,8 @@ void Worker::execute_tasks(const AssignMsg& a) {
       o.out_dir = spec.evaluation().out_dir();
       o.threads = opt_.threads;
       o.stage1_checkpoint = spec.evaluation().checkpoint();
+      if (t.training().distill().steps() > 0)  // distilled across the pool (stage 2 tasks)
+        o.policy_checkpoint = jobs::evaluation_policy_file(spec);
       const proto::RunSummary sum = jobs::run_training_job(t, o);
       return static_cast<double>(sum.distill_steps());
     };
@@ -312,66 +328,71 @@ void Worker::execute_tasks(const AssignMsg& a) {
   if (!first_error.empty()) log(a.job_id, SPDLOG_LEVEL_ERROR, "task failed: " + first_error);
 }
 
-void Worker::execute_training(const AssignMsg& a, std::vector<float>& tensor,
-                              int64_t params_ready_ns) {
-  {
-    jobs::TrainingRun& run = training_run(a);
-    const nn::ParamStore& store = run.model.store();
-    const auto np = static_cast<uint64_t>(store.params.total());
-    const auto nb = static_cast<uint64_t>(store.buffers.total());
-    if (a.param_floats != np || a.buffer_floats != nb || tensor.size() != np + nb)
-      throw std::runtime_error("parameter sizes " + std::to_string(a.param_floats) + "+" +
-                               std::to_string(a.buffer_floats) + " do not match the model's " +
-                               std::to_string(np) + "+" + std::to_string(nb));
-    run.trainer.params().assign(tensor.begin(), tensor.begin() + static_cast<std::ptrdiff_t>(np));
-    run.trainer.buffers().assign(tensor.begin() + static_cast<std::ptrdiff_t>(np), tensor.end());
-    const int n_shards = run.setup.train.micro_shards;
-    for (int64_t t : a.tasks)
-      if (t / n_shards != a.step)
-        throw std::invalid_argument("task " + std::to_string(t) + " is not in step " +
-                                    std::to_string(a.step));
-    // Up to `threads` tasks at once, one thread each; each result is sent as soon as it is in.
-    std::atomic<size_t> next{0};
-    std::mutex err_mu;
-    std::string first_error;
-    auto loop = [&] {
-      nn::ShardBuffers out;
-      for (size_t i = next++; i < a.tasks.size(); i = next++) {
-        const int64_t t = a.tasks[i];
-        TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, t, {}, ""};
+void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
+                            int64_t params_ready_ns) {
+  CachedRun& c = cached_run(a);
+  const bool distill = a.kind == "distill_shard";
+  if (distill != static_cast<bool>(c.dist))
+    throw std::invalid_argument(a.kind + " task of a " + (c.dist ? "evaluation" : "training") +
+                                " job");
+  const nn::ParamStore& store = distill ? c.dist->policy().store : c.run->model.store();
+  std::vector<float>& params = distill ? c.dist->params() : c.run->trainer.params();
+  std::vector<float>* buffers = distill ? nullptr : &c.run->trainer.buffers();
+  const auto np = static_cast<uint64_t>(store.params.total());
+  const auto nb = static_cast<uint64_t>(buffers ? store.buffers.total() : 0);
+  if (a.param_floats != np || a.buffer_floats != nb || tensor.size() != np + nb)
+    throw std::runtime_error("parameter sizes " + std::to_string(a.param_floats) + "+" +
+                             std::to_string(a.buffer_floats) + " do not match the model's " +
+                             std::to_string(np) + "+" + std::to_string(nb));
+  params.assign(tensor.begin(), tensor.begin() + static_cast<std::ptrdiff_t>(np));
+  if (buffers) buffers->assign(tensor.begin() + static_cast<std::ptrdiff_t>(np), tensor.end());
+  const int n_shards = c.run->setup.train.micro_shards;
+  for (int64_t t : a.tasks)
+    if (t / n_shards != a.step)
+      throw std::invalid_argument("task " + std::to_string(t) + " is not in step " +
+                                  std::to_string(a.step));
+  const size_t n_metrics = distill ? jobs::Distiller::kMetrics : methods::kNumMetrics;
+  // Up to `threads` tasks at once, one thread each; each result is sent as soon as it is in.
+  std::atomic<size_t> next{0};
+  std::mutex err_mu;
+  std::string first_error;
+  auto loop = [&] {
+    nn::ShardBuffers out;
+    for (size_t i = next++; i < a.tasks.size(); i = next++) {
+      const int64_t t = a.tasks[i];
+      const int shard = static_cast<int>(t % n_shards);
+      TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, t, {}, ""};
+      try {
+        const auto t0 = Clock::now();
+        out.reset(store, n_metrics);
+        if (distill)
+          c.dist->shard_gradient(a.step, shard, out);
+        else
+          c.run->trainer.shard_gradient(a.step, shard, out);
+        h.metrics = out.metrics;
+        h.metrics.push_back(static_cast<double>(params_ready_ns));
+        h.metrics.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+        write_tensor(result_writer_, h,
+                     {{out.grads.data(), out.grads.size()}, {out.stats.data(), out.stats.size()}});
+      } catch (const std::exception& e) {
+        h.error = e.what();
         try {
-          const auto t0 = Clock::now();
-          out.reset(store, methods::kNumMetrics);
-          run.trainer.shard_gradient(a.step, static_cast<int>(t % n_shards), out);
-          h.metrics = out.metrics;
-          h.metrics.push_back(static_cast<double>(params_ready_ns));
-          h.metrics.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-          write_tensor(
-              result_writer_, h,
-              {{out.grads.data(), out.grads.size()}, {out.stats.data(), out.stats.size()}});
-        } catch (const std::exception& e) {
-          h.error = e.what();
-          try {
-            write_tensor(result_writer_, h, {});
-          } catch (const std::exception&) {
-          }
-          std::lock_guard<std::mutex> lock(err_mu);
-          if (first_error.empty()) first_error = e.what();
+          write_tensor(result_writer_, h, {});
+        } catch (const std::exception&) {
         }
+        std::lock_guard<std::mutex> lock(err_mu);
+        if (first_error.empty()) first_error = e.what();
       }
-    };
-    const int n_threads =
-        std::max(1, std::min<int>(opt_.threads, static_cast<int>(a.tasks.size())));
-    std::vector<std::thread> pool;
-    for (int i = 1; i < n_threads; ++i) pool.emplace_back(loop);
-    loop();
-    for (auto& th : pool) th.join();
-    if (!first_error.empty()) log(a.job_id, SPDLOG_LEVEL_ERROR, "task failed: " + first_error);
-    {
-      std::lock_guard<std::mutex> lock(status_mu_);
-      status_.tasks_done += static_cast<int64_t>(a.tasks.size());
     }
-  }
+  };
+  const int n_threads = std::max(1, std::min<int>(opt_.threads, static_cast<int>(a.tasks.size())));
+  std::vector<std::thread> pool;
+  for (int i = 1; i < n_threads; ++i) pool.emplace_back(loop);
+  loop();
+  for (auto& th : pool) th.join();
+  if (!first_error.empty()) log(a.job_id, SPDLOG_LEVEL_ERROR, "task failed: " + first_error);
+  std::lock_guard<std::mutex> lock(status_mu_);
+  status_.tasks_done += static_cast<int64_t>(a.tasks.size());
 }
 
 }  // namespace laof::service

@@ -6,7 +6,10 @@
 // workers can join and leave between steps.
 //
 // Task kinds: "train_shard" (Trainer::shard_gradient of (step, shard), after the parameters
-// of the step have arrived); "flow_part", "flow_merge", "dataset_episodes", "dataset_merge"
+// of the step have arrived); "distill_shard" (jobs::Distiller::shard_gradient of an evaluation
+// job's stage 2, after the policy's parameters have arrived; the frozen IDM is read from the
+// job's stage-1 checkpoint once); "evaluate" (the rest of an evaluation job, on every
+// thread); "flow_part", "flow_merge", "dataset_episodes", "dataset_merge"
 // (service/task_specs.h: outputs written to the shared dataset directory, no parameters).
 // Assignments run one at a time in arrival order, whatever job they belong to.
 #include <atomic>
@@ -19,6 +22,7 @@
 #include <thread>
 
 #include "jobs/job_spec.h"
+#include "jobs/latent_policy.h"
 #include "service/signals.h"
 #include "service/topics.h"
 #include "service/wire.h"
@@ -46,9 +50,11 @@ class Worker {
   void set_state(const std::string& state, const std::string& job);
   void on_params(const ChunkView& c);
   void execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
-  void execute_training(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
+  // train_shard / distill_shard: the shard gradients of the assignment's tasks.
+  void execute_shards(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
   void execute_tasks(const AssignMsg& a);
-  jobs::TrainingRun& training_run(const AssignMsg& a);
+  struct CachedRun;
+  CachedRun& cached_run(const AssignMsg& a);
   void log(const std::string& job, int level, const std::string& text);
 
   ServiceArgs args_;
@@ -67,10 +73,13 @@ class Worker {
     int64_t complete_ns = 0;
   };
   std::map<std::tuple<std::string, int64_t, int64_t>, Incoming> incoming_;
-  // Built models of the most recent training jobs (several jobs may be interleaved).
+  // Built models of the most recent training / evaluation jobs (several jobs may be
+  // interleaved); for an evaluation job, run holds the frozen stage-1 model and dist the
+  // policy being distilled.
   struct CachedRun {
     std::string job, spec;
     std::unique_ptr<jobs::TrainingRun> run;
+    std::unique_ptr<jobs::Distiller> dist;
   };
   std::deque<CachedRun> cache_;
   std::mutex status_mu_;

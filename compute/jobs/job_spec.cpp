@@ -393,6 +393,10 @@ proto::JobSpec evaluation_training_spec(const proto::JobSpec& e) {
   return t;
 }
 
+std::string evaluation_policy_file(const proto::JobSpec& e) {
+  return e.evaluation().out_dir() + "/policy.safetensors";
+}
+
 TrainingRun::TrainingRun(const TrainingSetup& s, int threads)
     : data(s.data.synthetic ? nullptr : std::make_shared<BatchData>(s)),
       setup(data ? data->resolved(s) : s),

@@ -33,6 +33,9 @@ void make_paths_absolute(proto::JobSpec& spec);
 // The training spec inside an evaluation job (name kept), checked like a training job's, with
 // checkpoint and out_dir required; throws std::invalid_argument.
 proto::JobSpec evaluation_training_spec(const proto::JobSpec& evaluation);
+// Where an evaluation job's stage-2 policy lives (out_dir/policy.safetensors): the service
+// distils it across workers and writes it there before the final evaluation task reads it.
+std::string evaluation_policy_file(const proto::JobSpec& evaluation);
 
 struct DataSetup {
   bool synthetic = false;   // "rolling_noise" (no dataset, stage 1 only)

@@ -52,25 +52,27 @@ Distiller::Distiller(const methods::LatentActionModel& model, const std::vector<
       params_(policy_.store.init_params(nn::hash_u64(s.train.seed, kDistillStream))),
       adam_(policy_.store.params.total(), s.train.adamw) {}
 
-DistillMetrics Distiller::step() {
+void Distiller::shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) const {
   const int shards = setup_.train.micro_shards;
+  if (shard < 0 || shard >= shards)
+    throw std::invalid_argument("distillation shard " + std::to_string(shard) + " outside [0, " +
+                                std::to_string(shards) + ")");
+  out.reset(policy_.store, kMetrics);
   const int n = setup_.distill.batch_size / shards;
-  const int64_t s = step_;
-  nn::ShardBuffers& total = nn::run_shards(
-      policy_.store, shards, threads_, 1,
-      [&](int shard, nn::ShardBuffers& out) {
-        const methods::Batch b =
-            data_.draw(Pool::kAll, static_cast<uint64_t>(s), kDistillStream + shard, n);
-        const nn::Tensor z = idm_latents(model_, idm_params_, idm_buffers_, b);
-        nn::Graph g(policy_.store, params_.data(), out.grads.data(), nullptr, nullptr,
-                    nn::Mode::kTrain);
-        nn::Var loss =
-            nn::mse_loss(g, policy_(g, g.constant(b.obs_t), b.instruction), g.constant(z));
-        const float share = 1.f / static_cast<float>(shards);
-        g.backward(loss, share);
-        out.metrics[0] = share * g.value(loss)[0];
-      },
-      scratch_);
+  const methods::Batch b =
+      data_.draw(Pool::kAll, static_cast<uint64_t>(step), kDistillStream + shard, n);
+  const nn::Tensor z = idm_latents(model_, idm_params_, idm_buffers_, b);
+  nn::Graph g(policy_.store, params_.data(), out.grads.data(), nullptr, nullptr, nn::Mode::kTrain);
+  nn::Var loss = nn::mse_loss(g, policy_(g, g.constant(b.obs_t), b.instruction), g.constant(z));
+  const float share = 1.f / static_cast<float>(shards);
+  g.backward(loss, share);
+  out.metrics[0] = share * g.value(loss)[0];
+}
+
+DistillMetrics Distiller::apply(nn::ShardBuffers& total) {
+  if (total.grads.size() != params_.size() || total.metrics.size() != kMetrics)
+    throw std::invalid_argument("Distiller::apply: " + std::to_string(total.grads.size()) +
+                                " gradients for " + std::to_string(params_.size()) + " parameters");
   DistillMetrics m;
   m.step = step_;
   m.lr = setup_.distill.schedule.lr(step_);
@@ -80,6 +82,14 @@ DistillMetrics Distiller::step() {
   m.loss = static_cast<float>(total.metrics[0]);
   ++step_;
   return m;
+}
+
+DistillMetrics Distiller::step() {
+  const int64_t s = step_;
+  nn::ShardBuffers& total = nn::run_shards(
+      policy_.store, setup_.train.micro_shards, threads_, kMetrics,
+      [&](int shard, nn::ShardBuffers& out) { shard_gradient(s, shard, out); }, scratch_);
+  return apply(total);
 }
 
 double Distiller::evaluate(Pool pool, uint64_t stream, int n) {

@@ -11,7 +11,9 @@
 // continuous latent; lr 2e-4, warm-up then linear to 0.) The IMPALA widths are the IDM's.
 // A step is micro-shard gradients (windows of (step, shard) from the training pool, stream
 // offset kDistillStream so they differ from stage 1's) reduced in shard order, clipped at the
-// stage-1 clip norm, then AdamW: the same determinism contract as stage 1.
+// stage-1 clip norm, then AdamW: the same determinism contract as stage 1. step() is
+// shard_gradient() for every shard + the shard-ordered sum + apply(); the service runs the
+// same three pieces on workers and the coordinator (bitwise the same parameters).
 #include <cstdint>
 #include <vector>
 
@@ -52,8 +54,18 @@ class Distiller {
             const std::vector<float>& idm_buffers, BatchData& data, const TrainingSetup& s,
             int threads);
   DistillMetrics step();
+  // The gradient (and metric 0: the loss share) of micro-shard `shard` of step `step` at the
+  // current parameters; out is reset to the policy's layout with kMetrics metrics.
+  static constexpr size_t kMetrics = 1;
+  void shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) const;
+  // Clip + AdamW with the shard-ordered sum of one step's shard results.
+  DistillMetrics apply(nn::ShardBuffers& sum);
   const LatentPolicy& policy() const { return policy_; }
   const std::vector<float>& params() const { return params_; }
+  std::vector<float>& params() { return params_; }
+  nn::AdamW& optimizer() { return adam_; }
+  int64_t steps_done() const { return step_; }
+  void set_steps_done(int64_t s) { step_ = s; }
   // Mean squared error of pi on n windows of `pool` (eval; windows of step 0, stream `stream`).
   double evaluate(Pool pool, uint64_t stream, int n);
 

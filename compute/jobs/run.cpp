@@ -288,29 +288,43 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
 
   // Stages 2 and 3.
   if (s.distill.steps > 0 && run.data) {
-    say("stage 2: latent policy, " + std::to_string(s.distill.steps) + " steps of " +
-        std::to_string(s.distill.batch_size));
     const auto t2 = Clock::now();
     Distiller dist(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s, threads);
-    Tail dl(s.distill.steps);
-    for (int64_t step = 0; step < s.distill.steps; ++step) {
-      const DistillMetrics m = dist.step();
-      dl.add(m.loss, step, s.distill.steps);
-      log.log(s.steps + step + 1, {{"distill/loss", m.loss}, {"distill/lr", m.lr}});
-      if (o.progress_every > 0 &&
-          ((step + 1) % o.progress_every == 0 || step + 1 == s.distill.steps))
-        say("  stage 2 step " + std::to_string(step + 1) + "/" + std::to_string(s.distill.steps) +
-            "  loss " + fmt("%.5f", m.loss));
+    if (!o.policy_checkpoint.empty()) {
+      nn::TrainingState st = nn::load_checkpoint(o.policy_checkpoint, dist.policy().store);
+      if (st.step != s.distill.steps)
+        throw std::runtime_error(o.policy_checkpoint + ": policy after " + std::to_string(st.step) +
+                                 " distillation steps, the spec has " +
+                                 std::to_string(s.distill.steps));
+      dist.params() = std::move(st.params);
+      dist.set_steps_done(st.step);
+      say("stage 2: latent policy from " + o.policy_checkpoint + " (" + std::to_string(st.step) +
+          " steps)");
+    } else {
+      say("stage 2: latent policy, " + std::to_string(s.distill.steps) + " steps of " +
+          std::to_string(s.distill.batch_size));
+      Tail dl(s.distill.steps);
+      for (int64_t step = 0; step < s.distill.steps; ++step) {
+        const DistillMetrics m = dist.step();
+        dl.add(m.loss, step, s.distill.steps);
+        log.log(s.steps + step + 1, {{"distill/loss", m.loss}, {"distill/lr", m.lr}});
+        if (o.progress_every > 0 &&
+            ((step + 1) % o.progress_every == 0 || step + 1 == s.distill.steps))
+          say("  stage 2 step " + std::to_string(step + 1) + "/" + std::to_string(s.distill.steps) +
+              "  loss " + fmt("%.5f", m.loss));
+      }
+      sum.set_distill_loss(static_cast<float>(dl.mean()));
+      sum.set_distill_seconds(seconds_since(t2));
+      nn::TrainingState st;
+      st.model = "latent_policy";
+      st.params = dist.params();
+      st.step = s.distill.steps;
+      nn::save_checkpoint(o.out_dir + "/policy.safetensors", dist.policy().store, st);
     }
     sum.set_distill_steps(s.distill.steps);
-    sum.set_distill_loss(static_cast<float>(dl.mean()));
+    sum.set_policy_sha256(io::sha256_floats(dist.params()));
     if (run.data->windows(Pool::kTest) > 0)
       sum.set_distill_test_mse(dist.evaluate(Pool::kTest, 0x6576616cULL, 256));
-    sum.set_distill_seconds(seconds_since(t2));
-    nn::TrainingState st;
-    st.model = "latent_policy";
-    st.params = dist.params();
-    nn::save_checkpoint(o.out_dir + "/policy.safetensors", dist.policy().store, st);
     if (run.data->windows(Pool::kLabelled) == 0) {
       say("stage 3 skipped: no labelled data (action_ratio 0)");
     } else {

@@ -29,6 +29,10 @@ struct RunOptions {
   // parameters and buffers are loaded from here (the model's slots must match), then the
   // final probe and stages 2 and 3 run as usual.
   std::string stage1_checkpoint;
+  // A stage-2 policy checkpoint (policy.safetensors of this spec, e.g. distilled by the
+  // service): stage 2 is not trained, its parameters are loaded from here; distill_loss and
+  // distill_seconds are then left for whoever trained it to fill in.
+  std::string policy_checkpoint;
 };
 
 // The spec with every default that training_setup() fills in written back.

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <filesystem>
 
+#include "coordinator/evaluation_driver.h"
+#include "coordinator/pipeline_driver.h"
 #include "coordinator/task_drivers.h"
 #include "coordinator/training_driver.h"
 #include "jobs/job_spec.h"
@@ -38,10 +40,15 @@ std::string join(const std::vector<std::string>& v, const char* sep) {
 std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::string& text,
                                        const std::string& id, const std::string& dir,
                                        const JournalState& j, Journal& journal) {
-  if (spec.has_training()) return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
+  if (spec.has_training()) {
+    if (spec.training().distill().steps() > 0)
+      return std::make_unique<PipelineDriver>(spec, text, id, dir, j, journal);
+    return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
+  }
   if (spec.has_flow()) return make_flow_driver(spec, text, id, j);
   if (spec.has_dataset()) return make_dataset_driver(spec, text, id, j);
-  if (spec.has_evaluation()) return make_evaluation_driver(spec, text, id, j);
+  if (spec.has_evaluation())
+    return std::make_unique<EvaluationDriver>(spec, text, id, dir, j, journal);
   throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
 }
 
@@ -90,10 +97,6 @@ void check_spec(const proto::JobSpec& spec) {
   if (!spec.has_training())
     throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
   const jobs::TrainingSetup s = jobs::training_setup(spec);
-  if (s.distill.steps > 0)
-    throw std::invalid_argument(
-        "distill.steps > 0: a training job runs stage 1; submit an evaluation job with its "
-        "final checkpoint for the probe and stages 2-3 (or use `laof train`)");
   methods::LatentActionModel probe(s.model);  // shape errors surface here
 }
 
@@ -389,7 +392,7 @@ void Coordinator::on_chunk(const ChunkView& c) {
   job.journal.append("task " + job.driver->task_kind() + " " + std::to_string(task) + " " +
                      c.worker_id);
   if (!job.sched.idle()) {
-    if (job.driver->task_kind() != "train_shard" &&
+    if (!job.driver->stepwise() &&
         Clock::now() - job.last_publish > std::chrono::milliseconds(250)) {
       job.status.step = job.driver->progress();  // long batches: progress per task
       publish(job);
@@ -399,6 +402,7 @@ void Coordinator::on_chunk(const ChunkView& c) {
   job.driver->batch_done();
   if (auto r = job.driver->batch_record(); !r.empty()) job.journal.append(r);
   job.status.step = job.driver->progress();
+  job.status.stage = job.driver->stage();
   job.status.loss = job.driver->loss();
   const double elapsed = std::chrono::duration<double>(Clock::now() - job.started).count();
   const int64_t done_here = job.status.step - job.progress_at_start;
@@ -529,7 +533,7 @@ void Coordinator::advance(Job& job) {
     const auto waiting = job.sched.waiting_for();
     const double late = std::chrono::duration<double>(now - job.batch_started).count();
     job.status.waiting_for = join(waiting, ",");
-    const std::string what = job.driver->task_kind() == "train_shard"
+    const std::string what = job.driver->stepwise()
                                  ? "step " + std::to_string(job.driver->progress())
                                  : job.driver->stage() + " tasks";
     job.status.message = what + " late (" + std::to_string(int(late)) + " s): " +

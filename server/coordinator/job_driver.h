@@ -2,9 +2,9 @@
 // What the coordinator needs from a job type. A job is run as a sequence of batches of tasks
 // (task = (job, kind, index)); the coordinator's Scheduler spreads each batch over the live
 // workers, the driver sends payloads, assembles results and acts when a batch is complete.
-//   training  one batch per optimizer step, task index = step * micro_shards + shard
-//   dataset / flow (to come with compute/data and compute/flow): one batch holding every
-//             episode / trajectory not yet in the journal, index = episode / trajectory
+//   training    one batch per optimizer step, task index = step * micro_shards + shard
+//   evaluation  one batch per distillation step (likewise), then one evaluation task
+//   dataset / flow  phases of independent tasks (task_drivers.h)
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -51,6 +51,9 @@ class JobDriver {
   virtual void batch_done() = 0;
   // When finished(): the result (final checkpoint written, SHA-256 computed).
   virtual JobResultMsg finish() = 0;
+  // Batches are optimizer steps (progress = steps; late reports name the step) rather than
+  // independent tasks (progress published per task).
+  virtual bool stepwise() const { return false; }
   // Progress figures for the status topic.
   virtual float loss() const { return 0.f; }
   virtual double samples_per_unit() const { return 0.0; }

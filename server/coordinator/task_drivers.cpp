@@ -226,34 +226,4 @@ std::unique_ptr<JobDriver> make_dataset_driver(const proto::JobSpec& spec,
   return d;
 }
 
-namespace {
-class EvaluationDriver : public PhasedDriver {
- public:
-  EvaluationDriver(std::string id, std::string text, std::vector<Phase> phases,
-                   const JournalState& j, std::string out)
-      : PhasedDriver(std::move(id), std::move(text), std::move(phases), j), out_(std::move(out)) {}
-  JobResultMsg finish() override {
-    JobResultMsg r = PhasedDriver::finish();
-    r.checkpoint = out_;
-    return r;
-  }
-
- private:
-  std::string out_;
-};
-}  // namespace
-
-std::unique_ptr<JobDriver> make_evaluation_driver(const proto::JobSpec& spec,
-                                                  const std::string& spec_text,
-                                                  const std::string& job_id,
-                                                  const JournalState& j) {
-  jobs::evaluation_training_spec(spec);  // throws on an invalid spec
-  if (!fs::exists(spec.evaluation().checkpoint()))
-    throw std::invalid_argument("evaluation.checkpoint " + spec.evaluation().checkpoint() +
-                                " does not exist");
-  PhasedDriver::Phase eval{"evaluate", "evaluate", {0}, {}};
-  return std::make_unique<EvaluationDriver>(
-      job_id, spec_text, std::vector<PhasedDriver::Phase>{eval}, j, spec.evaluation().out_dir());
-}
-
 }  // namespace laof::service

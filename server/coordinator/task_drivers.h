@@ -61,10 +61,4 @@ std::unique_ptr<JobDriver> make_dataset_driver(const proto::JobSpec& spec,
                                                const std::string& spec_text,
                                                const std::string& job_id, const JournalState& j);
 
-// One task: stages 2-3 of a training spec from a stage-1 checkpoint (EvaluationJob); the
-// result's checkpoint field is the run directory (summary.textproto).
-std::unique_ptr<JobDriver> make_evaluation_driver(const proto::JobSpec& spec,
-                                                  const std::string& spec_text,
-                                                  const std::string& job_id, const JournalState& j);
-
 }  // namespace laof::service

@@ -27,7 +27,7 @@ TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& sp
   n_params_ = store.params.total();
   n_buffers_ = store.buffers.total();
   n_stats_ = store.stats.total();
-  reducer_ = ShardReducer(n_shards_, n_params_, n_stats_, methods::kNumMetrics);
+  batch_ = ShardedStep(n_shards_, n_params_, n_stats_, methods::kNumMetrics);
   if (j.checkpoint_step > 0) {
     const std::string path = dir_ + "/" + j.checkpoint_file;
     nn::TrainingState st = nn::load_checkpoint(path, store);
@@ -44,13 +44,8 @@ TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& sp
 
 std::vector<int64_t> TrainingDriver::next_batch() {
   step_ = run_->trainer.steps_done();
-  reducer_.reset();
-  assembling_.clear();
-  attempts_.clear();
   step_start_ = Clock::now();
-  std::vector<int64_t> tasks;
-  for (int s = 0; s < n_shards_; ++s) tasks.push_back(step_ * n_shards_ + s);
-  return tasks;
+  return batch_.begin(step_);
 }
 
 void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64_t>& tasks,
@@ -66,7 +61,7 @@ void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64
   a.param_floats = static_cast<uint64_t>(n_params_);
   a.buffer_floats = static_cast<uint64_t>(n_buffers_);
   const auto t0 = Clock::now();
-  attempts_[a.attempt] = t0;
+  batch_.sent(a.attempt, t0);
   out.send_assign(worker, a);
   TensorHeader h;
   h.job_id = job_id_;
@@ -82,51 +77,20 @@ void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64
 }
 
 int64_t TrainingDriver::on_chunk(const ChunkView& c) {
-  if (c.step != step_)
-    throw std::runtime_error("result for step " + std::to_string(c.step) + ", current step is " +
-                             std::to_string(step_));
-  const int64_t lo = step_ * n_shards_, hi = lo + n_shards_;
-  if (c.task < lo || c.task >= hi)
-    throw std::runtime_error("result for task " + std::to_string(c.task) +
-                             " outside this step's tasks [" + std::to_string(lo) + ", " +
-                             std::to_string(hi) + ")");
-  auto at = attempts_.find(c.attempt);
-  if (at == attempts_.end())
-    throw std::runtime_error("result for unknown attempt " + std::to_string(c.attempt));
-  if (!c.error.empty()) throw TaskFailed(c.task, c.error);
-  const uint64_t expected = static_cast<uint64_t>(n_params_ + n_stats_);
-  if (auto e = validate(c, expected); !e.empty()) throw std::runtime_error(e);
-  if (c.chunk == 0 && c.metrics.size() < methods::kNumMetrics + 1)
-    throw std::runtime_error("result chunk 0 has " + std::to_string(c.metrics.size()) +
-                             " metrics, expected at least " +
-                             std::to_string(methods::kNumMetrics + 1));
-  const auto key = std::make_pair(c.task, c.attempt);
-  auto it = assembling_.find(key);
-  if (it == assembling_.end()) it = assembling_.emplace(key, TensorAssembly(expected)).first;
-  it->second.add(c);
-  if (!it->second.complete()) return -1;
-  const int shard = static_cast<int>(c.task - lo);
-  TensorAssembly done = std::move(it->second);
-  assembling_.erase(it);
-  if (!reducer_.put(shard, done.data(), done.metrics)) return -1;  // duplicate
-  // metrics[kNumMetrics] = the worker's steady-clock time (ns) when the params were in.
-  const double recv_ns = done.metrics[methods::kNumMetrics];
-  const double sent_ns = static_cast<double>(
-      std::chrono::duration_cast<std::chrono::nanoseconds>(at->second.time_since_epoch()).count());
-  if (step_ > resumed_from_ && recv_ns > sent_ns) {
-    sync_s_ += (recv_ns - sent_ns) * 1e-9;
-    sync_bytes_ += static_cast<double>((n_params_ + n_buffers_) * 4);
+  const ShardedStep::Complete done = batch_.on_chunk(c);
+  if (done.task >= 0 && step_ > resumed_from_ && done.transfer_s > 0) {
+    const double bytes = static_cast<double>((n_params_ + n_buffers_) * 4);
+    sync_s_ += done.transfer_s;
+    sync_bytes_ += bytes;
     ++sync_samples_;
-    if (sync_rates_.size() < 100000)
-      sync_rates_.push_back(static_cast<double>((n_params_ + n_buffers_) * 4) /
-                            ((recv_ns - sent_ns) * 1e-9) / 1e6);
+    if (sync_rates_.size() < 100000) sync_rates_.push_back(bytes / done.transfer_s / 1e6);
   }
-  return c.task;
+  return done.task;
 }
 
 void TrainingDriver::batch_done() {
   const auto t0 = Clock::now();
-  nn::ShardBuffers& sum = reducer_.reduce();
+  nn::ShardBuffers& sum = batch_.reduce();
   const methods::StepMetrics m = run_->trainer.apply(sum);
   const auto t1 = Clock::now();
   last_loss_ = m.loss;

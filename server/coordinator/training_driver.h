@@ -13,10 +13,10 @@
 #include <string>
 
 #include "coordinator/job_driver.h"
+#include "coordinator/sharded_step.h"
 #include "io/run_log.h"
 #include "jobs/job_spec.h"
 #include "service/journal.h"
-#include "service/reducer.h"
 
 namespace laof::service {
 
@@ -31,6 +31,7 @@ class TrainingDriver : public JobDriver {
   int64_t total() const override { return run_->setup.steps; }
   int64_t progress() const override { return run_->trainer.steps_done(); }
   bool finished() const override { return progress() >= total(); }
+  bool stepwise() const override { return true; }
   std::vector<int64_t> next_batch() override;
   void dispatch(const std::string& worker, const std::vector<int64_t>& tasks, Outbox& out) override;
   int64_t on_chunk(const ChunkView& c) override;
@@ -50,10 +51,8 @@ class TrainingDriver : public JobDriver {
   std::unique_ptr<io::RunLog> log_;  // job_dir/metrics.jsonl + TensorBoard events, appended
   int n_shards_ = 0;
   int64_t n_params_ = 0, n_buffers_ = 0, n_stats_ = 0;
-  ShardReducer reducer_;
-  std::map<std::pair<int64_t, int64_t>, TensorAssembly> assembling_;   // (task, attempt)
-  std::map<int64_t, std::chrono::steady_clock::time_point> attempts_;  // attempt -> sent at
-  int64_t step_ = -1;                                                  // step of the current batch
+  ShardedStep batch_;
+  int64_t step_ = -1;  // step of the current batch
   float last_loss_ = 0.f;
   int64_t resumed_from_ = 0;
   std::set<std::string> workers_used_;

@@ -79,13 +79,13 @@ JournalState replay_journal(const std::string& text) {
       int64_t idx = 0;
       ok = g.size() >= 3 && to_i64(g[2], idx);
       if (ok) st.tasks_done.insert({g[1], idx});
-    } else if (rec == "checkpoint") {
+    } else if (rec == "checkpoint" || rec == "policy_checkpoint") {
       const auto g = fields(line, 2);
       int64_t step = 0;
       ok = g.size() == 3 && to_i64(g[1], step) && step > 0 && !g[2].empty();
       if (ok) {
-        st.checkpoint_step = step;
-        st.checkpoint_file = g[2];
+        (rec == "checkpoint" ? st.checkpoint_step : st.policy_checkpoint_step) = step;
+        (rec == "checkpoint" ? st.checkpoint_file : st.policy_checkpoint_file) = g[2];
       }
     } else if (rec == "result") {
       const auto g = fields(line, 4);

@@ -9,6 +9,7 @@
 //   state <queued|running|done|failed|cancelled> [message]
 //   task <kind> <index> <worker>          a task's result is in (and, for outputs, on disk)
 //   checkpoint <step> <file>              a checkpoint holding <step> completed steps
+//   policy_checkpoint <step> <file>       likewise for stage 2 (the latent policy's steps)
 //   result <steps> <final_loss> <sha256> <file>   (flow / dataset jobs: "-" for both; steps =
 //                                         tasks; the outputs are in the dataset directory)
 // Replay reads the records in order; a torn last line (no newline) and unknown records are
@@ -30,6 +31,8 @@ struct JournalState {
   std::set<std::pair<std::string, int64_t>> tasks_done;
   int64_t checkpoint_step = 0;  // 0: none
   std::string checkpoint_file;
+  int64_t policy_checkpoint_step = 0;  // 0: none
+  std::string policy_checkpoint_file;
   bool has_result = false;
   int64_t result_steps = 0;
   float result_loss = 0.f;

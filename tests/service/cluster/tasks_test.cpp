@@ -222,7 +222,69 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   };
   EXPECT_LT(pos(gen, "done"), pos(flow, "running")) << log;
   EXPECT_LT(pos(flow, "done"), pos(train, "running")) << log;
-  // One worker: the same parameters.
+  // Stages 2-3 as an evaluation job from the final checkpoint, with stage 2 spread over both
+  // workers: the same summary (the distilled policy included) as `laof train
+  // --from-checkpoint` in this process.
+  const std::string ckpt = json_field(c.cli({"results", train, "--json"}).out, "checkpoint");
+  ASSERT_FALSE(ckpt.empty());
+  const auto eval_overrides = [&](const std::string& out) {
+    return std::vector<std::string>{"checkpoint=" + ckpt, "out_dir=" + c.dir() + "/" + out,
+                                    "training.data.dataset_dir=" + data};
+  };
+  const std::string ev = c.submit("fish16-eval.textproto", eval_overrides("eval"));
+  const JobStatusMsg es = c.wait_done(ev, 120s);
+  ASSERT_EQ(es.state, "done") << es.message;
+  const CliResult er = c.cli({"results", ev, "--json"});
+  EXPECT_NE(er.out.find("\"workers\":[\"w1\",\"w2\"]"), std::string::npos) << er.out;
+  const auto summary = [&](const std::string& out) {
+    proto::RunSummary s;
+    EXPECT_TRUE(google::protobuf::TextFormat::ParseFromString(
+        read_file(c.dir() + "/" + out + "/summary.textproto"), &s));
+    return s;
+  };
+  const proto::RunSummary remote = summary("eval");
+  proto::JobSpec espec =
+      jobs::parse_spec(read_file(std::string(LAOF_TEST_JOBS) + "/fish16-eval.textproto"));
+  jobs::apply_overrides(espec, eval_overrides("eval-local"));
+  jobs::RunOptions o;
+  o.out_dir = c.dir() + "/eval-local";
+  o.stage1_checkpoint = ckpt;
+  const proto::RunSummary local = jobs::run_training_job(jobs::evaluation_training_spec(espec), o);
+  EXPECT_EQ(remote.params_sha256(), local.params_sha256());
+  EXPECT_EQ(remote.params_sha256(), expect);
+  ASSERT_FALSE(local.policy_sha256().empty());
+  EXPECT_EQ(remote.policy_sha256(), local.policy_sha256());
+  EXPECT_EQ(json_field(er.out, "params_sha256"), local.policy_sha256()) << er.out;
+  EXPECT_EQ(remote.distill_steps(), local.distill_steps());
+  EXPECT_EQ(remote.distill_loss(), local.distill_loss());
+  EXPECT_EQ(remote.distill_test_mse(), local.distill_test_mse());
+  EXPECT_EQ(remote.probe(0).held_out(), local.probe(0).held_out());
+  EXPECT_EQ(remote.decoder_train_score(), local.decoder_train_score());
+  EXPECT_EQ(remote.rollout().mean_return(), local.rollout().mean_return());
+  EXPECT_EQ(remote.rollout().episodes(), 2);
+  // The workers distilled the policy, not the evaluation task.
+  EXPECT_EQ(read_file(c.dir() + "/eval/metrics.jsonl").find("distill/loss"), std::string::npos);
+  // A training job with all three stages: stage 1, then the same stages 2-3 in <job>/eval.
+  std::vector<std::string> all = tov;
+  for (const char* kv : {"distill.steps=6", "probe.steps=100", "probe.samples=128",
+                         "decoder.steps=10", "decoder.episodes=2", "decoder.max_episode_steps=10"})
+    all.push_back(kv);
+  const std::string full = c.submit("fish16-train.textproto", all);
+  const JobStatusMsg fs3 = c.wait_done(full, 120s);
+  ASSERT_EQ(fs3.state, "done") << fs3.message;
+  EXPECT_EQ(fs3.total, 8 + 6 + 1);
+  EXPECT_EQ(c.result_sha(full), expect);
+  const CliResult fr = c.cli({"results", full, "--json"});
+  EXPECT_NE(fr.out.find("\"policy_sha256\":\"" + local.policy_sha256() + "\""), std::string::npos)
+      << fr.out;
+  const std::string job_dir = fs::path(json_field(fr.out, "checkpoint")).parent_path().string();
+  proto::RunSummary full_sum;
+  ASSERT_TRUE(google::protobuf::TextFormat::ParseFromString(
+      read_file(job_dir + "/eval/summary.textproto"), &full_sum));
+  EXPECT_EQ(full_sum.policy_sha256(), local.policy_sha256());
+  EXPECT_EQ(full_sum.distill_loss(), local.distill_loss());
+  EXPECT_EQ(full_sum.rollout().mean_return(), local.rollout().mean_return());
+  // One worker: the same parameters and the same policy.
   c.worker("w2").signal(SIGTERM);
   EXPECT_EQ(c.worker("w2").wait(5s), 0);
   std::this_thread::sleep_for(300ms);
@@ -231,31 +293,67 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   EXPECT_EQ(c.result_sha(one), expect);
   const CliResult r = c.cli({"results", one, "--json"});
   EXPECT_NE(r.out.find("\"workers\":[\"w1\"]"), std::string::npos) << r.out;
-  // Stages 2-3 as an evaluation job from the final checkpoint: the same summary as
-  // `laof train --from-checkpoint` in this process.
-  const std::string ckpt = json_field(c.cli({"results", train, "--json"}).out, "checkpoint");
-  ASSERT_FALSE(ckpt.empty());
-  const std::vector<std::string> eov = {"checkpoint=" + ckpt, "out_dir=" + c.dir() + "/eval",
-                                        "training.data.dataset_dir=" + data};
-  const std::string ev = c.submit("fish16-eval.textproto", eov);
-  const JobStatusMsg es = c.wait_done(ev, 120s);
-  ASSERT_EQ(es.state, "done") << es.message;
+  const std::string ev1 = c.submit("fish16-eval.textproto", eval_overrides("eval-1"));
+  ASSERT_EQ(c.wait_done(ev1, 120s).state, "done");
+  EXPECT_EQ(summary("eval-1").policy_sha256(), local.policy_sha256());
+  EXPECT_EQ(summary("eval-1").distill_loss(), local.distill_loss());
+}
+
+// Stage 2 of an evaluation job survives a worker killed mid-way and the coordinator killed
+// and restarted: it resumes from its last policy checkpoint, and the summary equals the
+// in-process run's.
+TEST(ClusterTasks, EvaluationJobSurvivesWorkerAndCoordinatorKills) {
+  Cluster c;
+  const std::string data = c.dir() + "/fish16";
+  generate_locally(load("fish16-dataset.textproto", {}), data);
+  extract_locally(data, load("fish16-flow.textproto", {"dataset_dir=" + data}));
+  jobs::RunOptions s1;
+  s1.out_dir = c.dir() + "/stage1";
+  jobs::run_training_job(load("fish16-train.textproto", {"data.dataset_dir=" + data}), s1);
+  const std::string ckpt = s1.out_dir + "/ckpt-8.safetensors";
+  ASSERT_TRUE(fs::exists(ckpt));
+  const auto eval_overrides = [&](const std::string& out) {
+    return std::vector<std::string>{"checkpoint=" + ckpt, "out_dir=" + c.dir() + "/" + out,
+                                    "training.data.dataset_dir=" + data,
+                                    "training.distill.steps=240", "training.checkpoint_every=20"};
+  };
+  c.start_coordinator();
+  c.start_worker("w1", 1);
+  c.start_worker("w2", 1);
+  c.wait_workers(2);
+  const std::string ev = c.submit("fish16-eval.textproto", eval_overrides("eval"));
+  auto at_least = [](int64_t n) {
+    return [n](const JobStatusMsg& s) {
+      return (s.state == "running" && s.step >= n) || s.state == "done" || s.state == "failed";
+    };
+  };
+  c.wait_job(ev, at_least(30), 60s);
+  c.worker("w2").signal(SIGKILL);
+  const JobStatusMsg before = c.wait_job(ev, at_least(90), 60s);
+  c.coordinator().signal(SIGKILL);
+  ASSERT_GE(c.coordinator().wait(5s), 0);
+  c.start_coordinator();
+  const JobStatusMsg st = c.wait_done(ev, 120s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  std::printf("coordinator killed at %s step %lld/%lld\n", before.state.c_str(),
+              static_cast<long long>(before.step), static_cast<long long>(before.total));
+  if (before.state == "running") {
+    EXPECT_NE(c.log("coordinator").find("resumed from the checkpoint"), std::string::npos);
+  }
   proto::RunSummary remote;
   ASSERT_TRUE(google::protobuf::TextFormat::ParseFromString(
       read_file(c.dir() + "/eval/summary.textproto"), &remote));
-  proto::JobSpec espec =
-      jobs::parse_spec(read_file(std::string(LAOF_TEST_JOBS) + "/fish16-eval.textproto"));
-  jobs::apply_overrides(espec, eov);
   jobs::RunOptions o;
   o.out_dir = c.dir() + "/eval-local";
   o.stage1_checkpoint = ckpt;
-  const proto::RunSummary local = jobs::run_training_job(jobs::evaluation_training_spec(espec), o);
-  EXPECT_EQ(remote.params_sha256(), local.params_sha256());
-  EXPECT_EQ(remote.params_sha256(), expect);
-  EXPECT_EQ(remote.probe(0).held_out(), local.probe(0).held_out());
+  const proto::RunSummary local = jobs::run_training_job(
+      jobs::evaluation_training_spec(load("fish16-eval.textproto", eval_overrides("eval-local"))),
+      o);
+  EXPECT_EQ(local.distill_steps(), 240);
+  EXPECT_EQ(remote.policy_sha256(), local.policy_sha256());
   EXPECT_EQ(remote.distill_loss(), local.distill_loss());
+  EXPECT_EQ(remote.distill_test_mse(), local.distill_test_mse());
   EXPECT_EQ(remote.rollout().mean_return(), local.rollout().mean_return());
-  EXPECT_EQ(remote.rollout().episodes(), 2);
 }
 
 // Independent jobs run interleaved on the same pool, each with the result it has alone.

@@ -17,6 +17,7 @@ TEST(Journal, ReplayFollowsRecordsInOrder) {
       "task train_shard 1 w2\n"
       "checkpoint 5 ckpt-5.safetensors\n"
       "checkpoint 10 ckpt-10.safetensors\n"
+      "policy_checkpoint 4 policy-4.safetensors\n"
       "state failed worker w1: out of memory\n");
   EXPECT_EQ(st.seq, 3);
   EXPECT_EQ(st.request_id, "req-1");
@@ -26,6 +27,8 @@ TEST(Journal, ReplayFollowsRecordsInOrder) {
   EXPECT_TRUE(st.tasks_done.count({"train_shard", 1}));
   EXPECT_EQ(st.checkpoint_step, 10);
   EXPECT_EQ(st.checkpoint_file, "ckpt-10.safetensors");
+  EXPECT_EQ(st.policy_checkpoint_step, 4);  // stage 2's own: stage 1's stays
+  EXPECT_EQ(st.policy_checkpoint_file, "policy-4.safetensors");
   EXPECT_FALSE(st.has_result);
   EXPECT_TRUE(st.skipped.empty());
 }

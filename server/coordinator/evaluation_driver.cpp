@@ -1,0 +1,224 @@
+#include "coordinator/evaluation_driver.h"
+
+#include <google/protobuf/text_format.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include "data/json.h"
+#include "io/sha256.h"
+#include "laof/run.pb.h"
+#include "nn/checkpoint.h"
+
+namespace laof::service {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double seconds(Clock::duration d) {
+  return std::chrono::duration<double>(d).count();
+}
+
+// distill/loss of each step in a metrics.jsonl written by RunLog (the last line of a step wins:
+// a step replayed after a restart appears twice). Values were printed with %.9g from floats,
+// so they read back exactly.
+std::map<int64_t, float> logged_losses(const std::string& path) {
+  std::map<int64_t, float> out;
+  std::ifstream f(path);
+  const std::string key = "\"distill/loss\":";
+  for (std::string line; std::getline(f, line);) {
+    const size_t k = line.find(key);
+    if (line.rfind("{\"step\":", 0) != 0 || k == std::string::npos) continue;
+    out[std::atoll(line.c_str() + 8)] = std::strtof(line.c_str() + k + key.size(), nullptr);
+  }
+  return out;
+}
+
+}  // namespace
+
+EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string& spec_text,
+                                   const std::string& job_id, const std::string& job_dir,
+                                   const JournalState& j, Journal& journal)
+    : spec_(spec),
+      job_id_(job_id),
+      dir_(job_dir),
+      spec_text_(spec_text),
+      journal_(journal),
+      evaluate_(job_id, spec_text, {{"evaluate", "stage3", {0}, {}}}, j) {
+  const proto::JobSpec t = jobs::evaluation_training_spec(spec);  // throws on an invalid spec
+  const std::string& ckpt = spec.evaluation().checkpoint();
+  if (!fs::exists(ckpt))
+    throw std::invalid_argument("evaluation.checkpoint " + ckpt + " does not exist");
+  run_ = std::make_unique<jobs::TrainingRun>(jobs::training_setup(t), 1);
+  const nn::TrainingState st = nn::load_checkpoint(ckpt, run_->model.store());
+  run_->trainer.params() = st.params;
+  run_->trainer.buffers() = st.buffers;
+  const jobs::TrainingSetup& s = run_->setup;
+  steps_ = s.distill.steps;
+  n_shards_ = s.train.micro_shards;
+  batch_size_ = s.distill.batch_size;
+  dist_ = std::make_unique<jobs::Distiller>(run_->model, run_->trainer.params(),
+                                            run_->trainer.buffers(), *run_->data, s, 1);
+  batch_ = ShardedStep(n_shards_, static_cast<int64_t>(dist_->params().size()), 0,
+                       jobs::Distiller::kMetrics);
+  log_ = std::make_unique<io::RunLog>(dir_);
+  if (j.policy_checkpoint_step > 0) {
+    const std::string path = dir_ + "/" + j.policy_checkpoint_file;
+    nn::TrainingState p = nn::load_checkpoint(path, dist_->policy().store);
+    if (!p.has_optimizer || p.step != j.policy_checkpoint_step || p.step > steps_)
+      throw std::runtime_error(path + ": checkpoint does not hold distillation step " +
+                               std::to_string(j.policy_checkpoint_step) + " with optimizer state");
+    dist_->params() = std::move(p.params);
+    dist_->optimizer() = std::move(p.optimizer);
+    dist_->set_steps_done(p.step);
+    resumed_from_ = p.step;
+    // The losses of the steps before the checkpoint, for distill_loss.
+    const int64_t tail = std::max<int64_t>(1, steps_ / 10);
+    for (const auto& [step, loss] : logged_losses(dir_ + "/metrics.jsonl"))
+      if (step <= resumed_from_ && step > steps_ - tail) {
+        loss_sum_ += loss;
+        ++loss_n_;
+      }
+  }
+}
+
+std::string EvaluationDriver::task_kind() const {
+  return distilling() ? "distill_shard" : evaluate_.task_kind();
+}
+
+void EvaluationDriver::save(const std::string& path, bool with_optimizer) const {
+  nn::TrainingState st;
+  st.model = "latent_policy";
+  st.params = dist_->params();
+  st.step = dist_->steps_done();
+  st.has_optimizer = with_optimizer;
+  if (with_optimizer) st.optimizer = dist_->optimizer();
+  nn::save_checkpoint(path, dist_->policy().store, st);
+}
+
+std::vector<int64_t> EvaluationDriver::next_batch() {
+  if (distilling()) {
+    step_start_ = Clock::now();
+    return batch_.begin(dist_->steps_done());
+  }
+  if (!in_stage3_) {  // the policy the evaluation task reads (again after a restart)
+    in_stage3_ = true;
+    if (steps_ > 0) {
+      fs::create_directories(spec_.evaluation().out_dir());
+      save(jobs::evaluation_policy_file(spec_), false);
+    }
+  }
+  return evaluate_.next_batch();
+}
+
+void EvaluationDriver::dispatch(const std::string& worker, const std::vector<int64_t>& tasks,
+                                Outbox& out) {
+  workers_used_.insert(worker);
+  if (!distilling()) return evaluate_.dispatch(worker, tasks, out);
+  AssignMsg a;
+  a.worker_id = worker;
+  a.job_id = job_id_;
+  a.kind = task_kind();
+  a.step = batch_.step();
+  a.attempt = out.next_attempt();
+  a.tasks = tasks;
+  a.spec_text = spec_text_;
+  a.param_floats = dist_->params().size();
+  a.buffer_floats = 0;
+  batch_.sent(a.attempt, Clock::now());
+  out.send_assign(worker, a);
+  TensorHeader h;
+  h.job_id = job_id_;
+  h.worker_id = worker;
+  h.step = a.step;
+  h.attempt = a.attempt;
+  h.task = -1;
+  out.send_tensor(worker, h, {{dist_->params().data(), a.param_floats}});
+}
+
+int64_t EvaluationDriver::on_chunk(const ChunkView& c) {
+  return distilling() ? batch_.on_chunk(c).task : evaluate_.on_chunk(c);
+}
+
+void EvaluationDriver::batch_done() {
+  if (!distilling()) return evaluate_.batch_done();
+  const auto t0 = Clock::now();
+  const jobs::DistillMetrics m = dist_->apply(batch_.reduce());
+  const auto t1 = Clock::now();
+  last_loss_ = m.loss;
+  const int64_t done = dist_->steps_done();
+  if (done > steps_ - std::max<int64_t>(1, steps_ / 10)) {
+    loss_sum_ += m.loss;
+    ++loss_n_;
+  }
+  // Named and numbered as `laof train` logs them (after the stage-1 steps).
+  log_->log(run_->setup.steps + done, {{"distill/loss", m.loss}, {"distill/lr", m.lr}});
+  const int64_t every = run_->setup.checkpoint_every;
+  if (done == steps_ || (every > 0 && done % every == 0)) {
+    const std::string file = "policy-" + std::to_string(done) + ".safetensors";
+    save(dir_ + "/" + file, true);
+    journal_.append("policy_checkpoint " + std::to_string(done) + " " + file);
+  }
+  if (done > resumed_from_ + 1) {  // the first step of a run carries the workers' set-up
+    step_s_ += seconds(t1 - step_start_);
+    aggregate_s_ += seconds(t1 - t0);
+    ++timed_steps_;
+  }
+  distill_s_ += seconds(Clock::now() - step_start_);
+}
+
+std::string EvaluationDriver::batch_record() const {
+  if (in_stage3_) return "";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.6g", static_cast<double>(last_loss_));
+  return "step " + std::to_string(dist_->steps_done()) + " " + buf;
+}
+
+std::string EvaluationDriver::details_json() const {
+  const double n = timed_steps_ > 0 ? static_cast<double>(timed_steps_) : 1.0;
+  std::string workers;
+  for (const auto& w : workers_used_) workers += (workers.empty() ? "\"" : ",\"") + w + "\"";
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "{\"distill_steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,"
+                "\"policy_floats\":%zu,\"step_ms\":%.3f,\"aggregate_share\":%.4f,"
+                "\"distill_seconds\":%.3f,\"wall_seconds\":%.3f,\"out_dir\":",
+                static_cast<long long>(steps_), static_cast<long long>(resumed_from_), n_shards_,
+                dist_->params().size(), 1e3 * step_s_ / n,
+                step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, distill_s_,
+                seconds(Clock::now() - started_));
+  return std::string(buf) + data::Json::string(spec_.evaluation().out_dir()).dump() +
+         ",\"workers\":[" + workers + "]}";
+}
+
+JobResultMsg EvaluationDriver::finish() {
+  const std::string out = spec_.evaluation().out_dir();
+  const std::string path = out + "/summary.textproto";
+  proto::RunSummary sum;
+  if (!google::protobuf::TextFormat::ParseFromString(read_file(path), &sum))
+    throw std::runtime_error(path + ": not a RunSummary");
+  if (steps_ > 0) {
+    if (sum.policy_sha256() != io::sha256_floats(dist_->params()))
+      throw std::runtime_error(path + ": the evaluation ran another policy than the distilled one");
+    sum.set_distill_loss(loss_n_ > 0 ? static_cast<float>(loss_sum_ / loss_n_) : 0.f);
+    sum.set_distill_seconds(distill_s_);
+    std::string text;
+    google::protobuf::TextFormat::PrintToString(sum, &text);
+    write_file_atomic(path, text);
+  }
+  JobResultMsg r;
+  r.job_id = job_id_;
+  r.state = "done";
+  r.steps = steps_;
+  r.final_loss = last_loss_;
+  r.params_sha256 = sum.policy_sha256();
+  r.checkpoint = out;
+  r.details_json = details_json();
+  return r;
+}
+
+}  // namespace laof::service

@@ -1,0 +1,59 @@
+#include "coordinator/pipeline_driver.h"
+
+#include <google/protobuf/text_format.h>
+
+namespace laof::service {
+
+PipelineDriver::PipelineDriver(const proto::JobSpec& spec, const std::string& spec_text,
+                               const std::string& job_id, const std::string& job_dir,
+                               const JournalState& j, Journal& journal)
+    : spec_(spec), job_id_(job_id), dir_(job_dir), journal_state_(j), journal_(journal) {
+  stage1_ = std::make_unique<TrainingDriver>(spec, spec_text, job_id, job_dir, j, journal);
+  const jobs::TrainingSetup s = jobs::training_setup(spec);
+  stage1_steps_ = s.steps;
+  distill_steps_ = s.distill.steps;
+}
+
+const JobDriver& PipelineDriver::current() const {
+  if (rest_) return *rest_;
+  return *stage1_;
+}
+JobDriver& PipelineDriver::current() {
+  if (rest_) return *rest_;
+  return *stage1_;
+}
+
+int64_t PipelineDriver::progress() const {
+  return rest_ ? stage1_steps_ + rest_->progress() : stage1_->progress();
+}
+
+std::vector<int64_t> PipelineDriver::next_batch() {
+  if (!rest_ && stage1_->finished()) {
+    stage1_result_ = stage1_->finish();  // writes final.safetensors
+    if (journal_state_.checkpoint_step < stage1_steps_)
+      journal_.append("checkpoint " + std::to_string(stage1_steps_) + " final.safetensors");
+    stage1_.reset();  // its run log is closed before stage 2 opens one in the same folder
+    proto::JobSpec e;
+    e.set_name(spec_.name());
+    *e.mutable_evaluation()->mutable_training() = spec_.training();
+    e.mutable_evaluation()->set_checkpoint(stage1_result_.checkpoint);
+    e.mutable_evaluation()->set_out_dir(dir_ + "/eval");
+    std::string text;
+    google::protobuf::TextFormat::PrintToString(e, &text);
+    rest_ = std::make_unique<EvaluationDriver>(e, text, job_id_, dir_, journal_state_, journal_);
+  }
+  return current().next_batch();
+}
+
+JobResultMsg PipelineDriver::finish() {
+  const JobResultMsg r = rest_->finish();
+  JobResultMsg out = stage1_result_;
+  // {stage-1 details..., "evaluation": {...}}
+  std::string d = out.details_json;
+  if (!d.empty() && d.back() == '}') d.pop_back();
+  out.details_json =
+      d + ",\"evaluation\":" + r.details_json + ",\"policy_sha256\":\"" + r.params_sha256 + "\"}";
+  return out;
+}
+
+}  // namespace laof::service

@@ -1,0 +1,63 @@
+#include "coordinator/sharded_step.h"
+
+#include <stdexcept>
+#include <string>
+
+#include "coordinator/job_driver.h"
+
+namespace laof::service {
+
+ShardedStep::ShardedStep(int n_shards, int64_t n_grads, int64_t n_stats, size_t n_metrics)
+    : n_(n_shards),
+      n_grads_(n_grads),
+      n_stats_(n_stats),
+      n_metrics_(n_metrics),
+      reducer_(n_shards, n_grads, n_stats, n_metrics) {}
+
+std::vector<int64_t> ShardedStep::begin(int64_t step) {
+  step_ = step;
+  reducer_.reset();
+  assembling_.clear();
+  attempts_.clear();
+  std::vector<int64_t> tasks;
+  for (int s = 0; s < n_; ++s) tasks.push_back(step * n_ + s);
+  return tasks;
+}
+
+ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {
+  if (c.step != step_)
+    throw std::runtime_error("result for step " + std::to_string(c.step) + ", current step is " +
+                             std::to_string(step_));
+  const int64_t lo = step_ * n_, hi = lo + n_;
+  if (c.task < lo || c.task >= hi)
+    throw std::runtime_error("result for task " + std::to_string(c.task) +
+                             " outside this step's tasks [" + std::to_string(lo) + ", " +
+                             std::to_string(hi) + ")");
+  auto at = attempts_.find(c.attempt);
+  if (at == attempts_.end())
+    throw std::runtime_error("result for unknown attempt " + std::to_string(c.attempt));
+  if (!c.error.empty()) throw TaskFailed(c.task, c.error);
+  const uint64_t expected = static_cast<uint64_t>(n_grads_ + n_stats_);
+  if (auto e = validate(c, expected); !e.empty()) throw std::runtime_error(e);
+  if (c.chunk == 0 && c.metrics.size() < n_metrics_ + 1)
+    throw std::runtime_error("result chunk 0 has " + std::to_string(c.metrics.size()) +
+                             " metrics, expected at least " + std::to_string(n_metrics_ + 1));
+  const auto key = std::make_pair(c.task, c.attempt);
+  auto it = assembling_.find(key);
+  if (it == assembling_.end()) it = assembling_.emplace(key, TensorAssembly(expected)).first;
+  it->second.add(c);
+  if (!it->second.complete()) return {};
+  TensorAssembly done = std::move(it->second);
+  assembling_.erase(it);
+  // (put() takes the first n_metrics; a duplicate shard changes nothing.)
+  if (!reducer_.put(static_cast<int>(c.task - lo), done.data(), done.metrics)) return {};
+  Complete r;
+  r.task = c.task;
+  const double recv_ns = done.metrics[n_metrics_];
+  const double sent_ns = static_cast<double>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(at->second.time_since_epoch()).count());
+  if (recv_ns > sent_ns) r.transfer_s = (recv_ns - sent_ns) * 1e-9;
+  return r;
+}
+
+}  // namespace laof::service

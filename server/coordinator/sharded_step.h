@@ -1,0 +1,53 @@
+#pragma once
+// One data-parallel optimizer step as seen by the coordinator, shared by stage 1 (the
+// TrainingDriver) and stage 2 (distillation in the EvaluationDriver): the step's tasks
+// step * n + s for its n micro-shards, the checks every result chunk must pass (this step,
+// one of its tasks, a known attempt, the expected size and metrics), assembly of the chunked
+// results, and their shard-ordered reduction (ShardReducer: bitwise nn::run_shards).
+// A result tensor is grads | stats; its metrics are the method's n_metrics scalars followed
+// by the worker's steady-clock time (ns) when the parameters were in.
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <utility>
+#include <vector>
+
+#include "service/reducer.h"
+#include "service/wire.h"
+
+namespace laof::service {
+
+class ShardedStep {
+ public:
+  using Clock = std::chrono::steady_clock;
+  ShardedStep() = default;
+  ShardedStep(int n_shards, int64_t n_grads, int64_t n_stats, size_t n_metrics);
+
+  // Starts step `step` (forgetting the previous one); returns its tasks.
+  std::vector<int64_t> begin(int64_t step);
+  // An assignment of this step went out at time t.
+  void sent(int64_t attempt, Clock::time_point t) { attempts_[attempt] = t; }
+
+  struct Complete {
+    int64_t task = -1;        // -1: nothing completed by this chunk (or a duplicate shard)
+    double transfer_s = 0.0;  // parameters sent -> in at the worker (0 when unknown)
+  };
+  // One result chunk. Throws TaskFailed (job_driver.h) for a worker's error report and
+  // std::runtime_error naming the problem for a chunk that does not belong to this step.
+  Complete on_chunk(const ChunkView& c);
+  // The shard-ordered sum; requires every shard.
+  nn::ShardBuffers& reduce() { return reducer_.reduce(); }
+  int64_t step() const { return step_; }
+  int shards() const { return n_; }
+
+ private:
+  int n_ = 0;
+  int64_t n_grads_ = 0, n_stats_ = 0;
+  size_t n_metrics_ = 0;
+  ShardReducer reducer_;
+  std::map<std::pair<int64_t, int64_t>, TensorAssembly> assembling_;  // (task, attempt)
+  std::map<int64_t, Clock::time_point> attempts_;                     // attempt -> sent at
+  int64_t step_ = -1;
+};
+
+}  // namespace laof::service
