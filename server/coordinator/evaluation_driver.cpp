@@ -173,15 +173,12 @@ void EvaluationDriver::batch_done() {
 
 std::string EvaluationDriver::batch_record() const {
   if (in_stage3_) return "";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.6g", static_cast<double>(last_loss_));
-  return "step " + std::to_string(dist_->steps_done()) + " " + buf;
+  return step_record(dist_->steps_done(), last_loss_);
 }
 
 std::string EvaluationDriver::details_json() const {
   const double n = timed_steps_ > 0 ? static_cast<double>(timed_steps_) : 1.0;
-  std::string workers;
-  for (const auto& w : workers_used_) workers += (workers.empty() ? "\"" : ",\"") + w + "\"";
+  const std::string workers = json_list(workers_used_);
   char buf[512];
   std::snprintf(buf, sizeof buf,
                 "{\"distill_steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,"
@@ -192,7 +189,7 @@ std::string EvaluationDriver::details_json() const {
                 step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, distill_s_,
                 seconds(Clock::now() - started_));
   return std::string(buf) + data::Json::string(spec_.evaluation().out_dir()).dump() +
-         ",\"workers\":[" + workers + "]}";
+         ",\"workers\":" + workers + "}";
 }
 
 JobResultMsg EvaluationDriver::finish() {

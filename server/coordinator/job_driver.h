@@ -6,6 +6,7 @@
 //   evaluation  one batch per distillation step (likewise), then one evaluation task
 //   dataset / flow  phases of independent tasks (task_drivers.h)
 #include <cstdint>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -14,6 +15,13 @@
 #include "service/wire.h"
 
 namespace laof::service {
+
+// ["a","b"] for the workers a job ran on (ids are checked at the wire: no quotes inside).
+inline std::string json_list(const std::set<std::string>& ids) {
+  std::string r = "[";
+  for (const auto& id : ids) r += (r.size() > 1 ? ",\"" : "\"") + id + "\"";
+  return r + "]";
+}
 
 // How a driver reaches a worker (implemented by the coordinator).
 class Outbox {

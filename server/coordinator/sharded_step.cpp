@@ -1,11 +1,18 @@
 #include "coordinator/sharded_step.h"
 
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
 #include "coordinator/job_driver.h"
 
 namespace laof::service {
+
+std::string step_record(int64_t steps_done, float loss) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.6g", static_cast<double>(loss));
+  return "step " + std::to_string(steps_done) + " " + buf;
+}
 
 ShardedStep::ShardedStep(int n_shards, int64_t n_grads, int64_t n_stats, size_t n_metrics)
     : n_(n_shards),

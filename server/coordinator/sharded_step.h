@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cstdint>
 #include <map>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -16,6 +17,9 @@
 #include "service/wire.h"
 
 namespace laof::service {
+
+// The journal line of a completed step ("step <steps done> <loss>").
+std::string step_record(int64_t steps_done, float loss);
 
 class ShardedStep {
  public:

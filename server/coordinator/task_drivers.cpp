@@ -90,8 +90,7 @@ int64_t PhasedDriver::on_chunk(const ChunkView& c) {
 }
 
 std::string PhasedDriver::details_json() const {
-  std::string workers;
-  for (const auto& w : workers_used_) workers += (workers.empty() ? "\"" : ",\"") + w + "\"";
+  const std::string workers = json_list(workers_used_);
   std::string phases;
   for (const Phase& p : phases_)
     phases += (phases.empty() ? "" : ",") + std::string("\"") + p.label +
@@ -103,7 +102,7 @@ std::string PhasedDriver::details_json() const {
                 static_cast<long long>(total()), static_cast<long long>(skipped_), frames_,
                 task_seconds_,
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count());
-  return std::string(buf) + phases + ",\"workers\":[" + workers + "]}";
+  return std::string(buf) + phases + ",\"workers\":" + workers + "}";
 }
 
 JobResultMsg PhasedDriver::finish() {

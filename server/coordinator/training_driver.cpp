@@ -129,9 +129,7 @@ void TrainingDriver::batch_done() {
 }
 
 std::string TrainingDriver::batch_record() const {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.6g", static_cast<double>(last_loss_));
-  return "step " + std::to_string(run_->trainer.steps_done()) + " " + buf;
+  return step_record(run_->trainer.steps_done(), last_loss_);
 }
 
 std::string TrainingDriver::details_json() const {
@@ -140,15 +138,14 @@ std::string TrainingDriver::details_json() const {
   std::vector<double> rates = sync_rates_;
   std::sort(rates.begin(), rates.end());
   const double median = rates.empty() ? 0.0 : rates[rates.size() / 2];
-  std::string workers;
-  for (const auto& w : workers_used_) workers += (workers.empty() ? "\"" : ",\"") + w + "\"";
+  const std::string workers = json_list(workers_used_);
   char buf[1024];
   std::snprintf(buf, sizeof buf,
                 "{\"steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,\"batch_size\":%d,"
                 "\"param_floats\":%lld,\"buffer_floats\":%lld,\"timed_steps\":%lld,"
                 "\"step_ms\":%.3f,\"aggregate_ms\":%.3f,\"aggregate_share\":%.4f,"
                 "\"param_send_ms\":%.3f,\"checkpoint_ms\":%.3f,\"param_sync_mb_s\":%.1f,"
-                "\"param_sync_median_mb_s\":%.1f,\"param_syncs\":%lld,\"workers\":[%s]}",
+                "\"param_sync_median_mb_s\":%.1f,\"param_syncs\":%lld,\"workers\":%s}",
                 static_cast<long long>(total()), static_cast<long long>(resumed_from_), n_shards_,
                 run_->setup.train.batch_size, static_cast<long long>(n_params_),
                 static_cast<long long>(n_buffers_), static_cast<long long>(timed_steps_),

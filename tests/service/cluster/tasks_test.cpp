@@ -6,6 +6,7 @@
 
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <thread>
 
 #include "cluster.h"
@@ -95,6 +96,31 @@ void extract_locally(const std::string& dir, const proto::JobSpec& flow_spec) {
   flow::run_flow_job(dir, o);
 }
 
+// A wait_job predicate: the job has done n steps (or tasks), or has ended.
+std::function<bool(const JobStatusMsg&)> at_least(int64_t n) {
+  return [n](const JobStatusMsg& s) {
+    return (s.state == "running" && s.step >= n) || s.state == "done" || s.state == "failed";
+  };
+}
+
+// Kills worker w2 (-9) once `job` has done `worker_at` steps, then the coordinator (-9) at
+// `coordinator_at`, restarts the coordinator and waits for the job to end. Returns the
+// status seen just before the coordinator was killed; the job must end done.
+JobStatusMsg kill_w2_and_coordinator(Cluster& c, const std::string& job, int64_t worker_at,
+                                     int64_t coordinator_at) {
+  c.wait_job(job, at_least(worker_at), 60s);
+  c.worker("w2").signal(SIGKILL);
+  const JobStatusMsg before = c.wait_job(job, at_least(coordinator_at), 60s);
+  c.coordinator().signal(SIGKILL);
+  EXPECT_GE(c.coordinator().wait(5s), 0);
+  c.start_coordinator();
+  const JobStatusMsg st = c.wait_done(job, 120s);
+  EXPECT_EQ(st.state, "done") << st.message;
+  std::printf("coordinator killed at %s %lld/%lld\n", before.state.c_str(),
+              static_cast<long long>(before.step), static_cast<long long>(before.total));
+  return before;
+}
+
 void copy_dir(const std::string& from, const std::string& to) {
   fs::remove_all(to);
   fs::copy(from, to, fs::copy_options::recursive);
@@ -172,22 +198,9 @@ TEST(ClusterTasks, FlowJobSurvivesWorkerAndCoordinatorKills) {
   std::vector<std::string> svc_ov = ov;
   svc_ov.push_back("dataset_dir=" + svc);
   const std::string job = c.submit("fish16-flow.textproto", svc_ov);
-  auto at_least = [](int64_t n) {
-    return [n](const JobStatusMsg& s) {
-      return (s.state == "running" && s.step >= n) || s.state == "done" || s.state == "failed";
-    };
-  };
-  c.wait_job(job, at_least(1), 60s);
-  c.worker("w2").signal(SIGKILL);
-  const JobStatusMsg before = c.wait_job(job, at_least(3), 60s);
-  c.coordinator().signal(SIGKILL);
-  ASSERT_GE(c.coordinator().wait(5s), 0);
-  c.start_coordinator();
-  const JobStatusMsg st = c.wait_done(job, 120s);
-  ASSERT_EQ(st.state, "done") << st.message;
+  const JobStatusMsg before = kill_w2_and_coordinator(c, job, 1, 3);
+  if (HasFailure()) return;
   expect_same_dataset(ref, svc);
-  std::printf("coordinator killed at %s %lld/%lld\n", before.state.c_str(),
-              static_cast<long long>(before.step), static_cast<long long>(before.total));
   if (before.state == "running") {
     const CliResult r = c.cli({"results", job, "--json"});
     const std::string skipped = json_field(r.out, "skipped");
@@ -322,21 +335,8 @@ TEST(ClusterTasks, EvaluationJobSurvivesWorkerAndCoordinatorKills) {
   c.start_worker("w2", 1);
   c.wait_workers(2);
   const std::string ev = c.submit("fish16-eval.textproto", eval_overrides("eval"));
-  auto at_least = [](int64_t n) {
-    return [n](const JobStatusMsg& s) {
-      return (s.state == "running" && s.step >= n) || s.state == "done" || s.state == "failed";
-    };
-  };
-  c.wait_job(ev, at_least(30), 60s);
-  c.worker("w2").signal(SIGKILL);
-  const JobStatusMsg before = c.wait_job(ev, at_least(90), 60s);
-  c.coordinator().signal(SIGKILL);
-  ASSERT_GE(c.coordinator().wait(5s), 0);
-  c.start_coordinator();
-  const JobStatusMsg st = c.wait_done(ev, 120s);
-  ASSERT_EQ(st.state, "done") << st.message;
-  std::printf("coordinator killed at %s step %lld/%lld\n", before.state.c_str(),
-              static_cast<long long>(before.step), static_cast<long long>(before.total));
+  const JobStatusMsg before = kill_w2_and_coordinator(c, ev, 30, 90);
+  if (HasFailure()) return;
   if (before.state == "running") {
     EXPECT_NE(c.log("coordinator").find("resumed from the checkpoint"), std::string::npos);
   }
