@@ -338,20 +338,30 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
   const nn::ParamStore& store = distill ? c.dist->policy().store : c.run->model.store();
   std::vector<float>& params = distill ? c.dist->params() : c.run->trainer.params();
   std::vector<float>* buffers = distill ? nullptr : &c.run->trainer.buffers();
+  // Local SGD: the tensor is the round's state (params | buffers | AdamW m | v), read by
+  // every replica; otherwise params | buffers, copied into the model.
+  const bool local = !distill && c.run->trainer.local_sgd();
   const auto np = static_cast<uint64_t>(store.params.total());
   const auto nb = static_cast<uint64_t>(buffers ? store.buffers.total() : 0);
-  if (a.param_floats != np || a.buffer_floats != nb || tensor.size() != np + nb)
+  const uint64_t expected = local ? static_cast<uint64_t>(c.run->trainer.state_floats()) : np + nb;
+  if (a.param_floats != np || a.buffer_floats != nb || tensor.size() != expected)
     throw std::runtime_error("parameter sizes " + std::to_string(a.param_floats) + "+" +
-                             std::to_string(a.buffer_floats) + " do not match the model's " +
-                             std::to_string(np) + "+" + std::to_string(nb));
-  params.assign(tensor.begin(), tensor.begin() + static_cast<std::ptrdiff_t>(np));
-  if (buffers) buffers->assign(tensor.begin() + static_cast<std::ptrdiff_t>(np), tensor.end());
+                             std::to_string(a.buffer_floats) + " (" +
+                             std::to_string(tensor.size()) + " floats) do not match the model's " +
+                             std::to_string(np) + "+" + std::to_string(nb) + " (" +
+                             std::to_string(expected) + ")");
+  if (!local) {
+    params.assign(tensor.begin(), tensor.begin() + static_cast<std::ptrdiff_t>(np));
+    if (buffers) buffers->assign(tensor.begin() + static_cast<std::ptrdiff_t>(np), tensor.end());
+  }
   const int n_shards = c.run->setup.train.micro_shards;
   for (int64_t t : a.tasks)
     if (t / n_shards != a.step)
       throw std::invalid_argument("task " + std::to_string(t) + " is not in step " +
                                   std::to_string(a.step));
-  const size_t n_metrics = distill ? jobs::Distiller::kMetrics : methods::kNumMetrics;
+  size_t n_metrics = methods::kNumMetrics;
+  if (distill) n_metrics = jobs::Distiller::kMetrics;
+  if (local) n_metrics = methods::kNumRoundMetrics;
   // Up to `threads` tasks at once, one thread each; each result is sent as soon as it is in.
   std::atomic<size_t> next{0};
   std::mutex err_mu;
@@ -367,13 +377,16 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
         out.reset(store, n_metrics);
         if (distill)
           c.dist->shard_gradient(a.step, shard, out);
+        else if (local)
+          c.run->trainer.replica_round(a.step, shard, tensor.data(), out);
         else
           c.run->trainer.shard_gradient(a.step, shard, out);
         h.metrics = out.metrics;
         h.metrics.push_back(static_cast<double>(params_ready_ns));
         h.metrics.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
         write_tensor(result_writer_, h,
-                     {{out.grads.data(), out.grads.size()}, {out.stats.data(), out.stats.size()}});
+                     {{out.grads.data(), out.grads.size()},
+                      {out.stats.data(), local ? 0 : out.stats.size()}});
       } catch (const std::exception& e) {
         h.error = e.what();
         try {

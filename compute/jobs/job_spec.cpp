@@ -296,8 +296,8 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
           "optim.lr must be positive and optim.warmup_steps >= 0");
   require(t.checkpoint_every() >= 0, "checkpoint_every must be >= 0");
   s.checkpoint_every = t.checkpoint_every();
-  require(t.sync_every() <= 1,
-          "sync_every > 1 (local SGD) is not implemented; use 0 or 1 (exact data parallel)");
+  require(t.sync_every() >= 0 && t.sync_every() <= 100000, "sync_every must be in [0, 1e5]");
+  s.train.sync_every = std::max(1, t.sync_every());
   // Data.
   const bool flow_loss = traits.flow_decoder || traits.fdm_predicts_flow || traits.flow_input;
   switch (t.data().source_case()) {
@@ -327,6 +327,10 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   const proto::ProbeSpec& p = t.probe();
   require(p.every() >= 0, "probe.every must be >= 0");
   s.probe.every = p.every();
+  if (s.train.sync_every > 1)  // local SGD: parameters exist only at round ends
+    require(s.probe.every % s.train.sync_every == 0 && s.checkpoint_every % s.train.sync_every == 0,
+            "with sync_every " + std::to_string(s.train.sync_every) +
+                " (local SGD), probe.every and checkpoint_every must be multiples of it");
   s.probe.cfg.steps = or_default(p.steps(), 1300);
   s.probe.samples = or_default(p.samples(), 2048);
   s.probe.cfg.held_out_fraction = or_default(p.held_out_fraction(), 0.5f);

@@ -91,6 +91,7 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
   t.set_steps(s.steps);
   t.set_batch_size(s.train.batch_size);
   t.set_micro_shards(s.train.micro_shards);
+  t.set_sync_every(s.train.sync_every);
   t.set_seed(s.train.seed);
   t.set_checkpoint_every(s.checkpoint_every);
   t.set_action_ratio(static_cast<float>(s.action_ratio));
@@ -245,32 +246,40 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
     say("  stage 1 parameters from " + o.stage1_checkpoint + " (step " + std::to_string(st.step) +
         ")");
   }
-  for (int64_t step = first_step; step < s.steps; ++step) {
+  // One exact step per iteration, or one local-SGD round (sync_every steps).
+  auto crossed = [](int64_t before, int64_t after, int64_t every) {
+    return every > 0 && after / every != before / every;
+  };
+  while (run.trainer.steps_done() < s.steps) {
+    const int64_t step = run.trainer.steps_done();
     const methods::StepMetrics m = run.trainer.step();
-    loss.add(m.loss, step, s.steps);
-    fdm.add(m.fdm, step, s.steps);
-    flow.add(m.flow, step, s.steps);
-    perp.add(m.perplexity, step, s.steps);
-    log.log(step + 1, {{"loss", m.loss},
-                       {"wm_loss", m.fdm},
-                       {"vq_loss", m.vq},
-                       {"fm_loss", m.flow},
-                       {"action_loss", m.action},
-                       {"kl", m.kl},
-                       {"vq_perp", m.perplexity},
-                       {"grad_norm", m.grad_norm},
-                       {"lr", m.lr}});
-    const int64_t done = step + 1;
-    if (o.progress_every > 0 && (done % o.progress_every == 0 || done == s.steps)) {
+    const int64_t done = run.trainer.steps_done();
+    loss.add(m.loss, done - 1, s.steps);
+    fdm.add(m.fdm, done - 1, s.steps);
+    flow.add(m.flow, done - 1, s.steps);
+    perp.add(m.perplexity, done - 1, s.steps);
+    log.log(done, {{"loss", m.loss},
+                   {"wm_loss", m.fdm},
+                   {"vq_loss", m.vq},
+                   {"fm_loss", m.flow},
+                   {"action_loss", m.action},
+                   {"kl", m.kl},
+                   {"vq_perp", m.perplexity},
+                   {"grad_norm", m.grad_norm},
+                   {"lr", m.lr}});
+    if (o.progress_every > 0 && (crossed(step, done, o.progress_every) || done == s.steps)) {
       const double el = seconds_since(t1) - probe_seconds;
       say("  stage 1 step " + std::to_string(done) + "/" + std::to_string(s.steps) + "  loss " +
           fmt("%.4f", m.loss) + "  wm " + fmt("%.4f", m.fdm) + "  fm " + fmt("%.4f", m.flow) +
           "  vq_perp " + fmt("%.1f", m.perplexity) + "  " +
-          fmt("%.1f", static_cast<double>(done) * s.train.batch_size / el) + " samples/s  ETA " +
-          fmt("%.0f", el / static_cast<double>(done) * static_cast<double>(s.steps - done)) + " s");
+          fmt("%.1f", static_cast<double>(done - first_step) * s.train.batch_size / el) +
+          " samples/s  ETA " +
+          fmt("%.0f",
+              el / static_cast<double>(done - first_step) * static_cast<double>(s.steps - done)) +
+          " s");
     }
-    if (s.checkpoint_every > 0 && done % s.checkpoint_every == 0 && done != s.steps) save(done);
-    if (s.probe.every > 0 && done % s.probe.every == 0 && done != s.steps) {
+    if (crossed(step, done, s.checkpoint_every) && done != s.steps) save(done);
+    if (crossed(step, done, s.probe.every) && done != s.steps) {
       const auto tp = Clock::now();
       probe(done);
       probe_seconds += seconds_since(tp);

@@ -5,6 +5,18 @@
 // The split is the service's contract (DEVELOPERS.md): shard_gradient(step, shard) is what a
 // worker computes (data chosen by the counter RNG from (seed, step, shard), single-threaded),
 // apply(total) is what the coordinator does with the shard-ordered sum.
+//
+// Local SGD (sync_every = K > 1, for slow networks): training runs in rounds of K steps (the
+// last one ends at schedule.total_steps). In a round every micro-shard s is a replica that
+// starts from the round's state X = params | buffers | AdamW m | AdamW v and takes K steps
+// of its own: the gradient of its micro-batch of (step, s) (loss not scaled by the shard
+// share: the mean over its batch_size / n samples), clipping, AdamW with lr(step), its own
+// BN / VQ-EMA statistics update (apply_stats with 1 shard). The round's result is the mean
+// of the replicas' final states, summed in shard order then scaled by 1/n:
+//     X' = (((X_0 + X_1) + X_2) + ... + X_{n-1}) * (1/n)        (float, element by element)
+// and AdamW's step count advances by the round's length. Each replica depends only on X and
+// its own data, so this too is the same for any number of threads or workers; it is not the
+// same as exact data parallelism (K = 1), and with one micro-shard it equals exact training.
 #include <cstdint>
 #include <functional>
 
@@ -18,6 +30,7 @@ namespace laof::methods {
 struct TrainConfig {
   int batch_size = 32;
   int micro_shards = 4;  // part of the job: results do not depend on threads or workers
+  int sync_every = 1;    // > 1: local SGD in rounds of that many steps
   int threads = 2;
   uint64_t seed = 1;
   nn::LrSchedule schedule;
@@ -30,6 +43,8 @@ struct TrainConfig {
 using BatchSource = std::function<Batch(int64_t step, int shard, int shard_size)>;
 
 enum Metric : size_t { kLoss = 0, kFdm, kVq, kFlow, kAction, kKl, kNumMetrics };
+// Local SGD rounds report these two more (means over replicas and steps).
+enum RoundMetric : size_t { kPerplexity = kNumMetrics, kGradNorm, kNumRoundMetrics };
 
 struct StepMetrics {
   int64_t step = 0;
@@ -45,17 +60,37 @@ class Trainer {
   void shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) const;
   // One optimizer step from the shard-ordered sum. Clips total.grads in place.
   StepMetrics apply(nn::ShardBuffers& total);
-  StepMetrics step();  // shard_gradient for all shards on cfg.threads threads, then apply
+  // Exact (sync_every <= 1): shard_gradient for all shards on cfg.threads threads, then
+  // apply. Local SGD: one round (replica_round for all shards, shard-ordered sum,
+  // apply_round); steps_done() then advances by the round's length.
+  StepMetrics step();
+
+  // Local SGD. The state X holds state_floats() floats (params | buffers | m | v).
+  bool local_sgd() const { return cfg_.sync_every > 1; }
+  int64_t state_floats() const;
+  std::vector<float> state() const;  // X of the current parameters and optimizer
+  int64_t round_of(int64_t step) const { return step / cfg_.sync_every; }
+  int64_t round_length(int64_t round) const;  // steps in the round (the last may be short)
+  // Replica `shard` of round `round` from state X (state_floats() floats): out.grads = its
+  // final state, out.metrics = kNumRoundMetrics values already weighted by 1 / (n * length).
+  void replica_round(int64_t round, int shard, const float* x, nn::ShardBuffers& out) const;
+  // The round from the shard-ordered sum of its replicas (total.grads: summed states).
+  StepMetrics apply_round(int64_t round, nn::ShardBuffers& total);
 
   const std::vector<float>& params() const { return params_; }
   const std::vector<float>& buffers() const { return buffers_; }
   std::vector<float>& params() { return params_; }
   std::vector<float>& buffers() { return buffers_; }
   nn::AdamW& optimizer() { return adam_; }
+  const TrainConfig& config() const { return cfg_; }
   int64_t steps_done() const { return step_; }
   void set_steps_done(int64_t s) { step_ = s; }
 
  private:
+  // The gradient of (step, shard) at the given parameters and buffers, loss scaled by share.
+  void gradient_at(int64_t step, int shard, const float* params, const float* buffers, float share,
+                   nn::ShardBuffers& out) const;
+
   const LatentActionModel& model_;
   TrainConfig cfg_;
   BatchSource source_;

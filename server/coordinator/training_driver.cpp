@@ -27,7 +27,10 @@ TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& sp
   n_params_ = store.params.total();
   n_buffers_ = store.buffers.total();
   n_stats_ = store.stats.total();
-  batch_ = ShardedStep(n_shards_, n_params_, n_stats_, methods::kNumMetrics);
+  local_ = run_->trainer.local_sgd();
+  batch_ = local_
+               ? ShardedStep(n_shards_, run_->trainer.state_floats(), 0, methods::kNumRoundMetrics)
+               : ShardedStep(n_shards_, n_params_, n_stats_, methods::kNumMetrics);
   if (j.checkpoint_step > 0) {
     const std::string path = dir_ + "/" + j.checkpoint_file;
     nn::TrainingState st = nn::load_checkpoint(path, store);
@@ -45,7 +48,9 @@ TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& sp
 std::vector<int64_t> TrainingDriver::next_batch() {
   step_ = run_->trainer.steps_done();
   step_start_ = Clock::now();
-  return batch_.begin(step_);
+  if (!local_) return batch_.begin(step_);
+  state_ = run_->trainer.state();  // what every replica of the round starts from
+  return batch_.begin(run_->trainer.round_of(step_));
 }
 
 void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64_t>& tasks,
@@ -54,7 +59,7 @@ void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64
   a.worker_id = worker;
   a.job_id = job_id_;
   a.kind = task_kind();
-  a.step = step_;
+  a.step = batch_.step();  // the step, or the round of a local-SGD job
   a.attempt = out.next_attempt();
   a.tasks = tasks;
   a.spec_text = spec_text_;
@@ -66,12 +71,15 @@ void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64
   TensorHeader h;
   h.job_id = job_id_;
   h.worker_id = worker;
-  h.step = step_;
+  h.step = a.step;
   h.attempt = a.attempt;
   h.task = -1;
-  out.send_tensor(worker, h,
-                  {{run_->trainer.params().data(), static_cast<uint64_t>(n_params_)},
-                   {run_->trainer.buffers().data(), static_cast<uint64_t>(n_buffers_)}});
+  if (local_)
+    out.send_tensor(worker, h, {{state_.data(), state_.size()}});
+  else
+    out.send_tensor(worker, h,
+                    {{run_->trainer.params().data(), static_cast<uint64_t>(n_params_)},
+                     {run_->trainer.buffers().data(), static_cast<uint64_t>(n_buffers_)}});
   if (step_ > resumed_from_) send_s_ += seconds(Clock::now() - t0);
   workers_used_.insert(worker);
 }
@@ -79,7 +87,8 @@ void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64
 int64_t TrainingDriver::on_chunk(const ChunkView& c) {
   const ShardedStep::Complete done = batch_.on_chunk(c);
   if (done.task >= 0 && step_ > resumed_from_ && done.transfer_s > 0) {
-    const double bytes = static_cast<double>((n_params_ + n_buffers_) * 4);
+    const double bytes =
+        static_cast<double>(local_ ? state_.size() * 4 : (n_params_ + n_buffers_) * 4);
     sync_s_ += done.transfer_s;
     sync_bytes_ += bytes;
     ++sync_samples_;
@@ -91,7 +100,8 @@ int64_t TrainingDriver::on_chunk(const ChunkView& c) {
 void TrainingDriver::batch_done() {
   const auto t0 = Clock::now();
   nn::ShardBuffers& sum = batch_.reduce();
-  const methods::StepMetrics m = run_->trainer.apply(sum);
+  const methods::StepMetrics m =
+      local_ ? run_->trainer.apply_round(batch_.step(), sum) : run_->trainer.apply(sum);
   const auto t1 = Clock::now();
   last_loss_ = m.loss;
   const int64_t done = run_->trainer.steps_done();

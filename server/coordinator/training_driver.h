@@ -5,7 +5,11 @@
 //   2. workers return grads | stats (chunked) and metrics per shard;
 //   3. when every shard is in: shard-ordered reduction (ShardReducer), Trainer::apply,
 //      checkpoint every `checkpoint_every` steps (journalled).
-// Results are bitwise those of a single-process Trainer with the same spec.
+// Results are bitwise those of a single-process Trainer with the same spec. With sync_every
+// K > 1 (local SGD, methods/trainer.h) a batch is a round of K steps: the task index is
+// round * micro_shards + shard, workers get the round's state (params | buffers | AdamW
+// moments) and return their replica's final state, and the coordinator averages them in
+// shard order (Trainer::apply_round).
 #include <chrono>
 #include <map>
 #include <memory>
@@ -52,7 +56,10 @@ class TrainingDriver : public JobDriver {
   int n_shards_ = 0;
   int64_t n_params_ = 0, n_buffers_ = 0, n_stats_ = 0;
   ShardedStep batch_;
-  int64_t step_ = -1;  // step of the current batch
+  int64_t step_ = -1;  // first step of the current batch
+  // Local SGD (sync_every > 1): a batch is a round; every replica starts from state_.
+  bool local_ = false;
+  std::vector<float> state_;
   float last_loss_ = 0.f;
   int64_t resumed_from_ = 0;
   std::set<std::string> workers_used_;

@@ -79,6 +79,30 @@ TEST(Cluster, WorkerKilledMidJob) {
   EXPECT_NE(c.log("coordinator").find("worker w2 lost"), std::string::npos) << c.log("coordinator");
 }
 
+// Local SGD (sync_every 4): rounds of replicas averaged in shard order give the same final
+// parameters as `laof train` with 2 workers, with one of them killed mid-job, and with 1;
+// they differ from exact data parallelism.
+TEST(Cluster, LocalSgdIsIndependentOfTheWorkersAndOfAKilledOne) {
+  const std::vector<std::string> ov = {"steps=60", "sync_every=4", "checkpoint_every=8"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  EXPECT_NE(expect, reference_sha("tiny.textproto", {"steps=60", "checkpoint_every=8"}));
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  c.wait_job(
+      job, [](const JobStatusMsg& s) { return running_at_least(s, 16); }, 60s);
+  c.worker("w2").signal(SIGKILL);
+  const JobStatusMsg st = c.wait_done(job);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(c.result_sha(job), expect);
+  const std::string one = c.submit("tiny.textproto", ov);
+  ASSERT_EQ(c.wait_done(one).state, "done");
+  EXPECT_EQ(c.result_sha(one), expect);
+}
+
 TEST(Cluster, CoordinatorKilledAndRestartedResumesFromCheckpoint) {
   const std::vector<std::string> ov = {"steps=150", "checkpoint_every=10"};
   const std::string expect = reference_sha("tiny.textproto", ov);

@@ -110,7 +110,8 @@ TEST(JobSpec, DefaultsOverridesAndRejections) {
   rejects("training { " + data + "steps: 5 batch_size: 10 micro_shards: 4 }", "multiple");
   rejects("training { steps: 5 }", "data");
   rejects("training { data { synthetic: \"other\" } steps: 5 }", "other");
-  rejects("training { " + data + "steps: 5 sync_every: 4 }", "sync_every");
+  rejects("training { " + data + "steps: 8 sync_every: 4 probe { every: 6 } }", "sync_every");
+  rejects("training { " + data + "steps: 8 sync_every: -1 }", "sync_every");
   rejects("dataset { env: \"x\" }", "not a training job");
 }
 
