@@ -6,6 +6,8 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "io/json_text.h"
+
 namespace laof::data {
 
 Json Json::boolean(bool b) {
@@ -266,98 +268,10 @@ class Parser {
     return Json::number_text(std::string(t_.substr(s, i_ - s)));
   }
 
-  static void utf8(std::string& out, uint32_t cp) {
-    if (cp < 0x80) {
-      out += static_cast<char>(cp);
-    } else if (cp < 0x800) {
-      out += static_cast<char>(0xC0 | (cp >> 6));
-      out += static_cast<char>(0x80 | (cp & 0x3F));
-    } else if (cp < 0x10000) {
-      out += static_cast<char>(0xE0 | (cp >> 12));
-      out += static_cast<char>(0x80 | ((cp >> 6) & 0x3F));
-      out += static_cast<char>(0x80 | (cp & 0x3F));
-    } else {
-      out += static_cast<char>(0xF0 | (cp >> 18));
-      out += static_cast<char>(0x80 | ((cp >> 12) & 0x3F));
-      out += static_cast<char>(0x80 | ((cp >> 6) & 0x3F));
-      out += static_cast<char>(0x80 | (cp & 0x3F));
-    }
-  }
-
-  uint32_t hex4() {
-    if (i_ + 4 > t_.size()) error("bad \\u escape");
-    uint32_t v = 0;
-    for (int k = 0; k < 4; ++k) {
-      const char c = t_[i_++];
-      v <<= 4;
-      if (c >= '0' && c <= '9')
-        v |= static_cast<uint32_t>(c - '0');
-      else if (c >= 'a' && c <= 'f')
-        v |= static_cast<uint32_t>(c - 'a' + 10);
-      else if (c >= 'A' && c <= 'F')
-        v |= static_cast<uint32_t>(c - 'A' + 10);
-      else
-        error("bad \\u escape");
-    }
-    return v;
-  }
-
   std::string string() {
-    ++i_;  // opening quote
     std::string out;
-    for (;;) {
-      if (i_ >= t_.size()) error("unterminated string");
-      const char c = t_[i_++];
-      if (c == '"') return out;
-      if (static_cast<unsigned char>(c) < 0x20) error("control character in string");
-      if (c != '\\') {
-        out += c;
-        continue;
-      }
-      if (i_ >= t_.size()) error("unterminated string");
-      const char e = t_[i_++];
-      switch (e) {
-        case '"':
-          out += '"';
-          break;
-        case '\\':
-          out += '\\';
-          break;
-        case '/':
-          out += '/';
-          break;
-        case 'b':
-          out += '\b';
-          break;
-        case 'f':
-          out += '\f';
-          break;
-        case 'n':
-          out += '\n';
-          break;
-        case 'r':
-          out += '\r';
-          break;
-        case 't':
-          out += '\t';
-          break;
-        case 'u': {
-          uint32_t cp = hex4();
-          if (cp >= 0xD800 && cp < 0xDC00) {
-            if (!literal("\\u")) error("lone surrogate");
-            const uint32_t lo = hex4();
-            if (lo < 0xDC00 || lo >= 0xE000) error("bad surrogate pair");
-            cp = 0x10000 + ((cp - 0xD800) << 10) + (lo - 0xDC00);
-          } else if (cp >= 0xDC00 && cp < 0xE000) {
-            error("lone surrogate");
-          }
-          utf8(out, cp);
-          break;
-        }
-        default:
-          error("bad escape");
-      }
-    }
+    if (auto e = io::read_json_string(t_, i_, out); !e.empty()) error(e);
+    return out;
   }
 
   std::string_view t_;
@@ -372,42 +286,7 @@ Json Json::parse(std::string_view text) {
 
 // ---------------------------------------------------------------- writer
 
-namespace {
-
-void escape(std::string& out, const std::string& s) {
-  out += '"';
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (c < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          out += buf;
-        } else {
-          out += ch;
-        }
-    }
-  }
-  out += '"';
-}
-
-}  // namespace
+namespace {}  // namespace
 
 void Json::dump_to(std::string& out, int indent, int depth) const {
   auto newline = [&](int d) {
@@ -426,7 +305,7 @@ void Json::dump_to(std::string& out, int indent, int depth) const {
       out += s_;
       break;
     case Type::kString:
-      escape(out, s_);
+      io::append_json_string(out, s_);
       break;
     case Type::kArray:
     case Type::kObject: {
@@ -443,7 +322,7 @@ void Json::dump_to(std::string& out, int indent, int depth) const {
         if (i) out += flat && indent >= 0 ? ", " : ",";
         if (!flat) newline(depth + 1);
         if (obj) {
-          escape(out, items_[i].first);
+          io::append_json_string(out, items_[i].first);
           out += indent >= 0 ? ": " : ":";
         }
         items_[i].second.dump_to(out, indent, depth + 1);

@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "io/crc32c.h"
+#include "io/json_text.h"
 #include "laof/tensorboard.pb.h"
 
 namespace laof::io {
@@ -19,22 +20,6 @@ std::string json_number(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.9g", v);
   return buf;
-}
-std::string json_string(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') {
-      out += '\\';
-      out += c;
-    } else if (static_cast<unsigned char>(c) < 0x20) {
-      char buf[8];
-      std::snprintf(buf, sizeof buf, "\\u%04x", c);
-      out += buf;
-    } else {
-      out += c;
-    }
-  }
-  return out + "\"";
 }
 }  // namespace
 
@@ -78,7 +63,7 @@ void RunLog::log(int64_t step, const std::vector<std::pair<std::string, double>>
     v->set_simple_value(static_cast<float>(value));
     // Appended piecewise: GCC 12 reports a false -Wrestrict on "," + std::string&&.
     line += ',';
-    line += json_string(name);
+    append_json_string(line, name);
     line += ':';
     line += json_number(value);
   }

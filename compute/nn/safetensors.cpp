@@ -14,6 +14,7 @@
 #include <string>
 #include <system_error>
 
+#include "io/json_text.h"
 #include "nn/safetensors_header.h"
 
 namespace laof::nn {
@@ -32,46 +33,6 @@ std::string errno_text(int err) {
 // ---------------------------------------------------------------------------------------------
 // Writing
 
-void append_json_string(std::string& out, std::string_view s) {
-  static constexpr char kHex[] = "0123456789abcdef";
-  out += '"';
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      case '\b':
-        out += "\\b";
-        break;
-      case '\f':
-        out += "\\f";
-        break;
-      default:
-        if (c < 0x20) {
-          out += "\\u00";
-          out += kHex[c >> 4];
-          out += kHex[c & 15];
-        } else {
-          out += ch;
-        }
-    }
-  }
-  out += '"';
-}
-
 // Validates f and returns the padded JSON header (its length is a multiple of 8).
 std::string build_header(const SafetensorsFile& f, const std::string& file) {
   std::string h = "{";
@@ -84,9 +45,9 @@ std::string build_header(const SafetensorsFile& f, const std::string& file) {
       if (!valid_utf8(v)) fail(file, "metadata value of " + quote_name(k) + " is not valid UTF-8");
       if (!first_kv) h += ',';
       first_kv = false;
-      append_json_string(h, k);
+      io::append_json_string(h, k);
       h += ':';
-      append_json_string(h, v);
+      io::append_json_string(h, v);
     }
     h += '}';
     first = false;
@@ -116,9 +77,9 @@ std::string build_header(const SafetensorsFile& f, const std::string& file) {
     }
     if (!first) h += ',';
     first = false;
-    append_json_string(h, t.name);
+    io::append_json_string(h, t.name);
     h += ":{\"dtype\":";
-    append_json_string(h, t.dtype);
+    io::append_json_string(h, t.dtype);
     h += ",\"shape\":[";
     for (size_t i = 0; i < t.shape.size(); ++i) {
       if (i > 0) h += ',';

@@ -5,6 +5,7 @@
 #include <set>
 #include <stdexcept>
 
+#include "io/json_text.h"
 #include "nn/safetensors.h"  // dtype_size, shape_to_string
 
 namespace laof::nn::safetensors_detail {
@@ -68,24 +69,6 @@ bool valid_utf8(std::string_view s) {
     i += len;
   }
   return true;
-}
-
-void append_utf8(std::string& out, uint32_t cp) {
-  if (cp < 0x80) {
-    out += static_cast<char>(cp);
-  } else if (cp < 0x800) {
-    out += static_cast<char>(0xC0 | (cp >> 6));
-    out += static_cast<char>(0x80 | (cp & 0x3F));
-  } else if (cp < 0x10000) {
-    out += static_cast<char>(0xE0 | (cp >> 12));
-    out += static_cast<char>(0x80 | ((cp >> 6) & 0x3F));
-    out += static_cast<char>(0x80 | (cp & 0x3F));
-  } else {
-    out += static_cast<char>(0xF0 | (cp >> 18));
-    out += static_cast<char>(0x80 | ((cp >> 12) & 0x3F));
-    out += static_cast<char>(0x80 | ((cp >> 6) & 0x3F));
-    out += static_cast<char>(0x80 | (cp & 0x3F));
-  }
 }
 
 namespace {
@@ -152,88 +135,12 @@ class HeaderParser {
     ++i_;
   }
 
-  uint32_t parse_hex4() {
-    if (s_.size() - i_ < 4) syntax("truncated \\u escape");
-    uint32_t v = 0;
-    for (int k = 0; k < 4; ++k) {
-      const char c = s_[i_++];
-      v <<= 4;
-      if (c >= '0' && c <= '9')
-        v |= static_cast<uint32_t>(c - '0');
-      else if (c >= 'a' && c <= 'f')
-        v |= static_cast<uint32_t>(c - 'a' + 10);
-      else if (c >= 'A' && c <= 'F')
-        v |= static_cast<uint32_t>(c - 'A' + 10);
-      else
-        syntax("bad hex digit in \\u escape");
-    }
-    return v;
-  }
-
   std::string parse_string() {
-    expect('"', "expected a string");
+    if (peek() != '"')
+      syntax(i_ >= s_.size() ? "expected a string (header ends)" : "expected a string");
+    const size_t start = i_ + 1;
     std::string out;
-    const size_t start = i_;
-    for (;;) {
-      if (i_ >= s_.size()) syntax("unterminated string");
-      const auto c = static_cast<unsigned char>(s_[i_]);
-      if (c == '"') {
-        ++i_;
-        break;
-      }
-      if (c < 0x20) syntax("control character in a string");
-      if (c != '\\') {
-        out += static_cast<char>(c);
-        ++i_;
-        continue;
-      }
-      ++i_;
-      if (i_ >= s_.size()) syntax("unterminated string");
-      const char e = s_[i_++];
-      switch (e) {
-        case '"':
-          out += '"';
-          break;
-        case '\\':
-          out += '\\';
-          break;
-        case '/':
-          out += '/';
-          break;
-        case 'b':
-          out += '\b';
-          break;
-        case 'f':
-          out += '\f';
-          break;
-        case 'n':
-          out += '\n';
-          break;
-        case 'r':
-          out += '\r';
-          break;
-        case 't':
-          out += '\t';
-          break;
-        case 'u': {
-          uint32_t cp = parse_hex4();
-          if (cp >= 0xDC00 && cp <= 0xDFFF) syntax("unpaired low surrogate in \\u escape");
-          if (cp >= 0xD800 && cp <= 0xDBFF) {
-            if (s_.size() - i_ < 2 || s_[i_] != '\\' || s_[i_ + 1] != 'u') {
-              syntax("unpaired high surrogate in \\u escape");
-            }
-            i_ += 2;
-            const uint32_t lo = parse_hex4();
-            if (lo < 0xDC00 || lo > 0xDFFF) syntax("unpaired high surrogate in \\u escape");
-            cp = 0x10000 + ((cp - 0xD800) << 10) + (lo - 0xDC00);
-          }
-          append_utf8(out, cp);
-          break;
-        }
-        default:
-          syntax("bad escape in a string");
-      }
-    }
+    if (auto e = io::read_json_string(s_, i_, out); !e.empty()) syntax(e);
     if (!valid_utf8(out)) {
       i_ = start;
       syntax("string is not valid UTF-8");

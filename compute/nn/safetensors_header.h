@@ -19,7 +19,6 @@ std::string quote_name(std::string_view s);
 std::string range_to_string(uint64_t begin, uint64_t end);
 // True when s is well-formed UTF-8 (no overlong forms, no surrogates, <= U+10FFFF).
 bool valid_utf8(std::string_view s);
-void append_utf8(std::string& out, uint32_t cp);
 
 struct Entry {
   std::string name;
