@@ -22,10 +22,12 @@
 #   different override set needs another --out or a --tag.
 # The table goes to stdout and DIR/<table>.md (default "table"); rows use the finished seeds
 #   only and list them, so a partial sweep still prints what it has. Exit status 1 if a run
-#   failed (the others still run).
-# --smoke: a tiny end-to-end check (a few short episodes, 20 steps, one seed) for CI.
+#   failed (the others still run). Under the table: the paired per-seed differences
+#   laof - lapo, como_flow - como, laof_action - laom_action for the methods run.
+# --smoke: a tiny end-to-end check (8 short episodes, 20 steps, one seed; ~3-10 s) for CI.
+# LAOF_REPO: the checkout whose deploy/jobs specs to use (set when running a copy of this file,
+#   as paper-tables.sh does).
 set -euo pipefail
-# LAOF_REPO: the checkout whose deploy/jobs specs to use (set when running a copy of this file).
 here=${LAOF_REPO:-$(cd "$(dirname "$0")/../.." && pwd)}
 task=""
 methods="lapo como como_flow laof laom_action laof_action"
@@ -61,7 +63,7 @@ while [ $# -gt 0 ]; do
     --tag) tag=$2; shift 2 ;;
     --table-only) table_only=1; shift ;;
     --smoke) smoke=1; shift ;;
-    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
+    -h|--help) awk 'NR > 1 && /^set -euo/ { exit } NR > 1' "$0"; exit 0 ;;
     *=*) overrides+=("$1"); shift ;;
     *) echo "reproduce.sh: unknown argument '$1' (--help)" >&2; exit 2 ;;
   esac
