@@ -258,15 +258,7 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
     fdm.add(m.fdm, done - 1, s.steps);
     flow.add(m.flow, done - 1, s.steps);
     perp.add(m.perplexity, done - 1, s.steps);
-    log.log(done, {{"loss", m.loss},
-                   {"wm_loss", m.fdm},
-                   {"vq_loss", m.vq},
-                   {"fm_loss", m.flow},
-                   {"action_loss", m.action},
-                   {"kl", m.kl},
-                   {"vq_perp", m.perplexity},
-                   {"grad_norm", m.grad_norm},
-                   {"lr", m.lr}});
+    log.log(done, methods::log_scalars(m));
     if (o.progress_every > 0 && (crossed(step, done, o.progress_every) || done == s.steps)) {
       const double el = seconds_since(t1) - probe_seconds;
       say("  stage 1 step " + std::to_string(done) + "/" + std::to_string(s.steps) + "  loss " +

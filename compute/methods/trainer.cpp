@@ -7,6 +7,24 @@
 
 namespace laof::methods {
 
+namespace {
+// The loss terms of a reduced metrics vector (kNumMetrics leading entries).
+void set_loss_terms(const std::vector<double>& x, StepMetrics& m) {
+  m.loss = static_cast<float>(x[kLoss]);
+  m.fdm = static_cast<float>(x[kFdm]);
+  m.vq = static_cast<float>(x[kVq]);
+  m.flow = static_cast<float>(x[kFlow]);
+  m.action = static_cast<float>(x[kAction]);
+  m.kl = static_cast<float>(x[kKl]);
+}
+}  // namespace
+
+std::vector<std::pair<std::string, double>> log_scalars(const StepMetrics& m) {
+  return {{"loss", m.loss},          {"wm_loss", m.fdm},         {"vq_loss", m.vq},
+          {"fm_loss", m.flow},       {"action_loss", m.action},  {"kl", m.kl},
+          {"vq_perp", m.perplexity}, {"grad_norm", m.grad_norm}, {"lr", m.lr}};
+}
+
 Trainer::Trainer(const LatentActionModel& model, TrainConfig cfg, BatchSource source)
     : model_(model),
       cfg_(cfg),
@@ -61,12 +79,7 @@ StepMetrics Trainer::apply(nn::ShardBuffers& t) {
   adam_.step(params_.data(), t.grads.data(), m.lr);
   model_.store().apply_stats(t.stats.data(), cfg_.micro_shards, buffers_.data());
   m.perplexity = model_.perplexity(t.stats.data());
-  m.loss = static_cast<float>(t.metrics[kLoss]);
-  m.fdm = static_cast<float>(t.metrics[kFdm]);
-  m.vq = static_cast<float>(t.metrics[kVq]);
-  m.flow = static_cast<float>(t.metrics[kFlow]);
-  m.action = static_cast<float>(t.metrics[kAction]);
-  m.kl = static_cast<float>(t.metrics[kKl]);
+  set_loss_terms(t.metrics, m);
   ++step_;
   return m;
 }
@@ -165,12 +178,7 @@ StepMetrics Trainer::apply_round(int64_t round, nn::ShardBuffers& t) {
   StepMetrics m;
   m.step = step_ + len - 1;
   m.lr = cfg_.schedule.lr(m.step);
-  m.loss = static_cast<float>(t.metrics[kLoss]);
-  m.fdm = static_cast<float>(t.metrics[kFdm]);
-  m.vq = static_cast<float>(t.metrics[kVq]);
-  m.flow = static_cast<float>(t.metrics[kFlow]);
-  m.action = static_cast<float>(t.metrics[kAction]);
-  m.kl = static_cast<float>(t.metrics[kKl]);
+  set_loss_terms(t.metrics, m);
   m.perplexity = static_cast<float>(t.metrics[kPerplexity]);
   m.grad_norm = static_cast<float>(t.metrics[kGradNorm]);
   step_ += len;

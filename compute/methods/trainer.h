@@ -19,6 +19,9 @@
 // same as exact data parallelism (K = 1), and with one micro-shard it equals exact training.
 #include <cstdint>
 #include <functional>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "methods/latent_action_model.h"
 #include "nn/optim/adamw.h"
@@ -51,6 +54,10 @@ struct StepMetrics {
   float lr = 0.f, loss = 0.f, fdm = 0.f, vq = 0.f, flow = 0.f, action = 0.f, kl = 0.f;
   float perplexity = 0.f, grad_norm = 0.f;
 };
+
+// The scalars logged for a step (metrics.jsonl, TensorBoard), named like the authors':
+// loss, wm_loss, vq_loss, fm_loss, action_loss, kl, vq_perp, grad_norm, lr.
+std::vector<std::pair<std::string, double>> log_scalars(const StepMetrics& m);
 
 class Trainer {
  public:

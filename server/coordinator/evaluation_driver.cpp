@@ -119,25 +119,9 @@ void EvaluationDriver::dispatch(const std::string& worker, const std::vector<int
                                 Outbox& out) {
   workers_used_.insert(worker);
   if (!distilling()) return evaluate_.dispatch(worker, tasks, out);
-  AssignMsg a;
-  a.worker_id = worker;
-  a.job_id = job_id_;
-  a.kind = task_kind();
-  a.step = batch_.step();
-  a.attempt = out.next_attempt();
-  a.tasks = tasks;
-  a.spec_text = spec_text_;
-  a.param_floats = dist_->params().size();
-  a.buffer_floats = 0;
-  batch_.sent(a.attempt, Clock::now());
-  out.send_assign(worker, a);
-  TensorHeader h;
-  h.job_id = job_id_;
-  h.worker_id = worker;
-  h.step = a.step;
-  h.attempt = a.attempt;
-  h.task = -1;
-  out.send_tensor(worker, h, {{dist_->params().data(), a.param_floats}});
+  const uint64_t n = dist_->params().size();
+  batch_.send(out, job_id_, worker, task_kind(), tasks, spec_text_, n, 0,
+              {{dist_->params().data(), n}});
 }
 
 int64_t EvaluationDriver::on_chunk(const ChunkView& c) {

@@ -4,8 +4,6 @@
 #include <stdexcept>
 #include <string>
 
-#include "coordinator/job_driver.h"
-
 namespace laof::service {
 
 std::string step_record(int64_t steps_done, float loss) {
@@ -29,6 +27,31 @@ std::vector<int64_t> ShardedStep::begin(int64_t step) {
   std::vector<int64_t> tasks;
   for (int s = 0; s < n_; ++s) tasks.push_back(step * n_ + s);
   return tasks;
+}
+
+void ShardedStep::send(Outbox& out, const std::string& job_id, const std::string& worker,
+                       const std::string& kind, const std::vector<int64_t>& tasks,
+                       const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats,
+                       const std::vector<std::pair<const float*, uint64_t>>& parts) {
+  AssignMsg a;
+  a.worker_id = worker;
+  a.job_id = job_id;
+  a.kind = kind;
+  a.step = step_;
+  a.attempt = out.next_attempt();
+  a.tasks = tasks;
+  a.spec_text = spec_text;
+  a.param_floats = param_floats;
+  a.buffer_floats = buffer_floats;
+  attempts_[a.attempt] = Clock::now();
+  out.send_assign(worker, a);
+  TensorHeader h;
+  h.job_id = job_id;
+  h.worker_id = worker;
+  h.step = step_;
+  h.attempt = a.attempt;
+  h.task = -1;
+  out.send_tensor(worker, h, parts);
 }
 
 ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {

@@ -13,6 +13,7 @@
 #include <utility>
 #include <vector>
 
+#include "coordinator/job_driver.h"
 #include "service/reducer.h"
 #include "service/wire.h"
 
@@ -29,8 +30,13 @@ class ShardedStep {
 
   // Starts step `step` (forgetting the previous one); returns its tasks.
   std::vector<int64_t> begin(int64_t step);
-  // An assignment of this step went out at time t.
-  void sent(int64_t attempt, Clock::time_point t) { attempts_[attempt] = t; }
+  // Sends `worker` its tasks of this step: an Assign (kind, spec text, the sizes of the
+  // parameter tensor) and the tensor itself (`parts` concatenated, chunked), and records the
+  // attempt and when it went out.
+  void send(Outbox& out, const std::string& job_id, const std::string& worker,
+            const std::string& kind, const std::vector<int64_t>& tasks,
+            const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats,
+            const std::vector<std::pair<const float*, uint64_t>>& parts);
 
   struct Complete {
     int64_t task = -1;        // -1: nothing completed by this chunk (or a duplicate shard)

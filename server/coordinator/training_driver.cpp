@@ -55,31 +55,14 @@ std::vector<int64_t> TrainingDriver::next_batch() {
 
 void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64_t>& tasks,
                               Outbox& out) {
-  AssignMsg a;
-  a.worker_id = worker;
-  a.job_id = job_id_;
-  a.kind = task_kind();
-  a.step = batch_.step();  // the step, or the round of a local-SGD job
-  a.attempt = out.next_attempt();
-  a.tasks = tasks;
-  a.spec_text = spec_text_;
-  a.param_floats = static_cast<uint64_t>(n_params_);
-  a.buffer_floats = static_cast<uint64_t>(n_buffers_);
   const auto t0 = Clock::now();
-  batch_.sent(a.attempt, t0);
-  out.send_assign(worker, a);
-  TensorHeader h;
-  h.job_id = job_id_;
-  h.worker_id = worker;
-  h.step = a.step;
-  h.attempt = a.attempt;
-  h.task = -1;
-  if (local_)
-    out.send_tensor(worker, h, {{state_.data(), state_.size()}});
+  const auto np = static_cast<uint64_t>(n_params_), nb = static_cast<uint64_t>(n_buffers_);
+  if (local_)  // the round's state: every replica starts from it
+    batch_.send(out, job_id_, worker, task_kind(), tasks, spec_text_, np, nb,
+                {{state_.data(), state_.size()}});
   else
-    out.send_tensor(worker, h,
-                    {{run_->trainer.params().data(), static_cast<uint64_t>(n_params_)},
-                     {run_->trainer.buffers().data(), static_cast<uint64_t>(n_buffers_)}});
+    batch_.send(out, job_id_, worker, task_kind(), tasks, spec_text_, np, nb,
+                {{run_->trainer.params().data(), np}, {run_->trainer.buffers().data(), nb}});
   if (step_ > resumed_from_) send_s_ += seconds(Clock::now() - t0);
   workers_used_.insert(worker);
 }
@@ -107,15 +90,7 @@ void TrainingDriver::batch_done() {
   const int64_t done = run_->trainer.steps_done();
   // The scalars `laof train` logs, named like the authors' (a step replayed after a restart
   // appears twice; readers keep the last).
-  log_->log(done, {{"loss", m.loss},
-                   {"wm_loss", m.fdm},
-                   {"vq_loss", m.vq},
-                   {"fm_loss", m.flow},
-                   {"action_loss", m.action},
-                   {"kl", m.kl},
-                   {"vq_perp", m.perplexity},
-                   {"grad_norm", m.grad_norm},
-                   {"lr", m.lr}});
+  log_->log(done, methods::log_scalars(m));
   const int64_t every = run_->setup.checkpoint_every;
   if (every > 0 && done % every == 0 && done < total()) {
     nn::TrainingState st;
