@@ -1,15 +1,20 @@
 // `laof demo`: the README's main job (issue 7). On loopback it starts a coordinator and two
-// workers, generates a small fish dataset with moving distractors, extracts flow (DIS, colour
-// mask), trains LAPO, LAOF, LAOM-Action and LAOF-Action (1 % labels) as distributed jobs
+// workers, generates a small dataset of a task with moving distractors (default fish; chase,
+// leap, heist have specs too), extracts flow (DIS, the task's colour mask and sigma; it says
+// how often the mask finds the agent, and warns when LAOF's flow target is empty), trains LAPO,
+// LAOF, LAOM-Action and LAOF-Action (1 % labels) as distributed jobs
 // (--methods also takes laof-pool, laof_action-pool, como, ...), then evaluates each (held-out
 // probe over the checkpoints; latent policy, action decoder and rollouts as evaluation jobs) and
 // writes a report folder.
 // Dataset and flow jobs run on the service when the coordinator accepts them and locally otherwise
 // (the output says which).
-//   laof demo [--out DIR] [--local] [--workers N] [--steps N] [--methods a,b,...] [--quick]
+//   laof demo [--out DIR] [--task chase|fish|...] [--local] [--workers N] [--steps N]
+//             [--methods a,b,...] [--quick]
+// The specs are deploy/jobs/<task>16-<method>.textproto.
 // --quick shrinks every stage to a smoke run (the test of the demo), not a measurement.
 #include <google/protobuf/text_format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -20,8 +25,10 @@
 #include <stdexcept>
 
 #include "commands.h"
+#include "data/trajectory_file.h"
 #include "demo_cluster.h"
 #include "envs/generate.h"
+#include "envs/tasks.h"
 #include "flow/job.h"
 #include "jobs/dataset_batches.h"
 #include "jobs/job_spec.h"
@@ -43,6 +50,27 @@ double since(Clock::time_point t) {
 void say(const std::string& s) {
   std::printf("%s\n", s.c_str());
   std::fflush(stdout);
+}
+
+// Share of the test split's frames whose masked flow (obs_sam, the flow decoder's target) has
+// any non-black pixel: near 0 when the colour mask never finds the agent (chase at 16 px), in
+// which case LAOF's flow target is empty and any difference from LAPO is not a flow effect.
+double agent_flow_share(const std::string& dir) {
+  int64_t frames = 0, with_agent = 0;
+  for (const std::string& f : flow::dataset_files(dir)) {
+    if (fs::path(f).filename().string().rfind("test-", 0) != 0) continue;
+    const data::TrajectoryFileReader r(f);
+    for (const std::string& g : r.groups()) {
+      const data::Trajectory t = r.read(g, data::kObsSam);
+      const size_t per = static_cast<size_t>(t.H) * static_cast<size_t>(t.W) * 3;
+      for (int64_t k = 0; per > 0 && k < t.T; ++k) {
+        const uint8_t* p = t.obs_sam.data() + static_cast<size_t>(k) * per;
+        with_agent += std::any_of(p, p + per, [](uint8_t v) { return v != 0; }) ? 1 : 0;
+        ++frames;
+      }
+    }
+  }
+  return frames > 0 ? static_cast<double>(with_agent) / static_cast<double>(frames) : 0.0;
 }
 
 struct MethodRun {
@@ -67,6 +95,7 @@ const std::map<std::string, std::string> kLabels = {
 
 int cmd_demo(const Args& args) {
   std::string out = "runs/demo";
+  std::string task = "fish";
   bool local = false;
   int workers = 2;
   int64_t steps = 0;
@@ -79,6 +108,8 @@ int cmd_demo(const Args& args) {
     };
     if (args[i] == "--out") {
       out = value();
+    } else if (args[i] == "--task") {
+      task = value();
     } else if (args[i] == "--quick") {
       quick = true;
     } else if (args[i] == "--local") {
@@ -101,10 +132,14 @@ int cmd_demo(const Args& args) {
   install_interrupt_handler();
   const auto t_start = Clock::now();
   const std::string src = LAOF_SOURCE_DIR;
-  const std::string data_dir = out + "/data/fish16", report = out + "/report";
+  const envs::TaskInfo& info = envs::task_info(task);  // throws for an unknown task
+  const std::string distractors = std::to_string(info.defaults.distractors) + " moving distractors";
+  char sigma_text[32];
+  std::snprintf(sigma_text, sizeof sigma_text, "%g", info.flow_sigma);
+  const std::string data_dir = out + "/data/" + task + "16", report = out + "/report";
   fs::create_directories(report + "/specs");
-  say("laof demo: latent actions with and without the optical-flow constraint on fish (16 px, 8\n"
-      "moving distractor fish), " +
+  say("laof demo: latent actions with and without the optical-flow constraint on " + task +
+      " (16 px,\n" + distractors + "), " +
       std::string(local ? "in this process"
                         : "on a local service: a coordinator and " + std::to_string(workers) +
                               " workers over DDS on loopback") +
@@ -132,17 +167,17 @@ int cmd_demo(const Args& args) {
   // 2. Dataset.
   const auto t_data = Clock::now();
   if (!fs::exists(data_dir + "/dataset.json")) {
-    say("[2/5] dataset: fish, 120 episodes, 16 px, 8 moving distractors");
+    say("[2/5] dataset: " + task + ", 120 episodes, 16 px, " + distractors);
     proto::JobSpec ds;
     ds.set_name("demo-dataset");
-    ds.mutable_dataset()->set_env("fish");
+    ds.mutable_dataset()->set_env(task);
     ds.mutable_dataset()->set_episodes(120);
     ds.mutable_dataset()->set_seed(1);
     ds.mutable_dataset()->set_out_dir(data_dir);
     (*ds.mutable_dataset()->mutable_knobs())["obs_size"] = "16";
     if (!on_service(ds, "dataset")) {
       envs::GenerateOptions g;
-      g.env = "fish";
+      g.env = task;
       g.knobs.obs_size = 16;
       g.episodes = 120;
       g.seed = 1;
@@ -155,23 +190,29 @@ int cmd_demo(const Args& args) {
     say("[2/5] dataset: reusing " + data_dir);
   }
   // 3. Flow.
-  say("[3/5] flow: DIS (medium preset) at the stored size, colour mask \"green\", sigma 0.01");
+  say("[3/5] flow: DIS (medium preset) at the stored size, colour mask \"" + info.agent_prompt +
+      "\", sigma " + sigma_text + " (the task's)");
   proto::JobSpec fl;
   fl.set_name("demo-flow");
   fl.mutable_flow()->set_dataset_dir(data_dir);
   fl.mutable_flow()->set_estimator("dis-medium");
-  fl.mutable_flow()->set_mask("green");
-  fl.mutable_flow()->set_sigma(0.01f);
+  fl.mutable_flow()->set_mask(info.agent_prompt);
+  fl.mutable_flow()->set_sigma(static_cast<float>(info.flow_sigma));
   if (!on_service(fl, "flow")) {
     flow::JobOptions f;
     f.settings.estimator = "dis-medium";
-    f.settings.mask = "green";
-    f.settings.sigma = 0.01;
+    f.settings.mask = info.agent_prompt;
+    f.settings.sigma = info.flow_sigma;
     f.threads = 2;
     const flow::JobReport r = flow::run_flow_job(data_dir, f);
     if (!r.failed.empty()) throw std::runtime_error(r.failed[0].first + ": " + r.failed[0].second);
   }
   const double data_seconds = since(t_data);
+  const double agent_share = agent_flow_share(data_dir);
+  char share_text[160];
+  std::snprintf(share_text, sizeof share_text,
+                "the colour mask finds the agent in %.0f %% of the test frames", 100 * agent_share);
+  say("  flow target: " + std::string(share_text));
   cmd_flow({"show", data_dir, "--out", report + "/flow-strip.png"});
 
   // 4. Stage 1.
@@ -180,7 +221,7 @@ int cmd_demo(const Args& args) {
     MethodRun r;
     r.key = m;
     r.label = kLabels.count(m) ? kLabels.at(m) : m;
-    const std::string file = src + "/deploy/jobs/fish16-" + m + ".textproto";
+    const std::string file = src + "/deploy/jobs/" + task + "16-" + m + ".textproto";
     r.spec = jobs::parse_spec(service::read_file(file), file);
     std::vector<std::string> ov = {"data.dataset_dir=" + fs::absolute(data_dir).string(),
                                    "name=demo-" + m};
@@ -191,7 +232,7 @@ int cmd_demo(const Args& args) {
             "decoder.steps=10", "decoder.episodes=2", "decoder.max_episode_steps=20"})
         ov.push_back(q);
     jobs::apply_overrides(r.spec, ov);
-    std::ofstream(report + "/specs/fish16-" + m + ".textproto") << jobs::spec_text(r.spec);
+    std::ofstream(report + "/specs/" + task + "16-" + m + ".textproto") << jobs::spec_text(r.spec);
     runs.push_back(r);
   }
   say("[4/5] stage 1 of " + std::to_string(runs.size()) + " methods" +
@@ -314,7 +355,7 @@ int cmd_demo(const Args& args) {
       fm_series.push_back(read_metric(jl, "fm_loss", r.label, 25));
   }
   PlotOptions po;
-  po.title = "held-out probe accuracy of the IDM latent (fish 16 px, distractors)";
+  po.title = "held-out probe accuracy of the IDM latent (" + task + " 16 px, distractors)";
   po.xlabel = "stage-1 step";
   po.ylabel = "accuracy";
   po.has_reference = true;
@@ -353,10 +394,15 @@ int cmd_demo(const Args& args) {
     verdict +=
         "One seed: differences under ~0.05 are within the seed-to-seed spread (three seeds "
         "in docs/RESULTS.md).";
+  if (agent_share < 0.05)
+    verdict += std::string("\nCaution: ") + share_text +
+               ", so the flow decoder's target is (almost) empty: a difference between LAOF and "
+               "LAPO here is not an optical-flow effect (docs/RESULTS.md, chase).";
   std::ofstream md(report + "/report.md");
   md << "# laof demo report\n\n"
-     << "fish at 16 px with 8 moving distractor fish; 120 episodes (108 train, 12 test); flow: DIS "
-        "medium, colour mask \"green\", sigma 0.01. Stage 1 "
+     << task << " at 16 px with " << distractors
+     << "; 120 episodes (108 train, 12 test); flow: DIS medium, colour mask \"" << info.agent_prompt
+     << "\", sigma " << sigma_text << ". Stage 1 "
      << (cluster ? "ran as distributed jobs on " + std::to_string(workers) + " workers"
                  : "ran in this process")
      << (cluster ? "; the final probe, the latent policy (stage 2), the action decoder and "
