@@ -15,3 +15,7 @@ endforeach()
 # jobs, distributed stage 1, probes, stages 2-3, report).
 add_test(NAME demo.quick COMMAND laof demo --quick --out ${CMAKE_CURRENT_BINARY_DIR}/demo-quick)
 set_tests_properties(demo.quick PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE LABELS demo)
+# The reproduction script end to end on a tiny task (data, flow, three methods, the table).
+add_test(NAME experiments.smoke
+         COMMAND sh -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/repro-smoke' && bash '${CMAKE_SOURCE_DIR}/deploy/experiments/reproduce.sh' --smoke --jobs 2 --laof '$<TARGET_FILE:laof>' --out '${CMAKE_CURRENT_BINARY_DIR}/repro-smoke' && test -s '${CMAKE_CURRENT_BINARY_DIR}/repro-smoke/table.md'")
+set_tests_properties(experiments.smoke PROPERTIES TIMEOUT 300 LABELS demo)
