@@ -41,6 +41,7 @@ std::vector<size_t> choose_labelled(const std::vector<int64_t>& windows, double 
 BatchData::BatchData(const TrainingSetup& s) : setup_(s) {
   const methods::MethodTraits tr = methods::traits(s.model.method);
   alternate_ = tr.action_decoder;
+  test_flow_ = tr.flow_input;  // laof_ae's IDM reads the flow: its probe needs it on test windows
   ds_ = std::make_unique<data::Dataset>(data::Dataset::open(s.data.dataset_dir));
   const std::string& dir = ds_->dir();
   auto options = [&](const std::string& split, uint64_t seed) {
@@ -88,7 +89,7 @@ BatchData::BatchData(const TrainingSetup& s) : setup_(s) {
   }
   if (!ds_->trajectories(s.data.test_split).empty()) {
     data::WindowOptions o = options(s.data.test_split, nn::hash_u64(s.data_seed, kTestStream));
-    o.require_flow = false;
+    o.require_flow = test_flow_;
     test_ = std::make_unique<data::WindowReader>(*ds_, o);
     if (test_->H() != all_->H() || test_->action_dim() != action_dim_)
       throw std::runtime_error(dir + ": the test split's frames or actions differ from train's");
@@ -167,7 +168,7 @@ methods::Batch BatchData::read(Pool pool, const std::vector<data::Window>& windo
   b.obs_t1 = nn::Tensor::empty({n, 3, S, S});
   data::to_nchw_float(wb.obs0.data(), n, S, S, 3, b.obs_t.data());
   data::to_nchw_float(wb.obs1.data(), n, S, S, 3, b.obs_t1.data());
-  if (wb.has_flow && pool != Pool::kTest) {
+  if (wb.has_flow && (pool != Pool::kTest || test_flow_)) {
     b.flow = nn::Tensor::empty({n, 3, S, S});
     data::to_nchw_float(wb.flow.data(), n, S, S, 3, b.flow.data());
   }

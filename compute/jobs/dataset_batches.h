@@ -64,6 +64,7 @@ class BatchData {
 
   TrainingSetup setup_;
   bool alternate_ = false;  // *_action: even steps labelled
+  bool test_flow_ = false;  // test windows carry the flow too (an IDM that reads it: laof_ae)
   std::unique_ptr<data::Dataset> ds_;
   std::unique_ptr<data::WindowReader> all_, labelled_reader_, test_;
   std::vector<size_t> labelled_;

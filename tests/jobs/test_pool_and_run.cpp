@@ -87,6 +87,24 @@ TEST(Run, SameSpecGivesBitwiseTheSameResultWhateverTheThreads) {
   for (const auto& dir : {a.out_dir, b.out_dir, c.out_dir}) std::filesystem::remove_all(dir);
 }
 
+// Every method runs a whole job on a dataset, the probe and stages 2-3 included. (laof_ae's
+// IDM reads the flow, so its probe needs flow on the test windows: that once failed with
+// "conv2d: x [] ..." at the final probe.)
+TEST(Run, EveryMethodRunsAWholeJobOnADataset) {
+  for (const char* m : {"lapo", "como", "como_flow", "laof", "laof_flowfdm", "laof_only_z",
+                        "laof_only_zs", "laof_ae", "laom_action", "laof_action"}) {
+    RunOptions o;
+    o.out_dir = test::temp_dir(std::string("every_") + m);
+    o.threads = 2;
+    const proto::RunSummary s = run_training_job(tiny_job(m, 2), o);
+    ASSERT_EQ(s.probe_size(), 1) << m;
+    EXPECT_GE(s.probe(0).held_out(), 0.0) << m;
+    EXPECT_LE(s.probe(0).held_out(), 1.0) << m;
+    EXPECT_EQ(s.rollout().episodes(), 2) << m;
+    std::filesystem::remove_all(o.out_dir);
+  }
+}
+
 TEST(Run, ShortLapoRunLearnsALatentAboveChance) {
   proto::JobSpec spec = tiny_job("lapo", 150);
   spec.mutable_training()->mutable_probe()->set_steps(1300);
