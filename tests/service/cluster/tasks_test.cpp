@@ -356,17 +356,20 @@ TEST(ClusterTasks, EvaluationJobSurvivesWorkerAndCoordinatorKills) {
   EXPECT_EQ(remote.rollout().mean_return(), local.rollout().mean_return());
 }
 
-// Independent jobs run interleaved on the same pool, each with the result it has alone.
+// Independent jobs run interleaved on the same pool, each with the result it has alone. Both
+// are submitted before any worker exists, so both are running before either can finish (no
+// race with how fast a tiny job completes).
 TEST(ClusterTasks, SeveralJobsAtOnce) {
   const std::vector<std::string> a = {"steps=30", "seed=1"}, b = {"steps=30", "seed=2"};
   Cluster c;
   c.start_coordinator();
-  c.start_worker("w1");
-  c.start_worker("w2");
   const std::string ja = c.submit("tiny.textproto", a);
   const std::string jb = c.submit("tiny.textproto", b);
-  const JobStatusMsg sb = c.wait_job(
-      jb, [](const JobStatusMsg& s) { return s.state != "queued"; }, 30s);
+  const auto running = [](const JobStatusMsg& s) { return s.state != "queued"; };
+  EXPECT_EQ(c.wait_job(ja, running, 30s).state, "running");
+  EXPECT_EQ(c.wait_job(jb, running, 30s).state, "running");
+  c.start_worker("w1");
+  c.start_worker("w2");
   const JobStatusMsg sa = c.wait_done(ja);
   ASSERT_EQ(sa.state, "done") << sa.message;
   ASSERT_EQ(c.wait_done(jb).state, "done");
@@ -374,7 +377,6 @@ TEST(ClusterTasks, SeveralJobsAtOnce) {
   EXPECT_EQ(c.result_sha(jb), reference_sha("tiny.textproto", b));
   const std::string log = c.log("coordinator");
   EXPECT_LT(log.find("job " + jb + ": running"), log.find("job " + ja + ": done")) << log;
-  (void)sb;
 }
 
 }  // namespace
