@@ -57,7 +57,9 @@ void Distiller::shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) c
   if (shard < 0 || shard >= shards)
     throw std::invalid_argument("distillation shard " + std::to_string(shard) + " outside [0, " +
                                 std::to_string(shards) + ")");
-  out.reset(policy_.store, kMetrics);
+  if (out.grads.size() != params_.size() || out.metrics.size() != kMetrics)
+    throw std::invalid_argument(
+        "Distiller::shard_gradient: output buffers do not match the policy");
   const int n = setup_.distill.batch_size / shards;
   const methods::Batch b =
       data_.draw(Pool::kAll, static_cast<uint64_t>(step), kDistillStream + shard, n);

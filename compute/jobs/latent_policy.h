@@ -55,7 +55,8 @@ class Distiller {
             int threads);
   DistillMetrics step();
   // The gradient (and metric 0: the loss share) of micro-shard `shard` of step `step` at the
-  // current parameters; out is reset to the policy's layout with kMetrics metrics.
+  // current parameters, added into `out` (zeroed by the caller to the policy's layout with
+  // kMetrics metrics, as Trainer::shard_gradient).
   static constexpr size_t kMetrics = 1;
   void shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) const;
   // Clip + AdamW with the shard-ordered sum of one step's shard results.
