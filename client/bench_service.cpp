@@ -5,7 +5,8 @@
 //   - parameter-sync MB/s (coordinator starts sending params | buffers -> a worker holds all of
 //     them; both on this host, same steady clock; the median over the steps, and the mean)
 //     next to ddsperf pub/sub on the same configuration, with samples of the whole tensor's
-//     size and of the chunk size the service sends (1 MiB).
+//     size and of the chunk size the service sends (1 MiB), each with glibc's default
+//     allocator settings and with the service's (service/allocator.h); ratios use the faster.
 // One JSON line per figure. Options: --quick, --steps N, --dds-config FILE, --domain N.
 #include <signal.h>
 #include <unistd.h>
@@ -20,6 +21,7 @@
 
 #include "commands.h"
 #include "jobs/job_spec.h"
+#include "service/allocator.h"
 #include "service/client_session.h"
 #include "service/journal.h"
 #include "service/process.h"
@@ -50,31 +52,57 @@ double field(const std::string& json, const std::string& key) {
 }
 
 // Megabytes per second of a ddsperf sub (median of its per-second reports after the first).
+// `kept` runs both ddsperf processes with the allocator settings the coordinator and workers
+// use (service/allocator.h), through glibc's tunables.
 double ddsperf_mb_s(const std::string& config, int domain, uint64_t bytes, int seconds,
-                    const std::string& dir) {
+                    const std::string& dir, bool kept) {
   const std::string uri = "file://" + config;
   setenv("CYCLONEDDS_URI", uri.c_str(), 1);
+  if (kept) {
+    const std::string t =
+        "glibc.malloc.mmap_threshold=" + std::to_string(service::kMmapThresholdBytes) +
+        ":glibc.malloc.trim_threshold=" + std::to_string(service::kTrimBytes);
+    setenv("GLIBC_TUNABLES", t.c_str(), 1);
+  }
   const std::string d = std::to_string(domain), dur = std::to_string(seconds + 1);
-  service::Child sub =
-      service::Child::spawn({"ddsperf", "-i", d, "-D", dur, "sub"}, dir + "/ddsperf-sub.log");
+  // One log per run (Child appends), and only that size's lines are read.
+  const std::string tag = std::to_string(bytes) + (kept ? "-kept" : "");
+  const std::string log = dir + "/ddsperf-sub-" + tag + ".log";
+  service::Child sub = service::Child::spawn({"ddsperf", "-i", d, "-D", dur, "sub"}, log);
   std::this_thread::sleep_for(300ms);
   service::Child pub = service::Child::spawn(
       {"ddsperf", "-i", d, "-D", std::to_string(seconds), "pub", "size", std::to_string(bytes)},
-      dir + "/ddsperf-pub.log");
+      dir + "/ddsperf-pub-" + tag + ".log");
   pub.wait(std::chrono::seconds(seconds + 10));
   sub.wait(std::chrono::seconds(seconds + 10));
   unsetenv("CYCLONEDDS_URI");
-  std::istringstream in(service::read_file(dir + "/ddsperf-sub.log"));
+  unsetenv("GLIBC_TUNABLES");
+  std::istringstream in(service::read_file(log));
+  const std::string size = " size " + std::to_string(bytes) + " ";
   std::vector<double> mbits;
   for (std::string line; std::getline(in, line);) {
     const size_t r = line.find(" kS/s ");
-    if (line.find(" size ") == std::string::npos || r == std::string::npos) continue;
+    if (line.find(size) == std::string::npos || r == std::string::npos) continue;
     mbits.push_back(std::atof(line.c_str() + r + 6));
   }
   if (mbits.size() > 1) mbits.erase(mbits.begin());
   if (mbits.empty()) return 0.0;
   std::sort(mbits.begin(), mbits.end());
   return mbits[mbits.size() / 2] / 8.0;
+}
+
+// ddsperf at one sample size with glibc's default allocator settings and with ours; the
+// comparison uses the faster of the two, the strictest reference.
+struct Reference {
+  double plain = 0.0, kept = 0.0;
+  double best() const { return std::max(plain, kept); }
+};
+Reference ddsperf_reference(const std::string& config, int domain, uint64_t bytes, int seconds,
+                            const std::string& dir) {
+  Reference r;
+  r.plain = ddsperf_mb_s(config, domain, bytes, seconds, dir, false);
+  r.kept = ddsperf_mb_s(config, domain, bytes, seconds, dir, true);
+  return r;
 }
 
 }  // namespace
@@ -175,19 +203,23 @@ int bench_service(const Args& args) {
   coord.signal(SIGTERM);
   for (auto& w : workers) w.wait(5s);
   coord.wait(5s);
-  const double ddsperf = ddsperf_mb_s(config, domain, bytes, quick ? 3 : 5, dir);
+  const int secs = quick ? 3 : 5;
+  const Reference ddsperf = ddsperf_reference(config, domain, bytes, secs, dir);
   const uint64_t chunk_bytes = service::kChunkFloats * 4;
-  const double ddsperf_chunk = ddsperf_mb_s(config, domain, chunk_bytes, quick ? 3 : 5, dir);
+  const Reference chunk = ddsperf_reference(config, domain, chunk_bytes, secs, dir);
   const double sync1 = field(details[0], "param_sync_median_mb_s"),
                sync2 = field(details[1], "param_sync_median_mb_s");
+  auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
   std::printf(
       "{\"figure\":\"param_sync\",\"sample_bytes\":%llu,\"sync_mb_s_1_worker\":%.1f,"
       "\"sync_mb_s_2_workers\":%.1f,\"sync_mean_mb_s_1_worker\":%.1f,\"ddsperf_mb_s\":%.1f,"
-      "\"ratio_1_worker\":%.3f,\"chunk_bytes\":%llu,\"ddsperf_chunk_mb_s\":%.1f,"
+      "\"ddsperf_kept_alloc_mb_s\":%.1f,\"ratio_1_worker\":%.3f,\"chunk_bytes\":%llu,"
+      "\"ddsperf_chunk_mb_s\":%.1f,\"ddsperf_chunk_kept_alloc_mb_s\":%.1f,"
       "\"ratio_1_worker_vs_chunk\":%.3f,\"target_ratio\":0.70}\n",
       static_cast<unsigned long long>(bytes), sync1, sync2, field(details[0], "param_sync_mb_s"),
-      ddsperf, ddsperf > 0 ? sync1 / ddsperf : 0.0, static_cast<unsigned long long>(chunk_bytes),
-      ddsperf_chunk, ddsperf_chunk > 0 ? sync1 / ddsperf_chunk : 0.0);
+      ddsperf.plain, ddsperf.kept, ratio(sync1, ddsperf.best()),
+      static_cast<unsigned long long>(chunk_bytes), chunk.plain, chunk.kept,
+      ratio(sync1, chunk.best()));
   fs::remove_all(dir);
   return 0;
 }

@@ -7,10 +7,12 @@
 #include <vector>
 
 #include "coordinator/coordinator.h"
+#include "service/allocator.h"
 
 int main(int argc, char** argv) {
   using namespace laof::service;
   try {
+    keep_large_allocations();
     block_stop_signals();
     std::vector<std::string> args(argv + 1, argv + argc);
     ServiceArgs sargs = take_service_args(args);
