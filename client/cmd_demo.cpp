@@ -33,7 +33,6 @@
 #include "jobs/dataset_batches.h"
 #include "jobs/job_spec.h"
 #include "jobs/run.h"
-#include "nn/checkpoint.h"
 #include "report_plot.h"
 #include "service/journal.h"
 
@@ -270,9 +269,7 @@ int cmd_demo(const Args& args) {
       for (int64_t s = 250; s < tr.setup.steps; s += 250) {  // checkpoint_every above
         const std::string ck = ckpt_dirs[i] + "/ckpt-" + std::to_string(s) + ".safetensors";
         if (!fs::exists(ck)) continue;
-        const nn::TrainingState st = nn::load_checkpoint(ck, tr.model.store());
-        tr.trainer.params() = st.params;
-        tr.trainer.buffers() = st.buffers;
+        tr.load_parameters(ck);
         const proto::ProbePoint p = jobs::probe_latent(tr, s);
         r.probe_steps.push_back(static_cast<double>(s));
         r.probe_acc.push_back(p.held_out());

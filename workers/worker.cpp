@@ -10,7 +10,6 @@
 #include "flow/opencv_threads.h"
 #include "flow/part.h"
 #include "jobs/run.h"
-#include "nn/checkpoint.h"
 #include "service/task_specs.h"
 
 namespace laof::service {
@@ -215,10 +214,7 @@ Worker::CachedRun& Worker::cached_run(const AssignMsg& a) {
   if (spec.has_evaluation()) {
     c.run = std::make_unique<jobs::TrainingRun>(
         jobs::training_setup(jobs::evaluation_training_spec(spec)), 1);
-    nn::TrainingState st =
-        nn::load_checkpoint(spec.evaluation().checkpoint(), c.run->model.store());
-    c.run->trainer.params() = std::move(st.params);
-    c.run->trainer.buffers() = std::move(st.buffers);
+    c.run->load_parameters(spec.evaluation().checkpoint());
     c.dist =
         std::make_unique<jobs::Distiller>(c.run->model, c.run->trainer.params(),
                                           c.run->trainer.buffers(), *c.run->data, c.run->setup, 1);

@@ -10,6 +10,7 @@
 
 #include "jobs/dataset_batches.h"
 #include "methods/synthetic.h"
+#include "nn/checkpoint.h"
 #include "nn/rng.h"
 
 namespace laof::jobs {
@@ -415,5 +416,12 @@ TrainingRun::TrainingRun(const TrainingSetup& s, int threads)
           data ? data->source() : methods::rolling_noise(s.image_size, s.data_seed)) {}
 
 TrainingRun::~TrainingRun() = default;
+
+int64_t TrainingRun::load_parameters(const std::string& checkpoint) {
+  nn::TrainingState st = nn::load_checkpoint(checkpoint, model.store());
+  trainer.params() = std::move(st.params);
+  trainer.buffers() = std::move(st.buffers);
+  return st.step;
+}
 
 }  // namespace laof::jobs

@@ -89,6 +89,10 @@ class BatchData;  // dataset_batches.h
 struct TrainingRun {
   explicit TrainingRun(const TrainingSetup& s, int threads = 1);
   ~TrainingRun();
+  // Replaces the trainer's parameters and buffers by a checkpoint's (a stage-1 checkpoint, or
+  // a training job's ckpt-N / final file); throws, naming the file, if its tensors do not match
+  // this model. Returns the checkpoint's step; the trainer's step counter is left alone.
+  int64_t load_parameters(const std::string& checkpoint);
   std::shared_ptr<BatchData> data;  // null for synthetic data
   TrainingSetup setup;              // with the dataset's action space filled in
   methods::LatentActionModel model;

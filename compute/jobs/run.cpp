@@ -238,12 +238,10 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
   Tail loss(s.steps), fdm(s.steps), flow(s.steps), perp(s.steps);
   int64_t first_step = 0;
   if (!o.stage1_checkpoint.empty()) {
-    nn::TrainingState st = nn::load_checkpoint(o.stage1_checkpoint, run.model.store());
-    run.trainer.params() = st.params;
-    run.trainer.buffers() = st.buffers;
-    run.trainer.set_steps_done(st.step);
+    const int64_t step = run.load_parameters(o.stage1_checkpoint);
+    run.trainer.set_steps_done(step);
     first_step = s.steps;
-    say("  stage 1 parameters from " + o.stage1_checkpoint + " (step " + std::to_string(st.step) +
+    say("  stage 1 parameters from " + o.stage1_checkpoint + " (step " + std::to_string(step) +
         ")");
   }
   // One exact step per iteration, or one local-SGD round (sync_every steps).

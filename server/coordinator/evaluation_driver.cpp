@@ -54,9 +54,7 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
   if (!fs::exists(ckpt))
     throw std::invalid_argument("evaluation.checkpoint " + ckpt + " does not exist");
   run_ = std::make_unique<jobs::TrainingRun>(jobs::training_setup(t), 1);
-  const nn::TrainingState st = nn::load_checkpoint(ckpt, run_->model.store());
-  run_->trainer.params() = st.params;
-  run_->trainer.buffers() = st.buffers;
+  run_->load_parameters(ckpt);
   const jobs::TrainingSetup& s = run_->setup;
   steps_ = s.distill.steps;
   n_shards_ = s.train.micro_shards;

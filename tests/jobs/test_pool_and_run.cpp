@@ -78,6 +78,18 @@ TEST(Run, SameSpecGivesBitwiseTheSameResultWhateverTheThreads) {
   EXPECT_EQ(sd.distill_loss(), sa.distill_loss());
   EXPECT_EQ(sd.rollout().mean_return(), sa.rollout().mean_return());
   std::filesystem::remove_all(d.out_dir);
+  // The same checkpoint into another method's model: an error that names the file.
+  TrainingRun lapo(training_setup(tiny_job("lapo", 6)));
+  const std::string ckpt = a.out_dir + "/ckpt-6.safetensors";
+  try {
+    lapo.load_parameters(ckpt);
+    ADD_FAILURE() << "a laof_action checkpoint loaded into a lapo model";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find(ckpt), std::string::npos) << e.what();
+  }
+  TrainingRun same(training_setup(spec));
+  EXPECT_EQ(same.load_parameters(ckpt), 6);
+  EXPECT_EQ(same.trainer.steps_done(), 0);  // the step counter is the caller's
   // Another seed, other parameters.
   proto::JobSpec other = spec;
   other.mutable_training()->set_seed(2);
