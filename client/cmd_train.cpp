@@ -55,6 +55,13 @@ int cmd_train(const Args& args) {
   if (!spec.has_training())
     throw std::invalid_argument(file + ": not a training job (kind: " + jobs::job_kind(spec) +
                                 "); `laof train` runs training jobs");
+  // Check the spec before anything runs, so that its errors name the file.
+  try {
+    (void)jobs::training_setup(spec);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(file + (overrides.empty() ? "" : " (with key=value overrides)") +
+                                ": " + e.what());
+  }
   if (out.empty())
     out =
         "runs/" + (spec.name().empty() ? std::filesystem::path(file).stem().string() : spec.name());

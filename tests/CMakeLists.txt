@@ -19,3 +19,9 @@ set_tests_properties(demo.quick PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE LABELS de
 add_test(NAME experiments.smoke
          COMMAND sh -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/repro-smoke' && bash '${CMAKE_SOURCE_DIR}/deploy/experiments/reproduce.sh' --smoke --jobs 2 --laof '$<TARGET_FILE:laof>' --out '${CMAKE_CURRENT_BINARY_DIR}/repro-smoke' && test -s '${CMAKE_CURRENT_BINARY_DIR}/repro-smoke/table.md'")
 set_tests_properties(experiments.smoke PROPERTIES TIMEOUT 300 LABELS demo)
+# A spec error names the spec file (and the process fails before creating anything).
+add_test(NAME cli.train_error_names_the_spec
+         COMMAND laof train ${CMAKE_CURRENT_SOURCE_DIR}/specs/bad-steps.textproto
+                 --out ${CMAKE_CURRENT_BINARY_DIR}/bad-steps)
+set_tests_properties(cli.train_error_names_the_spec PROPERTIES
+                     PASS_REGULAR_EXPRESSION "laof: error: [^\n]*bad-steps.textproto: steps must be in")
