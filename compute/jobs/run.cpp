@@ -15,6 +15,7 @@
 #include "jobs/action_stage.h"
 #include "jobs/dataset_batches.h"
 #include "jobs/latent_policy.h"
+#include "jobs/tail_mean.h"
 #include "methods/probe.h"
 #include "methods/synthetic.h"
 #include "nn/checkpoint.h"
@@ -49,19 +50,6 @@ std::string fmt(const char* f, double a) {
 }
 
 // Means of the last `tail` recorded values.
-struct Tail {
-  explicit Tail(int64_t total) : keep(std::max<int64_t>(1, total / 10)) {}
-  void add(double v, int64_t step, int64_t total) {
-    if (step >= total - keep) {
-      sum += v;
-      ++n;
-    }
-  }
-  double mean() const { return n ? sum / static_cast<double>(n) : 0.0; }
-  int64_t keep;
-  double sum = 0;
-  int64_t n = 0;
-};
 
 }  // namespace
 
@@ -235,7 +223,7 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       " threads");
   const auto t1 = Clock::now();
   double probe_seconds = 0;
-  Tail loss(s.steps), fdm(s.steps), flow(s.steps), perp(s.steps);
+  TailMean loss(s.steps), fdm(s.steps), flow(s.steps), perp(s.steps);
   int64_t first_step = 0;
   if (!o.stage1_checkpoint.empty()) {
     const int64_t step = run.load_parameters(o.stage1_checkpoint);
@@ -252,10 +240,10 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
     const int64_t step = run.trainer.steps_done();
     const methods::StepMetrics m = run.trainer.step();
     const int64_t done = run.trainer.steps_done();
-    loss.add(m.loss, done - 1, s.steps);
-    fdm.add(m.fdm, done - 1, s.steps);
-    flow.add(m.flow, done - 1, s.steps);
-    perp.add(m.perplexity, done - 1, s.steps);
+    loss.add(done, m.loss);
+    fdm.add(done, m.fdm);
+    flow.add(done, m.flow);
+    perp.add(done, m.perplexity);
     log.log(done, methods::log_scalars(m));
     if (o.progress_every > 0 && (crossed(step, done, o.progress_every) || done == s.steps)) {
       const double el = seconds_since(t1) - probe_seconds;
@@ -302,10 +290,10 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
     } else {
       say("stage 2: latent policy, " + std::to_string(s.distill.steps) + " steps of " +
           std::to_string(s.distill.batch_size));
-      Tail dl(s.distill.steps);
+      TailMean dl(s.distill.steps);
       for (int64_t step = 0; step < s.distill.steps; ++step) {
         const DistillMetrics m = dist.step();
-        dl.add(m.loss, step, s.distill.steps);
+        dl.add(step + 1, m.loss);
         log.log(s.steps + step + 1, {{"distill/loss", m.loss}, {"distill/lr", m.lr}});
         if (o.progress_every > 0 &&
             ((step + 1) % o.progress_every == 0 || step + 1 == s.distill.steps))

@@ -57,6 +57,7 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
   run_->load_parameters(ckpt);
   const jobs::TrainingSetup& s = run_->setup;
   steps_ = s.distill.steps;
+  loss_tail_ = jobs::TailMean(steps_);
   n_shards_ = s.train.micro_shards;
   batch_size_ = s.distill.batch_size;
   dist_ = std::make_unique<jobs::Distiller>(run_->model, run_->trainer.params(),
@@ -75,12 +76,8 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
     dist_->set_steps_done(p.step);
     resumed_from_ = p.step;
     // The losses of the steps before the checkpoint, for distill_loss.
-    const int64_t tail = std::max<int64_t>(1, steps_ / 10);
     for (const auto& [step, loss] : logged_losses(dir_ + "/metrics.jsonl"))
-      if (step <= resumed_from_ && step > steps_ - tail) {
-        loss_sum_ += loss;
-        ++loss_n_;
-      }
+      if (step <= resumed_from_) loss_tail_.add(step, loss);
   }
 }
 
@@ -133,10 +130,7 @@ void EvaluationDriver::batch_done() {
   const auto t1 = Clock::now();
   last_loss_ = m.loss;
   const int64_t done = dist_->steps_done();
-  if (done > steps_ - std::max<int64_t>(1, steps_ / 10)) {
-    loss_sum_ += m.loss;
-    ++loss_n_;
-  }
+  loss_tail_.add(done, m.loss);
   // Named and numbered as `laof train` logs them (after the stage-1 steps).
   log_->log(run_->setup.steps + done, {{"distill/loss", m.loss}, {"distill/lr", m.lr}});
   const int64_t every = run_->setup.checkpoint_every;
@@ -183,7 +177,7 @@ JobResultMsg EvaluationDriver::finish() {
   if (steps_ > 0) {
     if (sum.policy_sha256() != io::sha256_floats(dist_->params()))
       throw std::runtime_error(path + ": the evaluation ran another policy than the distilled one");
-    sum.set_distill_loss(loss_n_ > 0 ? static_cast<float>(loss_sum_ / loss_n_) : 0.f);
+    sum.set_distill_loss(static_cast<float>(loss_tail_.mean()));
     sum.set_distill_seconds(distill_s_);
     std::string text;
     google::protobuf::TextFormat::PrintToString(sum, &text);

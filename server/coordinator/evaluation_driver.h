@@ -26,6 +26,7 @@
 #include "io/run_log.h"
 #include "jobs/job_spec.h"
 #include "jobs/latent_policy.h"
+#include "jobs/tail_mean.h"
 #include "service/journal.h"
 
 namespace laof::service {
@@ -70,8 +71,8 @@ class EvaluationDriver : public JobDriver {
   ShardedStep batch_;
   bool in_stage3_ = false;
   float last_loss_ = 0.f;
-  double loss_sum_ = 0;  // the last 10 % of steps, as `laof train` reports distill_loss
-  int64_t loss_n_ = 0, resumed_from_ = 0, timed_steps_ = 0;
+  jobs::TailMean loss_tail_{0};  // distill_loss, as `laof train` reports it
+  int64_t resumed_from_ = 0, timed_steps_ = 0;
   std::set<std::string> workers_used_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now(), step_start_;
   double distill_s_ = 0, step_s_ = 0, aggregate_s_ = 0;
