@@ -389,8 +389,8 @@ int cmd_demo(const Args& args) {
     verdict += compare("LAOF-Action", acc["laof_action"], "LAOM-Action", acc["laom_action"]) + "\n";
   if (!verdict.empty())
     verdict +=
-        "One seed: differences under ~0.05 are within the seed-to-seed spread (three seeds "
-        "in docs/RESULTS.md).";
+        "One seed: differences under ~0.05 are within the seed-to-seed spread (docs/RESULTS.md "
+        "has five to ten seeds per cell).";
   if (agent_share < 0.05)
     verdict += std::string("\nCaution: ") + share_text +
                ", so the flow decoder's target is (almost) empty: a difference between LAOF and "
