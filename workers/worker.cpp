@@ -208,7 +208,7 @@ Worker::CachedRun& Worker::cached_run(const AssignMsg& a) {
       }
       return cache_.front();
     }
-  while (cache_.size() >= 3) cache_.pop_back();
+  while (cache_.size() >= kCachedRuns) cache_.pop_back();
   const proto::JobSpec spec = jobs::parse_spec(a.spec_text);
   CachedRun c{a.job_id, a.spec_text, nullptr, nullptr};
   if (spec.has_evaluation()) {
