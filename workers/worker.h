@@ -84,7 +84,8 @@ class Worker {
   // More than the coordinator runs at once (CoordinatorOptions::max_jobs, default 4): the jobs'
   // steps reach a worker round robin, so a smaller LRU cache misses on every assignment and
   // rebuilds the model and re-reads the dataset each time (the demo's four jobs once ran at
-  // 75 samples/s each that way). Each entry holds its own copy of the dataset (tens of MB).
+  // 75 samples/s each that way). Each entry holds its own copy of the dataset: with the demo's four
+  // fish jobs the largest worker peaked at 491 MB.
   static constexpr size_t kCachedRuns = 8;
   std::deque<CachedRun> cache_;
   std::mutex status_mu_;

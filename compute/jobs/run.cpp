@@ -49,8 +49,6 @@ std::string fmt(const char* f, double a) {
   return b;
 }
 
-// Means of the last `tail` recorded values.
-
 }  // namespace
 
 proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s) {

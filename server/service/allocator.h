@@ -6,7 +6,7 @@
 // MB, all freed again within a step. glibc serves blocks above its mmap threshold with a fresh
 // mmap and trims a large free heap top back to the kernel, so each step touches new pages: on
 // this VM that was ~200 page faults per 3 MB transfer and a parameter sync 2-5x slower than with
-// the memory kept (measured with a two-process Cyclone microbenchmark, docs/RESULTS.md). Both
+// the memory kept (measured with a two-process Cyclone microbenchmark; README, "Measured"). Both
 // knobs must be set together: fixing one disables glibc's dynamic adjustment of the other.
 // Cost: up to kTrimBytes of freed memory stays mapped in the process.
 namespace laof::service {
