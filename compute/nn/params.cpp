@@ -36,6 +36,19 @@ int Layout::find(const std::string& name) const {
   return it == by_name_.end() ? -1 : it->second;
 }
 
+namespace {
+// FNV-1a of the slot's name: a slot's initial values depend on the seed and its own name only,
+// never on which other slots (modules) exist or in which order they were registered.
+uint64_t name_key(const std::string& name) {
+  uint64_t h = 0xcbf29ce484222325ULL;
+  for (unsigned char c : name) {
+    h ^= c;
+    h *= 0x100000001b3ULL;
+  }
+  return h;
+}
+}  // namespace
+
 void Layout::initialize(float* buf, uint64_t seed, uint64_t layout_tag) const {
   for (int id = 0; id < count(); ++id) {
     const Slot& s = slots_[static_cast<size_t>(id)];
@@ -48,7 +61,7 @@ void Layout::initialize(float* buf, uint64_t seed, uint64_t layout_tag) const {
         for (int64_t i = 0; i < s.size; ++i) p[i] = s.init.a;
         break;
       case Init::Kind::kUniform: {
-        CounterRng rng(seed, {layout_tag, static_cast<uint64_t>(id)});
+        CounterRng rng(seed, {layout_tag, name_key(s.name)});
         for (int64_t i = 0; i < s.size; ++i) p[i] = (2.f * rng.uniform() - 1.f) * s.init.a;
         break;
       }

@@ -50,7 +50,9 @@ class Layout {
   int count() const { return static_cast<int>(slots_.size()); }
   const std::vector<Slot>& slots() const { return slots_; }
   // Fills buf[0..total) from each slot's Init; uniform draws use the counter RNG keyed by
-  // (seed, layout_tag, slot index), so values do not depend on the order of other slots.
+  // (seed, layout_tag, FNV-1a of the slot's name), so a slot's values depend only on the seed
+  // and its own name: adding a module (e.g. LAOF's flow decoder) leaves every other module's
+  // initial weights unchanged, and checkpoints map by name as before.
   void initialize(float* buf, uint64_t seed, uint64_t layout_tag) const;
 
  private:
