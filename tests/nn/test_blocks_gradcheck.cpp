@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <set>
 
 #include "gradcheck.h"
 #include "nn/blocks/impala.h"
@@ -216,6 +217,70 @@ TEST(VqEma, NearestCodeAndEmaUpdateByHand) {
   EXPECT_NEAR(buffers[static_cast<size_t>(c + 1)], 1.f, 1e-7f);
   EXPECT_NEAR(buffers[static_cast<size_t>(e)], -1.5f, 1e-6f);
   EXPECT_NEAR(buffers[static_cast<size_t>(e + 1)], 1.875f, 1e-6f);
+}
+
+// Four well-separated clusters far from the codebook's small initial codes: every vector is
+// nearest to the same code, which EMA then drags to the overall mean, so without restarts one
+// code serves all four clusters forever (the collapse the benchmark found). With dead-code
+// restarts the busiest code is split until each cluster has a code of its own.
+int codes_used_after_training(float restart) {
+  ParamStore s;
+  VqConfig cfg;
+  cfg.num_codebooks = 1;
+  cfg.num_codes = 16;
+  cfg.code_dim = 4;
+  cfg.num_slots = 1;
+  cfg.decay = 0.9f;
+  cfg.restart = restart;
+  VectorQuantizerEMA vq(s, "vq", cfg);
+  std::vector<float> params, buffers = s.init_buffers(1);
+  auto cluster_point = [](int k, float jitter) {
+    std::vector<float> v(4, 10.f);  // far from U(-5/16, 5/16) codes, all in one direction
+    v[static_cast<size_t>(k)] += 4.f;
+    for (float& x : v) x += jitter;
+    return v;
+  };
+  nn::CounterRng rng(9, {1});
+  for (int step = 0; step < 200; ++step) {
+    std::vector<float> z;
+    for (int i = 0; i < 64; ++i) {
+      const std::vector<float> v = cluster_point(i % 4, 0.3f * rng.normal());
+      z.insert(z.end(), v.begin(), v.end());
+    }
+    std::vector<float> stats(static_cast<size_t>(s.stats.total()), 0.f);
+    Graph g(s, params.data(), nullptr, buffers.data(), stats.data(), Mode::kTrain);
+    vq(g, g.constant(Tensor::from({64, 4}, z)));
+    s.apply_stats(stats.data(), 1, buffers.data());
+  }
+  std::vector<float> centres;
+  for (int k = 0; k < 4; ++k) {
+    const std::vector<float> v = cluster_point(k, 0.f);
+    centres.insert(centres.end(), v.begin(), v.end());
+  }
+  const std::vector<int> idx = vq.assign(buffers.data(), centres.data(), 4, s);
+  return static_cast<int>(std::set<int>(idx.begin(), idx.end()).size());
+}
+
+TEST(VqEma, CollapsedCodebookStaysCollapsedWithoutRestarts) {
+  EXPECT_EQ(codes_used_after_training(0.f), 1);
+}
+
+TEST(VqEma, DeadCodeRestartsGiveEveryClusterItsOwnCode) {
+  EXPECT_EQ(codes_used_after_training(0.1f), 4);
+}
+
+TEST(VqEma, RestartIsOffByDefaultAndKeepsTheLayout) {
+  ParamStore a, b;
+  VqConfig cfg;
+  VectorQuantizerEMA off(a, "vq", cfg);
+  cfg.restart = 0.1f;
+  VectorQuantizerEMA on(b, "vq", cfg);
+  EXPECT_EQ(off.steps, -1);
+  EXPECT_EQ(a.buffers.find("vq.steps"), -1) << "older checkpoints must load";
+  EXPECT_GE(b.buffers.find("vq.steps"), 0);
+  cfg.restart = 1.f;
+  ParamStore c;
+  EXPECT_THROW(VectorQuantizerEMA(c, "vq", cfg), std::invalid_argument);
 }
 
 }  // namespace
