@@ -79,10 +79,18 @@ int cmd_train(const Args& args) {
   std::printf("\n%s: %s (%s), %lld stage-1 steps in %.1f s", out.c_str(), s.method().c_str(),
               s.latent().c_str(), static_cast<long long>(s.stage1_steps()), s.stage1_seconds());
   if (s.discrete_actions())
-    std::printf("; probe held-out accuracy %.3f (fit part %.3f, chance %.3f)", p.held_out(),
-                p.fit(), p.chance());
+    std::printf(
+        "; probe held-out accuracy %.3f on %d test windows (floor: random-init IDM %.3f; chance "
+        "%.3f; authors' protocol, fit on the scored windows, %.3f)",
+        p.held_out(), p.n_held_out(), s.floor().held_out(), p.chance(), p.authors());
   else
-    std::printf("; probe held-out MSE %.5f (fit part %.5f)", p.held_out(), p.fit());
+    std::printf(
+        "; probe held-out MSE %.5f on %d test windows (floor: random-init IDM %.5f; "
+        "authors' protocol %.5f)",
+        p.held_out(), p.n_held_out(), s.floor().held_out(), p.authors());
+  if (p.distinct_latents() > 0)
+    std::printf("; codebook: %d distinct latents, %d dead codes", p.distinct_latents(),
+                p.dead_codes());
   if (s.has_rollout())
     std::printf("; rollouts: normalised return %.3f, success %.2f", s.rollout().normalised_return(),
                 s.rollout().success_rate());

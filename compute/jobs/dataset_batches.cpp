@@ -40,7 +40,8 @@ std::vector<size_t> choose_labelled(const std::vector<int64_t>& windows, double 
 
 BatchData::BatchData(const TrainingSetup& s) : setup_(s) {
   const methods::MethodTraits tr = methods::traits(s.model.method);
-  alternate_ = tr.action_decoder;
+  all_labelled_ = methods::every_batch_labelled(tr, s.action_ratio);
+  alternate_ = tr.action_decoder && !all_labelled_;
   test_flow_ = tr.flow_input;  // laof_ae's IDM reads the flow: its probe needs it on test windows
   ds_ = std::make_unique<data::Dataset>(data::Dataset::open(s.data.dataset_dir));
   const std::string& dir = ds_->dir();
@@ -79,7 +80,7 @@ BatchData::BatchData(const TrainingSetup& s) : setup_(s) {
   std::vector<int64_t> per;
   for (size_t i = 0; i < all_->trajectories().size(); ++i) per.push_back(all_->windows_of(i));
   labelled_ = choose_labelled(per, s.action_ratio, s.data_seed);
-  if (alternate_ && labelled_.empty())
+  if ((alternate_ || all_labelled_) && labelled_.empty())
     throw std::invalid_argument("action_ratio " + std::to_string(s.action_ratio) +
                                 " gives no labelled windows in " + dir);
   if (!labelled_.empty()) {
@@ -146,6 +147,49 @@ std::vector<data::Window> BatchData::windows_up_to(Pool pool, int64_t max, uint6
   return out;
 }
 
+namespace {
+// `max` of the indices 0..total-1 drawn without replacement (a partial Fisher-Yates shuffle
+// with CounterRng(stream)), sorted; every index when total <= max.
+std::vector<int64_t> without_replacement(int64_t total, int64_t max, uint64_t stream) {
+  std::vector<int64_t> idx(static_cast<size_t>(total));
+  for (int64_t i = 0; i < total; ++i) idx[static_cast<size_t>(i)] = i;
+  if (total <= max) return idx;
+  nn::CounterRng rng(stream, {0x6e6f7265ULL});  // "nore"
+  for (int64_t i = 0; i < max; ++i) {
+    const int64_t j = i + static_cast<int64_t>(rng.uniform_index(static_cast<uint64_t>(total - i)));
+    std::swap(idx[static_cast<size_t>(i)], idx[static_cast<size_t>(j)]);
+  }
+  idx.resize(static_cast<size_t>(max));
+  std::sort(idx.begin(), idx.end());
+  return idx;
+}
+}  // namespace
+
+std::vector<data::Window> BatchData::distinct_windows(Pool pool, int64_t max,
+                                                      uint64_t stream) const {
+  const data::WindowReader& r = reader(pool);
+  std::vector<data::Window> out;
+  for (int64_t i : without_replacement(r.num_windows(), max > 0 ? max : r.num_windows(), stream))
+    out.push_back(r.window_at(i));
+  return out;
+}
+
+std::vector<data::Window> BatchData::probe_fit_windows(int64_t max, uint64_t stream) const {
+  std::vector<char> labelled(all_->trajectories().size(), 0);
+  for (size_t t : labelled_) labelled[t] = 1;
+  const bool every_trajectory_labelled =
+      std::find(labelled.begin(), labelled.end(), 0) == labelled.end();
+  std::vector<data::Window> pool;
+  for (int64_t i = 0; i < all_->num_windows(); ++i) {
+    const data::Window w = all_->window_at(i);
+    if (every_trajectory_labelled || !labelled[w.traj]) pool.push_back(w);
+  }
+  std::vector<data::Window> out;
+  for (int64_t i : without_replacement(static_cast<int64_t>(pool.size()), max, stream))
+    out.push_back(pool[static_cast<size_t>(i)]);
+  return out;
+}
+
 methods::Batch BatchData::read(Pool pool, const std::vector<data::Window>& windows) {
   data::WindowBatch wb;
   {
@@ -195,7 +239,7 @@ methods::Batch BatchData::draw(Pool pool, uint64_t step, uint64_t stream, int n)
 }
 
 methods::Batch BatchData::batch(int64_t step, int shard, int n) {
-  const bool labelled = alternate_ && step % 2 == 0;
+  const bool labelled = all_labelled_ || (alternate_ && step % 2 == 0);
   methods::Batch b = draw(labelled ? Pool::kLabelled : Pool::kAll, static_cast<uint64_t>(step),
                           static_cast<uint64_t>(shard), n);
   b.labelled = labelled;

@@ -8,8 +8,9 @@
 //                       chosen by trajectory and is never empty when action_ratio > 0)
 //             test      every window of the test split (probes)
 //   batch(step, shard, n)  the stage-1 micro-batch: for the *_action methods even steps draw
-//                       from `labelled` (Batch::labelled = true), odd steps from `all`; every
-//                       other method draws from `all`. Windows: WindowReader::choose(step,
+//                       from `labelled` (Batch::labelled = true), odd steps from `all`; at
+//                       action_ratio 1 and for `supervised` every step draws from `labelled`;
+//                       every other method draws from `all`. Windows: WindowReader::choose(step,
 //                       shard, n), uniform with replacement, CounterRng(seed of the pool,
 //                       {step, 0, shard}) - the same on every machine and worker.
 //   draw(pool, step, stream, n)  the same for any pool and stream (stages 2, 3, probes).
@@ -48,6 +49,14 @@ class BatchData {
   // drawn with choose(pool, 0, stream, max).
   std::vector<data::Window> windows_up_to(Pool pool, int64_t max, uint64_t stream) const;
 
+  // Every window of the pool in window order when max is 0 or at least its size; otherwise
+  // `max` distinct windows drawn without replacement (CounterRng(stream)), in window order.
+  std::vector<data::Window> distinct_windows(Pool pool, int64_t max, uint64_t stream) const;
+  // The probe's fit windows (Pool::kAll): the windows of training trajectories outside the
+  // labelled subset (all training trajectories when the subset holds every one, as at
+  // action_ratio 1), at most `max` of them drawn without replacement, in window order.
+  std::vector<data::Window> probe_fit_windows(int64_t max, uint64_t stream) const;
+
   const data::Dataset& dataset() const { return *ds_; }
   int64_t windows(Pool pool) const;
   // Indices into dataset().trajectories(train split) of the labelled subset.
@@ -63,8 +72,9 @@ class BatchData {
   data::WindowReader& reader(Pool pool) const;
 
   TrainingSetup setup_;
-  bool alternate_ = false;  // *_action: even steps labelled
-  bool test_flow_ = false;  // test windows carry the flow too (an IDM that reads it: laof_ae)
+  bool alternate_ = false;     // *_action: even steps labelled
+  bool all_labelled_ = false;  // supervised, or *_action at action_ratio 1: every step labelled
+  bool test_flow_ = false;     // test windows carry the flow too (an IDM that reads it: laof_ae)
   std::unique_ptr<data::Dataset> ds_;
   std::unique_ptr<data::WindowReader> all_, labelled_reader_, test_;
   std::vector<size_t> labelled_;

@@ -258,11 +258,15 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   s.model.vq.decay = or_default(m.vq_decay(), 0.999f);
   require(s.model.vq.decay >= 0.f && s.model.vq.decay < 1.f, "model.vq_decay must be in [0, 1)");
   s.model.vq.num_codes = or_default(m.vq_codes(), 64);
+  s.model.vq.restart = m.has_vq_restart() ? m.vq_restart() : 0.1f;
+  require(s.model.vq.restart >= 0.f && s.model.vq.restart < 1.f,
+          "model.vq_restart must be in [0, 1)");
   require(s.model.vq.num_codes >= 2 && s.model.vq.num_codes <= 4096,
           "model.vq_codes must be in [2, 4096]");
   s.image_size = s.model.image_size;
   // Labels.
-  s.action_ratio = t.has_action_ratio() ? t.action_ratio() : 0.01;
+  // The supervised ceiling trains on the true actions of every training window by default.
+  s.action_ratio = t.has_action_ratio() ? t.action_ratio() : traits.supervised ? 1.0 : 0.01;
   require(s.action_ratio >= 0.0 && s.action_ratio <= 1.0,
           "action_ratio must be in [0, 1], got " + std::to_string(s.action_ratio));
   if (traits.action_decoder)
@@ -305,7 +309,7 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
     case proto::DataSource::kSynthetic:
       require(t.data().synthetic() == "rolling_noise",
               "data.synthetic '" + t.data().synthetic() + "' is unknown (known: rolling_noise)");
-      require(!traits.action_decoder,
+      require(!traits.action_decoder || traits.supervised,
               "data.synthetic has no labelled split; use a dataset_dir for " +
                   std::string(methods::method_name(s.model.method)));
       s.data.synthetic = true;
@@ -332,14 +336,19 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
     require(s.probe.every % s.train.sync_every == 0 && s.checkpoint_every % s.train.sync_every == 0,
             "with sync_every " + std::to_string(s.train.sync_every) +
                 " (local SGD), probe.every and checkpoint_every must be multiples of it");
-  s.probe.cfg.steps = or_default(p.steps(), 1300);
-  s.probe.samples = or_default(p.samples(), 2048);
-  s.probe.cfg.held_out_fraction = or_default(p.held_out_fraction(), 0.5f);
+  s.probe.cfg.min_steps = or_default(p.steps(), 1500);
+  s.probe.cfg.epochs = or_default(p.epochs(), 3);
+  s.probe.samples = p.samples();
+  s.probe.fit_windows = or_default(p.fit_windows(), 16384);
   s.probe.cfg.seed = nn::hash_u64(s.train.seed, 0x70726f6265u);  // "probe"
-  require(s.probe.cfg.steps >= 1 && s.probe.samples >= 4 && s.probe.samples <= 1000000,
-          "probe.steps must be >= 1 and probe.samples in [4, 1e6]");
-  require(s.probe.cfg.held_out_fraction > 0.f && s.probe.cfg.held_out_fraction < 1.f,
-          "probe.held_out_fraction must be in (0, 1)");
+  require(s.probe.cfg.min_steps >= 1 && s.probe.cfg.min_steps <= 1000000,
+          "probe.steps must be in [1, 1e6]");
+  require(s.probe.cfg.epochs >= 0 && s.probe.cfg.epochs <= 1000,
+          "probe.epochs must be in [0, 1000]");
+  require(s.probe.samples == 0 || (s.probe.samples >= 4 && s.probe.samples <= 1000000),
+          "probe.samples must be 0 (every test window) or in [4, 1e6]");
+  require(s.probe.fit_windows >= 4 && s.probe.fit_windows <= 1000000,
+          "probe.fit_windows must be in [4, 1e6]");
   // Stage 2.
   const proto::DistillSpec& d = t.distill();
   require(d.steps() >= 0 && d.steps() <= 100000000, "distill.steps must be in [0, 1e8]");

@@ -45,8 +45,9 @@ struct DataSetup {
 };
 
 struct ProbeSetup {
-  int64_t every = 0;  // stage-1 steps between probes; 0: only at the end
-  int samples = 2048;
+  int64_t every = 0;        // stage-1 steps between probes; 0: only at step 0 and the end
+  int samples = 0;          // scored test windows at most; 0: every test window
+  int fit_windows = 16384;  // fit windows at most
   methods::ProbeConfig cfg;
 };
 

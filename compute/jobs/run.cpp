@@ -16,6 +16,7 @@
 #include "jobs/dataset_batches.h"
 #include "jobs/latent_policy.h"
 #include "jobs/tail_mean.h"
+#include "methods/codebook_use.h"
 #include "methods/probe.h"
 #include "methods/synthetic.h"
 #include "nn/checkpoint.h"
@@ -67,6 +68,7 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
   m.set_kl_weight(s.model.kl_weight);
   m.set_vq_decay(s.model.vq.decay);
   m.set_vq_codes(s.model.vq.num_codes);
+  m.set_vq_restart(s.model.vq.restart);
   proto::OptimSpec& o = *t.mutable_optim();
   o.set_lr(s.train.schedule.base_lr);
   o.set_warmup_steps(s.train.schedule.warmup_steps);
@@ -89,9 +91,10 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
   }
   proto::ProbeSpec& p = *t.mutable_probe();
   p.set_every(s.probe.every);
-  p.set_steps(s.probe.cfg.steps);
+  p.set_steps(s.probe.cfg.min_steps);
   p.set_samples(s.probe.samples);
-  p.set_held_out_fraction(s.probe.cfg.held_out_fraction);
+  p.set_epochs(s.probe.cfg.epochs);
+  p.set_fit_windows(s.probe.fit_windows);
   proto::DistillSpec& d = *t.mutable_distill();
   d.set_steps(s.distill.steps);
   d.set_lr(s.distill.schedule.base_lr);
@@ -110,46 +113,72 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
 proto::ProbePoint probe_latent(TrainingRun& run, int64_t step) {
   const TrainingSetup& s = run.setup;
   const int d = s.model.latent_dim();
-  std::vector<float> z;
-  std::vector<int> labels;
-  std::vector<float> targets;
-  int n = 0;
-  auto add = [&](const methods::Batch& b) {
+  const bool discrete = s.model.action_dim == 0;
+  auto add = [&](methods::ProbeSet& set, const methods::Batch& b) {
     const nn::Tensor lat = idm_latents(run.model, run.trainer.params(), run.trainer.buffers(), b);
-    z.insert(z.end(), lat.data(), lat.data() + lat.size());
-    labels.insert(labels.end(), b.actions.begin(), b.actions.end());
+    set.latents.insert(set.latents.end(), lat.data(), lat.data() + lat.size());
+    set.labels.insert(set.labels.end(), b.actions.begin(), b.actions.end());
     if (b.actions_cont.defined())
-      targets.insert(targets.end(), b.actions_cont.data(),
-                     b.actions_cont.data() + b.actions_cont.size());
-    n += b.size();
+      set.targets.insert(set.targets.end(), b.actions_cont.data(),
+                         b.actions_cont.data() + b.actions_cont.size());
+    set.n += b.size();
   };
+  methods::ProbeSet fit, score;
   int num_actions = s.model.num_actions;
   if (run.data) {
-    const std::vector<data::Window> w =
-        run.data->windows_up_to(Pool::kTest, s.probe.samples, 0x70726f6265ULL);
-    for (size_t start = 0; start < w.size(); start += 64)
-      add(run.data->read(
-          Pool::kTest, std::vector<data::Window>(w.begin() + static_cast<std::ptrdiff_t>(start),
-                                                 w.begin() + static_cast<std::ptrdiff_t>(
-                                                                 std::min(w.size(), start + 64)))));
+    auto read_all = [&](methods::ProbeSet& set, Pool pool, const std::vector<data::Window>& w) {
+      for (size_t start = 0; start < w.size(); start += 256)
+        add(set, run.data->read(pool, std::vector<data::Window>(
+                                          w.begin() + static_cast<std::ptrdiff_t>(start),
+                                          w.begin() + static_cast<std::ptrdiff_t>(
+                                                          std::min(w.size(), start + 256)))));
+    };
+    read_all(fit, Pool::kAll, run.data->probe_fit_windows(s.probe.fit_windows, 0x666974ULL));
+    read_all(score, Pool::kTest,
+             run.data->distinct_windows(Pool::kTest, s.probe.samples, 0x70726f6265ULL));
   } else {
-    const methods::BatchSource src =
+    // Synthetic data: fit and scored windows come from two different streams.
+    const int n_fit = std::min(s.probe.fit_windows, 4096);
+    const int n_score = s.probe.samples > 0 ? s.probe.samples : 2048;
+    const methods::BatchSource fit_src =
+        methods::rolling_noise(s.image_size, nn::hash_u64(s.data_seed, 0x666974ULL));
+    const methods::BatchSource score_src =
         methods::rolling_noise(s.image_size, nn::hash_u64(s.data_seed, 0x70726f6265ULL));
-    for (int done = 0; done < s.probe.samples; done += 64)
-      add(src(0, done / 64, std::min(64, s.probe.samples - done)));
+    for (int done = 0; done < n_fit; done += 256)
+      add(fit, fit_src(0, done / 256, std::min(256, n_fit - done)));
+    for (int done = 0; done < n_score; done += 256)
+      add(score, score_src(0, done / 256, std::min(256, n_score - done)));
     num_actions = 4;
   }
-  methods::ProbeResult r =
-      targets.empty()
-          ? methods::probe_discrete(z, n, d, labels, num_actions, s.probe.cfg)
-          : methods::probe_continuous(z, n, d, targets, s.model.action_dim, s.probe.cfg);
+  methods::ProbeConfig authors_cfg = s.probe.cfg;
+  authors_cfg.min_steps = 0;  // the authors' protocol: `epochs` epochs of the scored set
+  auto run_probe = [&](const methods::ProbeSet& f, const methods::ProbeSet& sc,
+                       const methods::ProbeConfig& cfg) {
+    return discrete ? methods::probe_discrete(f, sc, d, num_actions, cfg)
+                    : methods::probe_continuous(f, sc, d, s.model.action_dim, cfg);
+  };
+  const methods::ProbeResult r = run_probe(fit, score, s.probe.cfg);
+  const methods::ProbeResult authors = run_probe(score, score, authors_cfg);
   proto::ProbePoint p;
   p.set_step(step);
-  p.set_held_out(r.held_out);
+  p.set_held_out(r.score);
   p.set_fit(r.fit);
   p.set_chance(r.chance);
   p.set_n_fit(r.n_fit);
-  p.set_n_held_out(r.n_held_out);
+  p.set_n_held_out(r.n_score);
+  p.set_authors(authors.score);
+  if (run.model.quantised()) {
+    nn::Tensor z = nn::Tensor::empty({score.n, d});
+    std::copy(score.latents.begin(), score.latents.end(), z.data());
+    const nn::VqConfig& vq = s.model.vq;
+    const methods::CodebookUse u =
+        methods::codebook_use(run.model.code_indices(run.trainer.buffers().data(), z), score.n,
+                              vq.num_codebooks, vq.num_slots, vq.num_codes);
+    p.set_distinct_latents(u.distinct_latents);
+    p.set_codes_per_slot(u.codes_per_slot);
+    p.set_min_codes_per_slot(u.min_codes_per_slot);
+    p.set_dead_codes(u.dead_codes);
+  }
   return p;
 }
 
@@ -174,7 +203,9 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
   sum.set_name(spec.name());
   *sum.mutable_resolved_spec() = resolved;
   sum.set_method(methods::method_name(s.model.method));
-  sum.set_latent(s.model.latent == methods::Latent::kVq ? "vq" : "gaussian");
+  sum.set_latent(s.model.method == methods::Method::kSupervised ? "continuous"
+                 : s.model.latent == methods::Latent::kVq       ? "vq"
+                                                                : "gaussian");
   sum.set_discrete_actions(s.model.action_dim == 0);
   if (run.data) {
     sum.set_train_windows(run.data->windows(Pool::kAll));
@@ -202,16 +233,35 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
   auto probe = [&](int64_t step) {
     const auto t0 = Clock::now();
     proto::ProbePoint p = probe_latent(run, step);
-    *sum.add_probe() = p;
-    const char* name = discrete ? "probe/acc" : "probe/mse";
-    log.log(step, {{name, p.held_out()},
-                   {discrete ? "probe/fit_acc" : "probe/fit_mse", p.fit()},
-                   {"probe/chance", p.chance()}});
-    say("  probe at step " + std::to_string(step) + ": held-out " +
-        fmt(discrete ? "%.3f" : "%.5f", p.held_out()) + " (fit part " +
-        fmt(discrete ? "%.3f" : "%.5f", p.fit()) +
-        (discrete ? ", chance " + fmt("%.3f", p.chance()) : std::string()) + ", " +
-        fmt("%.1f", seconds_since(t0)) + " s)");
+    if (step == 0 && run.trainer.steps_done() == 0)
+      *sum.mutable_floor() = p;
+    else
+      *sum.add_probe() = p;
+    const char* f = discrete ? "%.3f" : "%.5f";
+    std::vector<std::pair<std::string, double>> scalars = {
+        {discrete ? "probe/acc" : "probe/mse", p.held_out()},
+        {discrete ? "probe/fit_acc" : "probe/fit_mse", p.fit()},
+        {discrete ? "probe/authors_acc" : "probe/authors_mse", p.authors()},
+        {"probe/chance", p.chance()}};
+    if (run.model.quantised())
+      for (const auto& kv : std::vector<std::pair<std::string, double>>{
+               {"vq/distinct_latents", p.distinct_latents()},
+               {"vq/codes_per_slot", p.codes_per_slot()},
+               {"vq/min_codes_per_slot", p.min_codes_per_slot()},
+               {"vq/dead_codes", p.dead_codes()}})
+        scalars.push_back(kv);
+    log.log(step, scalars);
+    say("  probe at step " + std::to_string(step) + (step == 0 ? " (floor: random-init IDM)" : "") +
+        ": held-out " + fmt(f, p.held_out()) + " on " + std::to_string(p.n_held_out()) +
+        " test windows (fit on " + std::to_string(p.n_fit()) +
+        " train windows: " + fmt(f, p.fit()) + "; authors' protocol " + fmt(f, p.authors()) +
+        (discrete ? "; chance " + fmt("%.3f", p.chance()) : std::string()) + ")" +
+        (run.model.quantised()
+             ? "; codebook: " + std::to_string(p.distinct_latents()) + " distinct latents, " +
+                   fmt("%.1f", p.codes_per_slot()) + " codes per slot, " +
+                   std::to_string(p.dead_codes()) + " dead codes"
+             : std::string()) +
+        " (" + fmt("%.1f", seconds_since(t0)) + " s)");
   };
 
   // Stage 1.
@@ -219,6 +269,7 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       std::to_string(s.steps) + " steps of " + std::to_string(s.train.batch_size) + " in " +
       std::to_string(s.train.micro_shards) + " micro-shards on " + std::to_string(threads) +
       " threads");
+  probe(0);  // the floor: the probe of the random-init IDM
   const auto t1 = Clock::now();
   double probe_seconds = 0;
   TailMean loss(s.steps), fdm(s.steps), flow(s.steps), perp(s.steps);

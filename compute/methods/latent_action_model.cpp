@@ -24,6 +24,7 @@ constexpr MethodName kMethods[] = {
     {Method::kLaofOnlyZ, "laof_only_z"},
     {Method::kLaofOnlyZs, "laof_only_zs"},
     {Method::kLaofAe, "laof_ae"},
+    {Method::kSupervised, "supervised"},
 };
 }  // namespace
 
@@ -81,8 +82,17 @@ MethodTraits traits(Method m) {
       t.flow_decoder = true;
       t.flow_input = true;
       break;
+    case Method::kSupervised:
+      t.fdm = false;
+      t.action_decoder = true;
+      t.supervised = true;
+      break;
   }
   return t;
+}
+
+bool every_batch_labelled(const MethodTraits& t, double action_ratio) {
+  return t.supervised || (t.action_decoder && action_ratio >= 1.0);
 }
 
 ModelConfig ModelConfig::procgen(Method m, float width) {
@@ -135,7 +145,9 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
                                 std::to_string(cfg_.action_ratio));
   idm_ = nn::ImpalaEncoder(store_, "idm", traits_.flow_input ? 3 : 6, cfg_.impala_channels,
                            cfg_.image_size, cfg_.image_size, cfg_.impala_features);
-  if (cfg_.latent == Latent::kVq) {
+  if (traits_.supervised) {
+    idm_head_ = nn::Linear(store_, "idm.head", cfg_.impala_features, d);
+  } else if (cfg_.latent == Latent::kVq) {
     idm_head_ = nn::Linear(store_, "idm.head", cfg_.impala_features, d);
     vq_ = nn::VectorQuantizerEMA(store_, "vq", cfg_.vq);
   } else {
@@ -172,13 +184,19 @@ nn::Var LatentActionModel::idm_features(nn::Graph& g, const Batch& b) const {
 
 nn::Var LatentActionModel::idm_latent(nn::Graph& g, const Batch& b) const {
   nn::Var h = idm_features(g, b);
-  if (cfg_.latent == Latent::kVq) return idm_head_(g, h);
+  if (traits_.supervised || cfg_.latent == Latent::kVq) return idm_head_(g, h);
   return gauss_(g, h, nn::Tensor()).mu;
 }
 
 float LatentActionModel::perplexity(const float* stats) const {
-  if (cfg_.latent != Latent::kVq) return 0.f;
+  if (traits_.supervised || cfg_.latent != Latent::kVq) return 0.f;
   return vq_.perplexity_from_counts(stats + store_.stats.slot(vq_.counts).offset);
+}
+
+std::vector<int> LatentActionModel::code_indices(const float* buffers, const nn::Tensor& z) const {
+  if (!quantised()) throw std::logic_error("code_indices: the model has no codebook");
+  nn::check_shape(z, {z.dim(0), cfg_.latent_dim()}, "code_indices z");
+  return vq_.assign(buffers, z.data(), z.dim(0), store_);
 }
 
 LossTerms LatentActionModel::loss(nn::Graph& g, const Batch& b, nn::CounterRng* noise) const {
@@ -186,12 +204,15 @@ LossTerms LatentActionModel::loss(nn::Graph& g, const Batch& b, nn::CounterRng* 
   const nn::Shape img{n, 3, cfg_.image_size, cfg_.image_size};
   nn::check_shape(b.obs_t, img, "batch obs_t");
   nn::check_shape(b.obs_t1, img, "batch obs_t1");
-  // Labelled batches of the *_action methods carry no flow term (reference-facts.md).
-  const bool labelled = traits_.action_decoder && b.labelled;
-  const bool use_flow = (traits_.flow_decoder || traits_.fdm_predicts_flow) && !labelled;
-  if (use_flow || traits_.flow_input) nn::check_shape(b.flow, img, "batch flow target");
   const float r = cfg_.action_ratio;
-  const float batch_weight = !traits_.action_decoder ? 1.f : labelled ? r : 1.f - r;
+  // Labelled batches of the *_action methods carry no flow term (reference-facts.md), except
+  // at r = 1, where every batch is labelled and carries every term (the all-label script).
+  const bool all_labelled = every_batch_labelled(traits_, r);
+  const bool labelled = traits_.action_decoder && (b.labelled || all_labelled);
+  const bool use_flow =
+      (traits_.flow_decoder || traits_.fdm_predicts_flow) && (!labelled || all_labelled);
+  if (use_flow || traits_.flow_input) nn::check_shape(b.flow, img, "batch flow target");
+  const float batch_weight = !traits_.action_decoder || all_labelled ? 1.f : labelled ? r : 1.f - r;
   LossTerms out;
   std::vector<nn::Var> terms;
   std::vector<float> weights;
@@ -203,7 +224,9 @@ LossTerms LatentActionModel::loss(nn::Graph& g, const Batch& b, nn::CounterRng* 
   // Latent.
   nn::Var h = idm_features(g, b);
   nn::Var z_dec;
-  if (cfg_.latent == Latent::kVq) {
+  if (traits_.supervised) {
+    z_dec = idm_head_(g, h);
+  } else if (cfg_.latent == Latent::kVq) {
     nn::VqOutput q = vq_(g, idm_head_(g, h));
     z_dec = q.quantized;
     out.perplexity = q.perplexity;

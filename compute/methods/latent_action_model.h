@@ -31,8 +31,14 @@
 //   laof_ae       vq + w_f flow                         -
 //   laom_action   (1 - r)(fdm + vq)                     r (fdm + vq + ce)
 //   laof_action   (1 - r)(fdm + vq + w_f flow)          r (fdm + vq + ce)
+//   supervised    -                                     ce  (every step; no VQ, no decoders)
 // with r = action_ratio (lambda = M / (N + M)); vq is replaced by kl_weight * kl for a
-// gaussian latent. Pixels and flow targets are float in [-0.5, 0.5] (uint8 / 255 - 0.5), NCHW.
+// gaussian latent. At r = 1 (every label, the authors' all-label script) every batch of the
+// *_action methods is labelled and carries every term with weight 1: fdm + vq [+ w_f flow] + ce.
+// `supervised` is the benchmark's ceiling: the same IDM (IMPALA encoder + linear head to the
+// continuous latent z) with the action decoder on z, trained on true actions only; the probe
+// reads the same z as for every other method. It draws only labelled batches. Pixels and flow
+// targets are float in [-0.5, 0.5] (uint8 / 255 - 0.5), NCHW.
 #include <optional>
 #include <string>
 #include <vector>
@@ -58,6 +64,7 @@ enum class Method {
   kLaofOnlyZ,
   kLaofOnlyZs,
   kLaofAe,
+  kSupervised,
 };
 const char* method_name(Method m);
 // Parses "lapo", "laof", "como", "como_flow", "laom_action", "laof_action", "laof_flowfdm",
@@ -74,7 +81,11 @@ struct MethodTraits {
   bool flow_decoder = false;
   bool flow_decoder_sees_state = false;
   bool action_decoder = false;  // alternating labelled / unlabelled batches
+  bool supervised = false;      // only labelled batches, only the action loss (the ceiling)
 };
+// True when every stage-1 batch of the method is labelled: `supervised`, or an *_action
+// method at action_ratio 1.
+bool every_batch_labelled(const MethodTraits& t, double action_ratio);
 MethodTraits traits(Method m);
 
 struct ModelConfig {
@@ -129,6 +140,11 @@ class LatentActionModel {
   nn::Var idm_latent(nn::Graph& g, const Batch& b) const;
   // VQ perplexity of the code counts inside a (reduced) stats buffer; 0 for gaussian.
   float perplexity(const float* stats) const;
+  // True when the model quantises its latent (vq latent, not `supervised`).
+  bool quantised() const { return vq_.embedding >= 0; }
+  // Code indices [n, G, L] of continuous latents z [n, D] under the codebook in `buffers`
+  // (requires quantised()).
+  std::vector<int> code_indices(const float* buffers, const nn::Tensor& z) const;
 
  private:
   nn::Var idm_features(nn::Graph& g, const Batch& b) const;

@@ -2,39 +2,56 @@
 // Latent-quality probe (paper Sec. 5, reference-facts.md): a fresh MLP D-128-128-n trained on
 // frozen latents to predict the true action; accuracy for discrete actions, MSE for continuous.
 //
-// Honest protocol: the samples are split (by a counter-RNG permutation of `seed`) into a fit
-// part and a held-out part; the probe is trained on the fit part and scored on both. The
-// held-out score is the metric; the fit-part score is what the authors reported (they trained
-// and scored on the same split) and is returned labelled as such. Inputs are standardised with
-// the fit part's per-dimension mean and std (a latent of tiny scale otherwise starves the
-// probe). Training: AdamW lr 1e-3, batch 128, `steps` steps (>= 1,300, the authors' 3 epochs
-// on ~58k samples, unless told otherwise) drawn with replacement by the counter RNG.
+// Protocol (probe v2): the probe is fitted on one set of windows and scored on another set
+// that the caller guarantees is disjoint from it (jobs/run.cpp: fit on windows of training
+// trajectories outside the labelled subset, score on every window of the test split, so no
+// window, and no trajectory, is on both sides). The authors' protocol (fit and score on the
+// same test windows) is the special case fit == score and is reported as such, never as a
+// held-out figure.
+//
+// Training: inputs standardised with the fit set's per-dimension mean and std (a latent of
+// tiny scale otherwise starves the probe); AdamW lr 1e-3, batch 128, in epochs: each epoch is
+// a permutation of the fit set (counter RNG keyed by (seed, epoch)) cut into consecutive
+// batches, so every fit window is seen once per epoch; it runs
+//   steps = max(min_steps, ceil(epochs * n_fit / batch))
+// steps (the authors: 3 epochs; min_steps keeps a small fit set from being under-trained).
 #include <cstdint>
 #include <vector>
 
 namespace laof::methods {
 
 struct ProbeConfig {
-  int steps = 1300;
+  int epochs = 3;
+  int min_steps = 1500;
   int batch = 128;
   float lr = 1e-3f;
-  float held_out_fraction = 0.5f;
   uint64_t seed = 1;
   std::vector<int> hidden = {128, 128};
+  // The optimiser steps this configuration runs on a fit set of n windows.
+  int64_t steps_for(int64_t n_fit) const;
 };
 
 struct ProbeResult {
-  double held_out = 0.0;  // accuracy (discrete) or MSE (continuous) on the held-out part
-  double fit = 0.0;       // the same on the part it was trained on (the authors' number)
-  int n_fit = 0, n_held_out = 0;
-  double chance = 0.0;  // discrete: share of the most frequent held-out action
+  double score = 0.0;  // accuracy (discrete) or MSE (continuous) on the scored set
+  double fit = 0.0;    // the same on the fit set
+  int n_fit = 0, n_score = 0;
+  int64_t steps = 0;    // optimiser steps run
+  double chance = 0.0;  // discrete: share of the most frequent action in the scored set
 };
 
-// latents: [n, d] row-major. Discrete: labels in [0, num_actions).
-ProbeResult probe_discrete(const std::vector<float>& latents, int n, int d,
-                           const std::vector<int>& labels, int num_actions, const ProbeConfig& cfg);
-// Continuous: targets [n, a] row-major; the score is the mean squared error per element.
-ProbeResult probe_continuous(const std::vector<float>& latents, int n, int d,
-                             const std::vector<float>& targets, int a, const ProbeConfig& cfg);
+// A set of windows: latents [n, d] row-major with discrete labels in [0, num_actions) or
+// continuous targets [n, a] row-major (one of the two).
+struct ProbeSet {
+  std::vector<float> latents;
+  std::vector<int> labels;
+  std::vector<float> targets;
+  int n = 0;
+};
+
+ProbeResult probe_discrete(const ProbeSet& fit, const ProbeSet& score, int d, int num_actions,
+                           const ProbeConfig& cfg);
+// The score is the mean squared error per element.
+ProbeResult probe_continuous(const ProbeSet& fit, const ProbeSet& score, int d, int a,
+                             const ProbeConfig& cfg);
 
 }  // namespace laof::methods

@@ -66,6 +66,58 @@ TEST(Batches, ActionMethodsAlternateLabelledAndUnlabelledSteps) {
   EXPECT_EQ(a.actions, b.actions);
 }
 
+// At action_ratio 1 and for the supervised ceiling every step is labelled, drawn from the
+// labelled pool, which then holds every training window.
+TEST(Batches, EveryStepLabelledAtRatioOneAndForSupervised) {
+  const std::string& dir = test::tiny_fish();
+  for (const char* method : {"laof_action", "supervised"}) {
+    const std::string ratio = std::string(method) == "supervised" ? "" : "action_ratio: 1 ";
+    BatchData data(training_setup(parse_spec("training { data { dataset_dir: \"" + dir +
+                                             "\" } steps: 10 " + ratio + "model { method: \"" +
+                                             method + "\" image_size: 16 } }")));
+    EXPECT_EQ(data.windows(Pool::kLabelled), data.windows(Pool::kAll)) << method;
+    for (int64_t step = 0; step < 4; ++step) EXPECT_TRUE(data.batch(step, 0, 4).labelled) << method;
+  }
+}
+
+// Probe v2's windows: the fit set holds only windows of training trajectories outside the
+// labelled subset, no window twice; the scored set is every test window, each once. The two
+// come from different splits, so no window (and no trajectory) is in both.
+TEST(Batches, ProbeWindowsAreDistinctAndDisjoint) {
+  const std::string& dir = test::tiny_fish();
+  BatchData data(training_setup(parse_spec("training { data { dataset_dir: \"" + dir +
+                                           "\" } steps: 1 action_ratio: 0.2 "
+                                           "model { method: \"laof_action\" image_size: 16 } }")));
+  const std::set<size_t> lab(data.labelled_trajectories().begin(),
+                             data.labelled_trajectories().end());
+  ASSERT_FALSE(lab.empty());
+  const std::vector<data::Window> all = data.probe_fit_windows(1000000, 1);
+  const std::vector<data::Window> some = data.probe_fit_windows(100, 1);
+  ASSERT_EQ(some.size(), 100u);
+  std::set<std::pair<size_t, int>> seen;
+  for (const auto& w : all) {
+    EXPECT_EQ(lab.count(w.traj), 0u) << "fit window of a labelled trajectory";
+    EXPECT_TRUE(seen.insert({w.traj, w.t}).second) << "fit window twice";
+  }
+  for (const auto& w : some) EXPECT_EQ(seen.count({w.traj, w.t}), 1u);
+  std::set<std::pair<size_t, int>> some_set;
+  for (const auto& w : some) some_set.insert({w.traj, w.t});
+  EXPECT_EQ(some_set.size(), 100u) << "drawn with replacement";
+  EXPECT_LT(static_cast<int64_t>(all.size()), data.windows(Pool::kAll))
+      << "labelled windows were not excluded";
+  const std::vector<data::Window> test = data.distinct_windows(Pool::kTest, 0, 7);
+  EXPECT_EQ(static_cast<int64_t>(test.size()), data.windows(Pool::kTest));
+  std::set<std::pair<size_t, int>> tseen;
+  for (const auto& w : test) EXPECT_TRUE(tseen.insert({w.traj, w.t}).second);
+  // The test split's trajectories are other files' than the training split's.
+  std::set<std::string> train_groups, test_groups;
+  for (const auto& t : data.dataset().trajectories("train"))
+    train_groups.insert(std::to_string(t.file) + "/" + t.group);
+  for (const auto& t : data.dataset().trajectories("test"))
+    test_groups.insert(std::to_string(t.file) + "/" + t.group);
+  for (const auto& g : test_groups) EXPECT_EQ(train_groups.count(g), 0u) << g;
+}
+
 TEST(Batches, MismatchedImageSizeAndMissingFlowAreClearErrors) {
   const std::string& dir = test::tiny_fish();
   auto message = [&](const std::string& extra) -> std::string {

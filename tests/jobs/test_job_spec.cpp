@@ -38,7 +38,14 @@ TEST(JobSpec, DefaultsAreThePapers) {
   EXPECT_FLOAT_EQ(s.train.clip_norm, 2.f);
   EXPECT_EQ(s.data.flow_field, "obs_sam");
   EXPECT_DOUBLE_EQ(s.action_ratio, 0.01);
-  EXPECT_EQ(s.probe.cfg.steps, 1300);
+  EXPECT_EQ(s.probe.cfg.epochs, 3);        // the authors' probe: 3 epochs ...
+  EXPECT_EQ(s.probe.cfg.min_steps, 1500);  // ... of at least 1,500 steps
+  EXPECT_EQ(s.probe.fit_windows, 16384);
+  EXPECT_EQ(s.probe.samples, 0);  // every test window is scored
+  EXPECT_FLOAT_EQ(s.model.vq.restart, 0.1f);
+  const TrainingSetup sup = training_setup(parse_spec(
+      "training { data { dataset_dir: \"d\" } steps: 10 model { method: \"supervised\" } }"));
+  EXPECT_DOUBLE_EQ(sup.action_ratio, 1.0);  // the ceiling sees every true action
   EXPECT_FLOAT_EQ(s.distill.schedule.base_lr, 2e-4f);
   const TrainingSetup lapo = training_setup(
       parse_spec("training { data { dataset_dir: \"d\" } steps: 10 model { method: \"lapo\" } }"));
@@ -78,7 +85,7 @@ TEST(JobSpec, ResolvedSpecRoundTrips) {
   const TrainingSetup again = training_setup(parse_spec(spec_text(r)));
   EXPECT_EQ(spec_text(resolved_spec(r, again)), spec_text(r));
   EXPECT_EQ(r.training().model().impala_channels_size(), 3);
-  EXPECT_EQ(r.training().probe().steps(), 1300);
+  EXPECT_EQ(r.training().probe().steps(), 1500);
 }
 
 TEST(JobSpec, EvaluationJobsCarryACheckedTrainingSpec) {

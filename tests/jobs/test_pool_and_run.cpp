@@ -48,7 +48,7 @@ proto::JobSpec tiny_job(const std::string& method, int64_t steps) {
       "unet_base: 4 } steps: " +
       std::to_string(steps) +
       " batch_size: 16 micro_shards: 4 action_ratio: 0.1 optim { lr: 1e-3 } "
-      "probe { steps: 200 samples: 256 } "
+      "probe { steps: 200 fit_windows: 512 } "
       "distill { steps: 4 } decoder { steps: 20 episodes: 2 max_episode_steps: 10 } }");
 }
 
@@ -104,7 +104,7 @@ TEST(Run, SameSpecGivesBitwiseTheSameResultWhateverTheThreads) {
 // "conv2d: x [] ..." at the final probe.)
 TEST(Run, EveryMethodRunsAWholeJobOnADataset) {
   for (const char* m : {"lapo", "como", "como_flow", "laof", "laof_flowfdm", "laof_only_z",
-                        "laof_only_zs", "laof_ae", "laom_action", "laof_action"}) {
+                        "laof_only_zs", "laof_ae", "laom_action", "laof_action", "supervised"}) {
     RunOptions o;
     o.out_dir = test::temp_dir(std::string("every_") + m);
     o.threads = 2;
@@ -112,25 +112,57 @@ TEST(Run, EveryMethodRunsAWholeJobOnADataset) {
     ASSERT_EQ(s.probe_size(), 1) << m;
     EXPECT_GE(s.probe(0).held_out(), 0.0) << m;
     EXPECT_LE(s.probe(0).held_out(), 1.0) << m;
+    // The floor (random-init IDM) is probed on the same windows.
+    ASSERT_TRUE(s.has_floor()) << m;
+    EXPECT_EQ(s.floor().step(), 0) << m;
+    EXPECT_EQ(s.floor().n_held_out(), s.probe(0).n_held_out()) << m;
+    EXPECT_EQ(s.probe(0).n_held_out(), s.test_windows()) << m << ": every test window is scored";
+    EXPECT_GT(s.probe(0).n_fit(), 0) << m;
+    const proto::ProbePoint& p = s.probe(0);
+    if (std::string(m) == "supervised") {
+      EXPECT_EQ(p.distinct_latents(), 0) << "no codebook";
+    } else {
+      EXPECT_GE(p.distinct_latents(), 1) << m;
+      EXPECT_LE(p.distinct_latents(), p.n_held_out()) << m;
+      EXPECT_GE(p.codes_per_slot(), p.min_codes_per_slot()) << m;
+      EXPECT_LE(p.dead_codes(), 2 * 64) << m;
+    }
     EXPECT_EQ(s.rollout().episodes(), 2) << m;
     std::filesystem::remove_all(o.out_dir);
   }
 }
 
-TEST(Run, ShortLapoRunLearnsALatentAboveChance) {
-  proto::JobSpec spec = tiny_job("lapo", 150);
-  spec.mutable_training()->mutable_probe()->set_steps(1300);
-  spec.mutable_training()->mutable_probe()->set_samples(1024);
-  spec.mutable_training()->mutable_distill()->set_steps(0);
-  RunOptions o;
-  o.out_dir = test::temp_dir("learn");
-  const proto::RunSummary s = run_training_job(spec, o);
-  const proto::ProbePoint& p = s.probe(s.probe_size() - 1);
-  std::printf("lapo, 150 steps: held-out %.3f, fit part %.3f, chance %.3f\n", p.held_out(), p.fit(),
-              p.chance());
-  EXPECT_GT(p.held_out(), p.chance() + 0.15)
-      << "held-out " << p.held_out() << " chance " << p.chance();
-  std::filesystem::remove_all(o.out_dir);
+// A task whose answer is known and visible (rolling noise: o_t+1 is o_t shifted one pixel in
+// one of 4 directions): the supervised ceiling reads the action almost perfectly on windows it
+// never saw, LAPO's latent is far above the floor (the same IDM at its random init), and the
+// floor is far below the ceiling, so the benchmark's machinery can tell learning from chance.
+TEST(Run, FloorMethodAndCeilingOnAVisibleKnownAnswer) {
+  auto run = [](const std::string& method, int64_t steps) {
+    RunOptions o;
+    o.out_dir = test::temp_dir("visible_" + method);
+    const proto::RunSummary s = run_training_job(
+        parse_spec(
+            "name: \"v\" training { data { synthetic: \"rolling_noise\" } model { method: \"" +
+            method +
+            "\" image_size: 8 impala_channels: [8, 16, 16] impala_features: 64 unet_base: 4 }"
+            " steps: " +
+            std::to_string(steps) +
+            " batch_size: 32 micro_shards: 4 optim { lr: 1e-3 } probe { steps: 600 "
+            "samples: 1024 fit_windows: 2048 } }"),
+        o);
+    std::filesystem::remove_all(o.out_dir);
+    return s;
+  };
+  const proto::RunSummary lapo = run("lapo", 1000), sup = run("supervised", 600);
+  const double floor = lapo.floor().held_out(), ceiling = sup.probe(0).held_out();
+  const double method = lapo.probe(0).held_out();
+  std::printf(
+      "rolling noise: floor %.3f, lapo %.3f (%d distinct latents), ceiling %.3f, chance %.3f\n",
+      floor, method, lapo.probe(0).distinct_latents(), ceiling, lapo.probe(0).chance());
+  EXPECT_GT(ceiling, 0.9);
+  EXPECT_GT(ceiling - floor, 0.4);
+  EXPECT_GT(method, floor + 0.1);
+  EXPECT_GT(lapo.probe(0).distinct_latents(), 4) << "the codebook collapsed";
 }
 
 }  // namespace

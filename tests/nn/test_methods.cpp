@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
 
 #include "gradcheck.h"
 #include "methods/latent_action_model.h"
@@ -127,6 +128,68 @@ TEST(Methods, FullLossGradients) {
             gc, [&](nn::Graph& g, const std::vector<nn::Var>&) { return model.loss(g, b).total; },
             o, what));
   }
+}
+
+// At action_ratio 1 (the authors' all-label script) every batch of an *_action method is
+// labelled and carries every term with weight 1; the supervised ceiling has only the action
+// loss, on every batch, and no codebook.
+TEST(Methods, AllLabelsTrainEveryLossAndSupervisedOnlyTheAction) {
+  for (Method m : {Method::kLaomAction, Method::kLaofAction}) {
+    ModelConfig c = tiny(m);
+    c.action_ratio = 1.f;
+    LatentActionModel model(c);
+    for (bool labelled : {false, true}) {
+      float total = 0.f;
+      LossTerms l = eval_loss(model, tiny_batch(4, labelled, 3), &total);
+      EXPECT_GT(l.action, 0.f) << method_name(m);
+      const float flow = m == Method::kLaofAction ? l.flow : 0.f;
+      if (m == Method::kLaofAction) {
+        EXPECT_GT(l.flow, 0.f);
+      }
+      EXPECT_NEAR(total, l.fdm + l.vq + flow + l.action, 1e-6f) << method_name(m);
+    }
+  }
+  ModelConfig c = tiny(Method::kSupervised);
+  c.action_ratio = 1.f;
+  LatentActionModel sup(c);
+  EXPECT_FALSE(sup.quantised());
+  for (const nn::Slot& slot : sup.store().params.slots())
+    EXPECT_TRUE(slot.name.rfind("idm", 0) == 0 || slot.name.rfind("action_dec", 0) == 0)
+        << slot.name;
+  float total = 0.f;
+  LossTerms l = eval_loss(sup, tiny_batch(4, false, 3), &total);
+  EXPECT_GT(l.action, 0.f);
+  EXPECT_EQ(l.fdm, 0.f);
+  EXPECT_EQ(l.vq, 0.f);
+  EXPECT_NEAR(total, l.action, 1e-6f);
+  EXPECT_TRUE(every_batch_labelled(traits(Method::kSupervised), 0.01));
+  EXPECT_FALSE(every_batch_labelled(traits(Method::kLaofAction), 0.5));
+  EXPECT_FALSE(every_batch_labelled(traits(Method::kLapo), 1.0));
+}
+
+// A module's initial weights depend only on the seed and its own slot names: LAOF has LAPO's
+// IDM and FDM initialisation and LAOF-Action has LAOM-Action's action decoder bit for bit,
+// although the flow decoder is registered before the action decoder. (Keyed by slot index,
+// the flow decoder shifted the action decoder's init: the "100 % control" measured that.)
+TEST(Methods, InitialWeightsDependOnlyOnTheSlotName) {
+  int shared = 0;
+  for (auto [a, b] : {std::pair{Method::kLapo, Method::kLaof},
+                      std::pair{Method::kLaomAction, Method::kLaofAction}}) {
+    LatentActionModel ma(tiny(a)), mb(tiny(b));
+    const std::vector<float> pa = ma.store().init_params(5), pb = mb.store().init_params(5);
+    for (const nn::Slot& s : ma.store().params.slots()) {
+      const int j = mb.store().params.find(s.name);
+      ASSERT_GE(j, 0) << s.name;
+      const nn::Slot& t = mb.store().params.slot(j);
+      for (int64_t i = 0; i < s.size; ++i)
+        ASSERT_EQ(pa[static_cast<size_t>(s.offset + i)], pb[static_cast<size_t>(t.offset + i)])
+            << s.name << " differs between " << method_name(a) << " and " << method_name(b);
+      ++shared;
+    }
+    // ... while another seed gives other weights.
+    EXPECT_NE(pa, ma.store().init_params(6));
+  }
+  EXPECT_GT(shared, 20);
 }
 
 }  // namespace

@@ -8,44 +8,91 @@
 namespace laof::methods {
 namespace {
 
-// Latents that encode the label (a scaled one-hot plus noise, at a tiny scale: standardising
-// must rescue it) are probed to ~100 %; pure noise sits near chance on the held-out part while
-// it can be fitted on the part it trained on.
-TEST(Probe, InformativeLatentScoresHighNoiseScoresChance) {
-  const int n = 600, d = 16, k = 4;
-  nn::CounterRng rng(3, {1});
-  std::vector<int> y(n);
-  std::vector<float> good(static_cast<size_t>(n) * d), noise(static_cast<size_t>(n) * d);
+// n windows with labels uniform over k actions and latents from `latent(label, rng)`.
+template <typename F>
+ProbeSet make_set(int n, int d, int k, uint64_t seed, F latent) {
+  nn::CounterRng rng(seed, {1});
+  ProbeSet s;
+  s.n = n;
   for (int i = 0; i < n; ++i) {
-    y[static_cast<size_t>(i)] = static_cast<int>(rng.uniform_index(k));
-    for (int j = 0; j < d; ++j) {
-      good[static_cast<size_t>(i) * d + j] =
-          1e-4f * ((j == y[static_cast<size_t>(i)] ? 1.f : 0.f) + 0.1f * rng.normal());
-      noise[static_cast<size_t>(i) * d + j] = rng.normal();
-    }
+    const int y = static_cast<int>(rng.uniform_index(static_cast<uint64_t>(k)));
+    s.labels.push_back(y);
+    for (int j = 0; j < d; ++j) s.latents.push_back(latent(y, j, rng));
   }
+  return s;
+}
+
+// A latent that *is* the one-hot true action scores 1.0 on windows it never saw.
+TEST(Probe, OneHotActionLatentScoresOne) {
+  const int d = 9, k = 9;
+  auto one_hot = [](int y, int j, nn::CounterRng&) { return j == y ? 1.f : 0.f; };
   ProbeConfig cfg;
-  cfg.steps = 400;
-  const ProbeResult a = probe_discrete(good, n, d, y, k, cfg);
-  EXPECT_GT(a.held_out, 0.97);
-  const ProbeResult b = probe_discrete(noise, n, d, y, k, cfg);
-  EXPECT_LT(b.held_out, b.chance + 0.12);
-  EXPECT_GT(b.fit, b.held_out + 0.2) << "an MLP should overfit noise on its own part";
-  EXPECT_EQ(a.n_fit + a.n_held_out, n);
+  cfg.min_steps = 300;
+  const ProbeResult r =
+      probe_discrete(make_set(2000, d, k, 1, one_hot), make_set(700, d, k, 2, one_hot), d, k, cfg);
+  EXPECT_EQ(r.score, 1.0);
+  EXPECT_EQ(r.n_fit, 2000);
+  EXPECT_EQ(r.n_score, 700);
+  EXPECT_EQ(r.steps, 300);
+}
+
+// Latents at a tiny scale that encode the label are rescued by standardisation; Gaussian noise
+// scores the chance level (the most frequent action's share) within 0.03 on held-out windows,
+// although an MLP fits its own noisy fit set far better than that.
+TEST(Probe, InformativeLatentScoresHighNoiseScoresChance) {
+  const int d = 16, k = 4;
+  auto good = [](int y, int j, nn::CounterRng& rng) {
+    return 1e-4f * ((j == y ? 1.f : 0.f) + 0.1f * rng.normal());
+  };
+  auto noise = [](int, int, nn::CounterRng& rng) { return rng.normal(); };
+  ProbeConfig cfg;
+  cfg.min_steps = 400;
+  EXPECT_GT(
+      probe_discrete(make_set(600, d, k, 3, good), make_set(600, d, k, 4, good), d, k, cfg).score,
+      0.97);
+  const ProbeResult b =
+      probe_discrete(make_set(600, d, k, 5, noise), make_set(4000, d, k, 6, noise), d, k, cfg);
+  EXPECT_NEAR(b.score, b.chance, 0.03) << "chance " << b.chance;
+  EXPECT_GT(b.fit, b.score + 0.2) << "an MLP should overfit noise on its own fit set";
+}
+
+// Epochs: a large fit set runs ceil(epochs * n / batch) steps, a small one min_steps.
+TEST(Probe, StepsFollowEpochsWithAFloor) {
+  ProbeConfig cfg;  // 3 epochs, batch 128, at least 1500 steps
+  EXPECT_EQ(cfg.steps_for(16384), 1500);
+  EXPECT_EQ(cfg.steps_for(100000), 3 * 782);
+  cfg.min_steps = 0;
+  EXPECT_EQ(cfg.steps_for(4562), 3 * 36);
 }
 
 TEST(Probe, ContinuousTargetsOfALinearLatent) {
-  const int n = 400, d = 8, a = 2;
-  nn::CounterRng rng(4, {1});
-  std::vector<float> z(static_cast<size_t>(n) * d), t(static_cast<size_t>(n) * a);
-  for (int i = 0; i < n; ++i) {
-    for (int j = 0; j < d; ++j) z[static_cast<size_t>(i) * d + j] = rng.normal();
-    t[static_cast<size_t>(i) * a] = 0.5f * z[static_cast<size_t>(i) * d];
-    t[static_cast<size_t>(i) * a + 1] = -0.3f * z[static_cast<size_t>(i) * d + 1];
-  }
+  const int d = 8, a = 2;
+  auto make = [&](int n, uint64_t seed) {
+    nn::CounterRng rng(seed, {1});
+    ProbeSet s;
+    s.n = n;
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < d; ++j) s.latents.push_back(rng.normal());
+      s.targets.push_back(0.5f * s.latents[static_cast<size_t>(i) * d]);
+      s.targets.push_back(-0.3f * s.latents[static_cast<size_t>(i) * d + 1]);
+    }
+    return s;
+  };
   ProbeConfig cfg;
-  cfg.steps = 600;
-  EXPECT_LT(probe_continuous(z, n, d, t, a, cfg).held_out, 0.01);
+  cfg.min_steps = 600;
+  EXPECT_LT(probe_continuous(make(400, 4), make(400, 5), d, a, cfg).score, 0.01);
+}
+
+TEST(Probe, BadSetsAreRefusedWithTheReason) {
+  ProbeSet empty, one = make_set(4, 2, 2, 1, [](int y, int, nn::CounterRng&) { return 1.f * y; });
+  ProbeConfig cfg;
+  try {
+    probe_discrete(one, empty, 2, 2, cfg);
+    ADD_FAILURE();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("scored set is empty"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(probe_discrete(one, one, 2, 1, cfg), std::invalid_argument);  // label 1 of 1
 }
 
 TEST(Cca, LinearRelationIsOneNoiseIsSmall) {
