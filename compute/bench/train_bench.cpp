@@ -21,6 +21,7 @@ methods::BatchSource random_frames(int size) {
       *t = nn::Tensor::empty({n, 3, size, size});
       for (int64_t i = 0; i < t->size(); ++i) (*t)[i] = rng.uniform() - 0.5f;
     }
+    for (int i = 0; i < n; ++i) b.actions.push_back(static_cast<int>(rng.uniform_index(9)));
     return b;
   };
 }
@@ -44,24 +45,49 @@ struct Figure {
   methods::Method method;
   float width;
   int batch;
-  double pytorch;  // samples/s quoted in issue 2
+  double pytorch;       // samples/s quoted in issue 2; 0: none measured
+  int image = 64;       // frame size
+  bool regime = false;  // the benchmark regime of deploy/jobs/fish32.textproto (issue 19)
 };
+
+// The model of the figure: the paper's PROCGEN shapes scaled by width, or the benchmark
+// regime's (32 px, IMPALA (16,32,32) with 256 features, U-Net base 8).
+methods::ModelConfig model_of(const Figure& f) {
+  methods::ModelConfig c = methods::ModelConfig::procgen(f.method, f.width);
+  c.image_size = f.image;
+  if (f.regime) {
+    c.impala_channels = {16, 32, 32};
+    c.impala_features = 256;
+    c.unet_base = 8;
+    c.vq.decay = 0.95f;
+    c.vq.restart = 0.1f;
+    c.num_actions = 9;
+    c.action_ratio = f.method == methods::Method::kSupervised ? 1.f : 0.f;
+  }
+  return c;
+}
 
 }  // namespace
 
 void run_train_bench(std::ostream& out, bool quick, int threads) {
-  const std::vector<Figure> figs = {{methods::Method::kLaof, 1.f, 32, 8.8},
-                                    {methods::Method::kLapo, 1.f, 32, 14.4},
-                                    {methods::Method::kLaof, 0.25f, 64, 13.0},
-                                    {methods::Method::kLapo, 0.25f, 64, 23.0}};
+  const std::vector<Figure> figs = {
+      {methods::Method::kLaof, 1.f, 32, 8.8},
+      {methods::Method::kLapo, 1.f, 32, 14.4},
+      {methods::Method::kLaof, 0.25f, 64, 13.0},
+      {methods::Method::kLapo, 0.25f, 64, 23.0},
+      // The benchmark regime (deploy/jobs/fish32.textproto): a table's stage-1 wall time is
+      // steps * s_per_step per run (s_per_1000_steps below), plus the probes.
+      {methods::Method::kLapo, 0.25f, 32, 0.0, 32, true},
+      {methods::Method::kLaof, 0.25f, 32, 0.0, 32, true},
+      {methods::Method::kSupervised, 0.25f, 32, 0.0, 32, true}};
   for (const Figure& f : figs) {
     const bool can_reset = reset_peak_rss();
-    methods::LatentActionModel model(methods::ModelConfig::procgen(f.method, f.width));
+    methods::LatentActionModel model(model_of(f));
     methods::TrainConfig cfg;
     cfg.batch_size = f.batch;
     cfg.threads = threads;
-    cfg.micro_shards = std::max(1, threads);
-    methods::Trainer tr(model, cfg, random_frames(64));
+    cfg.micro_shards = f.regime ? 4 : std::max(1, threads);
+    methods::Trainer tr(model, cfg, random_frames(f.image));
     tr.step();  // warm-up: first-touch allocations
     const int steps = quick ? 2 : 5;
     std::vector<double> times;
@@ -76,14 +102,15 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
     char buf[512];
     std::snprintf(
         buf, sizeof buf,
-        "{\"figure\":\"train_step\",\"method\":\"%s\",\"width\":%g,\"batch\":%d,"
+        "{\"figure\":\"%s\",\"method\":\"%s\",\"width\":%g,\"image\":%d,\"batch\":%d,"
         "\"micro_shards\":%d,\"threads\":%d,\"params\":%lld,\"steps\":%d,\"stat\":\"median\","
-        "\"s_per_step\":%.4f,\"samples_per_s\":%.2f,"
+        "\"s_per_step\":%.4f,\"s_per_1000_steps\":%.1f,\"samples_per_s\":%.2f,"
         "\"pytorch_reference_samples_per_s\":%.1f,\"ratio_to_pytorch\":%.2f,"
         "\"peak_rss_mib\":%.0f}",
-        methods::method_name(f.method), f.width, f.batch, cfg.micro_shards, threads,
-        static_cast<long long>(model.store().params.total()), steps, med, sps, f.pytorch,
-        sps / f.pytorch, can_reset ? peak_rss_mib() : -1.0);
+        f.regime ? "train_step_regime32" : "train_step", methods::method_name(f.method), f.width,
+        f.image, f.batch, cfg.micro_shards, threads,
+        static_cast<long long>(model.store().params.total()), steps, med, 1000.0 * med, sps,
+        f.pytorch, f.pytorch > 0 ? sps / f.pytorch : 0.0, can_reset ? peak_rss_mib() : -1.0);
     out << buf << std::endl;
   }
 }

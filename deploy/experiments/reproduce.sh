@@ -9,9 +9,15 @@
 #       [--methods "lapo como como_flow laof laom_action laof_action"] [--seeds "1 2 3"]
 #       [--ratios "0.01 0.02 ..."] [--jobs 2] [--laof BIN] [--out DIR] [--table NAME]
 #       [--episodes N] [--data DIR] [--gen-args "..."] [--flow-args "..."] [--tag T]
-#       [--table-only] [--smoke] [key=value ...]
+#       [--table-only] [--smoke] [--size 16|32] [key=value ...]
 #
-# Specs: deploy/jobs/<task>16-<method>.textproto. key=value overrides go to every run.
+# Specs: deploy/jobs/<task>16-<method>.textproto (--size 16, the default), or with --size 32
+#   the one spec deploy/jobs/<task>32.textproto with the method set by model.method=<method>:
+#   frames stored at 32 px, rendered at 64 (--obs-size 32 --render-scale 2 --store-render), so
+#   the flow is computed on the renders and resized (issue 19: at 16 px the agent's motion is
+#   below the pixel grid). Method `supervised` is the ceiling (the IDM trained on every true
+#   action); every run probes its random-init IDM first (the floor), and the table prints both.
+#   key=value overrides go to every run.
 # --ratios: the action-ratio sweep; each ratio becomes action_ratio=R (the labelled share for
 #   *_action in stage 1 and for every method's stage-3 decoder). Without it, the spec's ratio.
 #   Ratio 0 is an error for *_action in `laof train`; those cells are skipped and reported
@@ -46,6 +52,7 @@ tag=""
 table_only=0
 smoke=0
 overrides=()
+size=16
 while [ $# -gt 0 ]; do
   case "$1" in
     --task) task=$2; shift 2 ;;
@@ -63,6 +70,7 @@ while [ $# -gt 0 ]; do
     --tag) tag=$2; shift 2 ;;
     --table-only) table_only=1; shift ;;
     --smoke) smoke=1; shift ;;
+    --size) size=$2; shift 2 ;;
     -h|--help) awk 'NR > 1 && /^set -euo/ { exit } NR > 1' "$0"; exit 0 ;;
     *=*) overrides+=("$1"); shift ;;
     *) echo "reproduce.sh: unknown argument '$1' (--help)" >&2; exit 2 ;;
@@ -80,6 +88,11 @@ if [ $smoke = 1 ]; then
   overrides=(steps=20 probe.every=0 probe.steps=20 probe.samples=64 distill.steps=10
              decoder.steps=10 decoder.episodes=2 decoder.max_episode_steps=20 "${overrides[@]}")
 fi
+case "$size" in
+  16) size_args="--obs-size 16" ;;
+  32) size_args="--obs-size 32 --render-scale 2 --store-render" ;;
+  *) echo "reproduce.sh: --size 16|32 (got '$size')" >&2; exit 2 ;;
+esac
 case "$task" in
   # Episodes per task: ~35-42 k frames each. leap and reach episodes are short (~52 and ~60
   # frames), so 120 of them would leave fewer test windows than the probe's 2,048.
@@ -91,12 +104,18 @@ esac
 continuous=0
 [ "$task" = reach ] && continuous=1
 out=${out:-runs/repro/$task}
-data=${data:-$out/${task}16}
+data=${data:-$out/${task}${size}}
 mkdir -p "$out"
 [ $table_only = 1 ] || [ -x "$laof" ] || { echo "reproduce.sh: no laof binary at $laof (--laof)" >&2; exit 2; }
+spec_of() {  # method -> the spec file
+  if [ "$size" = 16 ]; then echo "$here/deploy/jobs/${task}16-$1.textproto"
+  else echo "$here/deploy/jobs/${task}${size}.textproto"; fi
+}
+method_args() {  # method -> the overrides that select it (--size 32: one spec per task)
+  [ "$size" = 16 ] || echo "model.method=$1"
+}
 for m in $methods; do
-  [ -f "$here/deploy/jobs/${task}16-$m.textproto" ] ||
-    { echo "reproduce.sh: no spec deploy/jobs/${task}16-$m.textproto" >&2; exit 2; }
+  [ -f "$(spec_of "$m")" ] || { echo "reproduce.sh: no spec $(spec_of "$m")" >&2; exit 2; }
 done
 t_start=$(date +%s)
 
@@ -105,7 +124,7 @@ t_start=$(date +%s)
 if [ $table_only = 0 ] && [ ! -f "$data/.flow-done" ]; then
   if [ ! -f "$data/.generated" ]; then
     # shellcheck disable=SC2086  # gen_args are separate options on purpose
-    "$laof" dataset generate --env "$task" --episodes "$episodes" --seed 1 --obs-size 16 \
+    "$laof" dataset generate --env "$task" --episodes "$episodes" --seed 1 $size_args \
       --threads 2 --out "$data" --overwrite $gen_args
     touch "$data/.generated"
   fi
@@ -117,8 +136,9 @@ if [ $table_only = 0 ] && [ ! -f "$data/.flow-done" ]; then
 fi
 
 # The spec's action ratio (the run name carries it, so the sweep's 1 % point is the default run).
-spec_ratio() {  # method
-  awk '$1 == "action_ratio:" { print $2 }' "$here/deploy/jobs/${task}16-$1.textproto"
+spec_ratio() {  # method (supervised: every label, the ceiling)
+  if [ "$1" = supervised ]; then echo 1; return; fi
+  awk '$1 == "action_ratio:" { print $2 }' "$(spec_of "$1")"
 }
 ratios_of() {  # method -> the ratios this invocation runs for it
   if [ -n "$ratios" ]; then echo "$ratios"; else spec_ratio "$1"; fi
@@ -132,8 +152,8 @@ skip_cell() {  # method ratio -> true if `laof train` would refuse the cell
 run_one() {  # method ratio seed
   local dir
   dir="$out/$(run_name "$1" "$2" "$3")"
-  local args=("$here/deploy/jobs/${task}16-$1.textproto" "data.dataset_dir=$data" "seed=$3"
-              "action_ratio=$2" "${overrides[@]}")
+  local args=("$(spec_of "$1")" "data.dataset_dir=$data" "seed=$3" "action_ratio=$2"
+              $(method_args "$1") "${overrides[@]}")
   if [ -f "$dir/summary.textproto" ]; then
     if [ "$(cat "$dir.args" 2>/dev/null)" != "${args[*]}" ]; then
       echo "run $dir exists with other arguments ($dir.args); use another --out or --tag" >&2
@@ -171,45 +191,52 @@ if [ $table_only = 0 ]; then
 fi
 
 # The table: one row per (method, ratio), over the seeds that finished.
-field() {  # file name default -> last value of "name: v" (the last probe is the final one)
-  # Text-format protobuf leaves out fields equal to 0, so a missing field is the default.
-  awk -v k="$2:" -v d="$3" 'BEGIN { v = d } $1 == k { v = $2 } END { print v }' "$1"
+field() {  # file name default -> last value of "name: v" outside the floor block (the last
+  # probe is the final one). Text-format protobuf leaves out fields equal to 0, so a missing
+  # field is the default.
+  awk -v k="$2:" -v d="$3" 'BEGIN { v = d } /^floor \{/ { skip = 1 } skip && /^\}/ { skip = 0; next }
+                            !skip && $1 == k { v = $2 } END { print v }' "$1"
+}
+floor_field() {  # file name -> the floor's (random-init IDM) held_out
+  awk '/^floor \{/ { f = 1 } f && $1 == "held_out:" { print $2; exit }' "$1"
 }
 rollout_field() {  # file name -> the rollout's value, 0 if left out, nan if no rollouts ran
   if grep -q '^rollout {' "$1"; then field "$1" "$2" 0; else echo nan; fi
 }
 if [ $continuous = 1 ]; then
-  probe_head="probe held-out MSE (mean +- std)" fit_head="fit-part MSE" ret_head="success rate"
+  probe_head="probe held-out MSE (mean +- std)" fit_head="floor MSE" ret_head="success rate"
 else
-  probe_head="probe held-out acc. (mean +- std)" fit_head="fit-part acc." ret_head="normalised return"
+  probe_head="probe held-out acc. (mean +- std)" fit_head="floor acc." ret_head="normalised return"
 fi
 {
-  echo "| method | action ratio | $probe_head | per seed | $fit_head | chance | $ret_head (mean +- std) | wall s / run | seeds |"
-  echo "|---|---|---|---|---|---|---|---|---|"
+  echo "| method | action ratio | $probe_head | per seed | $fit_head | authors' protocol | chance | distinct latents | $ret_head (mean +- std) | wall s / run | seeds |"
+  echo "|---|---|---|---|---|---|---|---|---|---|---|"
   for m in $methods; do
     for r in $(ratios_of "$m"); do
       if skip_cell "$m" "$r"; then
-        echo "| $m | $r | not allowed (no labels) | | | | | | |"
+        echo "| $m | $r | not allowed (no labels) | | | | | | | | |"
         continue
       fi
-      vals="" fits="" ch="" ret="" wall="" done_seeds=""
+      vals="" fits="" ch="" ret="" wall="" auth="" codes="" done_seeds=""
       for s in $seeds; do
         f="$out/$(run_name "$m" "$r" "$s")/summary.textproto"
         [ -f "$f" ] || continue
         done_seeds+="$s "
         vals+="$(field "$f" held_out 0) "
-        fits+="$(field "$f" fit 0) "
+        fits+="$(floor_field "$f") "
+        auth+="$(field "$f" authors 0) "
+        codes+="$(field "$f" distinct_latents 0) "
         ch+="$(field "$f" chance 0) "
         if [ $continuous = 1 ]; then ret+="$(rollout_field "$f" success_rate) "
         else ret+="$(rollout_field "$f" normalised_return) "; fi
         wall+="$(field "$f" wall_seconds 0) "
       done
       if [ -z "$done_seeds" ]; then
-        echo "| $m | $r | no finished run | | | | | | |"
+        echo "| $m | $r | no finished run | | | | | | | | |"
         continue
       fi
       awk -v m="$m" -v rr="$r" -v a="$vals" -v f="$fits" -v c="$ch" -v r="$ret" -v w="$wall" \
-          -v s="$done_seeds" -v cont="$continuous" '
+          -v s="$done_seeds" -v cont="$continuous" -v au="$auth" -v dl="$codes" '
         function stats(str, out,   n, i, x, mu, v, k) {
           n = split(str, x, " "); k = 0; mu = 0
           for (i = 1; i <= n; i++) if (x[i] != "" && x[i] != "nan") { mu += x[i]; k++ }
@@ -220,17 +247,45 @@ fi
         }
         function num(x, fmt) { return x == "nan" ? "n/a" : sprintf(fmt, x) }
         BEGIN {
-          stats(a, A); stats(f, F); stats(c, C); stats(r, R); stats(w, W)
+          stats(a, A); stats(f, F); stats(c, C); stats(r, R); stats(w, W); stats(au, U); stats(dl, L)
           pf = cont ? "%.4f" : "%.3f"
           n = split(a, x, " "); per = ""
           for (i = 1; i <= n; i++) per = per (i > 1 ? " / " : "") sprintf(pf, x[i])
-          printf "| %s | %s | %s +- %s | %s | %s | %s | %s +- %s | %.0f | %s |\n", m, rr,
+          printf "| %s | %s | %s +- %s | %s | %s | %s | %s | %s | %s +- %s | %.0f | %s |\n", m, rr,
                  num(A["mean"], pf), num(A["std"], pf), per, num(F["mean"], pf),
-                 cont ? "-" : num(C["mean"], "%.3f"), num(R["mean"], "%.3f"),
+                 num(U["mean"], pf), cont ? "-" : num(C["mean"], "%.3f"),
+                 m == "supervised" ? "-" : num(L["mean"], "%.0f"), num(R["mean"], "%.3f"),
                  num(R["std"], "%.3f"), W["mean"], s
         }'
     done
   done
+  # Floor and ceiling on the same test windows: the random-init IDM (every run's step-0 probe,
+  # averaged) and the supervised IDM. Under 0.15 of headroom the methods cannot be compared.
+  floors="" ceils=""
+  for m in $methods; do
+    for r in $(ratios_of "$m"); do
+      for s in $seeds; do
+        f="$out/$(run_name "$m" "$r" "$s")/summary.textproto"
+        [ -f "$f" ] || continue
+        floors+="$(floor_field "$f") "
+        [ "$m" = supervised ] && ceils+="$(field "$f" held_out 0) "
+      done
+    done
+  done
+  echo
+  awk -v fl="$floors" -v ce="$ceils" -v cont="$continuous" 'function mean(str,   n, i, x, k, mu) {
+      n = split(str, x, " "); k = 0; mu = 0
+      for (i = 1; i <= n; i++) if (x[i] != "") { mu += x[i]; k++ }
+      return k ? mu / k : "nan"
+    }
+    BEGIN {
+      f = mean(fl); c = mean(ce); pf = cont ? "%.4f" : "%.3f"
+      if (f == "nan") exit
+      if (c == "nan") { printf "- floor (random-init IDM) " pf "; no ceiling run (method supervised)\n", f; exit }
+      h = cont ? f - c : c - f
+      printf "- floor (random-init IDM) " pf ", ceiling (supervised IDM) " pf ": headroom " pf "%s\n",
+             f, c, h, (!cont && h < 0.15) ? " -- NO HEADROOM: this table compares nothing" : ""
+    }'
   # Paired differences: seeds share the common networks' initialisation and the data order, so
   # "with flow - without" per seed says more than two overlapping mean +- std.
   echo
