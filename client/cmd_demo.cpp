@@ -1,16 +1,16 @@
-// `laof demo`: the README's main job (issue 7). On loopback it starts a coordinator and two
-// workers, generates a small dataset of a task with moving distractors (default fish; chase,
-// leap, heist have specs too), extracts flow (DIS, the task's colour mask and sigma; it says
-// how often the mask finds the agent, and warns when LAOF's flow target is empty), trains LAPO,
-// LAOF, LAOM-Action and LAOF-Action (1 % labels) as distributed jobs
-// (--methods also takes laof-pool, laof_action-pool, como, ...), then evaluates each (held-out
-// probe over the checkpoints; latent policy, action decoder and rollouts as evaluation jobs) and
-// writes a report folder.
+// `laof demo`: the README's main job (issues 7, 19). On loopback it starts a coordinator and two
+// workers, generates a small dataset of a task with moving distractors (default fish) in the
+// benchmark regime (frames stored at 32 px, rendered at 64, so every action moves the agent
+// visibly; the expert's epsilon 0.5 makes every action common), extracts flow on the renders
+// (DIS, the task's colour mask and sigma; it says how often the mask finds the agent, and warns
+// when LAOF's flow target is empty), trains the supervised ceiling, LAPO, LAOF, LAOM-Action and
+// LAOF-Action (1 % labels) as distributed jobs, probes each (probe v2 over the checkpoints and
+// at the end, as evaluation jobs) next to its floor (the random-init IDM) and writes a report.
 // Dataset and flow jobs run on the service when the coordinator accepts them and locally otherwise
 // (the output says which).
 //   laof demo [--out DIR] [--task chase|fish|...] [--local] [--workers N] [--steps N]
 //             [--methods a,b,...] [--quick]
-// The specs are deploy/jobs/<task>16-<method>.textproto.
+// The spec is deploy/jobs/<task>32.textproto, the method chosen by model.method.
 // --quick shrinks every stage to a smoke run (the test of the demo), not a measurement.
 #include <google/protobuf/text_format.h>
 
@@ -82,6 +82,7 @@ struct MethodRun {
 };
 
 const std::map<std::string, std::string> kLabels = {
+    {"supervised", "supervised IDM (ceiling)"},
     {"lapo", "LAPO"},
     {"laof", "LAOF"},
     {"laof-pool", "LAOF-pooled"},
@@ -89,6 +90,11 @@ const std::map<std::string, std::string> kLabels = {
     {"laof_action", "LAOF-Action (1 %)"},
     {"laof_action-pool", "LAOF-Action-pooled (1 %)"},
 };
+
+// The demo's budget (<= 10 minutes on 2 cores for the five jobs, docs/RESULTS.md has longer
+// runs): the spec's model and data, fewer steps and an 8k-window probe fit set.
+const std::vector<std::string> kDemoOverrides = {"steps=1000", "probe.fit_windows=8192"};
+constexpr int64_t kCurveEvery = 500;  // checkpoints probed for the curve
 
 }  // namespace
 
@@ -99,7 +105,7 @@ int cmd_demo(const Args& args) {
   int workers = 2;
   int64_t steps = 0;
   bool quick = false;
-  std::vector<std::string> methods = {"lapo", "laof", "laom_action", "laof_action"};
+  std::vector<std::string> methods = {"supervised", "lapo", "laof", "laom_action", "laof_action"};
   for (size_t i = 0; i < args.size(); ++i) {
     auto value = [&]() -> const std::string& {
       if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
@@ -135,10 +141,10 @@ int cmd_demo(const Args& args) {
   const std::string distractors = std::to_string(info.defaults.distractors) + " moving distractors";
   char sigma_text[32];
   std::snprintf(sigma_text, sizeof sigma_text, "%g", info.flow_sigma);
-  const std::string data_dir = out + "/data/" + task + "16", report = out + "/report";
+  const std::string data_dir = out + "/data/" + task + "32", report = out + "/report";
   fs::create_directories(report + "/specs");
   say("laof demo: latent actions with and without the optical-flow constraint on " + task +
-      " (16 px,\n" + distractors + "), " +
+      " (32 px\nrendered at 64, " + distractors + "), " +
       std::string(local ? "in this process"
                         : "on a local service: a coordinator and " + std::to_string(workers) +
                               " workers over DDS on loopback") +
@@ -166,18 +172,25 @@ int cmd_demo(const Args& args) {
   // 2. Dataset.
   const auto t_data = Clock::now();
   if (!fs::exists(data_dir + "/dataset.json")) {
-    say("[2/5] dataset: " + task + ", 120 episodes, 16 px, " + distractors);
+    say("[2/5] dataset: " + task + ", 120 episodes, 32 px rendered at 64, expert epsilon 0.5, " +
+        distractors);
     proto::JobSpec ds;
     ds.set_name("demo-dataset");
     ds.mutable_dataset()->set_env(task);
     ds.mutable_dataset()->set_episodes(120);
     ds.mutable_dataset()->set_seed(1);
     ds.mutable_dataset()->set_out_dir(data_dir);
-    (*ds.mutable_dataset()->mutable_knobs())["obs_size"] = "16";
+    ds.mutable_dataset()->set_epsilon(0.5);
+    ds.mutable_dataset()->set_store_render(true);
+    (*ds.mutable_dataset()->mutable_knobs())["obs_size"] = "32";
+    (*ds.mutable_dataset()->mutable_knobs())["render_scale"] = "2";
     if (!on_service(ds, "dataset")) {
       envs::GenerateOptions g;
       g.env = task;
-      g.knobs.obs_size = 16;
+      g.knobs.obs_size = 32;
+      g.knobs.render_scale = 2;
+      g.store_render = true;
+      g.epsilon = 0.5;
       g.episodes = 120;
       g.seed = 1;
       g.out_dir = data_dir;
@@ -189,8 +202,8 @@ int cmd_demo(const Args& args) {
     say("[2/5] dataset: reusing " + data_dir);
   }
   // 3. Flow.
-  say("[3/5] flow: DIS (medium preset) at the stored size, colour mask \"" + info.agent_prompt +
-      "\", sigma " + sigma_text + " (the task's)");
+  say("[3/5] flow: DIS (medium preset) on the 64 px renders, resized to 32, colour mask \"" +
+      info.agent_prompt + "\", sigma " + sigma_text + " (the task's)");
   proto::JobSpec fl;
   fl.set_name("demo-flow");
   fl.mutable_flow()->set_dataset_dir(data_dir);
@@ -220,18 +233,20 @@ int cmd_demo(const Args& args) {
     MethodRun r;
     r.key = m;
     r.label = kLabels.count(m) ? kLabels.at(m) : m;
-    const std::string file = src + "/deploy/jobs/" + task + "16-" + m + ".textproto";
+    const std::string file = src + "/deploy/jobs/" + task + "32.textproto";
     r.spec = jobs::parse_spec(service::read_file(file), file);
     std::vector<std::string> ov = {"data.dataset_dir=" + fs::absolute(data_dir).string(),
-                                   "name=demo-" + m};
+                                   "name=demo-" + m, "model.method=" + m};
+    if (m == "supervised") ov.push_back("action_ratio=1");
+    for (const std::string& o : kDemoOverrides) ov.push_back(o);
     if (steps > 0) ov.push_back("steps=" + std::to_string(steps));
     if (quick)  // a smoke run of every part (tests/CMakeLists.txt), not a measurement
-      for (const char* q :
-           {"steps=30", "probe.steps=100", "probe.samples=256", "distill.steps=10",
-            "decoder.steps=10", "decoder.episodes=2", "decoder.max_episode_steps=20"})
+      for (const char* q : {"steps=30", "probe.steps=100", "probe.samples=256",
+                            "probe.fit_windows=256", "distill.steps=10", "decoder.steps=10",
+                            "decoder.episodes=2", "decoder.max_episode_steps=20"})
         ov.push_back(q);
     jobs::apply_overrides(r.spec, ov);
-    std::ofstream(report + "/specs/" + task + "16-" + m + ".textproto") << jobs::spec_text(r.spec);
+    std::ofstream(report + "/specs/" + task + "32-" + m + ".textproto") << jobs::spec_text(r.spec);
     runs.push_back(r);
   }
   say("[4/5] stage 1 of " + std::to_string(runs.size()) + " methods" +
@@ -243,7 +258,8 @@ int cmd_demo(const Args& args) {
     std::vector<proto::JobSpec> specs;
     for (const MethodRun& r : runs) {
       proto::JobSpec s = r.spec;
-      jobs::apply_overrides(s, {"distill.steps=0", "checkpoint_every=250"});
+      jobs::apply_overrides(s,
+                            {"distill.steps=0", "checkpoint_every=" + std::to_string(kCurveEvery)});
       specs.push_back(s);
     }
     const std::vector<JobOutcome> res =
@@ -259,14 +275,14 @@ int cmd_demo(const Args& args) {
   const double stage1_seconds = since(t1);
 
   // 5. Evaluation: probes over the checkpoints, stages 2 and 3.
-  say(std::string("[5/5] evaluation: held-out probe, latent policy, action decoder, rollouts") +
+  say(std::string("[5/5] evaluation: held-out probe (and stages 2-3 where the spec has them)") +
       (cluster ? " as evaluation jobs (one worker each)" : " in this process"));
   if (cluster) {
     // The probe curve of each distributed run, from its checkpoints (in this process).
     for (size_t i = 0; i < runs.size(); ++i) {
       MethodRun& r = runs[i];
       jobs::TrainingRun tr(jobs::training_setup(r.spec), 2);
-      for (int64_t s = 250; s < tr.setup.steps; s += 250) {  // checkpoint_every above
+      for (int64_t s = kCurveEvery; s < tr.setup.steps; s += kCurveEvery) {
         const std::string ck = ckpt_dirs[i] + "/ckpt-" + std::to_string(s) + ".safetensors";
         if (!fs::exists(ck)) continue;
         tr.load_parameters(ck);
@@ -310,30 +326,45 @@ int cmd_demo(const Args& args) {
     }
   }
   for (MethodRun& r : runs) {
-    // Local runs probe every 250 steps themselves; distributed ones add the final probe.
+    // The floor (the random-init IDM) starts each curve; local runs probe at the spec's
+    // probe.every themselves; distributed ones add the final probe.
+    if (r.summary.has_floor()) {
+      r.probe_steps.insert(r.probe_steps.begin(), 0.0);
+      r.probe_acc.insert(r.probe_acc.begin(), r.summary.floor().held_out());
+    }
     for (const proto::ProbePoint& p : r.summary.probe()) {
       r.probe_steps.push_back(static_cast<double>(p.step()));
       r.probe_acc.push_back(p.held_out());
     }
     char line[256];
-    std::snprintf(line, sizeof line, "  %-18s probe held-out %.3f, rollouts normalised %.3f",
-                  r.key.c_str(), r.summary.probe(r.summary.probe_size() - 1).held_out(),
-                  r.summary.rollout().normalised_return());
+    std::snprintf(line, sizeof line, "  %-18s probe held-out %.3f (floor %.3f)", r.key.c_str(),
+                  r.summary.probe(r.summary.probe_size() - 1).held_out(),
+                  r.summary.floor().held_out());
     say(line);
   }
   // Report.
+  auto ret_text = [](const proto::RunSummary& s) {
+    if (!s.has_rollout()) return std::string("-");
+    char b[32];
+    std::snprintf(b, sizeof b, "%.3f", s.rollout().normalised_return());
+    return std::string(b);
+  };
   std::string table =
-      "| method | probe held-out acc. | fit-part acc. | chance | normalised return | stage 1 ran "
-      "on |\n"
-      "|---|---|---|---|---|---|\n";
-  double best_laof = NAN;
+      "| method | probe held-out acc. | floor (random-init IDM) | authors' protocol | chance | "
+      "distinct latents | normalised return | stage 1 ran on |\n"
+      "|---|---|---|---|---|---|---|---|\n";
+  double best_laof = NAN, floor_sum = 0.0, ceiling = NAN;
   std::string best_laof_label;
   for (const MethodRun& r : runs) {
     const proto::ProbePoint& p = r.summary.probe(r.summary.probe_size() - 1);
+    floor_sum += r.summary.floor().held_out();
+    if (r.key == "supervised") ceiling = p.held_out();
     char row[512];
-    std::snprintf(row, sizeof row, "| %s | %.3f | %.3f | %.3f | %.3f | %s |\n", r.label.c_str(),
-                  p.held_out(), p.fit(), p.chance(), r.summary.rollout().normalised_return(),
-                  r.where.c_str());
+    std::snprintf(row, sizeof row, "| %s | %.3f | %.3f | %.3f | %.3f | %s | %s | %s |\n",
+                  r.label.c_str(), p.held_out(), r.summary.floor().held_out(), p.authors(),
+                  p.chance(),
+                  r.key == "supervised" ? "-" : std::to_string(p.distinct_latents()).c_str(),
+                  ret_text(r.summary).c_str(), r.where.c_str());
     table += row;
     if (r.key.rfind("laof", 0) == 0 && r.key.find("action") == std::string::npos &&
         !(p.held_out() <= best_laof)) {
@@ -341,6 +372,20 @@ int cmd_demo(const Args& args) {
       best_laof_label = r.label;
     }
   }
+  const double floor = floor_sum / static_cast<double>(runs.size());
+  const double headroom = ceiling - floor;
+  char head_text[256];
+  if (std::isnan(ceiling))
+    std::snprintf(head_text, sizeof head_text,
+                  "Floor (random-init IDM, mean over the jobs) %.3f; no ceiling (run "
+                  "--methods with supervised).",
+                  floor);
+  else
+    std::snprintf(head_text, sizeof head_text,
+                  "Floor (random-init IDM, mean over the jobs) %.3f, ceiling (supervised IDM) "
+                  "%.3f: headroom %.3f%s.",
+                  floor, ceiling, headroom,
+                  headroom < 0.15 ? " -- NO HEADROOM: the methods cannot be compared here" : "");
   std::vector<Series> probe_series, wm_series, fm_series;
   for (const MethodRun& r : runs) {
     probe_series.push_back({r.label, r.probe_steps, r.probe_acc});
@@ -352,7 +397,7 @@ int cmd_demo(const Args& args) {
       fm_series.push_back(read_metric(jl, "fm_loss", r.label, 25));
   }
   PlotOptions po;
-  po.title = "held-out probe accuracy of the IDM latent (" + task + " 16 px, distractors)";
+  po.title = "held-out probe accuracy of the IDM latent (" + task + " 32 px, distractors)";
   po.xlabel = "stage-1 step";
   po.ylabel = "accuracy";
   po.has_reference = true;
@@ -372,34 +417,39 @@ int cmd_demo(const Args& args) {
   const double wall = since(t_start);
   // The verdict: a difference below 0.02 is called level (the seed-to-seed spread of one
   // method is +-0.02-0.07, docs/RESULTS.md).
-  auto compare = [](const std::string& a, double x, const std::string& b, double y) {
+  auto compare = [floor](const std::string& a, double x, const std::string& b, double y) {
     char buf[256];
     const char* rel = x > y + 0.02 ? "ahead of" : x < y - 0.02 ? "behind" : "level with";
-    std::snprintf(buf, sizeof buf, "%s is %s %s: %.3f vs %.3f held-out probe accuracy.", a.c_str(),
-                  rel, b.c_str(), x, y);
+    std::snprintf(buf, sizeof buf, "%s is %s %s: %.3f vs %.3f held-out probe accuracy%s.",
+                  a.c_str(), rel, b.c_str(), x, y,
+                  std::max(x, y) < floor + 0.05 ? " (both within 0.05 of the floor: neither "
+                                                  "latent encodes the action)"
+                                                : "");
     return std::string(buf);
   };
-  std::string verdict;
+  std::string verdict = std::string(head_text) + "\n";
   std::map<std::string, double> acc;
   for (const MethodRun& r : runs)
     acc[r.key] = r.summary.probe(r.summary.probe_size() - 1).held_out();
-  if (acc.count("lapo") && !std::isnan(best_laof))
+  if (!std::isnan(ceiling) && headroom < 0.15) {
+    // No comparison without headroom (issue 19): the data, not the methods, would be measured.
+  } else if (acc.count("lapo") && !std::isnan(best_laof))
     verdict += compare(best_laof_label, best_laof, "LAPO", acc["lapo"]) + "\n";
-  if (acc.count("laom_action") && acc.count("laof_action"))
+  if ((std::isnan(ceiling) || headroom >= 0.15) && acc.count("laom_action") &&
+      acc.count("laof_action"))
     verdict += compare("LAOF-Action", acc["laof_action"], "LAOM-Action", acc["laom_action"]) + "\n";
-  if (!verdict.empty())
-    verdict +=
-        "One seed: differences under ~0.05 are within the seed-to-seed spread (docs/RESULTS.md "
-        "has five to ten seeds per cell).";
+  verdict += "One seed and " + std::to_string(runs[0].spec.training().steps()) +
+             " steps: differences under ~0.05 are within the seed-to-seed spread; "
+             "docs/RESULTS.md has the longer runs and more seeds.";
   if (agent_share < 0.05)
     verdict += std::string("\nCaution: ") + share_text +
                ", so the flow decoder's target is (almost) empty: a difference between LAOF and "
                "LAPO here is not an optical-flow effect (docs/RESULTS.md, chase).";
   std::ofstream md(report + "/report.md");
   md << "# laof demo report\n\n"
-     << task << " at 16 px with " << distractors
-     << "; 120 episodes (108 train, 12 test); flow: DIS medium, colour mask \"" << info.agent_prompt
-     << "\", sigma " << sigma_text << ". Stage 1 "
+     << task << " at 32 px (rendered at 64) with " << distractors
+     << "; 120 episodes, expert epsilon 0.5; flow: DIS medium on the renders, colour mask \""
+     << info.agent_prompt << "\", sigma " << sigma_text << ". Stage 1 "
      << (cluster ? "ran as distributed jobs on " + std::to_string(workers) + " workers"
                  : "ran in this process")
      << (cluster ? "; the final probe, the latent policy (stage 2), the action decoder and "
@@ -411,9 +461,12 @@ int cmd_demo(const Args& args) {
      << "Wall time " << static_cast<int>(wall) << " s (data and flow "
      << static_cast<int>(data_seconds) << " s, stage 1 " << static_cast<int>(stage1_seconds)
      << " s).\n\n"
-     << "The probe is a fresh MLP trained on half of the test windows' latents and scored on the "
-        "other half (held-out); the fit-part column is the number the authors' protocol "
-        "reports. One seed only: see docs/RESULTS.md for three seeds.\n\n"
+     << "The probe (v2) is a fresh MLP fitted on the latents of training windows outside the "
+        "labelled subset and scored on every test window (held-out); the floor is the same probe "
+        "of the job's IDM at its random initialisation, the ceiling the IDM trained on every true "
+        "action. The authors' protocol fits and scores on the same test windows (not held out). "
+        "Distinct latents: the quantised latents the FDM sees over the test windows (1 = "
+        "collapsed codebook). One seed only: see docs/RESULTS.md.\n\n"
      << "![probe](probe.png)\n\n"
      << (wm_series.empty() ? "" : "![wm loss](wm_loss.png) ![fm loss](fm_loss.png)\n\n")
      << "![flow strip](flow-strip.png)\n\n"
