@@ -162,7 +162,9 @@ TEST(Run, FloorMethodAndCeilingOnAVisibleKnownAnswer) {
   EXPECT_GT(ceiling, 0.9);
   EXPECT_GT(ceiling - floor, 0.4);
   EXPECT_GT(method, floor + 0.1);
-  EXPECT_GT(lapo.probe(0).distinct_latents(), 4) << "the codebook collapsed";
+  // Without dead-code restarts (model.vq_restart=0) this run ends with 5 distinct quantised
+  // latents over the 1,024 scored windows (1 for most of training); with them, about 200.
+  EXPECT_GT(lapo.probe(0).distinct_latents(), 50) << "the codebook collapsed";
 }
 
 }  // namespace
