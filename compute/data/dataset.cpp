@@ -6,8 +6,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
+
+#include "nn/rng.h"
 
 namespace laof::data {
 
@@ -33,6 +37,7 @@ Json manifest_to_json(const Manifest& m) {
     r.set("episodes", Json::number(m.return_episodes));
     j.set("return_levels", r);
   }
+  if (m.num_actions > 0) j.set("num_actions", Json::number(m.num_actions));
   Json files = Json::array();
   for (const ManifestFile& f : m.files) {
     Json fj = Json::object();
@@ -77,8 +82,14 @@ Manifest manifest_from_json(const Json& j, const std::string& where) {
       m.return_episodes =
           static_cast<int>(r->at("episodes", "return_levels").as_i64("return_levels.episodes"));
     }
+    if (const Json* n = j.find("num_actions")) {
+      const int64_t k = n->as_i64("num_actions");
+      if (k < 1 || k > 1000000) throw std::runtime_error("num_actions must be in 1..1e6");
+      m.num_actions = static_cast<int>(k);
+    }
     const Json& files = j.at("files", "manifest");
     if (!files.is_array()) throw std::runtime_error("files is not an array");
+    std::set<std::pair<std::string, std::string>> seen;  // (path, group)
     for (size_t i = 0; i < files.size(); ++i) {
       const std::string fw = "files[" + std::to_string(i) + "]";
       const Json& fj = files[i];
@@ -98,6 +109,9 @@ Manifest manifest_from_json(const Json& j, const std::string& where) {
         t.group = ts[k].at("group", tw).as_string(tw + ".group");
         t.T = ts[k].at("T", tw).as_i64(tw + ".T");
         if (t.T < 1) throw std::runtime_error(tw + ".T must be >= 1");
+        if (!seen.emplace(f.path, t.group).second)
+          throw std::runtime_error(tw + ": group '" + t.group + "' of '" + f.path +
+                                   "' is listed twice (a trajectory belongs to one split)");
         if (const Json* r = ts[k].find("return")) t.ret = r->as_double(tw + ".return");
         if (const Json* e = ts[k].find("episode")) t.episode = e->as_i64(tw + ".episode");
         f.trajectories.push_back(std::move(t));
@@ -138,6 +152,43 @@ Manifest read_manifest(const std::string& path) {
   return manifest_from_json(j, path);
 }
 
+Manifest scan_files(const std::string& dir, const std::vector<std::string>& names) {
+  Manifest m;
+  m.scanned = true;
+  for (const std::string& n : names) {
+    ManifestFile f;
+    f.path = n;
+    f.split = n.find("test") != std::string::npos ? "test" : "train";
+    const TrajectoryFileReader r((fs::path(dir) / n).string());
+    for (const std::string& g : r.groups()) {
+      TrajectoryRef t;
+      t.file = m.files.size();
+      t.group = g;
+      t.T = r.inspect(g).T;
+      f.trajectories.push_back(t);
+    }
+    const Attributes a = r.attributes();
+    if (m.env.empty())
+      if (auto it = a.find("env"); it != a.end()) m.env = it->second;
+    if (m.num_actions == 0)
+      if (auto it = a.find("num_actions"); it != a.end()) {
+        size_t used = 0;
+        long long k = 0;
+        try {
+          k = std::stoll(it->second, &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (used == 0 || used != it->second.size() || k < 1 || k > 1000000)
+          throw std::runtime_error((fs::path(dir) / n).string() + ": attribute num_actions '" +
+                                   it->second + "' is not an integer in 1..1e6");
+        m.num_actions = static_cast<int>(k);
+      }
+    m.files.push_back(std::move(f));
+  }
+  return m;
+}
+
 Dataset Dataset::open(const std::string& dir) {
   Dataset d;
   d.dir_ = dir;
@@ -161,26 +212,52 @@ Dataset Dataset::open(const std::string& dir) {
   if (names.empty())
     throw std::runtime_error(dir + ": no " + std::string(kManifestName) +
                              " and no .hdf5 / .h5 files");
-  d.m_.scanned = true;
-  for (const std::string& n : names) {
-    ManifestFile f;
-    f.path = n;
-    f.split = n.find("test") != std::string::npos ? "test" : "train";
-    const TrajectoryFileReader r((fs::path(dir) / n).string());
-    for (const std::string& g : r.groups()) {
-      TrajectoryRef t;
-      t.file = d.m_.files.size();
-      t.group = g;
-      t.T = r.inspect(g).T;
-      f.trajectories.push_back(t);
-    }
-    if (d.m_.env.empty()) {
-      const Attributes a = r.attributes();
-      if (auto it = a.find("env"); it != a.end()) d.m_.env = it->second;
-    }
-    d.m_.files.push_back(std::move(f));
-  }
+  d.m_ = scan_files(dir, names);
   return d;
+}
+
+Dataset Dataset::with_manifest(const std::string& dir, Manifest m) {
+  Dataset d;
+  d.dir_ = dir;
+  d.m_ = std::move(m);
+  for (size_t i = 0; i < d.m_.files.size(); ++i)
+    for (TrajectoryRef& r : d.m_.files[i].trajectories) r.file = i;
+  return d;
+}
+
+Manifest split_by_trajectory(const Manifest& m, double test_fraction, uint64_t seed) {
+  constexpr uint64_t kSplitTag = 0x53504c4954ull;  // "SPLIT", as the generator's split
+  if (!(test_fraction > 0 && test_fraction < 1))
+    throw std::invalid_argument("split: the test fraction must be in (0, 1), got " +
+                                std::to_string(test_fraction));
+  size_t n = 0;
+  for (const ManifestFile& f : m.files) n += f.trajectories.size();
+  if (n < 2)
+    throw std::invalid_argument("split: " + std::to_string(n) +
+                                " trajectories cannot be split by trajectory (need at least 2)");
+  auto n_test = static_cast<size_t>(std::llround(static_cast<double>(n) * test_fraction));
+  n_test = std::clamp<size_t>(n_test, 1, n - 1);
+  std::vector<std::pair<uint64_t, size_t>> order;
+  for (size_t i = 0; i < n; ++i) order.emplace_back(nn::hash_u64(seed, uint64_t{i}, kSplitTag), i);
+  std::sort(order.begin(), order.end());
+  std::vector<uint8_t> is_test(n, 0);
+  for (size_t k = 0; k < n_test; ++k) is_test[order[k].second] = 1;
+  Manifest out = m;
+  out.files.clear();
+  out.scanned = false;
+  size_t i = 0;
+  for (const ManifestFile& f : m.files) {
+    ManifestFile parts[2];  // train, test
+    for (const TrajectoryRef& t : f.trajectories) parts[is_test[i++]].trajectories.push_back(t);
+    for (int s = 0; s < 2; ++s) {
+      if (parts[s].trajectories.empty()) continue;
+      parts[s].path = f.path;
+      parts[s].split = s ? "test" : "train";
+      for (TrajectoryRef& t : parts[s].trajectories) t.file = out.files.size();
+      out.files.push_back(std::move(parts[s]));
+    }
+  }
+  return out;
 }
 
 std::vector<TrajectoryRef> Dataset::trajectories(const std::string& split) const {

@@ -87,6 +87,8 @@ class WindowReader {
   int64_t num_windows() const { return total_; }
   // The `instruction` attribute of trajectory `traj` (`reach`), "" when it has none.
   const std::string& instruction_of(size_t traj) const { return small_.at(traj).instruction; }
+  // The discrete labels ta of trajectory `traj` (every step; empty for continuous actions).
+  const std::vector<int64_t>& labels_of(size_t traj) const { return small_.at(traj).ta; }
   // Windows of trajectory `traj` (index into trajectories()).
   int64_t windows_of(size_t traj) const { return prefix_.at(traj + 1) - prefix_.at(traj); }
   int H() const { return H_; }

@@ -119,9 +119,12 @@ std::vector<std::string> dataset_files(const std::string& dir_or_file) {
   const fs::path manifest = fs::path(dir_or_file) / data::kManifestName;
   if (fs::exists(manifest, ec)) {
     // The manifest's order; the files themselves are opened later, one by one, so that a
-    // corrupt one is reported without stopping the others.
-    for (const data::ManifestFile& f : data::read_manifest(manifest.string()).files)
-      files.push_back((fs::path(dir_or_file) / f.path).string());
+    // corrupt one is reported without stopping the others. A file split by trajectory is
+    // listed twice (train and test groups): it is one file here.
+    for (const data::ManifestFile& f : data::read_manifest(manifest.string()).files) {
+      const std::string p = (fs::path(dir_or_file) / f.path).string();
+      if (std::find(files.begin(), files.end(), p) == files.end()) files.push_back(p);
+    }
     return files;
   }
   // No manifest (the paper's files): *.hdf5 / *.h5 in name order, as data::Dataset scans.

@@ -56,7 +56,8 @@ struct JobReport {
   std::vector<std::pair<std::string, std::string>> failed;  // (file, message)
 };
 
-// The dataset files of a directory: those of its manifest dataset.json in manifest order, or
+// The dataset files of a directory: those of its manifest dataset.json in manifest order (each
+// once, also when the manifest lists a file's train and test groups separately), or
 // without a manifest every *.hdf5 / *.h5 file (not hidden) in name order, as data::Dataset
 // scans. The files are not opened here. A path to a single file gives that
 // file. Throws std::runtime_error naming the path if it does not exist or the manifest is bad.

@@ -5,44 +5,17 @@
 #include "data/trajectory_file.h"
 #include "data/window_reader.h"
 #include "data_test_util.h"
+#include "paper_layout_util.h"
 
 namespace laof::data {
 namespace {
 
 using test::TempDir;
 
-// One group demo<k> as the paper's pipeline stores it: obs (T,64,64,3) uint8, ta int64, done as
-// numpy bool (h5py: enum FALSE/TRUE over int8) or uint8, rewards / ep_returns float32,
-// obs_of / obs_sam uint8, mask_nums int8, all gzip; no extras, no attributes.
-void paper_group(hid_t file, int k, int T, bool bool_enum, uint64_t seed) {
-  const std::string name = "demo" + std::to_string(k);
-  hid_t g = H5Gcreate2(file, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
-  ASSERT_GE(g, 0);
-  const Trajectory t = test::make_trajectory(k, T, 64, 64, false, true, seed);
-  const auto uT = static_cast<hsize_t>(T);
-  test::raw_dataset(g, "obs", H5T_STD_U8LE, H5T_NATIVE_UINT8, {uT, 64, 64, 3}, t.obs.data());
-  test::raw_dataset(g, "ta", H5T_STD_I64LE, H5T_NATIVE_INT64, {uT}, t.ta.data());
-  if (bool_enum) {
-    hid_t b = test::h5py_bool();
-    test::raw_dataset(g, "done", b, b, {uT}, t.done.data());
-    H5Tclose(b);
-  } else {
-    test::raw_dataset(g, "done", H5T_STD_U8LE, H5T_NATIVE_UINT8, {uT}, t.done.data());
-  }
-  test::raw_dataset(g, "rewards", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, {uT}, t.rewards.data());
-  test::raw_dataset(g, "ep_returns", H5T_IEEE_F32LE, H5T_NATIVE_FLOAT, {uT}, t.ep_returns.data());
-  test::raw_dataset(g, "obs_of", H5T_STD_U8LE, H5T_NATIVE_UINT8, {uT, 64, 64, 3}, t.obs_of.data());
-  test::raw_dataset(g, "obs_sam", H5T_STD_U8LE, H5T_NATIVE_UINT8, {uT, 64, 64, 3},
-                    t.obs_sam.data());
-  test::raw_dataset(g, "mask_nums", H5T_STD_I8LE, H5T_NATIVE_INT8, {uT}, t.mask_nums.data());
-  H5Gclose(g);
-}
-
 void paper_file(const std::string& path, const std::vector<int>& groups, bool bool_enum) {
-  hid_t f = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT);
-  ASSERT_GE(f, 0);
-  for (int k : groups) paper_group(f, k, 5 + k, bool_enum, 77);
-  H5Fclose(f);
+  test::PaperLayout l;
+  l.bool_enum = bool_enum;
+  test::paper_file(path, groups, l);
 }
 
 TEST(PaperLayout, FileFromThePapersPipelineLoads) {
