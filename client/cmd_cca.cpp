@@ -4,14 +4,17 @@
 // (obs_sam), the frame difference o_t+1 - o_t, and Gaussian noise of the same size as the
 // control (its correlations are the finite-sample bias). Each representation is reduced to
 // its top D principal components first (methods/cca.h).
+#include <algorithm>
 #include <cstdio>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "commands.h"
+#include "data/action_count.h"
 #include "data/dataset.h"
 #include "data/window_reader.h"
+#include "envs/tasks.h"
 #include "methods/cca.h"
 
 namespace laof::cli {
@@ -47,7 +50,6 @@ int cmd_cca(const Args& args) {
   std::printf("CCA vs true actions on %d windows of %s (split '%s'), PCA to %d dims\n", samples,
               dir.c_str(), split.c_str(), pca);
   std::printf("%-22s %10s %10s\n", "representation", "first", "mean");
-  const int num_actions = 9;
   for (const std::string rep : {"obs_of", "obs_sam", "frame difference", "gaussian noise"}) {
     data::WindowOptions o;
     o.split = split;
@@ -56,6 +58,16 @@ int cmd_cca(const Args& args) {
     o.require_flow = !o.flow_field.empty();
     data::WindowReader r(ds, o);
     if (r.action_dim() != 0) throw std::invalid_argument("laof cca: discrete actions only");
+    // The action count as training takes it (data/action_count.h): 15 for the authors' files.
+    int64_t max_label = -1;
+    for (size_t i = 0; i < r.trajectories().size(); ++i)
+      for (int64_t a : r.labels_of(i)) max_label = std::max(max_label, a);
+    const data::ActionCount count = data::resolve_action_count(
+        0, ds.manifest(), envs::task_discrete_actions(ds.manifest().env), max_label);
+    for (size_t i = 0; i < r.trajectories().size(); ++i)
+      data::check_labels(r.labels_of(i), count, ds.path_of(r.trajectories()[i]),
+                         r.trajectories()[i].group);
+    const int num_actions = count.count;
     const data::WindowBatch b = r.batch(0, 0, samples);
     const int p = b.H * b.W * 3;
     std::vector<float> x(static_cast<size_t>(samples) * p);

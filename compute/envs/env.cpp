@@ -198,6 +198,12 @@ const TaskInfo& task_info(const std::string& name) {
   throw std::invalid_argument("unknown task '" + name + "' (tasks: " + names + ")");
 }
 
+int task_discrete_actions(const std::string& name) {
+  for (const TaskInfo& t : all_tasks())
+    if (t.name == name) return t.discrete ? kNumDiscreteActions : 0;
+  return 0;
+}
+
 std::unique_ptr<Env> make_env(const std::string& task, const Knobs& knobs) {
   const TaskInfo& info = task_info(task);
   const Knobs k = resolve_knobs(task, knobs);

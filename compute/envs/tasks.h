@@ -66,5 +66,8 @@ struct TaskInfo {
 const std::vector<TaskInfo>& all_tasks();
 // The task named `name`; throws std::invalid_argument listing the tasks if there is none.
 const TaskInfo& task_info(const std::string& name);
+// kNumDiscreteActions when `name` is one of the discrete tasks above, else 0 (a dataset
+// recorded elsewhere: its action ids mean nothing here).
+int task_discrete_actions(const std::string& name);
 
 }  // namespace laof::envs

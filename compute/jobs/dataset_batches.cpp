@@ -44,6 +44,20 @@ BatchData::BatchData(const TrainingSetup& s) : setup_(s) {
   test_flow_ = tr.flow_input;  // laof_ae's IDM reads the flow: its probe needs it on test windows
   ds_ = std::make_unique<data::Dataset>(data::Dataset::open(s.data.dataset_dir));
   const std::string& dir = ds_->dir();
+  if (s.data.test_fraction > 0) {
+    const size_t have = ds_->trajectories(s.data.test_split).size();
+    if (have > 0)
+      throw std::invalid_argument("data.test_fraction " + std::to_string(s.data.test_fraction) +
+                                  " splits a dataset " + "without a test split, but " + dir +
+                                  " has one (" + std::to_string(have) + " trajectories in '" +
+                                  s.data.test_split + "'): remove data.test_fraction");
+    try {
+      *ds_ = data::Dataset::with_manifest(
+          dir, data::split_by_trajectory(ds_->manifest(), s.data.test_fraction, s.data.split_seed));
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(dir + ": data.test_fraction: " + e.what());
+    }
+  }
   auto options = [&](const std::string& split, uint64_t seed) {
     data::WindowOptions o;
     o.split = split;
@@ -94,6 +108,25 @@ BatchData::BatchData(const TrainingSetup& s) : setup_(s) {
     if (test_->H() != all_->H() || test_->action_dim() != action_dim_)
       throw std::runtime_error(dir + ": the test split's frames or actions differ from train's");
   }
+  if (action_dim_ == 0) {
+    std::vector<const data::WindowReader*> readers = {all_.get()};
+    if (test_) readers.push_back(test_.get());
+    int64_t max_label = -1;
+    for (const data::WindowReader* r : readers)
+      for (size_t i = 0; i < r->trajectories().size(); ++i)
+        for (int64_t a : r->labels_of(i)) max_label = std::max(max_label, a);
+    try {
+      actions_ =
+          data::resolve_action_count(s.num_actions, ds_->manifest(),
+                                     envs::task_discrete_actions(ds_->manifest().env), max_label);
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(dir + ": " + e.what());
+    }
+    for (const data::WindowReader* r : readers)
+      for (size_t i = 0; i < r->trajectories().size(); ++i)
+        data::check_labels(r->labels_of(i), actions_, ds_->path_of(r->trajectories()[i]),
+                           r->trajectories()[i].group);
+  }
 }
 
 BatchData::~BatchData() = default;
@@ -104,7 +137,7 @@ TrainingSetup BatchData::resolved(const TrainingSetup& s) const {
     r.model.action_dim = action_dim_;
   } else {
     r.model.action_dim = 0;
-    r.model.num_actions = envs::kNumDiscreteActions;  // ta values are checked on read
+    r.model.num_actions = actions_.count;  // every label was checked against it
   }
   return r;
 }
@@ -129,7 +162,9 @@ data::WindowReader& BatchData::reader(Pool pool) const {
     throw std::invalid_argument(std::string("dataset ") + ds_->dir() + " has no " +
                                 (pool == Pool::kLabelled
                                      ? "labelled subset (action_ratio 0)"
-                                     : "test split '" + setup_.data.test_split + "'"));
+                                     : "test split '" + setup_.data.test_split +
+                                           "' (split it: `laof dataset split " + ds_->dir() +
+                                           " --test-fraction F`, or data.test_fraction)"));
   return *r;
 }
 
@@ -176,9 +211,9 @@ methods::Batch BatchData::read(Pool pool, const std::vector<data::Window>& windo
     b.actions.resize(static_cast<size_t>(n));
     for (int i = 0; i < n; ++i) {
       const int64_t a = wb.ta[static_cast<size_t>(i)];
-      if (a < 0 || a >= envs::kNumDiscreteActions)
+      if (a < 0 || a >= actions_.count)
         throw std::runtime_error(ds_->dir() + ": action " + std::to_string(a) + " outside 0.." +
-                                 std::to_string(envs::kNumDiscreteActions - 1) +
+                                 std::to_string(actions_.count - 1) +
                                  " in a window of trajectory " +
                                  std::to_string(wb.windows[static_cast<size_t>(i)].traj));
       b.actions[static_cast<size_t>(i)] = static_cast<int>(a);

@@ -13,6 +13,12 @@
 //                       shard, n), uniform with replacement, CounterRng(seed of the pool,
 //                       {step, 0, shard}) - the same on every machine and worker.
 //   draw(pool, step, stream, n)  the same for any pool and stream (stages 2, 3, probes).
+// Split: a dataset without trajectories in the test split is split in memory by whole
+// trajectories when data.test_fraction > 0 (data::split_by_trajectory, the same split as
+// `laof dataset split`); with a test split already there, data.test_fraction is an error.
+// Actions: discrete datasets get their action count from data::resolve_action_count
+// (model.num_actions, the dataset's num_actions, the task's, else the largest label + 1 over
+// the train and test splits); every label is checked against it when the data is opened.
 // Pixels become float uint8 / 255 - 0.5, NCHW [n, 3, S, S]; the flow target is the job's
 // flow field (obs_sam or obs_of), required in every training file when the method has a flow
 // loss. Thread-safe: reads are serialised by a mutex (they are small next to a gradient).
@@ -22,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "data/action_count.h"
 #include "data/dataset.h"
 #include "data/window_reader.h"
 #include "jobs/job_spec.h"
@@ -57,6 +64,8 @@ class BatchData {
   // instructions); Batch::instruction holds indices into it, -1 for an instruction not in it.
   const std::vector<std::string>& instructions() const { return instructions_; }
   int action_dim() const { return action_dim_; }
+  // Discrete datasets: the action count and where it came from (count 0 when continuous).
+  const data::ActionCount& action_count() const { return actions_; }
 
  private:
   // The pool's reader; choose() and window_at() are const, read() goes through mu_.
@@ -70,6 +79,7 @@ class BatchData {
   std::vector<size_t> labelled_;
   std::vector<std::string> instructions_;
   int action_dim_ = 0;
+  data::ActionCount actions_;
   std::mutex mu_;
 };
 

@@ -236,6 +236,11 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   require(s.model.image_size >= 8 && s.model.image_size <= 256 && s.model.image_size % 8 == 0,
           "model.image_size must be a multiple of 8 in [8, 256], got " +
               std::to_string(s.model.image_size));
+  require(m.num_actions() >= 0 && m.num_actions() <= 1000000,
+          "model.num_actions must be in [0, 1e6] (0: from the dataset), got " +
+              std::to_string(m.num_actions()));
+  s.num_actions = m.num_actions();
+  if (s.num_actions > 0) s.model.num_actions = s.num_actions;
   if (m.impala_channels_size() > 0) {
     require(m.impala_channels_size() == 3, "model.impala_channels needs 3 values, got " +
                                                std::to_string(m.impala_channels_size()));
@@ -323,6 +328,15 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   s.data.flow_field = flow_loss ? field : "";
   if (!t.data().train_split().empty()) s.data.train_split = t.data().train_split();
   if (!t.data().test_split().empty()) s.data.test_split = t.data().test_split();
+  s.data.test_fraction = t.data().test_fraction();
+  require(s.data.test_fraction >= 0 && s.data.test_fraction < 1,
+          "data.test_fraction must be in [0, 1) (0: no split), got " +
+              std::to_string(s.data.test_fraction));
+  require(
+      s.data.test_fraction == 0 || (s.data.train_split == "train" && s.data.test_split == "test"),
+      "data.test_fraction splits into 'train' and 'test': leave data.train_split and "
+      "data.test_split unset");
+  s.data.split_seed = t.data().split_seed();
   s.data_seed = nn::hash_u64(s.train.seed, 0x64617461u);  // "data"
   // Probe.
   const proto::ProbeSpec& p = t.probe();

@@ -42,6 +42,8 @@ struct DataSetup {
   std::string dataset_dir;  // otherwise
   std::string flow_field;   // "obs_sam" | "obs_of"; "" when the method has no flow loss
   std::string train_split = "train", test_split = "test";
+  double test_fraction = 0;  // > 0: split a dataset without a test split in memory
+  uint64_t split_seed = 0;
 };
 
 struct ProbeSetup {
@@ -73,6 +75,7 @@ struct TrainingSetup {
   DataSetup data;
   uint64_t data_seed = 0;  // windows of (step, shard) and the labelled subset come from it
   int image_size = 0;
+  int num_actions = 0;         // model.num_actions as the spec gives it (0: from the dataset)
   double action_ratio = 0.01;  // labelled share of the training windows (0: none)
   ProbeSetup probe;
   DistillSetup distill;
