@@ -120,6 +120,10 @@ GenerateSummary generate_dataset(const GenerateOptions& o,
     throw std::invalid_argument("generate: --test-fraction must be in [0, 1)");
   if (!(o.epsilon >= 0 && o.epsilon <= 1))
     throw std::invalid_argument("generate: --epsilon must be in [0, 1]");
+  if (!(o.sticky_p >= 0 && o.sticky_p <= 1))
+    throw std::invalid_argument("generate: --sticky-p must be in [0, 1]");
+  if (!(o.sticky_mean >= 1 && o.sticky_mean <= 1e6))
+    throw std::invalid_argument("generate: --sticky-mean must be in [1, 1e6]");
   if (o.episodes_per_file < 1)
     throw std::invalid_argument("generate: --episodes-per-file must be >= 1");
   if (o.store_render && o.knobs.render_scale <= 1)
@@ -170,14 +174,24 @@ GenerateSummary generate_dataset(const GenerateOptions& o,
                  {"agent_prompt", task_info(o.env).agent_prompt},
                  {"flow_sigma", std::to_string(task_info(o.env).flow_sigma)},
                  {"policy", "scripted expert, epsilon-random"}};
+  if (o.sticky_p > 0) {
+    m.generator["policy"] = "scripted expert, epsilon-random, sticky random actions";
+    m.generator["sticky_p"] = std::to_string(o.sticky_p);
+    m.generator["sticky_mean"] = std::to_string(o.sticky_mean);
+  }
   auto file_attrs = [&](const char* split) {
-    return data::Attributes{{"env", o.env},
-                            {"knobs", knobs_to_json(knobs)},
-                            {"seed", std::to_string(o.seed)},
-                            {"version", kFormatVersion},
-                            {"split", split},
-                            {"epsilon", std::to_string(o.epsilon)},
-                            {"agent_prompt", task_info(o.env).agent_prompt}};
+    data::Attributes a{{"env", o.env},
+                       {"knobs", knobs_to_json(knobs)},
+                       {"seed", std::to_string(o.seed)},
+                       {"version", kFormatVersion},
+                       {"split", split},
+                       {"epsilon", std::to_string(o.epsilon)},
+                       {"agent_prompt", task_info(o.env).agent_prompt}};
+    if (o.sticky_p > 0) {
+      a["sticky_p"] = std::to_string(o.sticky_p);
+      a["sticky_mean"] = std::to_string(o.sticky_mean);
+    }
+    return a;
   };
 
   // Per-thread environments and policies.
@@ -186,7 +200,7 @@ GenerateSummary generate_dataset(const GenerateOptions& o,
   for (int t = 0; t < threads; ++t) {
     envs.push_back(make_env(o.env, knobs));
     envs.back()->set_ground_truth(o.ground_truth);
-    policies.emplace_back(o.epsilon, o.seed);
+    policies.emplace_back(o.epsilon, o.seed, StickyRandom{o.sticky_p, o.sticky_mean});
   }
 
   struct Open {

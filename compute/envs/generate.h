@@ -2,9 +2,12 @@
 // Recording episodes as trajectories, and generating whole datasets (data/dataset.h).
 //
 // A dataset of `episodes` episodes of the scripted expert (epsilon-random actions) is a pure
-// function of (env, knobs, seed, episodes, epsilon, test_fraction, ground_truth,
-// store_render); the number of threads only changes the speed. Episode i is played with seed
-// episode_seed(seed, i) and the expert's own stream (ExpertPolicy(epsilon, seed)).
+// function of (env, knobs, seed, episodes, epsilon, sticky_p, sticky_mean, test_fraction,
+// ground_truth, store_render); the number of threads only changes the speed. Episode i is
+// played with seed episode_seed(seed, i) and the expert's own streams
+// (ExpertPolicy(epsilon, seed, {sticky_p, sticky_mean}), policy.h). With sticky_p > 0 the
+// manifest's generator entry and the file attributes record sticky_p and sticky_mean; with 0
+// the output is what it was before the option existed.
 // round(episodes * test_fraction) episodes (at least 1 when test_fraction > 0 and there are
 // >= 2 episodes), chosen by a seeded shuffle, form the test split; the rest train. Files:
 // train-00000.hdf5, train-00001.hdf5, ... and test-00000.hdf5, ..., episodes_per_file
@@ -51,7 +54,9 @@ struct GenerateOptions {
   uint64_t seed = 0;
   std::string out_dir;
   double test_fraction = 0.1;
-  double epsilon = 0.1;  // the expert's random-action probability
+  double epsilon = 0.1;    // the expert's random-action probability
+  double sticky_p = 0;     // sticky random actions (policy.h StickyRandom): 0 = off
+  double sticky_mean = 8;  // their mean hold, steps
   int threads = 1;
   int episodes_per_file = 32;
   bool ground_truth = true;      // write gt_mask and gt_flow

@@ -1,12 +1,16 @@
 #include "envs/policy.h"
 
+#include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace laof::envs {
 namespace {
 
 constexpr uint64_t kRandomTag = 0x52414e444f4dull;  // "RANDOM"
 constexpr uint64_t kExpertTag = 0x455850455254ull;  // "EXPERT"
+constexpr uint64_t kStickyTag = 0x535449434b59ull;  // "STICKY"
 
 Action random_action(const Env& env, nn::CounterRng& rng) {
   const ActionSpace sp = env.action_space();
@@ -27,14 +31,42 @@ Action RandomPolicy::act(const Env& env) {
   return random_action(env, rng_);
 }
 
+ExpertPolicy::ExpertPolicy(double epsilon, uint64_t seed, StickyRandom sticky)
+    : epsilon_(epsilon), seed_(seed), sticky_(sticky) {
+  if (!(sticky_.p >= 0 && sticky_.p <= 1))
+    throw std::invalid_argument("sticky random actions: p must be in [0, 1], got " +
+                                std::to_string(sticky_.p));
+  if (!(sticky_.mean >= 1 && sticky_.mean <= 1e6))
+    throw std::invalid_argument("sticky random actions: the mean hold must be in [1, 1e6], got " +
+                                std::to_string(sticky_.mean));
+}
+
 void ExpertPolicy::begin_episode(uint64_t episode_seed) {
   rng_ = nn::CounterRng(seed_, {episode_seed, kExpertTag});
+  sticky_rng_ = nn::CounterRng(seed_, {episode_seed, kStickyTag});
+  hold_ = 0;
 }
 
 Action ExpertPolicy::act(const Env& env) {
   // Always draw the coin and the random action, so the stream position depends only on t.
   const bool explore = rng_.uniform() < epsilon_;
   Action r = random_action(env, rng_);
+  if (sticky_.p > 0) {
+    if (hold_ == 0 && sticky_rng_.uniform() < sticky_.p) {
+      held_ = random_action(env, sticky_rng_);
+      // Geometric by inversion: L = 1 + floor(ln(1 - u) / ln(1 - q)), u in [0, 1).
+      hold_ = 1;
+      if (sticky_.mean > 1) {
+        const double u = sticky_rng_.uniform();
+        const double extra = std::floor(std::log1p(-u) / std::log1p(-1.0 / sticky_.mean));
+        hold_ += static_cast<int64_t>(std::min(extra, 1e6));
+      }
+    }
+    if (hold_ > 0) {
+      --hold_;
+      return held_;
+    }
+  }
   if (explore) return r;
   return env.expert_action();
 }

@@ -40,20 +40,39 @@ class RandomPolicy final : public Policy {
   nn::CounterRng rng_{0};
 };
 
+// Sticky random actions, a more diverse behaviour than the expert's (issue 19: the fish
+// expert takes one action in ~86 % of its windows): at each step that is not already holding
+// one, with probability p the behaviour switches to a uniformly random action (as
+// RandomPolicy) that is then taken for L steps, this one included, L geometric on {1, 2, ...}
+// with mean `mean` (P(L = k) = (1 - q)^(k-1) q, q = 1 / mean); then the expert resumes.
+// p = 0: off (the expert's behaviour and stream exactly as without it).
+struct StickyRandom {
+  double p = 0;
+  double mean = 8;
+};
+
 // The scripted expert with epsilon-random actions: with probability epsilon per step a
-// random action (as RandomPolicy), else Env::expert_action(). Deterministic per
-// (seed, episode_seed). Stream: CounterRng(seed, {episode_seed, "EXPERT"}).
+// random action (as RandomPolicy), else Env::expert_action(); with sticky random actions on,
+// a held sticky action replaces both. Deterministic per (seed, episode_seed). Streams:
+// CounterRng(seed, {episode_seed, "EXPERT"}) (one coin and one random action per step, also
+// while a sticky action is held) and, for the sticky actions only,
+// CounterRng(seed, {episode_seed, "STICKY"}). Throws std::invalid_argument for p outside
+// [0, 1] or mean < 1.
 class ExpertPolicy final : public Policy {
  public:
-  explicit ExpertPolicy(double epsilon = 0, uint64_t seed = 0) : epsilon_(epsilon), seed_(seed) {}
+  explicit ExpertPolicy(double epsilon = 0, uint64_t seed = 0, StickyRandom sticky = {});
   void begin_episode(uint64_t episode_seed) override;
   Action act(const Env& env) override;
   double epsilon() const { return epsilon_; }
+  const StickyRandom& sticky() const { return sticky_; }
 
  private:
   double epsilon_;
   uint64_t seed_;
-  nn::CounterRng rng_{0};
+  StickyRandom sticky_;
+  nn::CounterRng rng_{0}, sticky_rng_{0};
+  Action held_;
+  int64_t hold_ = 0;  // steps the held sticky action still has
 };
 
 // Any callable (e.g. a learned network over env.obs()).

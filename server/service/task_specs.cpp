@@ -144,6 +144,10 @@ envs::GenerateOptions generate_options(const proto::DatasetJob& j) {
   require(o.test_fraction >= 0 && o.test_fraction < 1, "dataset.test_fraction must be in [0, 1)");
   if (j.has_epsilon()) o.epsilon = j.epsilon();
   require(o.epsilon >= 0 && o.epsilon <= 1, "dataset.epsilon must be in [0, 1]");
+  if (j.has_sticky_p()) o.sticky_p = j.sticky_p();
+  if (j.has_sticky_mean()) o.sticky_mean = j.sticky_mean();
+  require(o.sticky_p >= 0 && o.sticky_p <= 1, "dataset.sticky_p must be in [0, 1]");
+  require(o.sticky_mean >= 1 && o.sticky_mean <= 1e6, "dataset.sticky_mean must be in [1, 1e6]");
   if (j.episodes_per_file() != 0) o.episodes_per_file = j.episodes_per_file();
   require(o.episodes_per_file >= 1, "dataset.episodes_per_file must be >= 1");
   if (j.has_levels()) o.level_episodes = j.levels();
@@ -187,14 +191,17 @@ std::string dataset_part_path(const std::string& out_dir, int begin, int end) {
 std::string dataset_part_stamp(const envs::GenerateOptions& o) {
   return o.env + "|" + envs::knobs_to_json(envs::resolve_knobs(o.env, o.knobs)) + "|" +
          std::to_string(o.seed) + "|" + std::to_string(o.epsilon) + "|" +
-         (o.ground_truth ? "gt" : "nogt") + "|" + (o.store_render ? "render" : "norender");
+         (o.ground_truth ? "gt" : "nogt") + "|" + (o.store_render ? "render" : "norender") +
+         (o.sticky_p > 0
+              ? "|sticky " + std::to_string(o.sticky_p) + " " + std::to_string(o.sticky_mean)
+              : "");
 }
 
 int64_t record_dataset_part(const envs::GenerateOptions& o, int begin, int end) {
   const envs::Knobs knobs = envs::resolve_knobs(o.env, o.knobs);
   auto env = envs::make_env(o.env, knobs);
   env->set_ground_truth(o.ground_truth);
-  envs::ExpertPolicy policy(o.epsilon, o.seed);
+  envs::ExpertPolicy policy(o.epsilon, o.seed, envs::StickyRandom{o.sticky_p, o.sticky_mean});
   const std::string path = dataset_part_path(o.out_dir, begin, end);
   fs::create_directories(fs::path(path).parent_path());
   data::WriteOptions wo;

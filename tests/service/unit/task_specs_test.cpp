@@ -41,6 +41,24 @@ TEST(TaskSpecs, DatasetJobTranslatesToTheGeneratorsOptions) {
   EXPECT_THROW(dataset_task_episodes(s.dataset(), 3), std::invalid_argument);
 }
 
+TEST(TaskSpecs, DatasetJobStickyRandomActions) {
+  const auto opts = [](const std::string& extra) {
+    return generate_options(
+        spec("dataset { env: \"fish\" episodes: 2 out_dir: \"/d\" " + extra + " }").dataset());
+  };
+  EXPECT_EQ(opts("").sticky_p, 0.0);  // unset: off, the command's defaults
+  EXPECT_EQ(opts("").sticky_mean, 8.0);
+  const envs::GenerateOptions o = opts("sticky_p: 0.3 sticky_mean: 4");
+  EXPECT_EQ(o.sticky_p, 0.3);
+  EXPECT_EQ(o.sticky_mean, 4.0);
+  // Parts recorded with another setting are not reused.
+  EXPECT_NE(dataset_part_stamp(o), dataset_part_stamp(opts("")));
+  EXPECT_EQ(dataset_part_stamp(opts("")), dataset_part_stamp(opts("sticky_p: 0")));
+  EXPECT_NE(error_of([&] { opts("sticky_p: 1.5"); }).find("dataset.sticky_p"), std::string::npos);
+  EXPECT_NE(error_of([&] { opts("sticky_mean: 0.5"); }).find("dataset.sticky_mean"),
+            std::string::npos);
+}
+
 TEST(TaskSpecs, InvalidDatasetAndFlowJobsNameTheField) {
   EXPECT_NE(
       error_of([] {
