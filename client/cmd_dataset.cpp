@@ -1,18 +1,23 @@
-// `laof dataset generate ...` and `laof dataset info DIR`: synthetic datasets in the paper's
-// HDF5 layout (compute/envs/generate.h, compute/data/dataset.h).
+// `laof dataset generate ...`, `laof dataset info DIR` and `laof dataset split DIR|FILE`:
+// synthetic datasets in the paper's HDF5 layout (compute/envs/generate.h), what a dataset
+// holds (compute/data/dataset.h, action_count.h, visibility.h), and a train / test split by
+// trajectory for a dataset without one (the authors' files).
 #include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "commands.h"
+#include "data/action_count.h"
 #include "data/dataset.h"
 #include "data/trajectory_file.h"
+#include "data/visibility.h"
 #include "envs/generate.h"
 #include "envs/knobs.h"
 #include "envs/tasks.h"
@@ -23,10 +28,27 @@ namespace {
 void usage() {
   std::printf(
       "usage: laof dataset generate --env TASK --episodes N --seed S --out DIR [options]\n"
-      "       laof dataset info DIR\n"
+      "       laof dataset info DIR [--visibility-trajectories N]\n"
+      "       laof dataset split DIR|FILE --test-fraction F [--seed S] [--overwrite]\n"
+      "info: splits, fields, the action count (the dataset's num_actions, the task's, else the\n"
+      "  largest label + 1) and histogram (names only for this project's tasks), returns, and\n"
+      "  the action visibility, where the data has the ground truth (gt_mask, gt_flow): the\n"
+      "  fraction of windows (o_t, o_t+1) in which some stored pixel of the agent in o_t\n"
+      "  (gt_mask) with a non-zero exact flow (gt_flow) has another colour in o_t+1, i.e. the\n"
+      "  agent's motion changes a pixel it covers; a sub-pixel move hidden by rounding is not\n"
+      "  visible, nor is any window where the agent does not move (compute/data/visibility.h).\n"
+      "  Over the first N trajectories in manifest order (default 200, 0: all).\n"
+      "split: writes DIR/dataset.json (for FILE: in its directory, listing that file only)\n"
+      "  with round(F * trajectories) whole trajectories (at least 1) in the test split, chosen\n"
+      "  by a seeded hash (default seed 0); deterministic, no trajectory on both sides, no data\n"
+      "  copied. The same split as the job spec's data.test_fraction / data.split_seed. An\n"
+      "  existing manifest with a test split is replaced only with --overwrite.\n"
       "generate options:\n"
       "  --test-fraction F      fraction of episodes in the test split (default 0.1)\n"
       "  --epsilon E            the expert's random-action probability (default 0.1)\n"
+      "  --sticky-p P           per step, with probability P switch to a uniformly random\n"
+      "                         action held for a geometric number of steps (default 0: off)\n"
+      "  --sticky-mean M        mean steps a sticky random action is held (default 8, >= 1)\n"
       "  --threads N            episodes generated in parallel (same result; default 1)\n"
       "  --episodes-per-file K  trajectories per HDF5 file (default 32)\n"
       "  --levels M             episodes to measure random/expert returns (default 32, 0: off)\n"
@@ -156,6 +178,10 @@ int generate(const Args& a) {
       o.test_fraction = to_double(opt, need_value(a, i));
     } else if (name == "epsilon") {
       o.epsilon = to_double(opt, need_value(a, i));
+    } else if (name == "sticky_p") {
+      o.sticky_p = to_double(opt, need_value(a, i));
+    } else if (name == "sticky_mean") {
+      o.sticky_mean = to_double(opt, need_value(a, i));
     } else if (name == "threads") {
       const long long t = to_int(opt, need_value(a, i));
       if (t < 1 || t > 256) throw std::invalid_argument("--threads must be in 1..256");
@@ -217,15 +243,71 @@ struct Stats {
   double stdev() const { return n ? std::sqrt(std::max(0.0, sum2 / n - mean() * mean())) : 0; }
 };
 
+// Prints the action visibility (data/visibility.h) over the first `max_traj` trajectories.
+void print_visibility(const data::Dataset& ds, const std::vector<data::TrajectoryRef>& all,
+                      int64_t max_traj, bool named) {
+  const size_t n = max_traj > 0 ? std::min(all.size(), static_cast<size_t>(max_traj)) : all.size();
+  data::Visibility v;
+  std::string file_path;
+  std::unique_ptr<data::TrajectoryFileReader> reader;
+  for (size_t i = 0; i < n; ++i) {
+    const data::TrajectoryRef& r = all[i];
+    if (ds.path_of(r) != file_path) {
+      file_path = ds.path_of(r);
+      reader = std::make_unique<data::TrajectoryFileReader>(file_path);
+    }
+    const data::GroupInfo gi = reader->inspect(r.group);
+    if (!gi.has("gt_mask") || !gi.has("gt_flow")) {
+      std::printf("action visibility: n/a (%s group '%s' has no gt_mask / gt_flow)\n",
+                  file_path.c_str(), r.group.c_str());
+      return;
+    }
+    const data::Trajectory t = reader->read(
+        r.group, data::kObs | data::kDone | data::kActions | data::kGtMask | data::kGtFlow);
+    v.add(data::action_visibility(t, file_path + ": group '" + r.group + "'"));
+  }
+  auto frac = [](int64_t a, int64_t b) { return b ? static_cast<double>(a) / b : 0.0; };
+  std::printf(
+      "action visibility %.3f: the agent's motion changes a stored pixel it covers in %lld of "
+      "%lld windows (%zu of %zu trajectories); its ground-truth flow is non-zero in %.3f, of "
+      "those visible %.3f\n",
+      v.fraction(), static_cast<long long>(v.visible), static_cast<long long>(v.windows), n,
+      all.size(), frac(v.moving, v.windows), frac(v.visible, v.moving));
+  if (!v.windows_by_action.empty()) {
+    std::printf("  visible per action:");
+    for (size_t k = 0; k < v.windows_by_action.size(); ++k) {
+      if (v.windows_by_action[k] == 0) continue;
+      if (named && k < envs::kDirections.size())
+        std::printf(" %s %.2f", envs::kDirections[k].name,
+                    frac(v.visible_by_action[k], v.windows_by_action[k]));
+      else
+        std::printf(" %zu:%.2f", k, frac(v.visible_by_action[k], v.windows_by_action[k]));
+    }
+    std::printf("\n");
+  }
+}
+
 int info(const Args& a) {
-  if (a.size() != 1) throw std::invalid_argument("usage: laof dataset info DIR");
-  const data::Dataset ds = data::Dataset::open(a[0]);
+  std::string dir;
+  int64_t vis_traj = 200;
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (a[i] == "--visibility-trajectories") {
+      vis_traj = to_int(a[i], need_value(a, i));
+      if (vis_traj < 0) throw std::invalid_argument("--visibility-trajectories must be >= 0");
+    } else if (a[i].rfind("--", 0) == 0 || !dir.empty()) {
+      throw std::invalid_argument("usage: laof dataset info DIR [--visibility-trajectories N]");
+    } else {
+      dir = a[i];
+    }
+  }
+  if (dir.empty())
+    throw std::invalid_argument("usage: laof dataset info DIR [--visibility-trajectories N]");
+  const data::Dataset ds = data::Dataset::open(dir);
   const data::Manifest& m = ds.manifest();
   std::printf("dataset %s (%s)\n", ds.dir().c_str(),
               m.scanned ? "no manifest: scanned the HDF5 files" : "manifest dataset.json");
-  if (!m.env.empty()) std::printf("env %s", m.env.c_str());
-  if (!m.scanned) std::printf("  seed %llu", static_cast<unsigned long long>(m.seed));
-  std::printf("\n");
+  if (!m.env.empty()) std::printf("env %s%s", m.env.c_str(), m.scanned ? "\n" : "  ");
+  if (!m.scanned) std::printf("seed %llu\n", static_cast<unsigned long long>(m.seed));
   if (!m.knobs.empty()) {
     std::printf("knobs:");
     for (const auto& [k, v] : m.knobs) std::printf(" %s=%s", k.c_str(), v.c_str());
@@ -239,16 +321,23 @@ int info(const Args& a) {
   std::printf("%-6s %6s %13s %10s %8s %8s\n", "split", "files", "trajectories", "frames", "mean T",
               "min T");
   for (const char* split : {"train", "test"}) {
-    int files = 0;
-    for (const auto& f : m.files) files += f.split == split;
+    std::vector<std::string> paths;  // a file split by trajectory is listed once per split
+    for (const auto& f : m.files)
+      if (f.split == split && std::find(paths.begin(), paths.end(), f.path) == paths.end())
+        paths.push_back(f.path);
     const auto ts = ds.trajectories(split);
     int64_t frames = 0, minT = ts.empty() ? 0 : INT64_MAX;
     for (const auto& t : ts) frames += t.T, minT = std::min(minT, t.T);
-    std::printf("%-6s %6d %13zu %10lld %8.1f %8lld\n", split, files, ts.size(),
+    std::printf("%-6s %6zu %13zu %10lld %8.1f %8lld\n", split, paths.size(), ts.size(),
                 static_cast<long long>(frames),
                 ts.empty() ? 0.0 : static_cast<double>(frames) / static_cast<double>(ts.size()),
                 static_cast<long long>(minT));
   }
+  if (ds.trajectories("test").empty())
+    std::printf(
+        "no test split: `laof dataset split %s --test-fraction F` (or the job spec's "
+        "data.test_fraction) splits it by trajectory\n",
+        ds.dir().c_str());
   // Shapes and fields (from the first file), then per-trajectory small fields.
   const auto all = ds.trajectories();
   if (all.empty()) return 0;
@@ -291,16 +380,36 @@ int info(const Args& a) {
       successes += it->second == "1";
     }
   }
+  const int task_actions = envs::task_discrete_actions(m.env);
   if (!hist.empty()) {
-    std::printf("action histogram (ta, all splits):\n");
+    const data::ActionCount count =
+        data::resolve_action_count(0, m, task_actions, std::max<int64_t>(0, hist.rbegin()->first));
+    const bool named = task_actions > 0;
+    std::printf("actions: %d discrete (%s)%s\n", count.count, count.source.c_str(),
+                named ? "" : "; not one of this project's tasks: ids only, no names");
+    int64_t outside = 0, top_n = 0, top = 0;
     for (const auto& [act, n] : hist) {
-      const char* name = act >= 0 && act < envs::kNumDiscreteActions
+      if (act < 0 || act >= count.count) outside += n;
+      if (n > top_n) top_n = n, top = act;
+    }
+    std::printf("action histogram (ta, all splits, share of steps):\n");
+    for (const auto& [act, n] : hist) {
+      const char* name = named && act >= 0 && act < envs::kNumDiscreteActions
                              ? envs::kDirections[static_cast<size_t>(act)].name
-                             : "?";
+                             : "";
       std::printf("  %3lld %-10s %9lld  %5.1f%%\n", static_cast<long long>(act), name,
                   static_cast<long long>(n),
                   100.0 * static_cast<double>(n) / static_cast<double>(steps));
     }
+    for (int64_t k = 0; k < count.count; ++k)
+      if (!hist.count(k)) std::printf("  %3lld (never taken)\n", static_cast<long long>(k));
+    std::printf("most common action %lld: %.1f%% of steps\n", static_cast<long long>(top),
+                100.0 * static_cast<double>(top_n) / static_cast<double>(steps));
+    if (outside > 0)
+      std::printf(
+          "warning: %lld steps have labels outside 0..%d; training stops on them "
+          "(set model.num_actions)\n",
+          static_cast<long long>(outside), count.count - 1);
   } else {
     std::printf("actions (continuous, dim %zu):\n", dims.size());
     for (size_t i = 0; i < dims.size(); ++i)
@@ -321,6 +430,82 @@ int info(const Args& a) {
                   (returns.mean() - m.random_return) / (m.expert_return - m.random_return));
     std::printf("\n");
   }
+  print_visibility(ds, all, vis_traj, task_actions > 0);
+  return 0;
+}
+
+int split(const Args& a) {
+  namespace fs = std::filesystem;
+  std::string target;
+  double fraction = -1;
+  uint64_t seed = 0;
+  bool overwrite = false;
+  for (size_t i = 0; i < a.size(); ++i) {
+    const std::string& opt = a[i];
+    if (opt == "--test-fraction") {
+      fraction = to_double(opt, need_value(a, i));
+    } else if (opt == "--seed") {
+      const long long v = to_int(opt, need_value(a, i));
+      if (v < 0) throw std::invalid_argument("--seed must be >= 0");
+      seed = static_cast<uint64_t>(v);
+    } else if (opt == "--overwrite") {
+      overwrite = true;
+    } else if (opt.rfind("--", 0) == 0 || !target.empty()) {
+      throw std::invalid_argument("laof dataset split: unexpected '" + opt +
+                                  "' (laof dataset --help)");
+    } else {
+      target = opt;
+    }
+  }
+  if (target.empty() || fraction < 0)
+    throw std::invalid_argument(
+        "usage: laof dataset split DIR|FILE --test-fraction F [--seed S] [--overwrite]");
+  if (!(fraction > 0 && fraction < 1))
+    throw std::invalid_argument("--test-fraction must be in (0, 1)");
+  std::error_code ec;
+  const bool is_file = fs::is_regular_file(target, ec);
+  const std::string dir = is_file ? fs::absolute(target).parent_path().string() : target;
+  const fs::path manifest_path = fs::path(dir) / data::kManifestName;
+  const bool had_manifest = fs::exists(manifest_path, ec);
+  data::Manifest m;
+  if (is_file) {
+    if (had_manifest && !overwrite)
+      throw std::runtime_error(manifest_path.string() +
+                               " exists; --overwrite replaces it by one listing only " +
+                               fs::path(target).filename().string());
+    m = data::scan_files(dir, {fs::path(target).filename().string()});
+  } else {
+    const data::Dataset ds = data::Dataset::open(dir);
+    const size_t have = ds.trajectories("test").size();
+    if (had_manifest && have > 0 && !overwrite)
+      throw std::runtime_error(manifest_path.string() + " already has a test split (" +
+                               std::to_string(have) +
+                               " trajectories); --overwrite re-splits every trajectory");
+    if (!had_manifest && have > 0)
+      std::printf(
+          "note: %zu trajectories of files named *test* were in the test split by "
+          "name; the split below pools every trajectory\n",
+          have);
+    m = ds.manifest();
+  }
+  data::Manifest out;
+  try {
+    out = data::split_by_trajectory(m, fraction, seed);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(target + ": " + e.what());
+  }
+  out.generator["split"] = "laof dataset split, by trajectory";
+  out.generator["split_test_fraction"] = std::to_string(fraction);
+  out.generator["split_seed"] = std::to_string(seed);
+  data::write_manifest(dir, out);
+  const data::Dataset check = data::Dataset::open(dir);  // reads it back as training will
+  std::printf(
+      "wrote %s: train %zu trajectories (%lld frames), test %zu trajectories (%lld "
+      "frames), test fraction %g, seed %llu\n",
+      manifest_path.string().c_str(), check.trajectories("train").size(),
+      static_cast<long long>(check.frames("train")), check.trajectories("test").size(),
+      static_cast<long long>(check.frames("test")), fraction,
+      static_cast<unsigned long long>(seed));
   return 0;
 }
 
@@ -334,6 +519,7 @@ int cmd_dataset(const Args& args) {
   const Args rest(args.begin() + 1, args.end());
   if (args[0] == "generate") return generate(rest);
   if (args[0] == "info") return info(rest);
+  if (args[0] == "split") return split(rest);
   usage();
   throw std::invalid_argument("laof dataset: unknown subcommand '" + args[0] + "'");
 }
