@@ -48,7 +48,7 @@ BatchData::BatchData(const TrainingSetup& s) : setup_(s) {
     const size_t have = ds_->trajectories(s.data.test_split).size();
     if (have > 0)
       throw std::invalid_argument("data.test_fraction " + std::to_string(s.data.test_fraction) +
-                                  " splits a dataset " + "without a test split, but " + dir +
+                                  " splits a dataset without a test split, but " + dir +
                                   " has one (" + std::to_string(have) + " trajectories in '" +
                                   s.data.test_split + "'): remove data.test_fraction");
     try {
