@@ -113,13 +113,22 @@ TEST(BlockGrad, UnetWithImageAndLatent) {
                 [&](Graph& g, const std::vector<Var>& v) { return net(g, v[0], v[1]); }, "unet"));
 }
 
+// In eval mode (batch norm with its running statistics). Its only input is the latent
+// broadcast over the image, so in train mode most channels of a 3-sample batch have a
+// per-channel variance near zero and batch norm amplifies them by up to 1/sqrt(eps): float32
+// finite differences then disagree with the analytic gradient by 5-25 % at every eps from 3e-3
+// to 3e-5 on some initialisations (they agree in eval mode at 3e-4 and 1e-3 on every seed
+// tried). Batch norm's train-mode gradient is checked in BatchNormModuleWritesStats... and,
+// inside a U-Net, in UnetWithImageAndLatent.
 TEST(BlockGrad, UnetLatentOnly) {
   ParamStore s;
   UNet net(s, "flow", 0, 6, 4, 8);
+  GradCheckOptions o = directional();
+  o.mode = Mode::kEval;
   EXPECT_EQ(0, check_module(
                    s, {random_tensor({3, 6}, 9)},
                    [&](Graph& g, const std::vector<Var>& v) { return net(g, Var{}, v[0]); },
-                   "unet latent only"));
+                   "unet latent only", o));
 }
 
 TEST(BlockGrad, UnetPaperShapes) {
