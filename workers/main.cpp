@@ -1,4 +1,5 @@
 // laof-worker [--threads N] [--name ID] [--dds-config FILE] [--domain N] [--partition NS]
+//             [--params-timeout S] [--log-level LEVEL]
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -29,6 +30,11 @@ int main(int argc, char** argv) {
         opt.threads = std::stoi(value());
         if (opt.threads < 1 || opt.threads > 1024)
           throw std::invalid_argument("--threads must be in [1, 1024]");
+      } else if (a == "--params-timeout") {
+        const double sec = std::stod(value());
+        if (!(sec > 0 && sec <= 86400))
+          throw std::invalid_argument("--params-timeout: (0, 86400] s");
+        opt.params_timeout = std::chrono::milliseconds(static_cast<int64_t>(sec * 1e3));
       } else if (a == "--name") {
         opt.id = value();
       } else if (a == "--log-level") {
@@ -36,7 +42,9 @@ int main(int argc, char** argv) {
       } else if (a == "-h" || a == "--help") {
         std::printf(
             "usage: laof-worker [--threads N] [--name ID] [--dds-config FILE] [--domain N]\n"
-            "         [--partition NS] [--log-level L]\n");
+            "         [--partition NS] [--params-timeout S] [--log-level L]\n"
+            "--params-timeout S: drop an assignment whose parameters are not in after S s "
+            "(default 60)\n");
         return 0;
       } else {
         throw std::invalid_argument("unknown option '" + a + "'");

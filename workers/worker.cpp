@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <exception>
 #include <functional>
 
@@ -26,6 +27,16 @@ std::string hostname() {
 }
 }  // namespace
 
+TestFault test_fault_from_env() {
+  const char* v = std::getenv("LAOF_TEST_FAULT");
+  if (!v || !*v) return TestFault::kNone;
+  const std::string s = v;
+  if (s == "fail") return TestFault::kFail;
+  if (s == "hang") return TestFault::kHang;
+  if (s == "no_params") return TestFault::kNoParams;
+  throw std::invalid_argument("LAOF_TEST_FAULT='" + s + "': expected fail, hang or no_params");
+}
+
 Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
     : args_(args),
       opt_(std::move(opt)),
@@ -40,6 +51,10 @@ Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
       assign_reader_(make_reader(own_sub_.get(), topics_.assign, Profile::kCommand)),
       params_reader_(make_reader(own_sub_.get(), topics_.params, Profile::kBulk)),
       ws_(participant_) {
+  fault_ = test_fault_from_env();
+  if (fault_ != TestFault::kNone)
+    spdlog::warn("worker {}: test fault injection LAOF_TEST_FAULT={} is active", opt_.id,
+                 std::getenv("LAOF_TEST_FAULT"));
   ws_.attach_reader(assign_reader_.get());
   ws_.attach_reader(params_reader_.get());
   status_.worker_id = opt_.id;
@@ -91,6 +106,7 @@ void Worker::log(const std::string& job, int level, const std::string& text) {
 }
 
 void Worker::on_params(const ChunkView& c) {
+  if (fault_ == TestFault::kNoParams) return;
   if (auto e = check_id(c.job_id, "job id"); !e.empty() || c.worker_id != opt_.id) return;
   if (c.total_floats == 0 || c.total_floats > kMaxTensorFloats) return;
   if (auto e = validate(c, c.total_floats); !e.empty()) {
@@ -148,7 +164,7 @@ void Worker::run(const StopSignals& stop) {
       for (const Pending& q : pending_)
         if (q.assign.job_id == p.assign.job_id && q.assign.step > p.assign.step) superseded = true;
       auto it = incoming_.find(std::make_tuple(p.assign.job_id, p.assign.step, p.assign.attempt));
-      if (superseded || Clock::now() - p.received > std::chrono::seconds(60)) {
+      if (superseded || Clock::now() - p.received > opt_.params_timeout) {
         if (!superseded)
           log(p.assign.job_id, SPDLOG_LEVEL_WARN, "parameters never arrived; assignment dropped");
         pending_.pop_front();
@@ -184,6 +200,10 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t par
     }
   };
   try {
+    if (fault_ == TestFault::kFail)
+      throw std::runtime_error("injected failure (LAOF_TEST_FAULT=fail): cannot run " + a.kind +
+                               "\n");
+    while (fault_ == TestFault::kHang) std::this_thread::sleep_for(std::chrono::seconds(1));
     if (a.kind == "train_shard" || a.kind == "distill_shard")
       execute_shards(a, tensor, params_ready_ns);
     else

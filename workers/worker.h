@@ -32,7 +32,19 @@ namespace laof::service {
 struct WorkerOptions {
   std::string id;
   int threads = 1;
+  // An assignment whose parameters are not complete this long after it arrived is dropped.
+  std::chrono::milliseconds params_timeout{60000};
 };
+
+// Test-only fault injection (the cluster tests of issue 14), read from the environment
+// variable LAOF_TEST_FAULT at start; the worker logs a warning when one is set:
+//   fail       every assignment fails at once, with an error text ending in a newline (as
+//              OpenCV's do): a host that cannot run the job's tasks (no dataset mount, ...)
+//   hang       every assignment blocks for good while the heartbeat goes on (a hung compute)
+//   no_params  parameter chunks are ignored, so shard assignments wait for parameters that
+//              never arrive (a broken data path to this worker)
+enum class TestFault { kNone, kFail, kHang, kNoParams };
+TestFault test_fault_from_env();
 
 class Worker {
  public:
@@ -59,6 +71,7 @@ class Worker {
 
   ServiceArgs args_;
   WorkerOptions opt_;
+  TestFault fault_ = TestFault::kNone;
   Participant participant_;
   Topics topics_;
   Entity pub_, coord_pub_, own_sub_;

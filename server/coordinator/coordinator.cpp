@@ -516,16 +516,15 @@ void Coordinator::advance(Job& job) {
     job.sched.add(job.driver->next_batch());
     job.batch_started = job.last_late_report = Clock::now();
   }
-  const auto live = live_workers();
-  for (const auto& [worker, tasks] : job.sched.assign(live)) {
-    try {
-      job.driver->dispatch(worker, tasks, *this);
-    } catch (const std::exception& e) {
-      spdlog::warn("sending tasks to {} failed: {}", worker, e.what());
-      lose_worker(worker, "could not be sent its tasks");
-      return;
-    }
+  const auto failed = assign_and_send(job.sched, live_workers(),
+                                      [&](const std::string& w, const std::vector<int64_t>& t) {
+                                        job.driver->dispatch(w, t, *this);
+                                      });
+  for (const SendFailure& f : failed) {
+    spdlog::warn("sending tasks to {} failed: {}", f.worker, f.error);
+    lose_worker(f.worker, "could not be sent its tasks");
   }
+  if (!failed.empty()) return;
   const auto now = Clock::now();
   if (now - job.batch_started > opt_.step_timeout &&
       now - job.last_late_report > opt_.step_timeout) {

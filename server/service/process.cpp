@@ -14,11 +14,30 @@
 
 namespace laof::service {
 
-Child Child::spawn(const std::vector<std::string>& argv, const std::string& log_path) {
+Child Child::spawn(const std::vector<std::string>& argv, const std::string& log_path,
+                   const std::vector<std::string>& env) {
   if (argv.empty()) throw std::invalid_argument("Child::spawn: empty argv");
   std::vector<char*> args;
   for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
+  // The child's environment, built before fork (nothing after fork may allocate).
+  std::vector<std::string> merged;
+  for (char** e = environ; e && *e; ++e) {
+    const std::string v = *e;
+    const std::string name = v.substr(0, v.find('='));
+    bool replaced = false;
+    for (const auto& x : env)
+      if (x.substr(0, x.find('=')) == name) replaced = true;
+    if (!replaced) merged.push_back(v);
+  }
+  for (const auto& x : env) {
+    if (x.find('=') == std::string::npos)
+      throw std::invalid_argument("Child::spawn: environment entry '" + x + "' has no '='");
+    merged.push_back(x);
+  }
+  std::vector<char*> envp;
+  for (const auto& v : merged) envp.push_back(const_cast<char*>(v.c_str()));
+  envp.push_back(nullptr);
   const int fd = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
   if (fd < 0)
     throw std::runtime_error("cannot open log '" + log_path + "': " + std::strerror(errno));
@@ -34,7 +53,7 @@ Child Child::spawn(const std::vector<std::string>& argv, const std::string& log_
     pthread_sigmask(SIG_UNBLOCK, &all, nullptr);
     ::dup2(fd, 1);
     ::dup2(fd, 2);
-    ::execvp(args[0], args.data());
+    ::execvpe(args[0], args.data(), envp.data());
     const char msg[] = "exec failed\n";
     (void)!::write(2, msg, sizeof msg - 1);
     ::_exit(127);

@@ -13,8 +13,10 @@ namespace laof::service {
 class Child {
  public:
   Child() = default;
-  // argv[0] is the program path. stdout and stderr go to log_path (appended).
-  static Child spawn(const std::vector<std::string>& argv, const std::string& log_path);
+  // argv[0] is the program path. stdout and stderr go to log_path (appended). `env` entries
+  // ("NAME=value") are added to (or replace those of) this process's environment.
+  static Child spawn(const std::vector<std::string>& argv, const std::string& log_path,
+                     const std::vector<std::string>& env = {});
   Child(const Child&) = delete;
   Child& operator=(const Child&) = delete;
   Child(Child&& o) noexcept;

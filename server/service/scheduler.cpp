@@ -1,6 +1,7 @@
 #include "service/scheduler.h"
 
 #include <algorithm>
+#include <exception>
 
 namespace laof::service {
 
@@ -64,6 +65,20 @@ void Scheduler::clear() {
   pending_.clear();
   in_flight_.clear();
   done_.clear();
+}
+
+std::vector<SendFailure> assign_and_send(Scheduler& s, const std::vector<WorkerSlot>& live,
+                                         const SendTasks& send) {
+  std::vector<SendFailure> failed;
+  for (const auto& [worker, tasks] : s.assign(live)) {
+    try {
+      send(worker, tasks);
+    } catch (const std::exception& e) {
+      failed.push_back({worker, e.what()});
+      return failed;
+    }
+  }
+  return failed;
 }
 
 }  // namespace laof::service

@@ -7,6 +7,7 @@
 // (load + 1) / capacity (ties: worker id). Which worker computes a task never changes its
 // result (DEVELOPERS.md), so the policy only affects speed.
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <set>
 #include <string>
@@ -41,5 +42,14 @@ class Scheduler {
   std::map<int64_t, std::string> in_flight_;
   std::set<int64_t> done_;
 };
+
+// Assigns the scheduler's pending tasks to `live` and sends each worker its share through
+// `send`. Returns the workers whose send threw, with the error.
+struct SendFailure {
+  std::string worker, error;
+};
+using SendTasks = std::function<void(const std::string& worker, const std::vector<int64_t>& tasks)>;
+std::vector<SendFailure> assign_and_send(Scheduler& s, const std::vector<WorkerSlot>& live,
+                                         const SendTasks& send);
 
 }  // namespace laof::service

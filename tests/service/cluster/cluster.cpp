@@ -40,19 +40,23 @@ std::vector<std::string> Cluster::dds_args() const {
   return {"--dds-config", LAOF_DDS_CONFIG, "--domain", std::to_string(domain_), "--partition", ns_};
 }
 
-void Cluster::start_coordinator(const std::vector<std::string>& extra) {
+void Cluster::start_coordinator(const std::vector<std::string>& extra,
+                                const std::vector<std::string>& env) {
   std::vector<std::string> argv = {LAOF_COORDINATOR_BIN, "--state", dir_ + "/state"};
   for (const auto& a : dds_args()) argv.push_back(a);
   for (const auto& a : extra) argv.push_back(a);
   ++coordinator_starts_;
-  coordinator_ = Child::spawn(argv, dir_ + "/coordinator.log");
+  coordinator_ = Child::spawn(argv, dir_ + "/coordinator.log", env);
 }
 
-void Cluster::start_worker(const std::string& name, int threads) {
+void Cluster::start_worker(const std::string& name, int threads,
+                           const std::vector<std::string>& env,
+                           const std::vector<std::string>& extra) {
   std::vector<std::string> argv = {LAOF_WORKER_BIN, "--name", name, "--threads",
                                    std::to_string(threads)};
   for (const auto& a : dds_args()) argv.push_back(a);
-  workers_[name] = Child::spawn(argv, dir_ + "/" + name + ".log");
+  for (const auto& a : extra) argv.push_back(a);
+  workers_[name] = Child::spawn(argv, dir_ + "/" + name + ".log", env);
 }
 
 CliResult Cluster::cli(const std::vector<std::string>& args, std::chrono::seconds timeout) {

@@ -24,8 +24,12 @@ class Cluster {
   Cluster();
   ~Cluster();
   std::vector<std::string> dds_args() const;
-  void start_coordinator(const std::vector<std::string>& extra = {});
-  void start_worker(const std::string& name, int threads = 2);
+  // `env`: "NAME=value" entries added to the process's environment.
+  void start_coordinator(const std::vector<std::string>& extra = {},
+                         const std::vector<std::string>& env = {});
+  void start_worker(const std::string& name, int threads = 2,
+                    const std::vector<std::string>& env = {},
+                    const std::vector<std::string>& extra = {});
   Child& coordinator() { return coordinator_; }
   Child& worker(const std::string& name) { return workers_.at(name); }
   // Runs `laof <args> <dds args>`; stdout+stderr in out.
