@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
   using namespace laof::service;
   try {
     keep_large_allocations();
-    block_stop_signals();
+    install_stop_signals();
     std::vector<std::string> args(argv + 1, argv + argc);
     ServiceArgs sargs = take_service_args(args);
     WorkerOptions opt;

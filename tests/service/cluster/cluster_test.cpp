@@ -246,5 +246,34 @@ TEST(Cluster, SigtermExitsCleanly) {
   EXPECT_NE(c.log("w1").find("stopping (signal 15)"), std::string::npos);
 }
 
+// Issue 14, defect 1: a library that starts a thread before main (OpenBLAS's pthread build,
+// through OpenCV -> libblas) has SIGTERM unblocked there. The programs must still stop cleanly
+// whichever thread the kernel picks: exit 0 with "stopping" logged, here mid-job.
+TEST(Cluster, SigtermExitsCleanlyWithThreadsStartedBeforeMain) {
+  const std::vector<std::string> env = {std::string("LD_PRELOAD=") + LAOF_EARLY_THREAD_LIB};
+  Cluster c;
+  c.start_coordinator({}, env);
+  c.start_worker("w1", 2, env);
+  c.start_worker("w2", 2, env);
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", {"steps=100000"});
+  c.wait_job(
+      job, [](const JobStatusMsg& s) { return running_at_least(s, 2); }, 60s);
+  // The assumption itself: the library ran and started its thread in every process.
+  for (const char* p : {"coordinator", "w1", "w2"})
+    ASSERT_NE(c.log(p).find("early_thread: started a thread before main"), std::string::npos)
+        << p << ": " << c.log(p);
+  c.worker("w1").signal(SIGTERM);
+  EXPECT_EQ(c.worker("w1").wait(10s), 0) << c.log("w1");
+  c.coordinator().signal(SIGINT);  // Ctrl-C takes the same path
+  EXPECT_EQ(c.coordinator().wait(10s), 0) << c.log("coordinator");
+  c.worker("w2").signal(SIGTERM);
+  EXPECT_EQ(c.worker("w2").wait(10s), 0) << c.log("w2");
+  EXPECT_NE(c.log("coordinator").find("stopping (signal 2)"), std::string::npos)
+      << c.log("coordinator");
+  EXPECT_NE(c.log("w1").find("stopping (signal 15)"), std::string::npos) << c.log("w1");
+  EXPECT_NE(c.log("w2").find("stopping (signal 15)"), std::string::npos) << c.log("w2");
+}
+
 }  // namespace
 }  // namespace laof::service::testing
