@@ -202,47 +202,79 @@ void Coordinator::run(const StopSignals& stop) {
     ws_.wait(std::chrono::milliseconds(100));
     if (stop.stopping()) break;
     try {
+      // Each sample is handled on its own (guarded): whatever one throws is logged and, when
+      // it concerns a running job, fails that job; the loop and the other samples go on.
       drain<laof_wire_Submit>(submit_reader_.get(),
                               [&](const laof_wire_Submit& s, const dds_sample_info_t& i) {
-                                if (i.valid_data) on_submit(from_wire(s));
+                                if (!i.valid_data) return;
+                                const SubmitMsg m = from_wire(s);
+                                guarded("a submission", "", [&] { on_submit(m); });
                               });
       drain<laof_wire_Cancel>(cancel_reader_.get(),
                               [&](const laof_wire_Cancel& s, const dds_sample_info_t& i) {
-                                if (i.valid_data) on_cancel(from_wire(s));
+                                if (!i.valid_data) return;
+                                const CancelMsg m = from_wire(s);
+                                guarded("a cancel", m.job_id, [&] { on_cancel(m); });
                               });
       drain<laof_wire_WorkerStatus>(
           worker_reader_.get(), [&](const laof_wire_WorkerStatus& s, const dds_sample_info_t& i) {
-            if (i.valid_data && i.instance_state == DDS_IST_ALIVE) {
-              WorkerStatusMsg m = from_wire(s);
-              if (auto e = validate(m); !e.empty()) {
-                spdlog::warn("ignoring worker status: {}", e);
-                return;
-              }
-              worker_instances_[i.instance_handle] = m.worker_id;
-              on_worker(m);
-            } else {
-              auto it = worker_instances_.find(i.instance_handle);
-              if (it == worker_instances_.end()) return;
-              const std::string id = it->second;
-              worker_instances_.erase(it);
-              lose_worker(id,
-                          "lost (its status instance is no longer alive: the process "
-                          "ended or its lease expired)");
-            }
+            guarded("a worker status", "", [&] { on_worker_sample(s, i); });
           });
       drain<laof_wire_TensorChunk>(result_reader_.get(),
                                    [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
-                                     if (i.valid_data) on_chunk(from_wire(s));
+                                     if (!i.valid_data) return;
+                                     const ChunkView c = from_wire(s);
+                                     guarded("a result chunk", c.job_id, [&] { on_chunk(c); });
                                    });
       if (Clock::now() >= next_tick) {
         tick();
         next_tick = Clock::now() + std::chrono::milliseconds(50);
       }
-    } catch (const DdsError& e) {
-      spdlog::error("DDS error in the coordinator loop: {}", e.what());
+    } catch (const std::exception& e) {
+      spdlog::error("error in the coordinator loop: {}", e.what());
     }
   }
   spdlog::info("coordinator stopping (signal {})", stop.signal());
+}
+
+void Coordinator::on_worker_sample(const laof_wire_WorkerStatus& s, const dds_sample_info_t& i) {
+  if (i.valid_data && i.instance_state == DDS_IST_ALIVE) {
+    WorkerStatusMsg m = from_wire(s);
+    if (auto e = validate(m); !e.empty()) {
+      spdlog::warn("ignoring worker status: {}", e);
+      return;
+    }
+    worker_instances_[i.instance_handle] = m.worker_id;
+    on_worker(m);
+  } else {
+    auto it = worker_instances_.find(i.instance_handle);
+    if (it == worker_instances_.end()) return;
+    const std::string id = it->second;
+    worker_instances_.erase(it);
+    lose_worker(id,
+                "lost (its status instance is no longer alive: the process "
+                "ended or its lease expired)");
+  }
+}
+
+void Coordinator::guarded(const char* what, const std::string& job_id,
+                          const std::function<void()>& f) {
+  std::string error;
+  try {
+    f();
+    return;
+  } catch (const std::exception& e) {
+    error = e.what();
+  } catch (...) {
+    error = "unknown exception";
+  }
+  spdlog::error("error handling {}: {}", what, error);
+  try {
+    if (Job* job = active_job(job_id))
+      end_job(*job, "failed", std::string("coordinator error handling ") + what + ": " + error);
+  } catch (const std::exception& e) {
+    spdlog::error("failing job {} after that error: {}", job_id, e.what());
+  }
 }
 
 void Coordinator::on_submit(const SubmitMsg& m) {
@@ -263,17 +295,7 @@ void Coordinator::on_submit(const SubmitMsg& m) {
     reason = e.what();
   }
   if (!reason.empty()) {
-    JobStatusMsg st;
-    st.job_id = "rejected." + m.request_id;
-    st.request_id = m.request_id;
-    st.name = spec.name();
-    st.kind = jobs::job_kind(spec);
-    st.state = "rejected";
-    st.message = reason;
-    st.updated_ms = now_ms();
-    write_msg(status_writer_, st);
-    spdlog::warn("rejected submission {} from '{}': {}", m.request_id, m.client, reason);
-    requests_[m.request_id] = st.job_id;
+    reject(m, spec, reason);
     return;
   }
   auto job = std::make_unique<Job>();
@@ -282,12 +304,19 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   job->dir = opt_.state_dir + "/jobs/" + job->id;
   job->spec = spec;
   job->spec_text = jobs::spec_text(spec);
-  make_dirs(job->dir);
-  write_file_atomic(job->dir + "/spec.textproto", job->spec_text);
-  job->journal = Journal(job->dir + "/journal.log");
-  job->journal.append("submitted " + std::to_string(seq) + " " + std::to_string(now_ms()) + " " +
-                      m.request_id);
-  job->journal.append("state queued");
+  try {
+    make_dirs(job->dir);
+    write_file_atomic(job->dir + "/spec.textproto", job->spec_text);
+    job->journal = Journal(job->dir + "/journal.log");
+    job->journal.append("submitted " + std::to_string(seq) + " " + std::to_string(now_ms()) + " " +
+                        m.request_id);
+    job->journal.append("state queued");
+  } catch (const std::exception& e) {
+    std::error_code ec;  // nothing half-written is left for the next start to recover
+    std::filesystem::remove_all(job->dir, ec);
+    reject(m, spec, std::string("cannot record the job in the state directory: ") + e.what());
+    return;
+  }
   job->status.job_id = job->id;
   job->status.request_id = m.request_id;
   job->status.name = spec.name();
@@ -300,6 +329,21 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   jobs_[id] = std::move(job);
   publish(*jobs_[id]);
   job_log(id, SPDLOG_LEVEL_INFO, "accepted from '" + m.client + "', queued");
+}
+
+void Coordinator::reject(const SubmitMsg& m, const proto::JobSpec& spec,
+                         const std::string& reason) {
+  JobStatusMsg st;
+  st.job_id = "rejected." + m.request_id;
+  st.request_id = m.request_id;
+  st.name = spec.name();
+  st.kind = jobs::job_kind(spec);
+  st.state = "rejected";
+  st.message = reason;
+  st.updated_ms = now_ms();
+  requests_[m.request_id] = st.job_id;
+  spdlog::warn("rejected submission {} from '{}': {}", m.request_id, m.client, reason);
+  write_msg(status_writer_, st);
 }
 
 void Coordinator::on_cancel(const CancelMsg& m) {
@@ -445,11 +489,12 @@ void Coordinator::tick() {
       continue;
     }
     queue_.erase(queue_.begin() + static_cast<std::ptrdiff_t>(i));
-    start(job);
+    const std::string id = job.id;
+    guarded("the start of a job", id, [&] { start(job); });
   }
   const std::vector<std::string> running = active_;  // advance() may end a job
   for (const std::string& id : running)
-    if (Job* job = active_job(id)) advance(*job);
+    if (Job* job = active_job(id)) guarded("a job's next tasks", id, [&] { advance(*job); });
 }
 
 // A queued job may start unless an unfinished job submitted before it (running, or queued
@@ -544,7 +589,11 @@ void Coordinator::advance(Job& job) {
 }
 
 void Coordinator::end_job(Job& job, const std::string& state, const std::string& message) {
-  job.journal.append("state " + state + (message.empty() ? "" : " " + message));
+  try {
+    job.journal.append("state " + state + (message.empty() ? "" : " " + message));
+  } catch (const std::exception& e) {  // the job still ends here; a restart would rerun it
+    spdlog::error("job {}: cannot journal its end ({}): {}", job.id, state, e.what());
+  }
   job.status.state = state;
   job.status.message = message;
   job.status.waiting_for.clear();

@@ -12,6 +12,7 @@
 // jobs share the pool. max_jobs 1 runs one job at a time in submission order.
 #include <chrono>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -70,7 +71,12 @@ class Coordinator : public Outbox {
   };
 
   void recover();
+  // Runs f (the handling of one sample, or one job's part of a tick); an exception is logged
+  // and fails the running job `job_id` (if any) with the reason, instead of leaving the loop.
+  void guarded(const char* what, const std::string& job_id, const std::function<void()>& f);
+  void on_worker_sample(const laof_wire_WorkerStatus& s, const dds_sample_info_t& i);
   void on_submit(const SubmitMsg& m);
+  void reject(const SubmitMsg& m, const proto::JobSpec& spec, const std::string& reason);
   void on_cancel(const CancelMsg& m);
   void on_worker(const WorkerStatusMsg& m);
   void on_chunk(const ChunkView& c);

@@ -45,7 +45,88 @@ bool to_i64(const std::string& s, int64_t& v) {
   }
 }
 
+bool needs_escape(unsigned char c) {
+  return c < 0x20 || c == 0x7f;
+}
+
+int hex_digit(char c) {
+  if (c >= '0' && c <= '9') return c - '0';
+  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+  return -1;
+}
+
 }  // namespace
+
+std::string encode_journal_record(const std::string& record) {
+  bool plain = record.empty() || record[0] != '\\';
+  for (char c : record)
+    if (needs_escape(static_cast<unsigned char>(c))) plain = false;
+  if (plain) return record;
+  static const char* hex = "0123456789abcdef";
+  std::string out = "\\";
+  out.reserve(record.size() + record.size() / 4 + 2);
+  for (char ch : record) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c == '\\') {
+      out += "\\\\";
+    } else if (c == '\n') {
+      out += "\\n";
+    } else if (c == '\r') {
+      out += "\\r";
+    } else if (c == '\t') {
+      out += "\\t";
+    } else if (needs_escape(c)) {
+      out += "\\x";
+      out += hex[c >> 4];
+      out += hex[c & 15];
+    } else {
+      out += ch;
+    }
+  }
+  return out;
+}
+
+bool decode_journal_record(const std::string& line, std::string& record) {
+  if (line.empty() || line[0] != '\\') {
+    record = line;  // written as it is (and every record of journals before the encoding)
+    return true;
+  }
+  record.clear();
+  record.reserve(line.size());
+  for (size_t i = 1; i < line.size(); ++i) {
+    if (line[i] != '\\') {
+      record += line[i];
+      continue;
+    }
+    if (++i >= line.size()) return false;
+    switch (line[i]) {
+      case '\\':
+        record += '\\';
+        break;
+      case 'n':
+        record += '\n';
+        break;
+      case 'r':
+        record += '\r';
+        break;
+      case 't':
+        record += '\t';
+        break;
+      case 'x': {
+        const int hi = i + 1 < line.size() ? hex_digit(line[i + 1]) : -1;
+        const int lo = i + 2 < line.size() ? hex_digit(line[i + 2]) : -1;
+        if (hi < 0 || lo < 0) return false;
+        record += static_cast<char>(hi * 16 + lo);
+        i += 2;
+        break;
+      }
+      default:
+        return false;
+    }
+  }
+  return true;
+}
 
 JournalState replay_journal(const std::string& text) {
   JournalState st;
@@ -56,9 +137,14 @@ JournalState replay_journal(const std::string& text) {
       st.skipped.push_back(text.substr(pos));
       break;
     }
-    const std::string line = text.substr(pos, nl - pos);
+    const std::string raw = text.substr(pos, nl - pos);
     pos = nl + 1;
-    if (line.empty()) continue;
+    if (raw.empty()) continue;
+    std::string line;
+    if (!decode_journal_record(raw, line)) {
+      st.skipped.push_back(raw);
+      continue;
+    }
     const auto f = fields(line, 1);
     const std::string& rec = f[0];
     bool ok = false;
@@ -133,9 +219,7 @@ Journal::~Journal() {
 
 void Journal::append(const std::string& record) {
   if (fd_ < 0) throw std::logic_error("journal is not open");
-  if (record.find('\n') != std::string::npos)
-    throw std::invalid_argument("journal record contains a newline");
-  const std::string line = record + "\n";
+  const std::string line = encode_journal_record(record) + "\n";
   size_t done = 0;
   while (done < line.size()) {
     const ssize_t n = ::write(fd_, line.data() + done, line.size() - done);

@@ -14,6 +14,12 @@
 //                                         tasks; the outputs are in the dataset directory)
 // Replay reads the records in order; a torn last line (no newline) and unknown records are
 // skipped (and reported), so a kill -9 during an append loses at most that record.
+// Any bytes may appear in a record (a message can quote a submitted path or a worker's error
+// text: newlines, control characters). A record without control characters (bytes < 0x20 and
+// 0x7f) that does not start with a backslash is written as it is (so journals of earlier
+// versions, which are all such records, replay unchanged); any other record is written as a
+// backslash followed by the record with '\\' '\n' '\r' '\t' and '\xHH' escapes. No
+// record keyword starts with a backslash, so the two forms cannot be confused.
 #include <cstdint>
 #include <set>
 #include <string>
@@ -40,6 +46,11 @@ struct JournalState {
   std::vector<std::string> skipped;  // lines that were not understood
 };
 
+// One record as one line (without the newline), and back; decode returns false for a malformed
+// escape.
+std::string encode_journal_record(const std::string& record);
+bool decode_journal_record(const std::string& line, std::string& record);
+
 JournalState replay_journal(const std::string& text);
 JournalState replay_journal_file(const std::string& path);
 
@@ -53,7 +64,7 @@ class Journal {
   Journal(Journal&& o) noexcept;
   Journal& operator=(Journal&& o) noexcept;
   ~Journal();
-  void append(const std::string& record);  // without the newline; no newlines inside
+  void append(const std::string& record);  // any bytes (encode_journal_record)
 
  private:
   int fd_ = -1;

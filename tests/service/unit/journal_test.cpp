@@ -61,7 +61,6 @@ TEST(Journal, AppendsSurviveReopenAndAtomicWritesReplace) {
   {
     Journal j(dir + "/journal.log");
     j.append("checkpoint 4 ckpt-4.safetensors");
-    EXPECT_THROW(j.append("two\nlines"), std::invalid_argument);
   }
   const JournalState st = replay_journal_file(dir + "/journal.log");
   EXPECT_EQ(st.state, "running");
@@ -71,6 +70,60 @@ TEST(Journal, AppendsSurviveReopenAndAtomicWritesReplace) {
   EXPECT_EQ(read_file(dir + "/x.txt"), "two");
   EXPECT_FALSE(std::filesystem::exists(dir + "/x.txt.tmp"));
   std::filesystem::remove_all(dir);
+}
+
+// Issue 14, defect 2: a record may hold any bytes (a newline in a submitted dataset_dir, a
+// cancelling client's name, an OpenCV error text ending in one); the journal encodes it so that
+// replay gives back exactly what was appended, and the file stays one record per line.
+TEST(Journal, RecordsWithNewlinesControlCharactersAndAnyBytesRoundTrip) {
+  std::string every_byte;
+  for (int b = 0; b < 256; ++b) every_byte += static_cast<char>(b);
+  const std::vector<std::string> messages = {
+      "cannot start: cannot open '/data/a\nb/manifest.json'",
+      "task failed on worker w1: OpenCV(4.6.0) error: (-215) ok in function 'imread'\n",
+      "cancelled by 'evil\nstate done'",
+      "\r\n\t\x01\x1b[31m\x7f \\ \\n \\\\n \\x0a \\",
+      "\\leading backslash",
+      every_byte,
+      every_byte + every_byte + "\n",
+      std::string(100000, '\n'),
+  };
+  const std::string dir =
+      (std::filesystem::temp_directory_path() / ("laof-journal-bytes-" + std::to_string(getpid())))
+          .string();
+  make_dirs(dir);
+  for (const std::string& m : messages) {
+    std::filesystem::remove(dir + "/journal.log");
+    {
+      Journal j(dir + "/journal.log");
+      j.append("submitted 1 2 r");
+      j.append("state failed " + m);
+      j.append("checkpoint 4 ckpt-4.safetensors");
+    }
+    const std::string text = read_file(dir + "/journal.log");
+    size_t lines = 0;
+    for (char ch : text) lines += ch == '\n';
+    EXPECT_EQ(lines, 3u) << "one line per record";
+    const JournalState st = replay_journal(text);
+    EXPECT_TRUE(st.skipped.empty()) << st.skipped.size();
+    EXPECT_EQ(st.state, "failed");
+    EXPECT_EQ(st.message, m);
+    EXPECT_EQ(st.checkpoint_step, 4);
+    EXPECT_EQ(st.seq, 1);
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// Journals written before records were encoded replay exactly as they did: a raw record is
+// taken as it is, backslashes included.
+TEST(Journal, JournalsWrittenBeforeEncodingReplayUnchanged) {
+  const JournalState st = replay_journal(
+      "submitted 2 5 req-7\nstate running\ntask train_shard 3 w\\1\n"
+      "state failed cannot read 'C:\\new\\x41' (\\n is not a newline here)\n");
+  EXPECT_TRUE(st.skipped.empty());
+  EXPECT_EQ(st.seq, 2);
+  EXPECT_TRUE(st.tasks_done.count({"train_shard", 3}));
+  EXPECT_EQ(st.message, "cannot read 'C:\\new\\x41' (\\n is not a newline here)");
 }
 
 }  // namespace

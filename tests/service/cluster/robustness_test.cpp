@@ -1,0 +1,72 @@
+// Issue 14: no message stops the coordinator, no step stalls forever, one broken host does not
+// fail a job. Coordinator + workers + the `laof` client on loopback, each test bounded in time.
+#include <signal.h>
+
+#include <thread>
+
+#include "cluster.h"
+#include "service/journal.h"
+
+namespace laof::service::testing {
+namespace {
+
+using namespace std::chrono_literals;
+
+bool running_at_least(const JobStatusMsg& s, int64_t step) {
+  return (s.state == "running" && s.step >= step) || s.state == "done" || s.state == "failed";
+}
+
+// Defect 2: a submission whose dataset_dir holds a newline was accepted, then the coordinator
+// exited with "journal record contains a newline" when it journalled the job's failure, and
+// again on every restart with the same --state. A cancelling client's name with a newline took
+// the same path. Now: the job fails with its reason, the coordinator keeps serving, a normal
+// job completes, and a restart on the same state replays the journal.
+TEST(Robustness, NewlinesInASubmissionOrACancelDoNotStopTheCoordinator) {
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.wait_workers(1);
+  const std::string odd = c.dir() + "/a\nb";
+  const std::string bad = c.submit("fish16-train.textproto", {"data.dataset_dir=" + odd});
+  ASSERT_FALSE(bad.empty());
+  const JobStatusMsg st = c.wait_done(bad, 60s);
+  EXPECT_EQ(st.state, "failed") << st.message;
+  EXPECT_NE(st.message.find("cannot start"), std::string::npos) << st.message;
+  ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
+
+  const std::string endless = c.submit("tiny.textproto", {"steps=100000"});
+  c.wait_job(
+      endless, [](const JobStatusMsg& s) { return running_at_least(s, 1); }, 60s);
+  ASSERT_TRUE(c.session().wait_coordinator(10s));
+  c.session().cancel(CancelMsg{endless, "evil\nstate done\n"});
+  const JobStatusMsg cancelled = c.wait_done(endless, 30s);
+  EXPECT_EQ(cancelled.state, "cancelled");
+  EXPECT_EQ(cancelled.message, "cancelled by 'evil\nstate done\n'");
+  ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
+
+  const std::vector<std::string> ov = {"steps=8"};
+  const std::string good = c.submit("tiny.textproto", ov);
+  ASSERT_EQ(c.wait_done(good).state, "done");
+  EXPECT_EQ(c.result_sha(good), reference_sha("tiny.textproto", ov));
+
+  // The same state again: the journals with those records replay, nothing is skipped.
+  c.coordinator().signal(SIGTERM);
+  ASSERT_EQ(c.coordinator().wait(10s), 0) << c.log("coordinator");
+  c.start_coordinator();
+  std::this_thread::sleep_for(2s);
+  ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
+  const JournalState js = replay_journal_file(c.dir() + "/state/jobs/" + endless + "/journal.log");
+  EXPECT_EQ(js.state, "cancelled");
+  EXPECT_EQ(js.message, "cancelled by 'evil\nstate done\n'");
+  const JournalState jb = replay_journal_file(c.dir() + "/state/jobs/" + bad + "/journal.log");
+  EXPECT_EQ(jb.state, "failed");
+  EXPECT_NE(jb.message.find(odd), std::string::npos) << jb.message;
+  EXPECT_TRUE(jb.skipped.empty());
+  const std::string again = c.submit("tiny.textproto", ov);
+  ASSERT_EQ(c.wait_done(again).state, "done");
+  EXPECT_EQ(c.result_sha(again), reference_sha("tiny.textproto", ov));
+  EXPECT_EQ(c.wait_done(bad, 10s).state, "failed");
+}
+
+}  // namespace
+}  // namespace laof::service::testing
