@@ -165,8 +165,9 @@ void Worker::run(const StopSignals& stop) {
         if (q.assign.job_id == p.assign.job_id && q.assign.step > p.assign.step) superseded = true;
       auto it = incoming_.find(std::make_tuple(p.assign.job_id, p.assign.step, p.assign.attempt));
       if (superseded || Clock::now() - p.received > opt_.params_timeout) {
-        if (!superseded)
-          log(p.assign.job_id, SPDLOG_LEVEL_WARN, "parameters never arrived; assignment dropped");
+        // A superseded assignment is of a step the coordinator has finished without it. One
+        // whose parameters never arrived is reported, so that its tasks run elsewhere.
+        if (!superseded) report_dropped(p.assign);
         pending_.pop_front();
         continue;
       }
@@ -189,6 +190,21 @@ void Worker::run(const StopSignals& stop) {
     }
   }
   spdlog::info("worker {} stopping (signal {})", opt_.id, stop.signal());
+}
+
+void Worker::report_dropped(const AssignMsg& a) {
+  const double waited = std::chrono::duration<double>(opt_.params_timeout).count();
+  const std::string why = std::string(kAssignmentDropped) + "the parameters of step " +
+                          std::to_string(a.step) + " (attempt " + std::to_string(a.attempt) +
+                          ") were not complete within " + std::to_string(waited) + " s";
+  log(a.job_id, SPDLOG_LEVEL_WARN, why);
+  try {
+    for (int64_t t : a.tasks)
+      write_tensor(result_writer_, TensorHeader{a.job_id, opt_.id, a.step, a.attempt, t, {}, why},
+                   {});
+  } catch (const std::exception& e) {
+    spdlog::warn("reporting a dropped assignment: {}", e.what());
+  }
 }
 
 void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns) {

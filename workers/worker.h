@@ -61,6 +61,8 @@ class Worker {
   void heartbeat_loop();
   void set_state(const std::string& state, const std::string& job);
   void on_params(const ChunkView& c);
+  // Tells the coordinator that `a` was dropped unrun (an error result per task).
+  void report_dropped(const AssignMsg& a);
   void execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
   // train_shard / distill_shard: the shard gradients of the assignment's tasks.
   void execute_shards(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <string_view>
 
 #include "coordinator/evaluation_driver.h"
 #include "coordinator/pipeline_driver.h"
@@ -34,6 +35,12 @@ bool terminal(const std::string& s) {
 std::string join(const std::vector<std::string>& v, const char* sep) {
   std::string r;
   for (const auto& s : v) r += (r.empty() ? "" : sep) + s;
+  return r;
+}
+
+std::string join_tasks(const std::vector<int64_t>& tasks) {
+  std::string r;
+  for (int64_t t : tasks) r += (r.empty() ? "" : ",") + std::to_string(t);
   return r;
 }
 
@@ -387,13 +394,11 @@ void Coordinator::lose_worker(const std::string& id, const std::string& why) {
   spdlog::warn("worker {} {}", id, why);
   for (const std::string& active : active_) {
     Job& job = *jobs_[active];
+    job.late.erase(id);  // if it comes back, it starts afresh
     const auto back = job.sched.lost(id);
-    if (!back.empty()) {
-      std::string tasks;
-      for (int64_t t : back) tasks += (tasks.empty() ? "" : ",") + std::to_string(t);
+    if (!back.empty())
       job_log(job.id, SPDLOG_LEVEL_WARN,
-              "worker " + id + " " + why + "; reassigning tasks " + tasks);
-    }
+              "worker " + id + " " + why + "; reassigning tasks " + join_tasks(back));
   }
 }
 
@@ -419,6 +424,15 @@ void Coordinator::on_chunk(const ChunkView& c) {
   try {
     task = job.driver->on_chunk(c);
   } catch (const TaskFailed& e) {
+    if (std::string_view(e.what()).starts_with(kAssignmentDropped)) {
+      job.late.insert(c.worker_id);  // not an error of its compute: send the tasks elsewhere
+      const auto back = job.sched.lost(c.worker_id);
+      if (!back.empty())
+        job_log(job.id, SPDLOG_LEVEL_WARN,
+                "worker " + c.worker_id + " " + e.what() + "; reassigning tasks " +
+                    join_tasks(back) + " (it gets no more tasks of this job until it answers)");
+      return;
+    }
     ++job.errors;
     job_log(job.id, SPDLOG_LEVEL_ERROR,
             "task " + std::to_string(e.task) + " failed on " + c.worker_id + ": " + e.what());
@@ -432,6 +446,7 @@ void Coordinator::on_chunk(const ChunkView& c) {
     spdlog::warn("result chunk from '{}' dropped: {}", c.worker_id, e.what());
     return;
   }
+  job.late.erase(c.worker_id);  // it answers again
   if (task < 0 || !job.sched.complete(task)) return;
   job.journal.append("task " + job.driver->task_kind() + " " + std::to_string(task) + " " +
                      c.worker_id);
@@ -460,6 +475,44 @@ void Coordinator::on_chunk(const ChunkView& c) {
   publish(job);
   job.sched.clear();
   advance(job);  // the next step goes out now, not at the next tick
+}
+
+std::vector<WorkerSlot> Coordinator::job_workers(const Job& job) const {
+  std::vector<WorkerSlot> all = live_workers(), v;
+  for (const WorkerSlot& w : all)
+    if (!job.late.count(w.id)) v.push_back(w);
+  return v.empty() ? all : v;
+}
+
+void Coordinator::send_tasks(Job& job) {
+  const auto failed = assign_and_send(job.sched, job_workers(job),
+                                      [&](const std::string& w, const std::vector<int64_t>& t) {
+                                        job.driver->dispatch(w, t, *this);
+                                      });
+  for (const SendFailure& f : failed) {
+    spdlog::warn("sending tasks of {} to {} failed: {}", job.id, f.worker, f.error);
+    lose_worker(f.worker, "could not be sent its tasks");
+  }
+}
+
+void Coordinator::reassign_late(Job& job) {
+  bool moved = false;
+  for (const std::string& w : job.sched.waiting_for()) {
+    bool other = false;
+    for (const WorkerSlot& s : live_workers())
+      if (s.id != w && !job.late.count(s.id)) other = true;
+    if (!other) continue;  // nobody to give them to: keep waiting for it
+    job.late.insert(w);
+    const auto back = job.sched.lost(w);
+    job_log(job.id, SPDLOG_LEVEL_WARN,
+            "worker " + w + " is late: it holds tasks " + join_tasks(back) +
+                " past the step timeout; reassigning them (it gets no more tasks of this job "
+                "until it answers)");
+    moved = true;
+  }
+  if (!moved) return;
+  send_tasks(job);
+  job.batch_started = Clock::now();  // the new holders get a whole step timeout
 }
 
 std::vector<WorkerSlot> Coordinator::live_workers() const {
@@ -561,21 +614,18 @@ void Coordinator::advance(Job& job) {
     job.sched.add(job.driver->next_batch());
     job.batch_started = job.last_late_report = Clock::now();
   }
-  const auto failed = assign_and_send(job.sched, live_workers(),
-                                      [&](const std::string& w, const std::vector<int64_t>& t) {
-                                        job.driver->dispatch(w, t, *this);
-                                      });
-  for (const SendFailure& f : failed) {
-    spdlog::warn("sending tasks to {} failed: {}", f.worker, f.error);
-    lose_worker(f.worker, "could not be sent its tasks");
-  }
-  if (!failed.empty()) return;
+  send_tasks(job);
+  if (!active_job(job.id)) return;
   const auto now = Clock::now();
   if (now - job.batch_started > opt_.step_timeout &&
       now - job.last_late_report > opt_.step_timeout) {
     job.last_late_report = now;
-    const auto waiting = job.sched.waiting_for();
+    // Shard tasks write nothing, so a second copy of one is harmless (the first result counts,
+    // the bits are the same). Flow, dataset and evaluation tasks write shared files and may
+    // legitimately run long: those are only reported.
     const double late = std::chrono::duration<double>(now - job.batch_started).count();
+    if (job.driver->stepwise()) reassign_late(job);
+    const auto waiting = job.sched.waiting_for();
     job.status.waiting_for = join(waiting, ",");
     const std::string what = job.driver->stepwise()
                                  ? "step " + std::to_string(job.driver->progress())

@@ -15,6 +15,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <set>
 #include <string>
 
 #include "coordinator/job_driver.h"
@@ -28,7 +29,10 @@ namespace laof::service {
 
 struct CoordinatorOptions {
   std::string state_dir;
-  std::chrono::milliseconds step_timeout{30000};   // a step later than this names its workers
+  // A step later than this names its workers; the shard tasks of a worker that holds them
+  // past it go to the job's other workers (and the late one gets no more tasks of the job
+  // until it answers).
+  std::chrono::milliseconds step_timeout{30000};
   std::chrono::milliseconds worker_timeout{5000};  // no heartbeat for this long: worker lost
   int max_task_errors = 3;                         // worker-reported errors before a job fails
   int max_jobs = 4;                                // jobs running at once
@@ -67,6 +71,9 @@ class Coordinator : public Outbox {
     Clock::time_point last_publish;
     int errors = 0;
     bool has_result = false;
+    // Workers that get no tasks of this job (unless no other worker is left): late ones held
+    // tasks past the step timeout or dropped an assignment, until they answer again.
+    std::set<std::string> late;
     JobResultMsg result;
   };
 
@@ -88,6 +95,12 @@ class Coordinator : public Outbox {
   void publish(Job& job);
   void job_log(const std::string& job, int level, const std::string& text);
   std::vector<WorkerSlot> live_workers() const;
+  // The live workers that may get tasks of `job` (not late); all live ones if none is left.
+  std::vector<WorkerSlot> job_workers(const Job& job) const;
+  void send_tasks(Job& job);
+  // Past the step timeout: the shard tasks of each worker still holding some go to the job's
+  // other workers (none when it is the only one).
+  void reassign_late(Job& job);
   bool may_start(const Job& job) const;
   Job* active_job(const std::string& id);
 

@@ -75,7 +75,7 @@ std::vector<SendFailure> assign_and_send(Scheduler& s, const std::vector<WorkerS
       send(worker, tasks);
     } catch (const std::exception& e) {
       failed.push_back({worker, e.what()});
-      return failed;
+      s.lost(worker);  // pending again; the workers after it are still sent theirs
     }
   }
   return failed;

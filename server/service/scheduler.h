@@ -44,7 +44,9 @@ class Scheduler {
 };
 
 // Assigns the scheduler's pending tasks to `live` and sends each worker its share through
-// `send`. Returns the workers whose send threw, with the error.
+// `send`. A worker whose send throws gets its tasks back into pending (for the next
+// assignment) and the workers after it are still sent theirs. Returns the workers whose send
+// threw, with the error.
 struct SendFailure {
   std::string worker, error;
 };

@@ -95,6 +95,10 @@ struct TensorHeader {
   std::vector<double> metrics;  // sent in chunk 0
   std::string error;            // non-empty: no data, the task failed
 };
+// The error text of a task whose assignment the worker dropped without running it (its
+// parameters never arrived) starts with this: the coordinator sends the task elsewhere
+// without counting an error against the worker.
+inline constexpr const char kAssignmentDropped[] = "assignment dropped: ";
 // Writes `n` floats as ceil(n / kChunkFloats) chunks (at least one), parts concatenated
 // without copying more than one chunk at a time. Returns the number of chunks.
 uint32_t write_tensor(const Entity& w, const TensorHeader& h,

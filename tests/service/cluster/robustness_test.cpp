@@ -68,5 +68,44 @@ TEST(Robustness, NewlinesInASubmissionOrACancelDoNotStopTheCoordinator) {
   EXPECT_EQ(c.wait_done(bad, 10s).state, "failed");
 }
 
+// Defect 3: a worker whose compute hangs keeps heartbeating, so it is never lost; its tasks
+// used to stay with it for good (the step was only reported late). Past the step timeout they
+// go to another worker, the late one is named and gets no more tasks of the job.
+TEST(Robustness, TasksOfAHungWorkerAreReassignedPastTheStepTimeout) {
+  const std::vector<std::string> ov = {"steps=10"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator({"--step-timeout", "1"});
+  c.start_worker("w1");
+  c.start_worker("w2", 2, {"LAOF_TEST_FAULT=hang"});
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  const JobStatusMsg st = c.wait_done(job, 90s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(c.result_sha(job), expect);
+  const std::string log = c.log("coordinator");
+  EXPECT_NE(log.find("worker w2 is late"), std::string::npos) << log;
+  EXPECT_NE(log.find("reassigning"), std::string::npos) << log;
+}
+
+// Defect 3: a worker dropped an assignment whose parameters never arrived (after 60 s) without
+// telling anyone; the step then waited for it for ever. It now reports the drop and the
+// coordinator sends the tasks elsewhere (the step timeout is far off: the report does it).
+TEST(Robustness, ADroppedAssignmentIsReportedAndItsTasksRunElsewhere) {
+  const std::vector<std::string> ov = {"steps=6"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator({"--step-timeout", "600"});
+  c.start_worker("w1");
+  c.start_worker("w2", 2, {"LAOF_TEST_FAULT=no_params"}, {"--params-timeout", "0.5"});
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  const JobStatusMsg st = c.wait_done(job, 60s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(c.result_sha(job), expect);
+  EXPECT_NE(c.log("w2").find("assignment dropped"), std::string::npos) << c.log("w2");
+  EXPECT_NE(c.log("coordinator").find("w2"), std::string::npos) << c.log("coordinator");
+}
+
 }  // namespace
 }  // namespace laof::service::testing

@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
+#include <stdexcept>
+
 namespace laof::service {
 namespace {
 
@@ -48,6 +51,30 @@ TEST(Scheduler, LateResultFromALostWorkerStillCounts) {
   EXPECT_TRUE(s.complete(0));   // a's result arrived after all
   EXPECT_FALSE(s.complete(0));  // b's duplicate is ignored
   EXPECT_TRUE(s.idle());
+}
+
+// Issue 14, defect 3: when sending to one worker fails, the workers after it are still sent
+// their tasks (they used to stay in flight, unsent, until the step was late for ever), and the
+// failed worker's tasks are pending again.
+TEST(Scheduler, ASendFailureToOneWorkerDoesNotSkipTheOthers) {
+  Scheduler s;
+  s.add({0, 1, 2, 3, 4, 5});
+  std::map<std::string, std::vector<int64_t>> sent;
+  const auto failed = assign_and_send(s, {{"a", 1}, {"b", 1}, {"c", 1}},
+                                      [&](const std::string& w, const std::vector<int64_t>& tasks) {
+                                        if (w == "a")
+                                          throw std::runtime_error("dds_write: timeout");
+                                        sent[w] = tasks;
+                                      });
+  ASSERT_EQ(failed.size(), 1u);
+  EXPECT_EQ(failed[0].worker, "a");
+  EXPECT_EQ(failed[0].error, "dds_write: timeout");
+  EXPECT_EQ(sent["b"].size(), 2u);
+  EXPECT_EQ(sent["c"].size(), 2u);
+  EXPECT_EQ(s.pending(), 2u);  // a's two tasks, for the next assignment
+  EXPECT_EQ(s.waiting_for(), (std::vector<std::string>{"b", "c"}));
+  const auto again = s.assign({{"b", 1}, {"c", 1}});
+  EXPECT_EQ(again.at("b").size() + again.at("c").size(), 2u);
 }
 
 }  // namespace
