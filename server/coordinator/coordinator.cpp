@@ -38,6 +38,10 @@ std::string join(const std::vector<std::string>& v, const char* sep) {
   return r;
 }
 
+std::string join(const std::set<std::string>& v, const char* sep) {
+  return join(std::vector<std::string>(v.begin(), v.end()), sep);
+}
+
 std::string join_tasks(const std::vector<int64_t>& tasks) {
   std::string r;
   for (int64_t t : tasks) r += (r.empty() ? "" : ",") + std::to_string(t);
@@ -433,14 +437,7 @@ void Coordinator::on_chunk(const ChunkView& c) {
                     join_tasks(back) + " (it gets no more tasks of this job until it answers)");
       return;
     }
-    ++job.errors;
-    job_log(job.id, SPDLOG_LEVEL_ERROR,
-            "task " + std::to_string(e.task) + " failed on " + c.worker_id + ": " + e.what());
-    if (job.errors >= opt_.max_task_errors) {
-      end_job(job, "failed", std::string("task failed on worker ") + c.worker_id + ": " + e.what());
-      return;
-    }
-    job.sched.lost(c.worker_id);  // retry (its other tasks too) wherever there is room
+    task_error(job, c.worker_id, e.task, e.what());
     return;
   } catch (const std::exception& e) {
     spdlog::warn("result chunk from '{}' dropped: {}", c.worker_id, e.what());
@@ -470,15 +467,51 @@ void Coordinator::on_chunk(const ChunkView& c) {
     job.status.samples_per_s = per_s * job.driver->samples_per_unit();
     job.status.eta_s = static_cast<double>(job.status.total - job.status.step) / per_s;
   }
-  job.status.message.clear();
+  job.status.message =
+      job.drained.empty() ? "" : "drained " + join(job.drained, ", ") + " (task errors)";
   job.status.waiting_for.clear();
   publish(job);
   job.sched.clear();
   advance(job);  // the next step goes out now, not at the next tick
 }
 
+void Coordinator::task_error(Job& job, const std::string& worker, int64_t task,
+                             const std::string& error) {
+  ++job.errors;
+  auto& [count, last] = job.worker_errors[worker];
+  ++count;
+  last = error;
+  job_log(job.id, SPDLOG_LEVEL_ERROR,
+          "task " + std::to_string(task) + " failed on " + worker + ": " + error);
+  if (count >= opt_.max_task_errors && job.drained.insert(worker).second) {
+    job_log(job.id, SPDLOG_LEVEL_WARN,
+            "worker " + worker + " drained: " + std::to_string(count) +
+                " task errors in this job (it gets no more of its tasks; the job goes on "
+                "elsewhere)");
+    job.status.message = "drained " + join(job.drained, ", ") + " (task errors)";
+    publish(job);
+  }
+  bool undrained = false;
+  for (const WorkerSlot& w : live_workers())
+    if (!job.drained.count(w.id)) undrained = true;
+  if (!undrained || job.errors >= opt_.max_job_errors) {
+    std::string who;
+    for (const auto& [w, e] : job.worker_errors)
+      who += (who.empty() ? "" : "; ") + w + " (" + std::to_string(e.first) +
+             " errors, last: " + e.second + ")";
+    end_job(job, "failed",
+            (undrained ? std::to_string(job.errors) + " task errors, the job's budget: "
+                       : std::string("tasks failed on every worker: ")) +
+                who);
+    return;
+  }
+  job.sched.lost(worker);  // retry (its other tasks too) wherever there is room
+}
+
 std::vector<WorkerSlot> Coordinator::job_workers(const Job& job) const {
-  std::vector<WorkerSlot> all = live_workers(), v;
+  std::vector<WorkerSlot> all, v;
+  for (const WorkerSlot& w : live_workers())
+    if (!job.drained.count(w.id)) all.push_back(w);
   for (const WorkerSlot& w : all)
     if (!job.late.count(w.id)) v.push_back(w);
   return v.empty() ? all : v;
@@ -500,7 +533,7 @@ void Coordinator::reassign_late(Job& job) {
   for (const std::string& w : job.sched.waiting_for()) {
     bool other = false;
     for (const WorkerSlot& s : live_workers())
-      if (s.id != w && !job.late.count(s.id)) other = true;
+      if (s.id != w && !job.late.count(s.id) && !job.drained.count(s.id)) other = true;
     if (!other) continue;  // nobody to give them to: keep waiting for it
     job.late.insert(w);
     const auto back = job.sched.lost(w);
@@ -594,6 +627,11 @@ void Coordinator::advance(Job& job) {
       } catch (const std::exception& e) {
         end_job(job, "failed", std::string("cannot write the result: ") + e.what());
         return;
+      }
+      if (!job.drained.empty() && !job.result.details_json.empty() &&
+          job.result.details_json.back() == '}') {  // the workers the job gave up on
+        job.result.details_json.pop_back();
+        job.result.details_json += ",\"drained\":" + json_list(job.drained) + "}";
       }
       job.has_result = true;
       write_file_atomic(job.dir + "/result.json", job.result.details_json);

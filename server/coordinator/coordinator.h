@@ -34,8 +34,12 @@ struct CoordinatorOptions {
   // until it answers).
   std::chrono::milliseconds step_timeout{30000};
   std::chrono::milliseconds worker_timeout{5000};  // no heartbeat for this long: worker lost
-  int max_task_errors = 3;                         // worker-reported errors before a job fails
-  int max_jobs = 4;                                // jobs running at once
+  // Task errors one worker may report in one job before it is drained (gets no more tasks of
+  // the job); the job fails when every live worker is drained or after max_job_errors errors
+  // in all.
+  int max_task_errors = 3;
+  int max_job_errors = 30;
+  int max_jobs = 4;  // jobs running at once
 };
 
 class Coordinator : public Outbox {
@@ -74,6 +78,10 @@ class Coordinator : public Outbox {
     // Workers that get no tasks of this job (unless no other worker is left): late ones held
     // tasks past the step timeout or dropped an assignment, until they answer again.
     std::set<std::string> late;
+    // Task errors by worker (count, last text); drained workers failed max_task_errors tasks
+    // of this job and get none of its tasks again.
+    std::map<std::string, std::pair<int, std::string>> worker_errors;
+    std::set<std::string> drained;
     JobResultMsg result;
   };
 
@@ -95,7 +103,11 @@ class Coordinator : public Outbox {
   void publish(Job& job);
   void job_log(const std::string& job, int level, const std::string& text);
   std::vector<WorkerSlot> live_workers() const;
-  // The live workers that may get tasks of `job` (not late); all live ones if none is left.
+  // A worker reported a task error of `job`: counts it, drains the worker at its budget and
+  // fails the job when no undrained worker is left or the job's budget is spent.
+  void task_error(Job& job, const std::string& worker, int64_t task, const std::string& error);
+  // The live workers that may get tasks of `job`: not drained, and not late (all undrained
+  // live ones if none is left).
   std::vector<WorkerSlot> job_workers(const Job& job) const;
   void send_tasks(Job& job);
   // Past the step timeout: the shard tasks of each worker still holding some go to the job's

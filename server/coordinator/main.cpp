@@ -1,5 +1,6 @@
 // laof-coordinator --state DIR [--dds-config FILE] [--domain N] [--partition NS]
 //                  [--step-timeout S] [--worker-timeout S] [--max-jobs N] [--log-level LEVEL]
+//                  [--max-task-errors N] [--max-job-errors N]
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -31,6 +32,12 @@ int main(int argc, char** argv) {
       } else if (a == "--worker-timeout") {
         opt.worker_timeout =
             std::chrono::milliseconds(static_cast<int64_t>(std::stod(value()) * 1e3));
+      } else if (a == "--max-task-errors") {
+        opt.max_task_errors = std::stoi(value());
+        if (opt.max_task_errors < 1) throw std::invalid_argument("--max-task-errors must be >= 1");
+      } else if (a == "--max-job-errors") {
+        opt.max_job_errors = std::stoi(value());
+        if (opt.max_job_errors < 1) throw std::invalid_argument("--max-job-errors must be >= 1");
       } else if (a == "--max-jobs") {
         opt.max_jobs = std::stoi(value());
         if (opt.max_jobs < 1) throw std::invalid_argument("--max-jobs must be >= 1");
@@ -40,8 +47,12 @@ int main(int argc, char** argv) {
         std::printf(
             "usage: laof-coordinator --state DIR [--dds-config FILE] [--domain N]\n"
             "         [--partition NS] [--step-timeout S] [--worker-timeout S] [--max-jobs N]\n"
-            "         [--log-level L]\n"
-            "--max-jobs N: jobs running at once (default 4; 1: one at a time in order)\n");
+            "         [--max-task-errors N] [--max-job-errors N] [--log-level L]\n"
+            "--max-jobs N: jobs running at once (default 4; 1: one at a time in order)\n"
+            "--max-task-errors N: task errors of one worker in one job before it is drained\n"
+            "  (gets no more tasks of the job; default 3)\n"
+            "--max-job-errors N: task errors in one job before it fails (default 30; it also\n"
+            "  fails when every live worker is drained)\n");
         return 0;
       } else {
         throw std::invalid_argument("unknown option '" + a + "'");

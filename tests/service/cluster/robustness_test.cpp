@@ -107,5 +107,45 @@ TEST(Robustness, ADroppedAssignmentIsReportedAndItsTasksRunElsewhere) {
   EXPECT_NE(c.log("coordinator").find("w2"), std::string::npos) << c.log("coordinator");
 }
 
+// Defect 4: three task errors failed the whole job even when they all came from one broken
+// host. A worker that keeps failing the job's tasks is drained (named in the log and the
+// job's status) and the job completes on the healthy one with the reference result; the
+// worker's error texts end in a newline, as OpenCV's do (defect 2's journal path).
+TEST(Robustness, AWorkerThatFailsEveryTaskIsDrainedAndTheJobCompletesElsewhere) {
+  const std::vector<std::string> ov = {"steps=12"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2", 2, {"LAOF_TEST_FAULT=fail"});
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  const JobStatusMsg st = c.wait_done(job, 90s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(c.result_sha(job), expect);
+  const std::string log = c.log("coordinator");
+  EXPECT_NE(log.find("worker w2 drained"), std::string::npos) << log;
+  const CliResult r = c.cli({"results", job, "--json"});
+  EXPECT_NE(r.out.find("\"drained\":[\"w2\"]"), std::string::npos) << r.out;
+  ASSERT_TRUE(c.coordinator().running());
+}
+
+// Defect 4: when the errors come from every worker, the job still fails, naming them.
+TEST(Robustness, AJobFailsWhenEveryWorkerFailsItsTasks) {
+  const std::vector<std::string> ov = {"steps=12"};
+  Cluster bad;
+  bad.start_coordinator();
+  bad.start_worker("w1", 2, {"LAOF_TEST_FAULT=fail"});
+  bad.start_worker("w2", 2, {"LAOF_TEST_FAULT=fail"});
+  bad.wait_workers(2);
+  const std::string doomed = bad.submit("tiny.textproto", ov);
+  const JobStatusMsg f = bad.wait_done(doomed, 60s);
+  EXPECT_EQ(f.state, "failed");
+  EXPECT_NE(f.message.find("w1"), std::string::npos) << f.message;
+  EXPECT_NE(f.message.find("w2"), std::string::npos) << f.message;
+  EXPECT_NE(f.message.find("injected failure"), std::string::npos) << f.message;
+  ASSERT_TRUE(bad.coordinator().running());
+}
+
 }  // namespace
 }  // namespace laof::service::testing
