@@ -2,8 +2,9 @@
 //   - step time of one training job with 1 worker and with 2 workers;
 //   - the share of step time the coordinator spends aggregating (shard-ordered reduction +
 //     optimizer step; target <= 10 %);
-//   - parameter-sync MB/s (coordinator starts sending params | buffers -> a worker holds all of
-//     them; both on this host, same steady clock; the median over the steps, and the mean)
+//   - parameter-sync MB/s (the assignment, written just before params | buffers, arrives at a
+//     worker -> the worker holds all of them, timed by the worker on its own clock, so the
+//     figure means the same across hosts; the median over the steps, and the mean)
 //     next to ddsperf pub/sub on the same configuration, with samples of the whole tensor's
 //     size and of the chunk size the service sends (1 MiB), each with glibc's default
 //     allocator settings and with the service's (service/allocator.h); ratios use the faster.

@@ -16,9 +16,11 @@
 namespace laof::service {
 namespace {
 using Clock = std::chrono::steady_clock;
+int64_t ns_of(Clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+}
 int64_t steady_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch())
-      .count();
+  return ns_of(Clock::now());
 }
 std::string hostname() {
   char buf[256] = {0};
@@ -124,7 +126,8 @@ void Worker::on_params(const ChunkView& c) {
   auto it = incoming_.find(key);
   if (it == incoming_.end()) {
     if (incoming_.size() >= 8) incoming_.erase(incoming_.begin());
-    it = incoming_.emplace(key, Incoming{TensorAssembly(c.total_floats), Clock::now(), 0}).first;
+    it = incoming_.emplace(key, Incoming{TensorAssembly(c.total_floats), Clock::now(), 0, backlog_})
+             .first;
   }
   if (it->second.tensor.total() != c.total_floats) return;
   it->second.tensor.add(c);
@@ -136,7 +139,12 @@ void Worker::run(const StopSignals& stop) {
   spdlog::info("worker {} up: {} threads, domain {}, partition '{}'", opt_.id, opt_.threads,
                participant_.domain(), args_.ns);
   while (!stop.stopping()) {
+    const auto wait_start = Clock::now();
     ws_.wait(std::chrono::milliseconds(200));
+    // When the wait returned at once after an assignment ran, what is taken now may have
+    // arrived at any time while it ran: its arrival time is unknown.
+    backlog_ = ran_since_wait_ && Clock::now() - wait_start < std::chrono::milliseconds(1);
+    ran_since_wait_ = false;
     if (stop.stopping()) break;
     try {
       drain<laof_wire_TensorChunk>(params_reader_.get(),
@@ -151,7 +159,7 @@ void Worker::run(const StopSignals& stop) {
               spdlog::warn("assignment dropped: {}", e.empty() ? "not for this worker" : e);
               return;
             }
-            pending_.push_back({std::move(a), Clock::now()});
+            pending_.push_back({std::move(a), Clock::now(), backlog_});
           });
     } catch (const DdsError& e) {
       spdlog::error("DDS error: {}", e.what());
@@ -175,17 +183,25 @@ void Worker::run(const StopSignals& stop) {
         AssignMsg a = std::move(p.assign);
         pending_.pop_front();
         std::vector<float> none;
-        execute(a, none, 0);
+        execute(a, none, 0.0);
         if (stop.stopping()) break;
         continue;
       }
       if (it == incoming_.end() || !it->second.tensor.complete()) break;
+      // The transfer as this worker saw it, on its own clock: from the arrival of the
+      // assignment (the coordinator writes it just before the tensor) or of the first
+      // parameter chunk, whichever was first, to the last chunk's. Unknown (0) when either was
+      // first seen right after a task ran: it may have arrived at any time during the task.
+      double transfer_s = 0.0;
+      if (!p.seen_after_busy && !it->second.seen_after_busy) {
+        const int64_t start_ns = ns_of(std::min(p.received, it->second.first));
+        transfer_s = std::max(0.0, static_cast<double>(it->second.complete_ns - start_ns) * 1e-9);
+      }
       AssignMsg a = std::move(p.assign);
       pending_.pop_front();
       std::vector<float> tensor = std::move(it->second.tensor.data());
-      const int64_t ready_ns = it->second.complete_ns;
       incoming_.erase(it);
-      execute(a, tensor, ready_ns);
+      execute(a, tensor, transfer_s);
       if (stop.stopping()) break;
     }
   }
@@ -207,7 +223,8 @@ void Worker::report_dropped(const AssignMsg& a) {
   }
 }
 
-void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns) {
+void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s) {
+  ran_since_wait_ = true;
   set_state("busy", a.job_id);
   auto report_all = [&](const std::string& error) {
     for (int64_t t : a.tasks) {
@@ -221,7 +238,7 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t par
                                "\n");
     while (fault_ == TestFault::kHang) std::this_thread::sleep_for(std::chrono::seconds(1));
     if (a.kind == "train_shard" || a.kind == "distill_shard")
-      execute_shards(a, tensor, params_ready_ns);
+      execute_shards(a, tensor, params_transfer_s);
     else
       execute_tasks(a);
   } catch (const std::exception& e) {
@@ -361,7 +378,7 @@ void Worker::execute_tasks(const AssignMsg& a) {
 }
 
 void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
-                            int64_t params_ready_ns) {
+                            double params_transfer_s) {
   CachedRun& c = cached_run(a);
   const bool distill = a.kind == "distill_shard";
   if (distill != static_cast<bool>(c.dist))
@@ -414,7 +431,7 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
         else
           c.run->trainer.shard_gradient(a.step, shard, out);
         h.metrics = out.metrics;
-        h.metrics.push_back(static_cast<double>(params_ready_ns));
+        h.metrics.push_back(params_transfer_s);
         h.metrics.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
         write_tensor(result_writer_, h,
                      {{out.grads.data(), out.grads.size()},

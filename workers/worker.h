@@ -57,15 +57,18 @@ class Worker {
   struct Pending {
     AssignMsg assign;
     std::chrono::steady_clock::time_point received;
+    bool seen_after_busy = false;  // taken from a backlog (arrival time unknown)
   };
   void heartbeat_loop();
   void set_state(const std::string& state, const std::string& job);
   void on_params(const ChunkView& c);
   // Tells the coordinator that `a` was dropped unrun (an error result per task).
   void report_dropped(const AssignMsg& a);
-  void execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
+  // params_transfer_s: how long the parameters took to arrive, on this worker's clock (0:
+  // unknown); reported with each shard result.
+  void execute(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s);
   // train_shard / distill_shard: the shard gradients of the assignment's tasks.
-  void execute_shards(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
+  void execute_shards(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s);
   void execute_tasks(const AssignMsg& a);
   struct CachedRun;
   CachedRun& cached_run(const AssignMsg& a);
@@ -81,11 +84,14 @@ class Worker {
   Entity assign_reader_, params_reader_;
   Waitset ws_;
   std::deque<Pending> pending_;
+  bool ran_since_wait_ = false;  // an assignment ran since the loop last waited for samples
+  bool backlog_ = false;         // the samples being taken may have waited while an assignment ran
   // Parameters being received, by (job, step, attempt).
   struct Incoming {
     TensorAssembly tensor;
     std::chrono::steady_clock::time_point first;
     int64_t complete_ns = 0;
+    bool seen_after_busy = false;  // first chunk taken from a backlog
   };
   std::map<std::tuple<std::string, int64_t, int64_t>, Incoming> incoming_;
   // Built models of the most recent training / evaluation jobs (several jobs may be

@@ -43,7 +43,7 @@ void ShardedStep::send(Outbox& out, const std::string& job_id, const std::string
   a.spec_text = spec_text;
   a.param_floats = param_floats;
   a.buffer_floats = buffer_floats;
-  attempts_[a.attempt] = Clock::now();
+  attempts_.insert(a.attempt);
   out.send_assign(worker, a);
   TensorHeader h;
   h.job_id = job_id;
@@ -63,8 +63,7 @@ ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {
     throw std::runtime_error("result for task " + std::to_string(c.task) +
                              " outside this step's tasks [" + std::to_string(lo) + ", " +
                              std::to_string(hi) + ")");
-  auto at = attempts_.find(c.attempt);
-  if (at == attempts_.end())
+  if (!attempts_.count(c.attempt))
     throw std::runtime_error("result for unknown attempt " + std::to_string(c.attempt));
   if (!c.error.empty()) throw TaskFailed(c.task, c.error);
   const uint64_t expected = static_cast<uint64_t>(n_grads_ + n_stats_);
@@ -83,10 +82,10 @@ ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {
   if (!reducer_.put(static_cast<int>(c.task - lo), done.data(), done.metrics)) return {};
   Complete r;
   r.task = c.task;
-  const double recv_ns = done.metrics[n_metrics_];
-  const double sent_ns = static_cast<double>(
-      std::chrono::duration_cast<std::chrono::nanoseconds>(at->second.time_since_epoch()).count());
-  if (recv_ns > sent_ns) r.transfer_s = (recv_ns - sent_ns) * 1e-9;
+  // A duration on the worker's clock (never a difference of two hosts' clocks). Anything
+  // above an hour is not a transfer time (an older worker sent its clock's reading there).
+  const double transfer_s = done.metrics[n_metrics_];
+  if (transfer_s > 0 && transfer_s < 3600) r.transfer_s = transfer_s;
   return r;
 }
 

@@ -5,10 +5,13 @@
 // one of its tasks, a known attempt, the expected size and metrics), assembly of the chunked
 // results, and their shard-ordered reduction (ShardReducer: bitwise nn::run_shards).
 // A result tensor is grads | stats; its metrics are the method's n_metrics scalars followed
-// by the worker's steady-clock time (ns) when the parameters were in.
+// by the parameter transfer time in seconds as the worker measured it on its own clock (from
+// the assignment's arrival to the last parameter chunk's; 0: unknown) and the compute time
+// (ms). Timings that cross hosts are never differences of two hosts' clocks.
 #include <chrono>
 #include <cstdint>
 #include <map>
+#include <set>
 #include <string>
 #include <utility>
 #include <vector>
@@ -32,7 +35,7 @@ class ShardedStep {
   std::vector<int64_t> begin(int64_t step);
   // Sends `worker` its tasks of this step: an Assign (kind, spec text, the sizes of the
   // parameter tensor) and the tensor itself (`parts` concatenated, chunked), and records the
-  // attempt and when it went out.
+  // attempt.
   void send(Outbox& out, const std::string& job_id, const std::string& worker,
             const std::string& kind, const std::vector<int64_t>& tasks,
             const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats,
@@ -40,7 +43,7 @@ class ShardedStep {
 
   struct Complete {
     int64_t task = -1;        // -1: nothing completed by this chunk (or a duplicate shard)
-    double transfer_s = 0.0;  // parameters sent -> in at the worker (0 when unknown)
+    double transfer_s = 0.0;  // parameters' transfer, worker's clock (0 when unknown)
   };
   // One result chunk. Throws TaskFailed (job_driver.h) for a worker's error report and
   // std::runtime_error naming the problem for a chunk that does not belong to this step.
@@ -56,7 +59,7 @@ class ShardedStep {
   size_t n_metrics_ = 0;
   ShardReducer reducer_;
   std::map<std::pair<int64_t, int64_t>, TensorAssembly> assembling_;  // (task, attempt)
-  std::map<int64_t, Clock::time_point> attempts_;                     // attempt -> sent at
+  std::set<int64_t> attempts_;                                        // attempts sent
   int64_t step_ = -1;
 };
 

@@ -1,0 +1,59 @@
+// The coordinator's view of one data-parallel step (server/coordinator/sharded_step.h).
+#include "coordinator/sharded_step.h"
+
+#include <gtest/gtest.h>
+
+#include <vector>
+
+namespace laof::service {
+namespace {
+
+class NullOutbox : public Outbox {
+ public:
+  void send_assign(const std::string&, const AssignMsg&) override {}
+  void send_tensor(const std::string&, const TensorHeader&,
+                   const std::vector<std::pair<const float*, uint64_t>>&) override {}
+  int64_t next_attempt() override { return ++attempt_; }
+
+ private:
+  int64_t attempt_ = 0;
+};
+
+ChunkView result(int64_t task, const std::vector<float>& grads, std::vector<double> metrics) {
+  ChunkView c;
+  c.job_id = "j";
+  c.worker_id = "w";
+  c.step = 0;
+  c.attempt = 1;
+  c.task = task;
+  c.chunk = 0;
+  c.n_chunks = 1;
+  c.offset = 0;
+  c.total_floats = grads.size();
+  c.metrics = std::move(metrics);
+  c.data = grads.data();
+  c.n = grads.size();
+  return c;
+}
+
+// Issue 14, defect 7: the parameter transfer time used to be the worker's steady-clock reading
+// when the parameters were in minus the coordinator's when it sent them: two clocks, which
+// on two hosts have nothing in common (here it came out as 0, on other pairs as days). The
+// time that counts is one the worker measured on its own clock and reports as a duration.
+TEST(ShardedStep, ParameterTransferIsTimedOnOneClock) {
+  ShardedStep step(2, 3, 0, 1);  // 2 shards, 3 gradient floats, no stats, 1 method metric
+  EXPECT_EQ(step.begin(0), (std::vector<int64_t>{0, 1}));
+  NullOutbox out;
+  const std::vector<float> params(3, 0.f), grads = {1.f, 2.f, 3.f};
+  step.send(out, "j", "w", "train_shard", {0, 1}, "spec", 3, 0, {{params.data(), 3}});
+  // metrics: the method's loss, the transfer (s, worker's clock), the compute (ms).
+  const ShardedStep::Complete a = step.on_chunk(result(0, grads, {0.5, 0.004, 2.0}));
+  EXPECT_EQ(a.task, 0);
+  EXPECT_DOUBLE_EQ(a.transfer_s, 0.004);
+  const ShardedStep::Complete b = step.on_chunk(result(1, grads, {0.5, 0.0, 2.0}));
+  EXPECT_EQ(b.task, 1);
+  EXPECT_EQ(b.transfer_s, 0.0);  // unknown
+}
+
+}  // namespace
+}  // namespace laof::service
