@@ -383,6 +383,7 @@ void make_paths_absolute(proto::JobSpec& spec) {
   }
   if (spec.has_training() && spec.training().data().has_dataset_dir())
     absolute(spec.mutable_training()->mutable_data()->mutable_dataset_dir());
+  if (spec.has_training()) absolute(spec.mutable_training()->mutable_out_dir());
 }
 
 proto::JobSpec evaluation_training_spec(const proto::JobSpec& e) {

@@ -74,8 +74,13 @@ std::vector<std::pair<std::string, bool>> job_paths(const proto::JobSpec& spec) 
   };
   if (spec.has_dataset()) return {{norm(spec.dataset().out_dir()), true}};
   if (spec.has_flow()) return {{norm(spec.flow().dataset_dir()), true}};
-  if (spec.has_training() && !spec.training().data().dataset_dir().empty())
-    return {{norm(spec.training().data().dataset_dir()), false}};
+  if (spec.has_training()) {
+    std::vector<std::pair<std::string, bool>> v;
+    if (!spec.training().data().dataset_dir().empty())
+      v.emplace_back(norm(spec.training().data().dataset_dir()), false);
+    if (!spec.training().out_dir().empty()) v.emplace_back(norm(spec.training().out_dir()), true);
+    return v;
+  }
   if (spec.has_evaluation())
     return {{norm(spec.evaluation().training().data().dataset_dir()), false},
             {norm(spec.evaluation().out_dir()), true}};
@@ -109,6 +114,17 @@ void check_spec(const proto::JobSpec& spec) {
     throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
   const jobs::TrainingSetup s = jobs::training_setup(spec);
   methods::LatentActionModel probe(s.model);  // shape errors surface here
+  if (s.distill.steps > 0) {
+    // Stages 2-3 run on the workers from stage 1's checkpoint: both must be where every host
+    // sees them, never in the coordinator's private --state.
+    const std::string& out = spec.training().out_dir();
+    if (out.empty())
+      throw std::invalid_argument(
+          "training.out_dir is required when distill.steps > 0: the workers read stage 1's "
+          "checkpoint there and write stages 2-3 into out_dir/eval (a path every host sees)");
+    if (!std::filesystem::path(out).is_absolute())
+      throw std::invalid_argument("training.out_dir must be an absolute path, got '" + out + "'");
+  }
 }
 
 }  // namespace
@@ -178,6 +194,9 @@ void Coordinator::recover() {
         job->result.checkpoint = js.result_file != "-"  ? dir + "/" + js.result_file
                                  : job->spec.has_flow() ? job->spec.flow().dataset_dir()
                                                         : job->spec.dataset().out_dir();
+        if (job->spec.has_training() && job->spec.training().distill().steps() > 0 &&
+            !job->spec.training().out_dir().empty())  // a pipeline's, in its shared out_dir
+          job->result.checkpoint = job->spec.training().out_dir() + "/" + js.result_file;
         try {
           job->result.details_json = read_file(dir + "/result.json");
         } catch (const std::exception&) {

@@ -2,6 +2,8 @@
 
 #include <google/protobuf/text_format.h>
 
+#include "service/journal.h"
+
 namespace laof::service {
 
 PipelineDriver::PipelineDriver(const proto::JobSpec& spec, const std::string& spec_text,
@@ -29,15 +31,22 @@ int64_t PipelineDriver::progress() const {
 
 std::vector<int64_t> PipelineDriver::next_batch() {
   if (!rest_ && stage1_->finished()) {
-    stage1_result_ = stage1_->finish();  // writes final.safetensors
+    stage1_result_ = stage1_->finish();  // writes final.safetensors (state dir: the resume)
     if (journal_state_.checkpoint_step < stage1_steps_)
       journal_.append("checkpoint " + std::to_string(stage1_steps_) + " final.safetensors");
     stage1_.reset();  // its run log is closed before stage 2 opens one in the same folder
+    // What the workers read and write goes to the job's shared out_dir, not the state dir.
+    const std::string out = spec_.training().out_dir();
+    if (out.empty()) throw std::invalid_argument("training.out_dir is empty (distill.steps > 0)");
+    make_dirs(out);
+    const std::string shared = out + "/final.safetensors";
+    write_file_atomic(shared, read_file(stage1_result_.checkpoint));
+    stage1_result_.checkpoint = shared;
     proto::JobSpec e;
     e.set_name(spec_.name());
     *e.mutable_evaluation()->mutable_training() = spec_.training();
-    e.mutable_evaluation()->set_checkpoint(stage1_result_.checkpoint);
-    e.mutable_evaluation()->set_out_dir(dir_ + "/eval");
+    e.mutable_evaluation()->set_checkpoint(shared);
+    e.mutable_evaluation()->set_out_dir(out + "/eval");
     std::string text;
     google::protobuf::TextFormat::PrintToString(e, &text);
     rest_ = std::make_unique<EvaluationDriver>(e, text, job_id_, dir_, journal_state_, journal_);

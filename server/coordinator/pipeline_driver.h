@@ -1,8 +1,11 @@
 #pragma once
 // Training jobs with stages 2-3 (distill.steps > 0): stage 1 as a TrainingDriver, then, on
-// the job's final checkpoint, stages 2-3 as an EvaluationDriver whose out_dir is
-// <job dir>/eval (summary.textproto, policy.safetensors, the decoder's rollouts). The result is
-// stage 1's (final parameters, SHA-256) with the evaluation's figures added to its details.
+// the job's final checkpoint, stages 2-3 as an EvaluationDriver. Both live in the job's
+// training.out_dir, which every host sees (the coordinator's --state is private to it): stage
+// 1's final.safetensors is copied there (the workers read it) and the evaluation's out_dir is
+// out_dir/eval (summary.textproto, policy.safetensors, the decoder's rollouts). The result is
+// stage 1's (final parameters, SHA-256; checkpoint: out_dir/final.safetensors) with the
+// evaluation's figures added to its details.
 // Stage 1's end is journalled as `checkpoint <steps> final.safetensors`, so a restart during
 // stages 2-3 does not redo stage 1.
 #include <memory>

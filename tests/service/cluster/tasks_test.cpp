@@ -279,8 +279,15 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   EXPECT_EQ(read_file(c.dir() + "/eval/metrics.jsonl").find("distill/loss"), std::string::npos);
   // A training job with all three stages: stage 1, then the same stages 2-3 in <job>/eval.
   std::vector<std::string> all = tov;
-  for (const char* kv : {"distill.steps=6", "probe.steps=100", "probe.samples=128",
-                         "decoder.steps=10", "decoder.episodes=2", "decoder.max_episode_steps=10"})
+  // Without a shared out_dir it is refused, with the reason.
+  for (const char* kv : {"distill.steps=6"}) all.push_back(kv);
+  const CliResult refused =
+      c.cli({"submit", jobs_file("fish16-train.textproto"), all[0], all[1], "--json"});
+  EXPECT_EQ(refused.rc, 1) << refused.out;
+  EXPECT_NE(refused.out.find("training.out_dir is required"), std::string::npos) << refused.out;
+  all.push_back("out_dir=" + c.dir() + "/full");
+  for (const char* kv : {"probe.steps=100", "probe.samples=128", "decoder.steps=10",
+                         "decoder.episodes=2", "decoder.max_episode_steps=10"})
     all.push_back(kv);
   const std::string full = c.submit("fish16-train.textproto", all);
   const JobStatusMsg fs3 = c.wait_done(full, 120s);
@@ -290,6 +297,7 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   const CliResult fr = c.cli({"results", full, "--json"});
   EXPECT_NE(fr.out.find("\"policy_sha256\":\"" + local.policy_sha256() + "\""), std::string::npos)
       << fr.out;
+  EXPECT_EQ(json_field(fr.out, "checkpoint"), c.dir() + "/full/final.safetensors") << fr.out;
   const std::string job_dir = fs::path(json_field(fr.out, "checkpoint")).parent_path().string();
   proto::RunSummary full_sum;
   ASSERT_TRUE(google::protobuf::TextFormat::ParseFromString(
@@ -297,6 +305,9 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   EXPECT_EQ(full_sum.policy_sha256(), local.policy_sha256());
   EXPECT_EQ(full_sum.distill_loss(), local.distill_loss());
   EXPECT_EQ(full_sum.rollout().mean_return(), local.rollout().mean_return());
+  // Issue 14, defect 6: what the workers read and write is not in the coordinator's --state.
+  EXPECT_FALSE(fs::exists(c.dir() + "/state/jobs/" + full + "/eval"));
+  EXPECT_EQ(job_dir.rfind(c.dir() + "/state", 0), std::string::npos) << job_dir;
   // One worker: the same parameters and the same policy.
   c.worker("w2").signal(SIGTERM);
   EXPECT_EQ(c.worker("w2").wait(5s), 0);
