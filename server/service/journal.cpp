@@ -165,6 +165,10 @@ JournalState replay_journal(const std::string& text) {
       int64_t idx = 0;
       ok = g.size() >= 3 && to_i64(g[2], idx);
       if (ok) st.tasks_done.insert({g[1], idx});
+    } else if (rec == "step") {  // progress of a stepwise job; the resume point is the checkpoint
+      const auto g = fields(line, 2);
+      int64_t step = 0;
+      ok = g.size() == 3 && to_i64(g[1], step) && step >= 0;
     } else if (rec == "checkpoint" || rec == "policy_checkpoint") {
       const auto g = fields(line, 2);
       int64_t step = 0;

@@ -8,6 +8,7 @@
 //   submitted <seq> <unix_ms> <request_id>
 //   state <queued|running|done|failed|cancelled> [message]
 //   task <kind> <index> <worker>          a task's result is in (and, for outputs, on disk)
+//   step <steps done> <loss>              a step (stage 1 or 2) is complete (progress only)
 //   checkpoint <step> <file>              a checkpoint holding <step> completed steps
 //   policy_checkpoint <step> <file>       likewise for stage 2 (the latent policy's steps)
 //   result <steps> <final_loss> <sha256> <file>   (flow / dataset jobs: "-" for both; steps =

@@ -126,5 +126,17 @@ TEST(Journal, JournalsWrittenBeforeEncodingReplayUnchanged) {
   EXPECT_EQ(st.message, "cannot read 'C:\\new\\x41' (\\n is not a newline here)");
 }
 
+// The per-step records the coordinator writes ("step <steps done> <loss>", progress only:
+// the resume point is the checkpoint) are known records, not reported as skipped on every
+// restart as if the journal were damaged.
+TEST(Journal, StepRecordsAreKnownRecords) {
+  const JournalState st = replay_journal(
+      "submitted 1 5 r\nstate running\nstep 1 0.25\nstep 2 nan\ncheckpoint 2 ckpt-2.safetensors\n"
+      "step x 1\n");
+  EXPECT_EQ(st.checkpoint_step, 2);
+  ASSERT_EQ(st.skipped.size(), 1u);
+  EXPECT_EQ(st.skipped[0], "step x 1");
+}
+
 }  // namespace
 }  // namespace laof::service
