@@ -10,6 +10,13 @@
 // it reads or writes (dataset out_dir, flow dataset_dir; training reads data.dataset_dir), so
 // `dataset -> flow -> train` submitted in that order runs in that order, while independent
 // jobs share the pool. max_jobs 1 runs one job at a time in submission order.
+//
+// Faults (pool.cpp): no sample stops the loop (each is handled under guarded(): an exception
+// fails the job it concerns, with the reason). A lost worker's tasks go elsewhere; so do the
+// shard tasks a worker holds past the step timeout, and those of an assignment a worker
+// reports dropped: that worker is late for the job (no more of its tasks until it answers). A
+// worker that fails max_task_errors tasks of a job is drained for it; the job fails when no
+// undrained worker is left or after max_job_errors errors.
 #include <chrono>
 #include <deque>
 #include <functional>

@@ -1,0 +1,157 @@
+// The coordinator's worker pool: workers joining and leaving, which workers get a job's tasks,
+// and what happens when one fails them (lost, late, dropped an assignment, task errors).
+#include <spdlog/spdlog.h>
+
+#include "coordinator/coordinator.h"
+#include "coordinator/strings.h"
+
+namespace laof::service {
+
+void Coordinator::on_worker_sample(const laof_wire_WorkerStatus& s, const dds_sample_info_t& i) {
+  if (i.valid_data && i.instance_state == DDS_IST_ALIVE) {
+    WorkerStatusMsg m = from_wire(s);
+    if (auto e = validate(m); !e.empty()) {
+      spdlog::warn("ignoring worker status: {}", e);
+      return;
+    }
+    worker_instances_[i.instance_handle] = m.worker_id;
+    on_worker(m);
+  } else {
+    auto it = worker_instances_.find(i.instance_handle);
+    if (it == worker_instances_.end()) return;
+    const std::string id = it->second;
+    worker_instances_.erase(it);
+    lose_worker(id,
+                "lost (its status instance is no longer alive: the process "
+                "ended or its lease expired)");
+  }
+}
+
+void Coordinator::on_worker(const WorkerStatusMsg& m) {
+  auto it = workers_.find(m.worker_id);
+  if (m.state == "stopping") {
+    if (it != workers_.end()) lose_worker(m.worker_id, "stopping");
+    return;
+  }
+  if (it == workers_.end()) {
+    Worker w;
+    w.publisher = make_publisher(participant_, worker_partition(args_.ns, m.worker_id));
+    w.assign_writer = make_writer(w.publisher.get(), topics_.assign, Profile::kCommand);
+    w.params_writer = make_writer(w.publisher.get(), topics_.params, Profile::kBulk);
+    it = workers_.emplace(m.worker_id, std::move(w)).first;
+    spdlog::info("worker {} joined ({} threads, host {}, pid {})", m.worker_id, m.threads, m.host,
+                 m.pid);
+  }
+  it->second.status = m;
+  it->second.last_seen = Clock::now();
+}
+
+void Coordinator::lose_worker(const std::string& id, const std::string& why) {
+  auto it = workers_.find(id);
+  if (it == workers_.end()) return;
+  workers_.erase(it);
+  spdlog::warn("worker {} {}", id, why);
+  for (const std::string& active : active_) {
+    Job& job = *jobs_[active];
+    job.late.erase(id);  // if it comes back, it starts afresh
+    const auto back = job.sched.lost(id);
+    if (!back.empty())
+      job_log(job.id, SPDLOG_LEVEL_WARN,
+              "worker " + id + " " + why + "; reassigning tasks " + join_tasks(back));
+  }
+}
+
+void Coordinator::task_error(Job& job, const std::string& worker, int64_t task,
+                             const std::string& error) {
+  ++job.errors;
+  auto& [count, last] = job.worker_errors[worker];
+  ++count;
+  last = error;
+  job_log(job.id, SPDLOG_LEVEL_ERROR,
+          "task " + std::to_string(task) + " failed on " + worker + ": " + error);
+  if (count >= opt_.max_task_errors && job.drained.insert(worker).second) {
+    job_log(job.id, SPDLOG_LEVEL_WARN,
+            "worker " + worker + " drained: " + std::to_string(count) +
+                " task errors in this job (it gets no more of its tasks; the job goes on "
+                "elsewhere)");
+    job.status.message = "drained " + join(job.drained, ", ") + " (task errors)";
+    publish(job);
+  }
+  bool undrained = false;
+  for (const WorkerSlot& w : live_workers())
+    if (!job.drained.count(w.id)) undrained = true;
+  if (!undrained || job.errors >= opt_.max_job_errors) {
+    std::string who;
+    for (const auto& [w, e] : job.worker_errors)
+      who += (who.empty() ? "" : "; ") + w + " (" + std::to_string(e.first) +
+             " errors, last: " + e.second + ")";
+    end_job(job, "failed",
+            (undrained ? std::to_string(job.errors) + " task errors, the job's budget: "
+                       : std::string("tasks failed on every worker: ")) +
+                who);
+    return;
+  }
+  job.sched.lost(worker);  // retry (its other tasks too) wherever there is room
+}
+
+std::vector<WorkerSlot> Coordinator::job_workers(const Job& job) const {
+  std::vector<WorkerSlot> all, v;
+  for (const WorkerSlot& w : live_workers())
+    if (!job.drained.count(w.id)) all.push_back(w);
+  for (const WorkerSlot& w : all)
+    if (!job.late.count(w.id)) v.push_back(w);
+  return v.empty() ? all : v;
+}
+
+void Coordinator::send_tasks(Job& job) {
+  const auto failed = assign_and_send(job.sched, job_workers(job),
+                                      [&](const std::string& w, const std::vector<int64_t>& t) {
+                                        job.driver->dispatch(w, t, *this);
+                                      });
+  for (const SendFailure& f : failed) {
+    spdlog::warn("sending tasks of {} to {} failed: {}", job.id, f.worker, f.error);
+    lose_worker(f.worker, "could not be sent its tasks");
+  }
+}
+
+void Coordinator::reassign_late(Job& job) {
+  bool moved = false;
+  for (const std::string& w : job.sched.waiting_for()) {
+    bool other = false;
+    for (const WorkerSlot& s : live_workers())
+      if (s.id != w && !job.late.count(s.id) && !job.drained.count(s.id)) other = true;
+    if (!other) continue;  // nobody to give them to: keep waiting for it
+    job.late.insert(w);
+    const auto back = job.sched.lost(w);
+    job_log(job.id, SPDLOG_LEVEL_WARN,
+            "worker " + w + " is late: it holds tasks " + join_tasks(back) +
+                " past the step timeout; reassigning them (it gets no more tasks of this job "
+                "until it answers)");
+    moved = true;
+  }
+  if (!moved) return;
+  send_tasks(job);
+  job.batch_started = Clock::now();  // the new holders get a whole step timeout
+}
+
+std::vector<WorkerSlot> Coordinator::live_workers() const {
+  std::vector<WorkerSlot> v;
+  for (const auto& [id, w] : workers_)
+    if (w.ready) v.push_back({id, std::max(1, w.status.threads)});
+  return v;
+}
+
+void Coordinator::send_assign(const std::string& worker, const AssignMsg& a) {
+  auto it = workers_.find(worker);
+  if (it == workers_.end()) throw std::runtime_error("unknown worker " + worker);
+  write_msg(it->second.assign_writer, a);
+}
+
+void Coordinator::send_tensor(const std::string& worker, const TensorHeader& h,
+                              const std::vector<std::pair<const float*, uint64_t>>& parts) {
+  auto it = workers_.find(worker);
+  if (it == workers_.end()) throw std::runtime_error("unknown worker " + worker);
+  write_tensor(it->second.params_writer, h, parts);
+}
+
+}  // namespace laof::service
