@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <exception>
 #include <functional>
 
@@ -15,9 +16,11 @@
 namespace laof::service {
 namespace {
 using Clock = std::chrono::steady_clock;
+int64_t ns_of(Clock::time_point t) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count();
+}
 int64_t steady_ns() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now().time_since_epoch())
-      .count();
+  return ns_of(Clock::now());
 }
 std::string hostname() {
   char buf[256] = {0};
@@ -25,6 +28,16 @@ std::string hostname() {
   return buf;
 }
 }  // namespace
+
+TestFault test_fault_from_env() {
+  const char* v = std::getenv("LAOF_TEST_FAULT");
+  if (!v || !*v) return TestFault::kNone;
+  const std::string s = v;
+  if (s == "fail") return TestFault::kFail;
+  if (s == "hang") return TestFault::kHang;
+  if (s == "no_params") return TestFault::kNoParams;
+  throw std::invalid_argument("LAOF_TEST_FAULT='" + s + "': expected fail, hang or no_params");
+}
 
 Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
     : args_(args),
@@ -40,6 +53,10 @@ Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
       assign_reader_(make_reader(own_sub_.get(), topics_.assign, Profile::kCommand)),
       params_reader_(make_reader(own_sub_.get(), topics_.params, Profile::kBulk)),
       ws_(participant_) {
+  fault_ = test_fault_from_env();
+  if (fault_ != TestFault::kNone)
+    spdlog::warn("worker {}: test fault injection LAOF_TEST_FAULT={} is active", opt_.id,
+                 std::getenv("LAOF_TEST_FAULT"));
   ws_.attach_reader(assign_reader_.get());
   ws_.attach_reader(params_reader_.get());
   status_.worker_id = opt_.id;
@@ -91,6 +108,7 @@ void Worker::log(const std::string& job, int level, const std::string& text) {
 }
 
 void Worker::on_params(const ChunkView& c) {
+  if (fault_ == TestFault::kNoParams) return;
   if (auto e = check_id(c.job_id, "job id"); !e.empty() || c.worker_id != opt_.id) return;
   if (c.total_floats == 0 || c.total_floats > kMaxTensorFloats) return;
   if (auto e = validate(c, c.total_floats); !e.empty()) {
@@ -108,7 +126,8 @@ void Worker::on_params(const ChunkView& c) {
   auto it = incoming_.find(key);
   if (it == incoming_.end()) {
     if (incoming_.size() >= 8) incoming_.erase(incoming_.begin());
-    it = incoming_.emplace(key, Incoming{TensorAssembly(c.total_floats), Clock::now(), 0}).first;
+    it = incoming_.emplace(key, Incoming{TensorAssembly(c.total_floats), Clock::now(), 0, backlog_})
+             .first;
   }
   if (it->second.tensor.total() != c.total_floats) return;
   it->second.tensor.add(c);
@@ -120,7 +139,12 @@ void Worker::run(const StopSignals& stop) {
   spdlog::info("worker {} up: {} threads, domain {}, partition '{}'", opt_.id, opt_.threads,
                participant_.domain(), args_.ns);
   while (!stop.stopping()) {
+    const auto wait_start = Clock::now();
     ws_.wait(std::chrono::milliseconds(200));
+    // When the wait returned at once after an assignment ran, what is taken now may have
+    // arrived at any time while it ran: its arrival time is unknown.
+    backlog_ = ran_since_wait_ && Clock::now() - wait_start < std::chrono::milliseconds(1);
+    ran_since_wait_ = false;
     if (stop.stopping()) break;
     try {
       drain<laof_wire_TensorChunk>(params_reader_.get(),
@@ -135,7 +159,7 @@ void Worker::run(const StopSignals& stop) {
               spdlog::warn("assignment dropped: {}", e.empty() ? "not for this worker" : e);
               return;
             }
-            pending_.push_back({std::move(a), Clock::now()});
+            pending_.push_back({std::move(a), Clock::now(), backlog_});
           });
     } catch (const DdsError& e) {
       spdlog::error("DDS error: {}", e.what());
@@ -148,9 +172,10 @@ void Worker::run(const StopSignals& stop) {
       for (const Pending& q : pending_)
         if (q.assign.job_id == p.assign.job_id && q.assign.step > p.assign.step) superseded = true;
       auto it = incoming_.find(std::make_tuple(p.assign.job_id, p.assign.step, p.assign.attempt));
-      if (superseded || Clock::now() - p.received > std::chrono::seconds(60)) {
-        if (!superseded)
-          log(p.assign.job_id, SPDLOG_LEVEL_WARN, "parameters never arrived; assignment dropped");
+      if (superseded || Clock::now() - p.received > opt_.params_timeout) {
+        // A superseded assignment is of a step the coordinator has finished without it. One
+        // whose parameters never arrived is reported, so that its tasks run elsewhere.
+        if (!superseded) report_dropped(p.assign);
         pending_.pop_front();
         continue;
       }
@@ -158,24 +183,48 @@ void Worker::run(const StopSignals& stop) {
         AssignMsg a = std::move(p.assign);
         pending_.pop_front();
         std::vector<float> none;
-        execute(a, none, 0);
+        execute(a, none, 0.0);
         if (stop.stopping()) break;
         continue;
       }
       if (it == incoming_.end() || !it->second.tensor.complete()) break;
+      // The transfer as this worker saw it, on its own clock: from the arrival of the
+      // assignment (the coordinator writes it just before the tensor) or of the first
+      // parameter chunk, whichever was first, to the last chunk's. Unknown (0) when either was
+      // first seen right after a task ran: it may have arrived at any time during the task.
+      double transfer_s = 0.0;
+      if (!p.seen_after_busy && !it->second.seen_after_busy) {
+        const int64_t start_ns = ns_of(std::min(p.received, it->second.first));
+        transfer_s = std::max(0.0, static_cast<double>(it->second.complete_ns - start_ns) * 1e-9);
+      }
       AssignMsg a = std::move(p.assign);
       pending_.pop_front();
       std::vector<float> tensor = std::move(it->second.tensor.data());
-      const int64_t ready_ns = it->second.complete_ns;
       incoming_.erase(it);
-      execute(a, tensor, ready_ns);
+      execute(a, tensor, transfer_s);
       if (stop.stopping()) break;
     }
   }
   spdlog::info("worker {} stopping (signal {})", opt_.id, stop.signal());
 }
 
-void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns) {
+void Worker::report_dropped(const AssignMsg& a) {
+  const double waited = std::chrono::duration<double>(opt_.params_timeout).count();
+  const std::string why = std::string(kAssignmentDropped) + "the parameters of step " +
+                          std::to_string(a.step) + " (attempt " + std::to_string(a.attempt) +
+                          ") were not complete within " + std::to_string(waited) + " s";
+  log(a.job_id, SPDLOG_LEVEL_WARN, why);
+  try {
+    for (int64_t t : a.tasks)
+      write_tensor(result_writer_, TensorHeader{a.job_id, opt_.id, a.step, a.attempt, t, {}, why},
+                   {});
+  } catch (const std::exception& e) {
+    spdlog::warn("reporting a dropped assignment: {}", e.what());
+  }
+}
+
+void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s) {
+  ran_since_wait_ = true;
   set_state("busy", a.job_id);
   auto report_all = [&](const std::string& error) {
     for (int64_t t : a.tasks) {
@@ -184,8 +233,12 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, int64_t par
     }
   };
   try {
+    if (fault_ == TestFault::kFail)
+      throw std::runtime_error("injected failure (LAOF_TEST_FAULT=fail): cannot run " + a.kind +
+                               "\n");
+    while (fault_ == TestFault::kHang) std::this_thread::sleep_for(std::chrono::seconds(1));
     if (a.kind == "train_shard" || a.kind == "distill_shard")
-      execute_shards(a, tensor, params_ready_ns);
+      execute_shards(a, tensor, params_transfer_s);
     else
       execute_tasks(a);
   } catch (const std::exception& e) {
@@ -325,7 +378,7 @@ void Worker::execute_tasks(const AssignMsg& a) {
 }
 
 void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
-                            int64_t params_ready_ns) {
+                            double params_transfer_s) {
   CachedRun& c = cached_run(a);
   const bool distill = a.kind == "distill_shard";
   if (distill != static_cast<bool>(c.dist))
@@ -378,7 +431,7 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
         else
           c.run->trainer.shard_gradient(a.step, shard, out);
         h.metrics = out.metrics;
-        h.metrics.push_back(static_cast<double>(params_ready_ns));
+        h.metrics.push_back(params_transfer_s);
         h.metrics.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
         write_tensor(result_writer_, h,
                      {{out.grads.data(), out.grads.size()},

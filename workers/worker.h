@@ -32,7 +32,19 @@ namespace laof::service {
 struct WorkerOptions {
   std::string id;
   int threads = 1;
+  // An assignment whose parameters are not complete this long after it arrived is dropped.
+  std::chrono::milliseconds params_timeout{60000};
 };
+
+// Test-only fault injection (the cluster tests of issue 14), read from the environment
+// variable LAOF_TEST_FAULT at start; the worker logs a warning when one is set:
+//   fail       every assignment fails at once, with an error text ending in a newline (as
+//              OpenCV's do): a host that cannot run the job's tasks (no dataset mount, ...)
+//   hang       every assignment blocks for good while the heartbeat goes on (a hung compute)
+//   no_params  parameter chunks are ignored, so shard assignments wait for parameters that
+//              never arrive (a broken data path to this worker)
+enum class TestFault { kNone, kFail, kHang, kNoParams };
+TestFault test_fault_from_env();
 
 class Worker {
  public:
@@ -45,13 +57,18 @@ class Worker {
   struct Pending {
     AssignMsg assign;
     std::chrono::steady_clock::time_point received;
+    bool seen_after_busy = false;  // taken from a backlog (arrival time unknown)
   };
   void heartbeat_loop();
   void set_state(const std::string& state, const std::string& job);
   void on_params(const ChunkView& c);
-  void execute(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
+  // Tells the coordinator that `a` was dropped unrun (an error result per task).
+  void report_dropped(const AssignMsg& a);
+  // params_transfer_s: how long the parameters took to arrive, on this worker's clock (0:
+  // unknown); reported with each shard result.
+  void execute(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s);
   // train_shard / distill_shard: the shard gradients of the assignment's tasks.
-  void execute_shards(const AssignMsg& a, std::vector<float>& tensor, int64_t params_ready_ns);
+  void execute_shards(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s);
   void execute_tasks(const AssignMsg& a);
   struct CachedRun;
   CachedRun& cached_run(const AssignMsg& a);
@@ -59,6 +76,7 @@ class Worker {
 
   ServiceArgs args_;
   WorkerOptions opt_;
+  TestFault fault_ = TestFault::kNone;
   Participant participant_;
   Topics topics_;
   Entity pub_, coord_pub_, own_sub_;
@@ -66,11 +84,14 @@ class Worker {
   Entity assign_reader_, params_reader_;
   Waitset ws_;
   std::deque<Pending> pending_;
+  bool ran_since_wait_ = false;  // an assignment ran since the loop last waited for samples
+  bool backlog_ = false;         // the samples being taken may have waited while an assignment ran
   // Parameters being received, by (job, step, attempt).
   struct Incoming {
     TensorAssembly tensor;
     std::chrono::steady_clock::time_point first;
     int64_t complete_ns = 0;
+    bool seen_after_busy = false;  // first chunk taken from a backlog
   };
   std::map<std::tuple<std::string, int64_t, int64_t>, Incoming> incoming_;
   // Built models of the most recent training / evaluation jobs (several jobs may be

@@ -5,9 +5,11 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <string_view>
 
 #include "coordinator/evaluation_driver.h"
 #include "coordinator/pipeline_driver.h"
+#include "coordinator/strings.h"
 #include "coordinator/task_drivers.h"
 #include "coordinator/training_driver.h"
 #include "jobs/job_spec.h"
@@ -29,12 +31,6 @@ std::string sanitize_name(const std::string& name) {
 
 bool terminal(const std::string& s) {
   return s == "done" || s == "failed" || s == "cancelled" || s == "rejected";
-}
-
-std::string join(const std::vector<std::string>& v, const char* sep) {
-  std::string r;
-  for (const auto& s : v) r += (r.empty() ? "" : sep) + s;
-  return r;
 }
 
 std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::string& text,
@@ -63,8 +59,13 @@ std::vector<std::pair<std::string, bool>> job_paths(const proto::JobSpec& spec) 
   };
   if (spec.has_dataset()) return {{norm(spec.dataset().out_dir()), true}};
   if (spec.has_flow()) return {{norm(spec.flow().dataset_dir()), true}};
-  if (spec.has_training() && !spec.training().data().dataset_dir().empty())
-    return {{norm(spec.training().data().dataset_dir()), false}};
+  if (spec.has_training()) {
+    std::vector<std::pair<std::string, bool>> v;
+    if (!spec.training().data().dataset_dir().empty())
+      v.emplace_back(norm(spec.training().data().dataset_dir()), false);
+    if (!spec.training().out_dir().empty()) v.emplace_back(norm(spec.training().out_dir()), true);
+    return v;
+  }
   if (spec.has_evaluation())
     return {{norm(spec.evaluation().training().data().dataset_dir()), false},
             {norm(spec.evaluation().out_dir()), true}};
@@ -98,6 +99,17 @@ void check_spec(const proto::JobSpec& spec) {
     throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
   const jobs::TrainingSetup s = jobs::training_setup(spec);
   methods::LatentActionModel probe(s.model);  // shape errors surface here
+  if (s.distill.steps > 0) {
+    // Stages 2-3 run on the workers from stage 1's checkpoint: both must be where every host
+    // sees them, never in the coordinator's private --state.
+    const std::string& out = spec.training().out_dir();
+    if (out.empty())
+      throw std::invalid_argument(
+          "training.out_dir is required when distill.steps > 0: the workers read stage 1's "
+          "checkpoint there and write stages 2-3 into out_dir/eval (a path every host sees)");
+    if (!std::filesystem::path(out).is_absolute())
+      throw std::invalid_argument("training.out_dir must be an absolute path, got '" + out + "'");
+  }
 }
 
 }  // namespace
@@ -167,6 +179,9 @@ void Coordinator::recover() {
         job->result.checkpoint = js.result_file != "-"  ? dir + "/" + js.result_file
                                  : job->spec.has_flow() ? job->spec.flow().dataset_dir()
                                                         : job->spec.dataset().out_dir();
+        if (job->spec.has_training() && job->spec.training().distill().steps() > 0 &&
+            !job->spec.training().out_dir().empty())  // a pipeline's, in its shared out_dir
+          job->result.checkpoint = job->spec.training().out_dir() + "/" + js.result_file;
         try {
           job->result.details_json = read_file(dir + "/result.json");
         } catch (const std::exception&) {
@@ -202,47 +217,59 @@ void Coordinator::run(const StopSignals& stop) {
     ws_.wait(std::chrono::milliseconds(100));
     if (stop.stopping()) break;
     try {
+      // Each sample is handled on its own (guarded): whatever one throws is logged and, when
+      // it concerns a running job, fails that job; the loop and the other samples go on.
       drain<laof_wire_Submit>(submit_reader_.get(),
                               [&](const laof_wire_Submit& s, const dds_sample_info_t& i) {
-                                if (i.valid_data) on_submit(from_wire(s));
+                                if (!i.valid_data) return;
+                                const SubmitMsg m = from_wire(s);
+                                guarded("a submission", "", [&] { on_submit(m); });
                               });
       drain<laof_wire_Cancel>(cancel_reader_.get(),
                               [&](const laof_wire_Cancel& s, const dds_sample_info_t& i) {
-                                if (i.valid_data) on_cancel(from_wire(s));
+                                if (!i.valid_data) return;
+                                const CancelMsg m = from_wire(s);
+                                guarded("a cancel", m.job_id, [&] { on_cancel(m); });
                               });
       drain<laof_wire_WorkerStatus>(
           worker_reader_.get(), [&](const laof_wire_WorkerStatus& s, const dds_sample_info_t& i) {
-            if (i.valid_data && i.instance_state == DDS_IST_ALIVE) {
-              WorkerStatusMsg m = from_wire(s);
-              if (auto e = validate(m); !e.empty()) {
-                spdlog::warn("ignoring worker status: {}", e);
-                return;
-              }
-              worker_instances_[i.instance_handle] = m.worker_id;
-              on_worker(m);
-            } else {
-              auto it = worker_instances_.find(i.instance_handle);
-              if (it == worker_instances_.end()) return;
-              const std::string id = it->second;
-              worker_instances_.erase(it);
-              lose_worker(id,
-                          "lost (its status instance is no longer alive: the process "
-                          "ended or its lease expired)");
-            }
+            guarded("a worker status", "", [&] { on_worker_sample(s, i); });
           });
       drain<laof_wire_TensorChunk>(result_reader_.get(),
                                    [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
-                                     if (i.valid_data) on_chunk(from_wire(s));
+                                     if (!i.valid_data) return;
+                                     const ChunkView c = from_wire(s);
+                                     guarded("a result chunk", c.job_id, [&] { on_chunk(c); });
                                    });
       if (Clock::now() >= next_tick) {
         tick();
         next_tick = Clock::now() + std::chrono::milliseconds(50);
       }
-    } catch (const DdsError& e) {
-      spdlog::error("DDS error in the coordinator loop: {}", e.what());
+    } catch (const std::exception& e) {
+      spdlog::error("error in the coordinator loop: {}", e.what());
     }
   }
   spdlog::info("coordinator stopping (signal {})", stop.signal());
+}
+
+void Coordinator::guarded(const char* what, const std::string& job_id,
+                          const std::function<void()>& f) {
+  std::string error;
+  try {
+    f();
+    return;
+  } catch (const std::exception& e) {
+    error = e.what();
+  } catch (...) {
+    error = "unknown exception";
+  }
+  spdlog::error("error handling {}: {}", what, error);
+  try {
+    if (Job* job = active_job(job_id))
+      end_job(*job, "failed", std::string("coordinator error handling ") + what + ": " + error);
+  } catch (const std::exception& e) {
+    spdlog::error("failing job {} after that error: {}", job_id, e.what());
+  }
 }
 
 void Coordinator::on_submit(const SubmitMsg& m) {
@@ -263,17 +290,7 @@ void Coordinator::on_submit(const SubmitMsg& m) {
     reason = e.what();
   }
   if (!reason.empty()) {
-    JobStatusMsg st;
-    st.job_id = "rejected." + m.request_id;
-    st.request_id = m.request_id;
-    st.name = spec.name();
-    st.kind = jobs::job_kind(spec);
-    st.state = "rejected";
-    st.message = reason;
-    st.updated_ms = now_ms();
-    write_msg(status_writer_, st);
-    spdlog::warn("rejected submission {} from '{}': {}", m.request_id, m.client, reason);
-    requests_[m.request_id] = st.job_id;
+    reject(m, spec, reason);
     return;
   }
   auto job = std::make_unique<Job>();
@@ -282,12 +299,19 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   job->dir = opt_.state_dir + "/jobs/" + job->id;
   job->spec = spec;
   job->spec_text = jobs::spec_text(spec);
-  make_dirs(job->dir);
-  write_file_atomic(job->dir + "/spec.textproto", job->spec_text);
-  job->journal = Journal(job->dir + "/journal.log");
-  job->journal.append("submitted " + std::to_string(seq) + " " + std::to_string(now_ms()) + " " +
-                      m.request_id);
-  job->journal.append("state queued");
+  try {
+    make_dirs(job->dir);
+    write_file_atomic(job->dir + "/spec.textproto", job->spec_text);
+    job->journal = Journal(job->dir + "/journal.log");
+    job->journal.append("submitted " + std::to_string(seq) + " " + std::to_string(now_ms()) + " " +
+                        m.request_id);
+    job->journal.append("state queued");
+  } catch (const std::exception& e) {
+    std::error_code ec;  // nothing half-written is left for the next start to recover
+    std::filesystem::remove_all(job->dir, ec);
+    reject(m, spec, std::string("cannot record the job in the state directory: ") + e.what());
+    return;
+  }
   job->status.job_id = job->id;
   job->status.request_id = m.request_id;
   job->status.name = spec.name();
@@ -300,6 +324,21 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   jobs_[id] = std::move(job);
   publish(*jobs_[id]);
   job_log(id, SPDLOG_LEVEL_INFO, "accepted from '" + m.client + "', queued");
+}
+
+void Coordinator::reject(const SubmitMsg& m, const proto::JobSpec& spec,
+                         const std::string& reason) {
+  JobStatusMsg st;
+  st.job_id = "rejected." + m.request_id;
+  st.request_id = m.request_id;
+  st.name = spec.name();
+  st.kind = jobs::job_kind(spec);
+  st.state = "rejected";
+  st.message = reason;
+  st.updated_ms = now_ms();
+  requests_[m.request_id] = st.job_id;
+  spdlog::warn("rejected submission {} from '{}': {}", m.request_id, m.client, reason);
+  write_msg(status_writer_, st);
 }
 
 void Coordinator::on_cancel(const CancelMsg& m) {
@@ -315,42 +354,6 @@ void Coordinator::on_cancel(const CancelMsg& m) {
   Job& job = *it->second;
   if (terminal(job.status.state)) return;
   end_job(job, "cancelled", "cancelled by '" + m.client + "'");
-}
-
-void Coordinator::on_worker(const WorkerStatusMsg& m) {
-  auto it = workers_.find(m.worker_id);
-  if (m.state == "stopping") {
-    if (it != workers_.end()) lose_worker(m.worker_id, "stopping");
-    return;
-  }
-  if (it == workers_.end()) {
-    Worker w;
-    w.publisher = make_publisher(participant_, worker_partition(args_.ns, m.worker_id));
-    w.assign_writer = make_writer(w.publisher.get(), topics_.assign, Profile::kCommand);
-    w.params_writer = make_writer(w.publisher.get(), topics_.params, Profile::kBulk);
-    it = workers_.emplace(m.worker_id, std::move(w)).first;
-    spdlog::info("worker {} joined ({} threads, host {}, pid {})", m.worker_id, m.threads, m.host,
-                 m.pid);
-  }
-  it->second.status = m;
-  it->second.last_seen = Clock::now();
-}
-
-void Coordinator::lose_worker(const std::string& id, const std::string& why) {
-  auto it = workers_.find(id);
-  if (it == workers_.end()) return;
-  workers_.erase(it);
-  spdlog::warn("worker {} {}", id, why);
-  for (const std::string& active : active_) {
-    Job& job = *jobs_[active];
-    const auto back = job.sched.lost(id);
-    if (!back.empty()) {
-      std::string tasks;
-      for (int64_t t : back) tasks += (tasks.empty() ? "" : ",") + std::to_string(t);
-      job_log(job.id, SPDLOG_LEVEL_WARN,
-              "worker " + id + " " + why + "; reassigning tasks " + tasks);
-    }
-  }
 }
 
 Coordinator::Job* Coordinator::active_job(const std::string& id) {
@@ -375,19 +378,22 @@ void Coordinator::on_chunk(const ChunkView& c) {
   try {
     task = job.driver->on_chunk(c);
   } catch (const TaskFailed& e) {
-    ++job.errors;
-    job_log(job.id, SPDLOG_LEVEL_ERROR,
-            "task " + std::to_string(e.task) + " failed on " + c.worker_id + ": " + e.what());
-    if (job.errors >= opt_.max_task_errors) {
-      end_job(job, "failed", std::string("task failed on worker ") + c.worker_id + ": " + e.what());
+    if (std::string_view(e.what()).starts_with(kAssignmentDropped)) {
+      job.late.insert(c.worker_id);  // not an error of its compute: send the tasks elsewhere
+      const auto back = job.sched.lost(c.worker_id);
+      if (!back.empty())
+        job_log(job.id, SPDLOG_LEVEL_WARN,
+                "worker " + c.worker_id + " " + e.what() + "; reassigning tasks " +
+                    join_tasks(back) + " (it gets no more tasks of this job until it answers)");
       return;
     }
-    job.sched.lost(c.worker_id);  // retry (its other tasks too) wherever there is room
+    task_error(job, c.worker_id, e.task, e.what());
     return;
   } catch (const std::exception& e) {
     spdlog::warn("result chunk from '{}' dropped: {}", c.worker_id, e.what());
     return;
   }
+  job.late.erase(c.worker_id);  // it answers again
   if (task < 0 || !job.sched.complete(task)) return;
   job.journal.append("task " + job.driver->task_kind() + " " + std::to_string(task) + " " +
                      c.worker_id);
@@ -411,18 +417,12 @@ void Coordinator::on_chunk(const ChunkView& c) {
     job.status.samples_per_s = per_s * job.driver->samples_per_unit();
     job.status.eta_s = static_cast<double>(job.status.total - job.status.step) / per_s;
   }
-  job.status.message.clear();
+  job.status.message =
+      job.drained.empty() ? "" : "drained " + join(job.drained, ", ") + " (task errors)";
   job.status.waiting_for.clear();
   publish(job);
   job.sched.clear();
   advance(job);  // the next step goes out now, not at the next tick
-}
-
-std::vector<WorkerSlot> Coordinator::live_workers() const {
-  std::vector<WorkerSlot> v;
-  for (const auto& [id, w] : workers_)
-    if (w.ready) v.push_back({id, std::max(1, w.status.threads)});
-  return v;
 }
 
 void Coordinator::tick() {
@@ -445,11 +445,12 @@ void Coordinator::tick() {
       continue;
     }
     queue_.erase(queue_.begin() + static_cast<std::ptrdiff_t>(i));
-    start(job);
+    const std::string id = job.id;
+    guarded("the start of a job", id, [&] { start(job); });
   }
   const std::vector<std::string> running = active_;  // advance() may end a job
   for (const std::string& id : running)
-    if (Job* job = active_job(id)) advance(*job);
+    if (Job* job = active_job(id)) guarded("a job's next tasks", id, [&] { advance(*job); });
 }
 
 // A queued job may start unless an unfinished job submitted before it (running, or queued
@@ -497,6 +498,11 @@ void Coordinator::advance(Job& job) {
         end_job(job, "failed", std::string("cannot write the result: ") + e.what());
         return;
       }
+      if (!job.drained.empty() && !job.result.details_json.empty() &&
+          job.result.details_json.back() == '}') {  // the workers the job gave up on
+        job.result.details_json.pop_back();
+        job.result.details_json += ",\"drained\":" + json_list(job.drained) + "}";
+      }
       job.has_result = true;
       write_file_atomic(job.dir + "/result.json", job.result.details_json);
       char loss[32];
@@ -516,22 +522,18 @@ void Coordinator::advance(Job& job) {
     job.sched.add(job.driver->next_batch());
     job.batch_started = job.last_late_report = Clock::now();
   }
-  const auto live = live_workers();
-  for (const auto& [worker, tasks] : job.sched.assign(live)) {
-    try {
-      job.driver->dispatch(worker, tasks, *this);
-    } catch (const std::exception& e) {
-      spdlog::warn("sending tasks to {} failed: {}", worker, e.what());
-      lose_worker(worker, "could not be sent its tasks");
-      return;
-    }
-  }
+  send_tasks(job);
+  if (!active_job(job.id)) return;
   const auto now = Clock::now();
   if (now - job.batch_started > opt_.step_timeout &&
       now - job.last_late_report > opt_.step_timeout) {
     job.last_late_report = now;
-    const auto waiting = job.sched.waiting_for();
+    // Shard tasks write nothing, so a second copy of one is harmless (the first result counts,
+    // the bits are the same). Flow, dataset and evaluation tasks write shared files and may
+    // legitimately run long: those are only reported.
     const double late = std::chrono::duration<double>(now - job.batch_started).count();
+    if (job.driver->stepwise()) reassign_late(job);
+    const auto waiting = job.sched.waiting_for();
     job.status.waiting_for = join(waiting, ",");
     const std::string what = job.driver->stepwise()
                                  ? "step " + std::to_string(job.driver->progress())
@@ -545,7 +547,11 @@ void Coordinator::advance(Job& job) {
 }
 
 void Coordinator::end_job(Job& job, const std::string& state, const std::string& message) {
-  job.journal.append("state " + state + (message.empty() ? "" : " " + message));
+  try {
+    job.journal.append("state " + state + (message.empty() ? "" : " " + message));
+  } catch (const std::exception& e) {  // the job still ends here; a restart would rerun it
+    spdlog::error("job {}: cannot journal its end ({}): {}", job.id, state, e.what());
+  }
   job.status.state = state;
   job.status.message = message;
   job.status.waiting_for.clear();
@@ -578,19 +584,6 @@ void Coordinator::job_log(const std::string& job, int level, const std::string& 
   } catch (const DdsError& e) {
     spdlog::error("publishing a log line: {}", e.what());
   }
-}
-
-void Coordinator::send_assign(const std::string& worker, const AssignMsg& a) {
-  auto it = workers_.find(worker);
-  if (it == workers_.end()) throw std::runtime_error("unknown worker " + worker);
-  write_msg(it->second.assign_writer, a);
-}
-
-void Coordinator::send_tensor(const std::string& worker, const TensorHeader& h,
-                              const std::vector<std::pair<const float*, uint64_t>>& parts) {
-  auto it = workers_.find(worker);
-  if (it == workers_.end()) throw std::runtime_error("unknown worker " + worker);
-  write_tensor(it->second.params_writer, h, parts);
 }
 
 }  // namespace laof::service

@@ -10,10 +10,19 @@
 // it reads or writes (dataset out_dir, flow dataset_dir; training reads data.dataset_dir), so
 // `dataset -> flow -> train` submitted in that order runs in that order, while independent
 // jobs share the pool. max_jobs 1 runs one job at a time in submission order.
+//
+// Faults (pool.cpp): no sample stops the loop (each is handled under guarded(): an exception
+// fails the job it concerns, with the reason). A lost worker's tasks go elsewhere; so do the
+// shard tasks a worker holds past the step timeout, and those of an assignment a worker
+// reports dropped: that worker is late for the job (no more of its tasks until it answers). A
+// worker that fails max_task_errors tasks of a job is drained for it; the job fails when no
+// undrained worker is left or after max_job_errors errors.
 #include <chrono>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
+#include <set>
 #include <string>
 
 #include "coordinator/job_driver.h"
@@ -27,10 +36,17 @@ namespace laof::service {
 
 struct CoordinatorOptions {
   std::string state_dir;
-  std::chrono::milliseconds step_timeout{30000};   // a step later than this names its workers
+  // A step later than this names its workers; the shard tasks of a worker that holds them
+  // past it go to the job's other workers (and the late one gets no more tasks of the job
+  // until it answers).
+  std::chrono::milliseconds step_timeout{30000};
   std::chrono::milliseconds worker_timeout{5000};  // no heartbeat for this long: worker lost
-  int max_task_errors = 3;                         // worker-reported errors before a job fails
-  int max_jobs = 4;                                // jobs running at once
+  // Task errors one worker may report in one job before it is drained (gets no more tasks of
+  // the job); the job fails when every live worker is drained or after max_job_errors errors
+  // in all.
+  int max_task_errors = 3;
+  int max_job_errors = 30;
+  int max_jobs = 4;  // jobs running at once
 };
 
 class Coordinator : public Outbox {
@@ -66,11 +82,23 @@ class Coordinator : public Outbox {
     Clock::time_point last_publish;
     int errors = 0;
     bool has_result = false;
+    // Workers that get no tasks of this job (unless no other worker is left): late ones held
+    // tasks past the step timeout or dropped an assignment, until they answer again.
+    std::set<std::string> late;
+    // Task errors by worker (count, last text); drained workers failed max_task_errors tasks
+    // of this job and get none of its tasks again.
+    std::map<std::string, std::pair<int, std::string>> worker_errors;
+    std::set<std::string> drained;
     JobResultMsg result;
   };
 
   void recover();
+  // Runs f (the handling of one sample, or one job's part of a tick); an exception is logged
+  // and fails the running job `job_id` (if any) with the reason, instead of leaving the loop.
+  void guarded(const char* what, const std::string& job_id, const std::function<void()>& f);
+  void on_worker_sample(const laof_wire_WorkerStatus& s, const dds_sample_info_t& i);
   void on_submit(const SubmitMsg& m);
+  void reject(const SubmitMsg& m, const proto::JobSpec& spec, const std::string& reason);
   void on_cancel(const CancelMsg& m);
   void on_worker(const WorkerStatusMsg& m);
   void on_chunk(const ChunkView& c);
@@ -82,6 +110,16 @@ class Coordinator : public Outbox {
   void publish(Job& job);
   void job_log(const std::string& job, int level, const std::string& text);
   std::vector<WorkerSlot> live_workers() const;
+  // A worker reported a task error of `job`: counts it, drains the worker at its budget and
+  // fails the job when no undrained worker is left or the job's budget is spent.
+  void task_error(Job& job, const std::string& worker, int64_t task, const std::string& error);
+  // The live workers that may get tasks of `job`: not drained, and not late (all undrained
+  // live ones if none is left).
+  std::vector<WorkerSlot> job_workers(const Job& job) const;
+  void send_tasks(Job& job);
+  // Past the step timeout: the shard tasks of each worker still holding some go to the job's
+  // other workers (none when it is the only one).
+  void reassign_late(Job& job);
   bool may_start(const Job& job) const;
   Job* active_job(const std::string& id);
 

@@ -8,12 +8,19 @@
 //   submitted <seq> <unix_ms> <request_id>
 //   state <queued|running|done|failed|cancelled> [message]
 //   task <kind> <index> <worker>          a task's result is in (and, for outputs, on disk)
+//   step <steps done> <loss>              a step (stage 1 or 2) is complete (progress only)
 //   checkpoint <step> <file>              a checkpoint holding <step> completed steps
 //   policy_checkpoint <step> <file>       likewise for stage 2 (the latent policy's steps)
 //   result <steps> <final_loss> <sha256> <file>   (flow / dataset jobs: "-" for both; steps =
 //                                         tasks; the outputs are in the dataset directory)
 // Replay reads the records in order; a torn last line (no newline) and unknown records are
 // skipped (and reported), so a kill -9 during an append loses at most that record.
+// Any bytes may appear in a record (a message can quote a submitted path or a worker's error
+// text: newlines, control characters). A record without control characters (bytes < 0x20 and
+// 0x7f) that does not start with a backslash is written as it is (so journals of earlier
+// versions, which are all such records, replay unchanged); any other record is written as a
+// backslash followed by the record with '\\' '\n' '\r' '\t' and '\xHH' escapes. No
+// record keyword starts with a backslash, so the two forms cannot be confused.
 #include <cstdint>
 #include <set>
 #include <string>
@@ -40,6 +47,11 @@ struct JournalState {
   std::vector<std::string> skipped;  // lines that were not understood
 };
 
+// One record as one line (without the newline), and back; decode returns false for a malformed
+// escape.
+std::string encode_journal_record(const std::string& record);
+bool decode_journal_record(const std::string& line, std::string& record);
+
 JournalState replay_journal(const std::string& text);
 JournalState replay_journal_file(const std::string& path);
 
@@ -53,7 +65,7 @@ class Journal {
   Journal(Journal&& o) noexcept;
   Journal& operator=(Journal&& o) noexcept;
   ~Journal();
-  void append(const std::string& record);  // without the newline; no newlines inside
+  void append(const std::string& record);  // any bytes (encode_journal_record)
 
  private:
   int fd_ = -1;

@@ -1,0 +1,151 @@
+// Issue 14: no message stops the coordinator, no step stalls forever, one broken host does not
+// fail a job. Coordinator + workers + the `laof` client on loopback, each test bounded in time.
+#include <signal.h>
+
+#include <thread>
+
+#include "cluster.h"
+#include "service/journal.h"
+
+namespace laof::service::testing {
+namespace {
+
+using namespace std::chrono_literals;
+
+bool running_at_least(const JobStatusMsg& s, int64_t step) {
+  return (s.state == "running" && s.step >= step) || s.state == "done" || s.state == "failed";
+}
+
+// Defect 2: a submission whose dataset_dir holds a newline was accepted, then the coordinator
+// exited with "journal record contains a newline" when it journalled the job's failure, and
+// again on every restart with the same --state. A cancelling client's name with a newline took
+// the same path. Now: the job fails with its reason, the coordinator keeps serving, a normal
+// job completes, and a restart on the same state replays the journal.
+TEST(Robustness, NewlinesInASubmissionOrACancelDoNotStopTheCoordinator) {
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.wait_workers(1);
+  const std::string odd = c.dir() + "/a\nb";
+  const std::string bad = c.submit("fish16-train.textproto", {"data.dataset_dir=" + odd});
+  ASSERT_FALSE(bad.empty());
+  const JobStatusMsg st = c.wait_done(bad, 60s);
+  EXPECT_EQ(st.state, "failed") << st.message;
+  EXPECT_NE(st.message.find("cannot start"), std::string::npos) << st.message;
+  ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
+
+  const std::string endless = c.submit("tiny.textproto", {"steps=100000"});
+  c.wait_job(
+      endless, [](const JobStatusMsg& s) { return running_at_least(s, 1); }, 60s);
+  ASSERT_TRUE(c.session().wait_coordinator(10s));
+  c.session().cancel(CancelMsg{endless, "evil\nstate done\n"});
+  const JobStatusMsg cancelled = c.wait_done(endless, 30s);
+  EXPECT_EQ(cancelled.state, "cancelled");
+  EXPECT_EQ(cancelled.message, "cancelled by 'evil\nstate done\n'");
+  ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
+
+  const std::vector<std::string> ov = {"steps=8"};
+  const std::string good = c.submit("tiny.textproto", ov);
+  ASSERT_EQ(c.wait_done(good).state, "done");
+  EXPECT_EQ(c.result_sha(good), reference_sha("tiny.textproto", ov));
+
+  // The same state again: the journals with those records replay, nothing is skipped.
+  c.coordinator().signal(SIGTERM);
+  ASSERT_EQ(c.coordinator().wait(10s), 0) << c.log("coordinator");
+  c.start_coordinator();
+  std::this_thread::sleep_for(2s);
+  ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
+  const JournalState js = replay_journal_file(c.dir() + "/state/jobs/" + endless + "/journal.log");
+  EXPECT_EQ(js.state, "cancelled");
+  EXPECT_EQ(js.message, "cancelled by 'evil\nstate done\n'");
+  const JournalState jb = replay_journal_file(c.dir() + "/state/jobs/" + bad + "/journal.log");
+  EXPECT_EQ(jb.state, "failed");
+  EXPECT_NE(jb.message.find(odd), std::string::npos) << jb.message;
+  EXPECT_TRUE(jb.skipped.empty());
+  const std::string again = c.submit("tiny.textproto", ov);
+  ASSERT_EQ(c.wait_done(again).state, "done");
+  EXPECT_EQ(c.result_sha(again), reference_sha("tiny.textproto", ov));
+  EXPECT_EQ(c.wait_done(bad, 10s).state, "failed");
+}
+
+// Defect 3: a worker whose compute hangs keeps heartbeating, so it is never lost; its tasks
+// used to stay with it for good (the step was only reported late). Past the step timeout they
+// go to another worker, the late one is named and gets no more tasks of the job.
+TEST(Robustness, TasksOfAHungWorkerAreReassignedPastTheStepTimeout) {
+  const std::vector<std::string> ov = {"steps=10"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator({"--step-timeout", "1"});
+  c.start_worker("w1");
+  c.start_worker("w2", 2, {"LAOF_TEST_FAULT=hang"});
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  const JobStatusMsg st = c.wait_done(job, 90s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(c.result_sha(job), expect);
+  const std::string log = c.log("coordinator");
+  EXPECT_NE(log.find("worker w2 is late"), std::string::npos) << log;
+  EXPECT_NE(log.find("reassigning"), std::string::npos) << log;
+}
+
+// Defect 3: a worker dropped an assignment whose parameters never arrived (after 60 s) without
+// telling anyone; the step then waited for it for ever. It now reports the drop and the
+// coordinator sends the tasks elsewhere (the step timeout is far off: the report does it).
+TEST(Robustness, ADroppedAssignmentIsReportedAndItsTasksRunElsewhere) {
+  const std::vector<std::string> ov = {"steps=6"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator({"--step-timeout", "600"});
+  c.start_worker("w1");
+  c.start_worker("w2", 2, {"LAOF_TEST_FAULT=no_params"}, {"--params-timeout", "0.5"});
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  const JobStatusMsg st = c.wait_done(job, 60s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(c.result_sha(job), expect);
+  EXPECT_NE(c.log("w2").find("assignment dropped"), std::string::npos) << c.log("w2");
+  EXPECT_NE(c.log("coordinator").find("w2"), std::string::npos) << c.log("coordinator");
+}
+
+// Defect 4: three task errors failed the whole job even when they all came from one broken
+// host. A worker that keeps failing the job's tasks is drained (named in the log and the
+// job's status) and the job completes on the healthy one with the reference result; the
+// worker's error texts end in a newline, as OpenCV's do (defect 2's journal path).
+TEST(Robustness, AWorkerThatFailsEveryTaskIsDrainedAndTheJobCompletesElsewhere) {
+  const std::vector<std::string> ov = {"steps=12"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2", 2, {"LAOF_TEST_FAULT=fail"});
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  const JobStatusMsg st = c.wait_done(job, 90s);
+  ASSERT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(c.result_sha(job), expect);
+  const std::string log = c.log("coordinator");
+  EXPECT_NE(log.find("worker w2 drained"), std::string::npos) << log;
+  const CliResult r = c.cli({"results", job, "--json"});
+  EXPECT_NE(r.out.find("\"drained\":[\"w2\"]"), std::string::npos) << r.out;
+  ASSERT_TRUE(c.coordinator().running());
+}
+
+// Defect 4: when the errors come from every worker, the job still fails, naming them.
+TEST(Robustness, AJobFailsWhenEveryWorkerFailsItsTasks) {
+  const std::vector<std::string> ov = {"steps=12"};
+  Cluster bad;
+  bad.start_coordinator();
+  bad.start_worker("w1", 2, {"LAOF_TEST_FAULT=fail"});
+  bad.start_worker("w2", 2, {"LAOF_TEST_FAULT=fail"});
+  bad.wait_workers(2);
+  const std::string doomed = bad.submit("tiny.textproto", ov);
+  const JobStatusMsg f = bad.wait_done(doomed, 60s);
+  EXPECT_EQ(f.state, "failed");
+  EXPECT_NE(f.message.find("w1"), std::string::npos) << f.message;
+  EXPECT_NE(f.message.find("w2"), std::string::npos) << f.message;
+  EXPECT_NE(f.message.find("injected failure"), std::string::npos) << f.message;
+  ASSERT_TRUE(bad.coordinator().running());
+}
+
+}  // namespace
+}  // namespace laof::service::testing
