@@ -1,11 +1,38 @@
 #pragma once
 // Helpers shared by the environment tests.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
 #include <span>
+#include <string>
 #include <vector>
 
 namespace laof::envs::test {
+
+// A fresh directory per test (prefix, process and test name), removed with the object.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& prefix) {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    path_ = std::filesystem::temp_directory_path() / (prefix + std::to_string(::getpid()) + "_" +
+                                                      info->test_suite_name() + "_" + info->name());
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  std::string sub(const std::string& n) const { return (path_ / n).string(); }
+
+ private:
+  std::filesystem::path path_;
+};
 
 // Bilinear sample of an HWC uint8 image at (x, y), channel c; false when outside.
 inline bool sample(std::span<const uint8_t> img, int S, double x, double y, int c, double& out) {

@@ -10,6 +10,7 @@
 
 #include "data/dataset.h"
 #include "data/trajectory_file.h"
+#include "env_test_util.h"
 #include "envs/generate.h"
 
 namespace laof::envs {
@@ -17,23 +18,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class TempDir {
- public:
-  TempDir() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() / ("laof_sticky_" + std::to_string(::getpid()) + "_" +
-                                         info->test_suite_name() + "_" + info->name());
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string sub(const std::string& n) const { return (path_ / n).string(); }
-
- private:
-  fs::path path_;
+struct TempDir : test::TempDir {
+  TempDir() : test::TempDir("laof_sticky_") {}
 };
 
 // FNV-1a, 64 bit.
