@@ -8,8 +8,11 @@
 // at the end, as evaluation jobs) next to its floor (the random-init IDM) and writes a report.
 // Dataset and flow jobs run on the service when the coordinator accepts them and locally otherwise
 // (the output says which).
-//   laof demo [--out DIR] [--task chase|fish|...] [--local] [--workers N] [--steps N]
-//             [--methods a,b,...] [--quick]
+//   laof demo [--out DIR] [--task chase|fish|...] [--distractors N] [--local] [--workers N]
+//             [--steps N] [--methods a,b,...] [--quick]
+// Default: fish without its moving distractors (with them no latent of LAPO or LAOF leaves the
+// floor within 3,000 steps, docs/RESULTS.md, which is more than 10 minutes allow), the
+// supervised ceiling, LAPO and LAOF for 3,000 steps.
 // The spec is deploy/jobs/<task>32.textproto, the method chosen by model.method.
 // --quick shrinks every stage to a smoke run (the test of the demo), not a measurement.
 #include <google/protobuf/text_format.h>
@@ -93,8 +96,8 @@ const std::map<std::string, std::string> kLabels = {
 
 // The demo's budget (<= 10 minutes on 2 cores for the five jobs, docs/RESULTS.md has longer
 // runs): the spec's model and data, fewer steps and an 8k-window probe fit set.
-const std::vector<std::string> kDemoOverrides = {"steps=1000", "probe.fit_windows=8192"};
-constexpr int64_t kCurveEvery = 500;  // checkpoints probed for the curve
+const std::vector<std::string> kDemoOverrides = {"steps=3000", "probe.fit_windows=8192"};
+constexpr int64_t kCurveEvery = 1000;  // checkpoints probed for the curve
 
 }  // namespace
 
@@ -105,7 +108,8 @@ int cmd_demo(const Args& args) {
   int workers = 2;
   int64_t steps = 0;
   bool quick = false;
-  std::vector<std::string> methods = {"supervised", "lapo", "laof", "laom_action", "laof_action"};
+  std::vector<std::string> methods = {"supervised", "lapo", "laof"};
+  int distractor_count = 0;
   for (size_t i = 0; i < args.size(); ++i) {
     auto value = [&]() -> const std::string& {
       if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
@@ -115,6 +119,10 @@ int cmd_demo(const Args& args) {
       out = value();
     } else if (args[i] == "--task") {
       task = value();
+    } else if (args[i] == "--distractors") {
+      distractor_count = std::stoi(value());
+      if (distractor_count < 0 || distractor_count > 32)
+        throw std::invalid_argument("--distractors must be in [0, 32]");
     } else if (args[i] == "--quick") {
       quick = true;
     } else if (args[i] == "--local") {
@@ -138,10 +146,13 @@ int cmd_demo(const Args& args) {
   const auto t_start = Clock::now();
   const std::string src = LAOF_SOURCE_DIR;
   const envs::TaskInfo& info = envs::task_info(task);  // throws for an unknown task
-  const std::string distractors = std::to_string(info.defaults.distractors) + " moving distractors";
+  const std::string distractors = distractor_count == 0
+                                      ? std::string("no moving distractors")
+                                      : std::to_string(distractor_count) + " moving distractors";
   char sigma_text[32];
   std::snprintf(sigma_text, sizeof sigma_text, "%g", info.flow_sigma);
-  const std::string data_dir = out + "/data/" + task + "32", report = out + "/report";
+  const std::string data_dir = out + "/data/" + task + "32-d" + std::to_string(distractor_count),
+                    report = out + "/report";
   fs::create_directories(report + "/specs");
   say("laof demo: latent actions with and without the optical-flow constraint on " + task +
       " (32 px\nrendered at 64, " + distractors + "), " +
@@ -184,11 +195,13 @@ int cmd_demo(const Args& args) {
     ds.mutable_dataset()->set_store_render(true);
     (*ds.mutable_dataset()->mutable_knobs())["obs_size"] = "32";
     (*ds.mutable_dataset()->mutable_knobs())["render_scale"] = "2";
+    (*ds.mutable_dataset()->mutable_knobs())["distractors"] = std::to_string(distractor_count);
     if (!on_service(ds, "dataset")) {
       envs::GenerateOptions g;
       g.env = task;
       g.knobs.obs_size = 32;
       g.knobs.render_scale = 2;
+      g.knobs.distractors = distractor_count;
       g.store_render = true;
       g.epsilon = 0.5;
       g.episodes = 120;
@@ -397,7 +410,7 @@ int cmd_demo(const Args& args) {
       fm_series.push_back(read_metric(jl, "fm_loss", r.label, 25));
   }
   PlotOptions po;
-  po.title = "held-out probe accuracy of the IDM latent (" + task + " 32 px, distractors)";
+  po.title = "held-out probe accuracy (" + task + " 32 px, " + distractors + ")";
   po.xlabel = "stage-1 step";
   po.ylabel = "accuracy";
   po.has_reference = true;
