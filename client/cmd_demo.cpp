@@ -88,13 +88,11 @@ const std::map<std::string, std::string> kLabels = {
     {"supervised", "supervised IDM (ceiling)"},
     {"lapo", "LAPO"},
     {"laof", "LAOF"},
-    {"laof-pool", "LAOF-pooled"},
     {"laom_action", "LAOM-Action (1 %)"},
     {"laof_action", "LAOF-Action (1 %)"},
-    {"laof_action-pool", "LAOF-Action-pooled (1 %)"},
 };
 
-// The demo's budget (<= 10 minutes on 2 cores for the five jobs, docs/RESULTS.md has longer
+// The demo's budget (<= 10 minutes on 2 cores for its three jobs, docs/RESULTS.md has longer
 // runs): the spec's model and data, fewer steps and an 8k-window probe fit set.
 const std::vector<std::string> kDemoOverrides = {"steps=3000", "probe.fit_windows=8192"};
 constexpr int64_t kCurveEvery = 1000;  // checkpoints probed for the curve
