@@ -14,6 +14,7 @@ void usage() {
       "  flow extract|eval|show    optical-flow pseudo-labels\n"
       "  train JOB.textproto       run a training job in this process\n"
       "  cca DIR                   CCA of flow representations vs true actions\n"
+      "  report sweep X=DIR ...    probe scores of finished runs against a knob (table, plot)\n"
       "  submit|status|watch|workers|cancel|results|logs   talk to a coordinator over DDS\n");
 }
 }  // namespace
@@ -31,6 +32,7 @@ int dispatch(const Args& args) {
   if (name == "flow") return cmd_flow(rest);
   if (name == "train") return cmd_train(rest);
   if (name == "cca") return cmd_cca(rest);
+  if (name == "report") return cmd_report(rest);
   for (const char* svc : {"submit", "status", "watch", "workers", "cancel", "results", "logs"})
     if (name == svc) return cmd_service(name, rest);
   usage();

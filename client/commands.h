@@ -19,6 +19,7 @@ int cmd_dataset(const Args& args);    // laof dataset generate|info ...        (
 int cmd_flow(const Args& args);       // laof flow extract|eval|show ...       (issue 4)
 int cmd_train(const Args& args);      // laof train JOB.textproto [k=v ...]    (issue 5)
 int cmd_cca(const Args& args);        // laof cca DIR                          (issue 5)
+int cmd_report(const Args& args);     // laof report sweep X=DIR ...           (issue 19)
 // DDS client commands (issue 6): submit, status, watch, workers, cancel, results, logs.
 int cmd_service(const std::string& name, const Args& args);
 

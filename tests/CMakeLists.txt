@@ -19,6 +19,10 @@ set_tests_properties(demo.quick PROPERTIES TIMEOUT 400 RUN_SERIAL TRUE LABELS de
 add_test(NAME experiments.smoke
          COMMAND sh -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/repro-smoke' && bash '${CMAKE_SOURCE_DIR}/deploy/experiments/reproduce.sh' --smoke --jobs 2 --laof '$<TARGET_FILE:laof>' --out '${CMAKE_CURRENT_BINARY_DIR}/repro-smoke' && test -s '${CMAKE_CURRENT_BINARY_DIR}/repro-smoke/table.md'")
 set_tests_properties(experiments.smoke PROPERTIES TIMEOUT 300 LABELS demo)
+# The distractor sweep end to end (two counts, the ceiling and LAPO, the table and the plot).
+add_test(NAME experiments.sweep_smoke
+         COMMAND sh -c "rm -rf '${CMAKE_CURRENT_BINARY_DIR}/sweep-smoke' && bash '${CMAKE_SOURCE_DIR}/deploy/experiments/distractor-sweep.sh' --smoke --methods 'supervised lapo' --jobs 2 --laof '$<TARGET_FILE:laof>' --out '${CMAKE_CURRENT_BINARY_DIR}/sweep-smoke' && grep -q '^| 2 | supervised (ceiling) | 1 |' '${CMAKE_CURRENT_BINARY_DIR}/sweep-smoke/curve.md' && grep -q '^| 0 | lapo | 1 |' '${CMAKE_CURRENT_BINARY_DIR}/sweep-smoke/curve.md' && test -s '${CMAKE_CURRENT_BINARY_DIR}/sweep-smoke/curve.png'")
+set_tests_properties(experiments.sweep_smoke PROPERTIES TIMEOUT 300 LABELS demo)
 # A spec error names the spec file (and the process fails before creating anything).
 add_test(NAME cli.train_error_names_the_spec
          COMMAND laof train ${CMAKE_CURRENT_SOURCE_DIR}/specs/bad-steps.textproto
