@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
-# Installs dependencies, builds the `release` preset and runs `laof demo` with this script's
-# arguments.
+# Installs dependencies, builds what the demo runs from the `release` preset (the `laof` CLI,
+# the coordinator and the worker: 121 of the preset's 185 compile steps; the tests and fuzzers
+# are built by deploy/test.sh) and runs `laof demo` with this script's arguments.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 bash deploy/install-deps.sh
 
 cmake --preset release
-cmake --build --preset release -j2
+cmake --build --preset release -j2 --target laof laof-coordinator laof-worker
 
 exec ./build/release/client/laof demo "$@"
