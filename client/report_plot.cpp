@@ -26,6 +26,21 @@ std::string tick(double v) {
 
 }  // namespace
 
+Axis nice_axis(double lo, double hi, int max_ticks) {
+  if (!(hi > lo)) lo -= 0.5, hi = lo + 1.0;
+  const double raw = (hi - lo) / std::max(1, max_ticks);
+  const double p10 = std::pow(10.0, std::floor(std::log10(raw)));
+  Axis a;
+  for (double m : {1.0, 2.0, 2.5, 5.0, 10.0}) {
+    a.step = m * p10;
+    // A small tolerance so that a bound already on a tick is not pushed one step out.
+    a.from = std::floor(lo / a.step + 1e-9) * a.step;
+    a.to = std::ceil(hi / a.step - 1e-9) * a.step;
+    if ((a.to - a.from) / a.step <= max_ticks + 1e-9) break;
+  }
+  return a;
+}
+
 void line_plot(const std::string& path, const std::vector<Series>& series, const PlotOptions& o) {
   const double inf = std::numeric_limits<double>::infinity();
   double x0 = inf, x1 = -inf, y0 = inf, y1 = -inf;
@@ -45,11 +60,8 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
   if (!(x1 >= x0)) x0 = 0, x1 = 1;
   if (!(y1 >= y0)) y0 = 0, y1 = 1;
   if (!o.log_y && y0 >= 0) y0 = 0;
-  if (x1 == x0) x1 = x0 + 1;
-  if (y1 == y0) y1 = y0 + 1;
-  const double pad = 0.05 * (y1 - y0);
-  y1 += pad;
-  if (o.log_y || y0 < 0) y0 -= pad;
+  const Axis ax = nice_axis(x0, x1, 5), ay = nice_axis(y0, y1, 5);
+  x0 = ax.from, x1 = ax.to, y0 = ay.from, y1 = ay.to;
   cv::Mat img(o.height, o.width, CV_8UC3, cv::Scalar(255, 255, 255));
   const int L = 70, R = 170, T = 36, B = 50;
   const int W = o.width - L - R, H = o.height - T - B;
@@ -59,19 +71,25 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
   };
   const cv::Scalar black(0, 0, 0), grey(200, 200, 200);
   const int font = cv::FONT_HERSHEY_SIMPLEX;
-  for (int k = 0; k <= 4; ++k) {
-    const double xv = x0 + (x1 - x0) * k / 4, yv = y0 + (y1 - y0) * k / 4;
-    const int gx = L + W * k / 4, gy = T + H - H * k / 4;
+  const int nx = static_cast<int>(std::lround((x1 - x0) / ax.step));
+  const int ny = static_cast<int>(std::lround((y1 - y0) / ay.step));
+  for (int k = 0; k <= nx; ++k) {
+    const double xv = x0 + ax.step * k;
+    const int gx = px(xv);
     cv::line(img, {gx, T}, {gx, T + H}, grey, 1);
-    cv::line(img, {L, gy}, {L + W, gy}, grey, 1);
     cv::putText(img, tick(xv), {gx - 15, T + H + 18}, font, 0.4, black, 1, cv::LINE_AA);
+  }
+  for (int k = 0; k <= ny; ++k) {
+    const double yv = y0 + ay.step * k;  // on the log axis: an exponent
+    const int gy = T + H - static_cast<int>(std::lround((yv - y0) / (y1 - y0) * H));
+    cv::line(img, {L, gy}, {L + W, gy}, grey, 1);
     cv::putText(img, tick(o.log_y ? std::pow(10.0, yv) : yv), {4, gy + 4}, font, 0.4, black, 1,
                 cv::LINE_AA);
   }
   cv::rectangle(img, {L, T}, {L + W, T + H}, black, 1);
-  cv::putText(img, o.title, {L, 22}, font, 0.55, black, 1, cv::LINE_AA);
+  cv::putText(img, o.title, {L, 16}, font, 0.55, black, 1, cv::LINE_AA);
   cv::putText(img, o.xlabel, {L + W / 2 - 30, o.height - 12}, font, 0.45, black, 1, cv::LINE_AA);
-  cv::putText(img, o.ylabel, {4, T - 8}, font, 0.4, black, 1, cv::LINE_AA);
+  cv::putText(img, o.ylabel, {4, T - 5}, font, 0.4, black, 1, cv::LINE_AA);
   int legend_y = T + 14;
   if (o.has_reference) {
     const int ry = py(o.reference);

@@ -1,7 +1,8 @@
 #pragma once
 // Line plots as PNG files for the demo's report (OpenCV drawing; no plotting library here).
-// Axes span the data (y from 0 when every value is >= 0), 5 ticks per axis with their values,
-// one colour per series with a legend, optional horizontal reference line (e.g. chance).
+// Axes span the data (y from 0 when every value is >= 0), widened to round tick values (see
+// nice_axis), one colour per series with a legend, optional horizontal reference line (e.g.
+// chance).
 #include <string>
 #include <vector>
 
@@ -20,6 +21,14 @@ struct PlotOptions {
   std::string reference_label;
   bool log_y = false;  // log10 of y (values <= 0 are skipped)
 };
+
+// An axis with round ticks that covers [lo, hi]: step = m * 10^k with m in {1, 2, 2.5, 5} the
+// smallest such that at most max_ticks intervals span the range; from = floor(lo / step) * step,
+// to = ceil(hi / step) * step. lo == hi gets a unit-wide range around it.
+struct Axis {
+  double from = 0, to = 1, step = 1;
+};
+Axis nice_axis(double lo, double hi, int max_ticks = 5);
 
 // Throws std::runtime_error naming the path when the PNG cannot be written.
 void line_plot(const std::string& path, const std::vector<Series>& series, const PlotOptions& o);

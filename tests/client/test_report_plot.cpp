@@ -1,0 +1,52 @@
+// report_plot.h: round axis ticks on hand-worked ranges, and a plot that is written.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <string>
+
+#include "report_plot.h"
+
+namespace laof::cli {
+namespace {
+
+void expect_axis(double lo, double hi, double from, double to, double step) {
+  const Axis a = nice_axis(lo, hi, 5);
+  EXPECT_NEAR(a.from, from, 1e-12) << lo << ".." << hi;
+  EXPECT_NEAR(a.to, to, 1e-12) << lo << ".." << hi;
+  EXPECT_NEAR(a.step, step, 1e-12) << lo << ".." << hi;
+}
+
+TEST(NiceAxis, RoundTicksThatCoverTheData) {
+  expect_axis(0, 0.967, 0, 1.0, 0.2);      // was ticks 0, 0.254, 0.508, ...
+  expect_axis(0, 8, 0, 8, 2);              // 8 / 5 = 1.6 -> 2: four intervals
+  expect_axis(0, 3000, 0, 3000, 1000);     // 600 -> 1000 (2.5 would give 625-wide ticks: no)
+  expect_axis(0.118, 0.772, 0, 0.8, 0.2);  // 0.654 / 5 = 0.13 -> 0.2
+  expect_axis(0.2, 0.3, 0.2, 0.3, 0.02);   // 0.02 -> 1 x 10^-2 is too fine (10), 2 x: 5
+  expect_axis(-3.2, -1.1, -3.5, -1, 0.5);  // exponents of a log axis (0.2, 0.25: 11, 9)
+  expect_axis(5, 5, 4.5, 5.5, 0.25);       // one value: a unit range (0.2 gives 6)
+}
+
+TEST(NiceAxis, NeverMoreThanTheTicksAsked) {
+  for (double hi : {0.001, 0.37, 1.0, 7.3, 12.0, 99.0, 438.0, 812.0, 12345.0}) {
+    const Axis a = nice_axis(0, hi, 5);
+    EXPECT_LE((a.to - a.from) / a.step, 5 + 1e-9) << hi;
+    EXPECT_LE(a.from, 0);
+    EXPECT_GE(a.to, hi);
+  }
+}
+
+TEST(LinePlot, WritesAPngAndNamesAPathItCannotWrite) {
+  const std::string png = (std::filesystem::temp_directory_path() /
+                           ("laof_plot_" + std::to_string(::getpid()) + ".png"))
+                              .string();
+  PlotOptions o;
+  o.title = "t";
+  line_plot(png, {{"a", {0, 1, 2}, {0.1, 0.5, 0.4}}, {"b", {0, 2}, {0.3, 0.9}}}, o);
+  EXPECT_GT(std::filesystem::file_size(png), 1000u);
+  std::filesystem::remove(png);
+  EXPECT_THROW(line_plot("/nonexistent-dir/x.png", {{"a", {0, 1}, {0, 1}}}, o), std::runtime_error);
+}
+
+}  // namespace
+}  // namespace laof::cli
