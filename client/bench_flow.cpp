@@ -48,6 +48,7 @@
 #include "flow/opencv_threads.h"
 #include "flow/pipeline.h"
 #include "flow/synthetic.h"
+#include "nn/parallel.h"
 #if LAOF_FLOW_HAVE_DATA
 #include "data/trajectory_file.h"
 #include "flow/flow_file.h"
@@ -292,19 +293,16 @@ int bench_flow(const Args& args) {
     }
     // The same thread count as the job: `threads` instances side by side, wall time.
     auto alone = [&]() {
-      std::vector<std::thread> pool;
       const auto t0 = Clock::now();
-      for (int w = 0; w < threads; ++w)
-        pool.emplace_back([&, w] {
-          auto e = flow::make_estimator(n);
-          for (size_t i = static_cast<size_t>(w); i < used; i += static_cast<size_t>(threads)) {
-            const data::Trajectory& tr = trajs[i];
-            const flow::ComputeFrames cf(tr, 0);
-            for (int t = 0; t + 1 < tr.T; ++t)
-              (void)e->estimate({cf.frame(t), cf.frame(t + 1), flow::gt_flow_view(tr, t)});
-          }
-        });
-      for (auto& th : pool) th.join();
+      nn::parallel_for(threads, threads, [&](int w) {
+        auto e = flow::make_estimator(n);
+        for (size_t i = static_cast<size_t>(w); i < used; i += static_cast<size_t>(threads)) {
+          const data::Trajectory& tr = trajs[i];
+          const flow::ComputeFrames cf(tr, 0);
+          for (int t = 0; t + 1 < tr.T; ++t)
+            (void)e->estimate({cf.frame(t), cf.frame(t + 1), flow::gt_flow_view(tr, t)});
+        }
+      });
       return since(t0);
     };
     // Short measurements are repeated (alone, job, alone, job, ...) and the best of each kept,

@@ -6,11 +6,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <stdexcept>
-#include <thread>
 #include <vector>
 
 #include "data/dataset.h"
 #include "data/trajectory_file.h"
+#include "nn/parallel.h"
 #include "nn/rng.h"
 
 namespace laof::envs {
@@ -246,10 +246,7 @@ GenerateSummary generate_dataset(const GenerateOptions& o,
       tr.attributes["episode"] = std::to_string(ep);
       batch[static_cast<size_t>(k)] = std::move(tr);
     };
-    std::vector<std::thread> pool;
-    for (int k = 1; k < n; ++k) pool.emplace_back(work, k);
-    work(0);
-    for (auto& th : pool) th.join();
+    nn::parallel_for(n, n, work);  // slot k: its own env and policy, one thread each
     for (int k = 0; k < n && accepted < o.episodes; ++k) {
       data::Trajectory& tr = batch[static_cast<size_t>(k)];
       const float ret = tr.ep_returns.empty() ? 0.f : tr.ep_returns[0];

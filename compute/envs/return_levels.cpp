@@ -1,11 +1,11 @@
 #include "envs/return_levels.h"
 
 #include <stdexcept>
-#include <thread>
 #include <vector>
 
 #include "envs/env.h"
 #include "envs/policy.h"
+#include "nn/parallel.h"
 #include "nn/rng.h"
 
 namespace laof::envs {
@@ -34,10 +34,7 @@ ReturnLevels measure_return_levels(const std::string& task, const Knobs& knobs, 
       es[static_cast<size_t>(i)] = b.success;
     }
   };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
-  work(0);
-  for (auto& th : pool) th.join();
+  nn::parallel_for(threads, threads, work);  // item t: episodes t, t + threads, ...
   ReturnLevels l;
   l.episodes = episodes;
   for (int i = 0; i < episodes; ++i) {  // summed in episode order: thread-independent

@@ -1,10 +1,8 @@
 #include "nn/shards.h"
 
-#include <atomic>
-#include <exception>
-#include <mutex>
 #include <stdexcept>
-#include <thread>
+
+#include "nn/parallel.h"
 
 namespace laof::nn {
 
@@ -30,31 +28,6 @@ void ShardBuffers::reset(const ParamStore& store, size_t n_metrics) {
   stats.assign(static_cast<size_t>(store.stats.total()), 0.f);
   metrics.assign(n_metrics, 0.0);
 }
-
-namespace {
-// Runs body(i) for i in [0, n) on min(threads, n) threads; rethrows the first exception.
-void parallel_for(int n, int threads, const std::function<void(int)>& body) {
-  std::atomic<int> next{0};
-  std::exception_ptr error;
-  std::mutex error_mu;
-  auto loop = [&] {
-    for (int i = next++; i < n; i = next++) {
-      try {
-        body(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(error_mu);
-        if (!error) error = std::current_exception();
-      }
-    }
-  };
-  const int t = std::max(1, std::min(threads, n));
-  std::vector<std::thread> pool;
-  for (int i = 1; i < t; ++i) pool.emplace_back(loop);
-  loop();
-  for (auto& th : pool) th.join();
-  if (error) std::rethrow_exception(error);
-}
-}  // namespace
 
 ShardBuffers& run_shards(const ParamStore& store, int n_shards, int threads, size_t n_metrics,
                          const ShardWork& work, std::vector<ShardBuffers>& scratch) {

@@ -10,6 +10,7 @@
 #include "data/window_reader.h"
 #include "env_test_util.h"
 #include "envs/generate.h"
+#include "envs/return_levels.h"
 
 namespace laof::envs {
 namespace {
@@ -146,6 +147,30 @@ TEST(Generate, RejectsBadOptions) {
   o.test_fraction = 0.1;
   o.store_render = true;
   EXPECT_THROW(generate_dataset(o), std::invalid_argument);
+}
+
+// A throw on a worker thread reaches the caller as the exception (it used to be
+// std::terminate: the threads were bare std::threads).
+TEST(Generate, AnErrorOnAWorkerThreadIsThrownToTheCaller) {
+  TempDir tmp;
+  GenerateOptions o;
+  o.env = "fish";
+  o.knobs.max_steps = 20;
+  o.episodes = 4;
+  o.threads = 2;
+  o.level_episodes = 0;
+  o.out_dir = tmp.sub("x");
+  o.recorded = [](int64_t episode, data::Trajectory&) -> bool {
+    if (episode == 1) throw std::runtime_error("episode 1 unreadable");
+    return false;  // record it here
+  };
+  try {
+    generate_dataset(o);
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_STREQ(e.what(), "episode 1 unreadable");
+  }
+  EXPECT_THROW(measure_return_levels("pong", Knobs{}, 4, 1, 2), std::invalid_argument);
 }
 
 }  // namespace
