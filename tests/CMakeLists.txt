@@ -5,7 +5,7 @@ add_executable(laof_nn_tests ${LAOF_NN_TEST_SOURCES})
 target_link_libraries(laof_nn_tests PRIVATE laof_compute GTest::gtest GTest::gtest_main)
 gtest_discover_tests(laof_nn_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
-foreach(area envs data flow jobs service fuzz security client)
+foreach(area envs data flow jobs service fuzz security client io)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

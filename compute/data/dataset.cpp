@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "io/atomic_file.h"
 #include "nn/rng.h"
 
 namespace laof::data {
@@ -135,7 +136,7 @@ void write_manifest(const std::string& dir, const Manifest& m) {
     out.flush();
     if (!out) throw std::runtime_error(tmp.string() + ": write failed");
   }
-  atomic_rename(tmp.string(), final_path.string());
+  io::publish_file(tmp.string(), final_path.string());
 }
 
 Manifest read_manifest(const std::string& path) {

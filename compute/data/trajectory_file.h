@@ -132,7 +132,4 @@ class TrajectoryFileWriter {
 void write_trajectory_file(const std::string& path, const Attributes& attrs,
                            const std::vector<Trajectory>& trajectories, WriteOptions opts = {});
 
-// Renames `from` over `to` after fsyncing it, then fsyncs the directory (atomic replace).
-void atomic_rename(const std::string& from, const std::string& to);
-
 }  // namespace laof::data

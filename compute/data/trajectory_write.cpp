@@ -11,6 +11,7 @@
 
 #include "data/h5.h"
 #include "data/trajectory_file.h"
+#include "io/atomic_file.h"
 
 namespace laof::data {
 
@@ -19,42 +20,12 @@ using h5::Where;
 
 // ---------------------------------------------------------------- writer
 
-void atomic_rename(const std::string& from, const std::string& to) {
-  const int fd = ::open(from.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw std::runtime_error(from + ": cannot open to sync: " + std::strerror(errno));
-  const int rc = ::fsync(fd);
-  const int err = errno;
-  ::close(fd);
-  if (rc != 0) throw std::runtime_error(from + ": fsync failed: " + std::strerror(err));
-  if (std::rename(from.c_str(), to.c_str()) != 0)
-    throw std::runtime_error(to + ": cannot rename " + from + " over it: " + std::strerror(errno));
-  const std::filesystem::path dir = std::filesystem::path(to).parent_path();
-  const int dfd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    ::fsync(dfd);  // best effort: the rename is done either way
-    ::close(dfd);
-  }
-}
-
 struct TrajectoryFileWriter::Impl {
   Handle file;
   Handle bool_type;
 };
 
 namespace {
-
-std::atomic<uint64_t> g_temp_counter{0};
-
-std::string temp_name(const std::string& path) {
-  const std::filesystem::path p(path);
-  std::string name(1, '.');
-  name.append(p.filename().string());
-  name.append(".tmp.");
-  name.append(std::to_string(::getpid()));
-  name.push_back('.');
-  name.append(std::to_string(g_temp_counter.fetch_add(1)));
-  return (p.parent_path() / name).string();
-}
 
 void write_dataset(hid_t group, const Where& w, const std::string& name, hid_t file_type,
                    hid_t mem_type, const std::vector<hsize_t>& dims, const void* data,
@@ -92,7 +63,7 @@ void write_dataset(hid_t group, const Where& w, const std::string& name, hid_t f
 TrajectoryFileWriter::TrajectoryFileWriter(std::string path, WriteOptions opts)
     : impl_(std::make_unique<Impl>()), path_(std::move(path)), opts_(opts) {
   h5::quiet();
-  tmp_ = temp_name(path_);
+  tmp_ = io::temp_path_for(path_);
   impl_->file = h5::file_create(tmp_);
   // h5py's bool: enum {FALSE = 0, TRUE = 1} over a signed 8-bit integer.
   impl_->bool_type = Handle(H5Tenum_create(H5T_NATIVE_INT8), H5Tclose);
@@ -175,7 +146,7 @@ void TrajectoryFileWriter::commit(const Attributes& attrs) {
   for (const auto& [k, v] : attrs) h5::write_string_attribute(impl_->file.get(), k, v, w);
   h5::check(H5Fflush(impl_->file.get(), H5F_SCOPE_GLOBAL), w, "flushing");
   h5::check(impl_->file.close(), w, "closing");
-  atomic_rename(tmp_, path_);
+  io::publish_file(tmp_, path_);
   committed_ = true;
 }
 

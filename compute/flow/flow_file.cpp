@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "data/trajectory_file.h"
+#include "io/atomic_file.h"
 #if LAOF_FLOW_HAVE_LIBDEFLATE
 #include <libdeflate.h>
 #else
@@ -427,7 +428,7 @@ void write_flow_outputs(const SourceInfo& srcinfo,
     for (const auto& [k, v] : attrs) write_string_attr(dst.get(), k, v, tmp);
     src.close();
     if (dst.close() < 0) fail(tmp, "closing the file failed");
-    data::atomic_rename(tmp, path);
+    io::publish_file(tmp, path);
   } catch (...) {
     std::error_code ec;
     std::filesystem::remove(tmp, ec);

@@ -16,7 +16,7 @@
 //   - the source's root attributes, with `attrs` added or replaced (scalar variable-length
 //     UTF-8 strings, as laof_data writes them).
 // It is written to "<dir>/.<name>.flow-tmp.<pid>" and moved over the source with
-// data::atomic_rename (fsync, rename, fsync of the directory): a reader, or a rerun after a
+// io::publish_file (fsync, rename, fsync of the directory): a reader, or a rerun after a
 // kill, sees the old file or the whole new one.
 #include <cstdint>
 #include <functional>

@@ -96,10 +96,11 @@ void remove_parts_of(const std::string& file) {
   const fs::path dir = fs::path(file).parent_path() / ".flow-parts";
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return;
+  // Its parts and the hidden temporaries of part writers that were killed (io/atomic_file.h).
   const std::string prefix = fs::path(file).filename().string() + ".";
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     const std::string n = e.path().filename().string();
-    if (n.rfind(prefix, 0) == 0) fs::remove(e.path(), ec);
+    if (n.rfind(prefix, 0) == 0 || n.rfind("." + prefix, 0) == 0) fs::remove(e.path(), ec);
   }
   if (fs::is_empty(dir, ec)) fs::remove(dir, ec);
 }

@@ -10,6 +10,8 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "io/atomic_file.h"
+
 namespace laof::flow {
 namespace {
 
@@ -198,8 +200,8 @@ FlowPart decode_part(std::string_view bytes, const std::string& name) {
 void write_part_file(const std::string& path, const FlowPart& p) {
   std::error_code dir_ec;
   std::filesystem::create_directories(std::filesystem::path(path).parent_path(), dir_ec);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  const std::string tmp = io::temp_path_for(path);
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) throw std::runtime_error(path + ": cannot create flow part: " + std::strerror(errno));
   try {
     FdSink sink(fd, path);
@@ -210,18 +212,11 @@ void write_part_file(const std::string& path, const FlowPart& p) {
     ::unlink(tmp.c_str());
     throw;
   }
-  // No fsync: a part torn by a power loss fails its checksum and is recomputed; a killed
-  // process cannot tear it (the rename publishes only complete files).
   if (::close(fd) != 0) {
     ::unlink(tmp.c_str());
     throw std::runtime_error(path + ": cannot write flow part");
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    ::unlink(tmp.c_str());
-    throw std::runtime_error(path + ": cannot rename flow part: " + ec.message());
-  }
+  io::publish_file(tmp, path);
 }
 
 FlowPart read_part_file(const std::string& path) {

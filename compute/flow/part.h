@@ -35,10 +35,10 @@ std::string encode_part(const FlowPart& p);
 // Throws std::runtime_error "<name>: flow part ...: why" on a bad magic, checksum, size.
 FlowPart decode_part(std::string_view bytes, const std::string& name);
 
-// Files: written to "<path>.tmp.<pid>" (the directory is created if missing) and renamed, so a
-// killed process never leaves a partial part under the real name. Not fsynced: a part damaged by a
-// power loss fails its checksum and is recomputed (read_part_file throws, the job treats it as
-// absent).
+// Files: replaced by io/atomic_file.h's rule (temporary file, fsync, rename, fsync of the
+// directory; the directory is created if missing), so neither a killed process nor a power loss
+// leaves a partial part under the real name; a part damaged otherwise fails its checksum and is
+// recomputed (read_part_file throws, the job treats it as absent).
 void write_part_file(const std::string& path, const FlowPart& p);
 FlowPart read_part_file(const std::string& path);
 

@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "flow/flow_rgb.h"
+#include "io/atomic_file.h"
 
 namespace laof::flow {
 
@@ -77,20 +78,19 @@ std::vector<StripRow> trajectory_rows(const data::Trajectory& tr, const Trajecto
 void write_png(const cv::Mat& rgb, const std::string& path) {
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + ".png";
+  const std::string tmp = io::temp_path_for(path) + ".png";  // the extension picks the encoder
   bool ok = false;
   try {
     ok = cv::imwrite(tmp, bgr);
   } catch (const cv::Exception& e) {
+    std::filesystem::remove(tmp);
     throw std::runtime_error("cannot write PNG '" + path + "': " + e.what());
   }
-  if (!ok) throw std::runtime_error("cannot write PNG '" + path + "'");
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
+  if (!ok) {
     std::filesystem::remove(tmp);
-    throw std::runtime_error("cannot write PNG '" + path + "': " + ec.message());
+    throw std::runtime_error("cannot write PNG '" + path + "'");
   }
+  io::publish_file(tmp, path);
 }
 
 }  // namespace laof::flow

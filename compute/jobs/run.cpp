@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "data/window_reader.h"
+#include "io/atomic_file.h"
 #include "io/run_log.h"
 #include "io/sha256.h"
 #include "jobs/action_stage.h"
@@ -29,16 +30,6 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-void write_text(const std::string& path, const std::string& text) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    f << text;
-    if (!f) throw std::runtime_error(path + ": cannot write");
-  }
-  fs::rename(tmp, path);
 }
 
 std::string fmt(const char* f, double a) {
@@ -196,7 +187,7 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
   const proto::JobSpec resolved = resolved_spec(spec, s);
   std::string text;
   google::protobuf::TextFormat::PrintToString(resolved, &text);
-  write_text(o.out_dir + "/spec.textproto", text);
+  io::write_file_atomic(o.out_dir + "/spec.textproto", text);
   say("resolved spec (" + o.out_dir + "/spec.textproto):\n" + text);
 
   proto::RunSummary sum;
@@ -390,7 +381,7 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
   sum.set_wall_seconds(seconds_since(t_start));
   std::string st;
   google::protobuf::TextFormat::PrintToString(sum, &st);
-  write_text(o.out_dir + "/summary.textproto", st);
+  io::write_file_atomic(o.out_dir + "/summary.textproto", st);
   return sum;
 }
 

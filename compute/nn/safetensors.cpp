@@ -14,6 +14,7 @@
 #include <string>
 #include <system_error>
 
+#include "io/atomic_file.h"
 #include "io/json_text.h"
 #include "nn/safetensors_header.h"
 
@@ -289,11 +290,8 @@ SafetensorsFile read_safetensors(const std::string& path) {
 
 void write_safetensors(const std::string& path, const SafetensorsFile& f) {
   const std::string header = build_header(f, path);  // validates before touching the disk
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  std::filesystem::path dir = std::filesystem::path(path).parent_path();
-  if (dir.empty()) dir = ".";
-
-  int raw = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  const std::string tmp = io::temp_path_for(path);
+  int raw = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (raw < 0) fail(path, "cannot create temporary file " + tmp + ": " + errno_text(errno));
   try {
     Fd fd(raw);
@@ -302,23 +300,14 @@ void write_safetensors(const std::string& path, const SafetensorsFile& f) {
     write_all(fd.fd, len.data(), len.size(), path);
     write_all(fd.fd, reinterpret_cast<const uint8_t*>(header.data()), header.size(), path);
     for (const NamedTensor& t : f.tensors) write_all(fd.fd, t.bytes.data(), t.bytes.size(), path);
-    if (::fsync(fd.fd) != 0) fail(path, "fsync failed: " + errno_text(errno));
     const int c = ::close(fd.fd);
     fd.fd = -1;
     if (c != 0) fail(path, "close failed: " + errno_text(errno));
-    if (::rename(tmp.c_str(), path.c_str()) != 0) {
-      fail(path, "cannot rename " + tmp + " over it: " + errno_text(errno));
-    }
   } catch (...) {
     ::unlink(tmp.c_str());
     throw;
   }
-  Fd dfd(::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
-  if (dfd.fd < 0)
-    fail(path, "written, but cannot open its directory to fsync: " + errno_text(errno));
-  if (::fsync(dfd.fd) != 0 && errno != EINVAL) {
-    fail(path, "written, but fsync of its directory failed: " + errno_text(errno));
-  }
+  io::publish_file(tmp, path);  // fsync, rename over `path`, fsync of the directory
 }
 
 }  // namespace laof::nn

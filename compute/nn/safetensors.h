@@ -57,12 +57,12 @@ struct SafetensorsFile {
 size_t dtype_size(std::string_view dtype);
 std::string shape_to_string(std::span<const int64_t> shape);  // "[2,3]"
 
-// Writes atomically: the bytes go to "<path>.tmp.<pid>" in the same directory, which is fsynced
-// and renamed over path; then the directory is fsynced. On failure the temporary file is removed
-// and std::runtime_error naming path is thrown (the old file at path, if any, is untouched).
+// Writes atomically (io/atomic_file.h: a hidden temporary file in the same directory, fsynced and
+// renamed over path, then the directory fsynced). On failure the temporary file is removed and
+// std::runtime_error naming path is thrown (the old file at path, if any, is untouched).
 // Invalid contents (unknown dtype, byte count not matching the shape, duplicate or empty names,
 // a tensor named "__metadata__", strings that are not UTF-8) throw before anything is written.
-// Two writers of the same path in one process at the same time are not supported.
+// Two writers of the same path at the same time: the last rename wins, each file whole.
 void write_safetensors(const std::string& path, const SafetensorsFile& f);
 SafetensorsFile read_safetensors(const std::string& path);
 

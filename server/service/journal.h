@@ -72,7 +72,8 @@ class Journal {
   std::string path_;
 };
 
-// Writes `content` to path through path.tmp + fsync + rename + fsync of the directory.
+// io::write_file_atomic (io/atomic_file.h): a temporary file, fsync, rename, fsync of the
+// directory.
 void write_file_atomic(const std::string& path, const std::string& content);
 std::string read_file(const std::string& path);
 void make_dirs(const std::string& path);
