@@ -1,4 +1,6 @@
 include(GoogleTest)
+# tests/common: helpers every test area shares (common/temp_dir.h).
+include_directories(${CMAKE_CURRENT_SOURCE_DIR})
 # One test binary per area, so a broken area does not stop the others from building.
 file(GLOB_RECURSE LAOF_NN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nn/*.cpp)
 add_executable(laof_nn_tests ${LAOF_NN_TEST_SOURCES})

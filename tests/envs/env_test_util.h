@@ -10,29 +10,11 @@
 #include <string>
 #include <vector>
 
+#include "common/temp_dir.h"
+
 namespace laof::envs::test {
 
-// A fresh directory per test (prefix, process and test name), removed with the object.
-class TempDir {
- public:
-  explicit TempDir(const std::string& prefix) {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = std::filesystem::temp_directory_path() / (prefix + std::to_string(::getpid()) + "_" +
-                                                      info->test_suite_name() + "_" + info->name());
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~TempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  std::string sub(const std::string& n) const { return (path_ / n).string(); }
-
- private:
-  std::filesystem::path path_;
-};
+using laof::test::TempDir;  // tests/common/temp_dir.h
 
 // Bilinear sample of an HWC uint8 image at (x, y), channel c; false when outside.
 inline bool sample(std::span<const uint8_t> img, int S, double x, double y, int c, double& out) {

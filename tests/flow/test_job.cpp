@@ -10,6 +10,7 @@
 #include <fstream>
 #include <tuple>
 
+#include "common/temp_dir.h"
 #include "data/trajectory_file.h"
 #include "flow/flow_file.h"
 #include "flow/job.h"
@@ -19,19 +20,7 @@ namespace laof::flow {
 namespace {
 namespace fs = std::filesystem;
 
-struct TempDir {
-  fs::path path;
-  TempDir() {
-    static int counter = 0;
-    path = fs::temp_directory_path() /
-           ("laof_flow_job_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" +
-            std::to_string(counter++));
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
-};
+using laof::test::TempDir;  // tests/common/temp_dir.h
 
 data::Trajectory synthetic(uint64_t seed, int T) {
   SyntheticOptions o;
@@ -98,18 +87,18 @@ std::string bytes_of(const fs::path& p) {
 
 TEST(FlowJob, WritesWhatThePipelineComputesAndKeepsEverythingElse) {
   TempDir d;
-  const auto files = make_dataset(d.path);
-  const JobReport rep = run_flow_job(d.path.string(), options(1, 2));
+  const auto files = make_dataset(d.path());
+  const JobReport rep = run_flow_job(d.path().string(), options(1, 2));
   ASSERT_TRUE(rep.failed.empty()) << rep.failed[0].second;
   EXPECT_EQ(rep.files, 2);
   EXPECT_EQ(rep.written, 2);
   EXPECT_EQ(rep.trajectories, 5);
   EXPECT_EQ(rep.frames, 5 + 4 + 6 + 5 + 3);
-  EXPECT_FALSE(fs::exists(d.path / ".flow-parts"));
+  EXPECT_FALSE(fs::exists(d.path() / ".flow-parts"));
   FlowPipeline p(settings());
   const char* names[] = {"train-00000.hdf5", "test-00000.hdf5"};
   for (size_t f = 0; f < 2; ++f) {
-    const fs::path file = d.path / names[f];
+    const fs::path file = d.path() / names[f];
     const data::TrajectoryFileReader r(file.string());
     EXPECT_TRUE(settings().recorded_in(r.attributes()));
     EXPECT_EQ(r.attributes().at("env"), "synthetic");
@@ -132,13 +121,13 @@ TEST(FlowJob, WritesWhatThePipelineComputesAndKeepsEverythingElse) {
 
 TEST(FlowJob, RerunningAFinishedJobChangesNothing) {
   TempDir d;
-  make_dataset(d.path);
-  ASSERT_TRUE(run_flow_job(d.path.string(), options(1, 2)).failed.empty());
-  const fs::path f = d.path / "train-00000.hdf5";
+  make_dataset(d.path());
+  ASSERT_TRUE(run_flow_job(d.path().string(), options(1, 2)).failed.empty());
+  const fs::path f = d.path() / "train-00000.hdf5";
   const std::string before = bytes_of(f);
   struct stat st0 {};
   ASSERT_EQ(::stat(f.c_str(), &st0), 0);
-  const JobReport rep = run_flow_job(d.path.string(), options(2, 1));
+  const JobReport rep = run_flow_job(d.path().string(), options(2, 1));
   EXPECT_EQ(rep.skipped, 2);
   EXPECT_EQ(rep.written, 0);
   EXPECT_EQ(rep.trajectories, 0);
@@ -150,20 +139,20 @@ TEST(FlowJob, RerunningAFinishedJobChangesNothing) {
   // other settings: recomputed and recorded
   JobOptions o = options(1, 2);
   o.settings.sigma = 0.05;
-  EXPECT_EQ(run_flow_job(d.path.string(), o).written, 2);
+  EXPECT_EQ(run_flow_job(d.path().string(), o).written, 2);
   EXPECT_TRUE(flow_finished(f.string(), o.settings));
   EXPECT_FALSE(flow_finished(f.string(), settings()));
 }
 
 TEST(FlowJob, SameResultWhateverThreadsChunksOrWorkers) {
   TempDir a, b, c;
-  make_dataset(a.path);
-  make_dataset(b.path);
-  make_dataset(c.path);
-  ASSERT_TRUE(run_flow_job(a.path.string(), options(1, 5)).failed.empty());
-  ASSERT_TRUE(run_flow_job(b.path.string(), options(2, 1)).failed.empty());
+  make_dataset(a.path());
+  make_dataset(b.path());
+  make_dataset(c.path());
+  ASSERT_TRUE(run_flow_job(a.path().string(), options(1, 5)).failed.empty());
+  ASSERT_TRUE(run_flow_job(b.path().string(), options(2, 1)).failed.empty());
   // c: "workers" computed some chunks earlier (parts on disk), the job computes the rest.
-  const fs::path cf = c.path / "train-00000.hdf5";
+  const fs::path cf = c.path() / "train-00000.hdf5";
   EXPECT_EQ(chunk_ranges(3, 2), (std::vector<std::pair<int, int>>{{0, 2}, {2, 3}}));
   write_part_file(part_file_path(cf.string(), 2, 3),
                   process_trajectories(cf.string(), 2, 3, settings()));
@@ -172,19 +161,20 @@ TEST(FlowJob, SameResultWhateverThreadsChunksOrWorkers) {
   other.sigma = 0.5;
   write_part_file(part_file_path(cf.string(), 0, 2),
                   process_trajectories(cf.string(), 0, 2, other));
-  const JobReport rep = run_flow_job(c.path.string(), options(1, 2));
+  const JobReport rep = run_flow_job(c.path().string(), options(1, 2));
   ASSERT_TRUE(rep.failed.empty());
   EXPECT_EQ(rep.parts_reused, 1);
   for (const char* n : {"train-00000.hdf5", "test-00000.hdf5"}) {
-    EXPECT_EQ(read_outputs(a.path / n), read_outputs(b.path / n)) << n;
-    EXPECT_EQ(read_outputs(a.path / n), read_outputs(c.path / n)) << n;
+    EXPECT_EQ(read_outputs(a.path() / n), read_outputs(b.path() / n)) << n;
+    EXPECT_EQ(read_outputs(a.path() / n), read_outputs(c.path() / n)) << n;
   }
 }
 
 TEST(FlowJob, PartsRoundTripAndRejectCorruption) {
   TempDir d;
-  make_dataset(d.path);
-  const FlowPart p = process_trajectories((d.path / "test-00000.hdf5").string(), 0, 2, settings());
+  make_dataset(d.path());
+  const FlowPart p =
+      process_trajectories((d.path() / "test-00000.hdf5").string(), 0, 2, settings());
   EXPECT_EQ(p.groups, (std::vector<std::string>{"demo1", "demo2"}));
   std::string bytes = encode_part(p);
   const FlowPart q = decode_part(bytes, "x");
@@ -193,24 +183,24 @@ TEST(FlowJob, PartsRoundTripAndRejectCorruption) {
   bytes[bytes.size() / 2] ^= 1;
   EXPECT_THROW(decode_part(bytes, "x"), std::runtime_error);
   EXPECT_THROW(decode_part(bytes.substr(0, 20), "x"), std::runtime_error);
-  EXPECT_THROW(process_trajectories((d.path / "test-00000.hdf5").string(), 1, 3, settings()),
+  EXPECT_THROW(process_trajectories((d.path() / "test-00000.hdf5").string(), 1, 3, settings()),
                std::invalid_argument);
 }
 
 TEST(FlowJob, CorruptInputFileIsReportedByName) {
   TempDir d;
-  make_dataset(d.path);
+  make_dataset(d.path());
   {
-    std::ofstream bad(d.path / "train-00001.hdf5", std::ios::binary);
+    std::ofstream bad(d.path() / "train-00001.hdf5", std::ios::binary);
     bad << "this is not an HDF5 file";
   }
   // a truncated copy of a real file
-  const std::string good = bytes_of(d.path / "test-00000.hdf5");
+  const std::string good = bytes_of(d.path() / "test-00000.hdf5");
   {
-    std::ofstream cut(d.path / "test-00001.hdf5", std::ios::binary);
+    std::ofstream cut(d.path() / "test-00001.hdf5", std::ios::binary);
     cut << good.substr(0, good.size() / 2);
   }
-  const JobReport rep = run_flow_job(d.path.string(), options(1, 2));
+  const JobReport rep = run_flow_job(d.path().string(), options(1, 2));
   EXPECT_EQ(rep.written, 2);  // the good files are still done
   ASSERT_EQ(rep.failed.size(), 2u);
   for (const auto& [file, msg] : rep.failed) {
@@ -218,7 +208,7 @@ TEST(FlowJob, CorruptInputFileIsReportedByName) {
     EXPECT_TRUE(name == "train-00001.hdf5" || name == "test-00001.hdf5") << name;
     EXPECT_NE(msg.find(name), std::string::npos) << msg;
   }
-  EXPECT_THROW(dataset_files((d.path / "missing").string()), std::runtime_error);
+  EXPECT_THROW(dataset_files((d.path() / "missing").string()), std::runtime_error);
 }
 
 TEST(FlowJob, UsesStoredRendersWhenPresent) {
@@ -232,10 +222,10 @@ TEST(FlowJob, UsesStoredRendersWhenPresent) {
   data::Trajectory t = make_synthetic_trajectory(o, &render);
   t.render_size = 64;
   for (const cv::Mat& r : render) t.obs_render.insert(t.obs_render.end(), r.datastart, r.dataend);
-  data::write_trajectory_file((d.path / "r.hdf5").string(), {}, {t});
+  data::write_trajectory_file((d.path() / "r.hdf5").string(), {}, {t});
   JobOptions opt = options(1, 4);
   opt.settings.scale = 0;  // auto: obs_render
-  ASSERT_TRUE(run_flow_job(d.path.string(), opt).failed.empty());
+  ASSERT_TRUE(run_flow_job(d.path().string(), opt).failed.empty());
   FlowSettings s = opt.settings;
   const TrajectoryFlow from_render = FlowPipeline(s).run(t);
   s.scale = 2;
@@ -243,7 +233,7 @@ TEST(FlowJob, UsesStoredRendersWhenPresent) {
   no_render.obs_render.clear();
   no_render.render_size = 0;
   const TrajectoryFlow upsampled = FlowPipeline(s).run(no_render);
-  const data::Trajectory got = data::read_trajectory((d.path / "r.hdf5").string(), "demo1");
+  const data::Trajectory got = data::read_trajectory((d.path() / "r.hdf5").string(), "demo1");
   EXPECT_EQ(got.obs_of, from_render.obs_of);
   EXPECT_NE(got.obs_of, upsampled.obs_of);  // the renders were used, not upsampled frames
   EXPECT_EQ(got.obs_render, t.obs_render);
@@ -253,15 +243,15 @@ TEST(FlowJob, UsesStoredRendersWhenPresent) {
 // rerun finishes with the same outputs as an uninterrupted run.
 TEST(FlowJob, KilledJobLeavesWholeFilesAndResumes) {
   TempDir ref, d;
-  make_dataset(ref.path);
-  make_dataset(d.path);
-  ASSERT_TRUE(run_flow_job(ref.path.string(), options(1, 1)).failed.empty());
+  make_dataset(ref.path());
+  make_dataset(d.path());
+  ASSERT_TRUE(run_flow_job(ref.path().string(), options(1, 1)).failed.empty());
   int killed_mid_way = 0;
   for (int delay_ms : {2, 10, 30, 60, 120, 250}) {
     const pid_t pid = ::fork();
     ASSERT_GE(pid, 0);
     if (pid == 0) {
-      const JobReport r = run_flow_job(d.path.string(), options(1, 1));
+      const JobReport r = run_flow_job(d.path().string(), options(1, 1));
       ::_exit(r.failed.empty() ? 0 : 3);
     }
     ::usleep(static_cast<useconds_t>(delay_ms) * 1000);
@@ -271,28 +261,28 @@ TEST(FlowJob, KilledJobLeavesWholeFilesAndResumes) {
     if (WIFSIGNALED(status)) ++killed_mid_way;
     // every file is readable and either untouched or finished
     for (const char* n : {"train-00000.hdf5", "test-00000.hdf5"}) {
-      const data::TrajectoryFileReader r((d.path / n).string());
+      const data::TrajectoryFileReader r((d.path() / n).string());
       const bool done = settings().recorded_in(r.attributes());
       for (const auto& g : r.groups())
         EXPECT_EQ(r.inspect(g).has("obs_of"), done) << n << " " << g << " after " << delay_ms;
     }
   }
   EXPECT_GT(killed_mid_way, 0);
-  const JobReport rep = run_flow_job(d.path.string(), options(1, 1));
+  const JobReport rep = run_flow_job(d.path().string(), options(1, 1));
   ASSERT_TRUE(rep.failed.empty());
   for (const char* n : {"train-00000.hdf5", "test-00000.hdf5"})
-    EXPECT_EQ(read_outputs(ref.path / n), read_outputs(d.path / n)) << n;
-  EXPECT_FALSE(fs::exists(d.path / ".flow-parts"));
+    EXPECT_EQ(read_outputs(ref.path() / n), read_outputs(d.path() / n)) << n;
+  EXPECT_FALSE(fs::exists(d.path() / ".flow-parts"));
 }
 
 TEST(FlowJob, MissingGroundTruthForOracleIsNamed) {
   TempDir d;
   data::Trajectory t = synthetic(1, 4);
   t.gt_flow.clear();
-  data::write_trajectory_file((d.path / "a.hdf5").string(), {}, {t});
+  data::write_trajectory_file((d.path() / "a.hdf5").string(), {}, {t});
   JobOptions o = options(1, 2);
   o.settings.estimator = "oracle";
-  const JobReport rep = run_flow_job(d.path.string(), o);
+  const JobReport rep = run_flow_job(d.path().string(), o);
   ASSERT_EQ(rep.failed.size(), 1u);
   EXPECT_NE(rep.failed[0].second.find("a.hdf5"), std::string::npos) << rep.failed[0].second;
   EXPECT_NE(rep.failed[0].second.find("gt_flow"), std::string::npos) << rep.failed[0].second;
@@ -319,7 +309,7 @@ TEST(FlowJob, RendersReadByChunksEqualLaofDataRead) {
   FlowSettings s = settings();
   s.scale = 0;
   for (int gzip : {4, 0}) {  // deflate, and no filter at all
-    const fs::path f = d.path / ("r" + std::to_string(gzip) + ".hdf5");
+    const fs::path f = d.path() / ("r" + std::to_string(gzip) + ".hdf5");
     data::WriteOptions w;
     w.gzip_level = gzip;
     data::write_trajectory_file(f.string(), {}, {with_renders(1, 7), with_renders(2, 5)}, w);
@@ -346,7 +336,7 @@ TEST(FlowJob, RendersReadByChunksEqualLaofDataRead) {
 
 TEST(FlowJob, CorruptRenderChunksAreReportedByName) {
   TempDir d;
-  const fs::path f = d.path / "bad.hdf5";
+  const fs::path f = d.path() / "bad.hdf5";
   data::write_trajectory_file(f.string(), {}, {with_renders(1, 7), with_renders(2, 7)});
   {
     std::fstream io(f, std::ios::in | std::ios::out | std::ios::binary);
@@ -359,7 +349,7 @@ TEST(FlowJob, CorruptRenderChunksAreReportedByName) {
   }
   JobOptions o = options(1, 2);
   o.settings.scale = 0;
-  const JobReport rep = run_flow_job(d.path.string(), o);
+  const JobReport rep = run_flow_job(d.path().string(), o);
   ASSERT_EQ(rep.failed.size(), 1u);
   EXPECT_NE(rep.failed[0].second.find("bad.hdf5"), std::string::npos) << rep.failed[0].second;
 }
@@ -384,17 +374,17 @@ TEST(FlowJob, ColourThreadsDoNotChangeTheResult) {
          std::vector<std::tuple<int, int, int>>{{1, 0, 2}, {1, 1, 1}, {2, 3, 2}, {1, -1, 5}}) {
       TempDir d;
       for (size_t f = 0; f < trajs.size(); ++f)
-        data::write_trajectory_file((d.path / ("f" + std::to_string(f) + ".hdf5")).string(), {},
+        data::write_trajectory_file((d.path() / ("f" + std::to_string(f) + ".hdf5")).string(), {},
                                     trajs[f]);
       JobOptions o = base;
       o.threads = threads;
       o.colour_threads = colour;
       o.chunk = chunk;
-      const JobReport rep = run_flow_job(d.path.string(), o);
+      const JobReport rep = run_flow_job(d.path().string(), o);
       ASSERT_TRUE(rep.failed.empty()) << rep.failed[0].second;
       EXPECT_EQ(rep.written, 2);
       for (size_t f = 0; f < trajs.size(); ++f) {
-        const Outputs got = read_outputs(d.path / ("f" + std::to_string(f) + ".hdf5"));
+        const Outputs got = read_outputs(d.path() / ("f" + std::to_string(f) + ".hdf5"));
         ASSERT_EQ(got.of.size(), want[f].size());
         for (size_t i = 0; i < want[f].size(); ++i) {
           const std::string at = std::string(est) + " threads " + std::to_string(threads) +

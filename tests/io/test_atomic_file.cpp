@@ -9,6 +9,7 @@
 #include <sstream>
 #include <string>
 
+#include "common/temp_dir.h"
 #include "io/atomic_file.h"
 
 namespace laof::io {
@@ -17,13 +18,7 @@ namespace fs = std::filesystem;
 
 class AtomicFile : public ::testing::Test {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("laof_atomic_" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  std::string at(const std::string& name) const { return (dir_ / name).string(); }
+  std::string at(const std::string& name) const { return tmp_.file(name); }
   std::string read(const std::string& name) const {
     std::ifstream f(dir_ / name, std::ios::binary);
     std::stringstream s;
@@ -31,11 +26,11 @@ class AtomicFile : public ::testing::Test {
     return s.str();
   }
   std::set<std::string> names() const {
-    std::set<std::string> n;
-    for (const auto& e : fs::directory_iterator(dir_)) n.insert(e.path().filename().string());
-    return n;
+    const std::vector<std::string> v = tmp_.listing();
+    return {v.begin(), v.end()};
   }
-  fs::path dir_;
+  test::TempDir tmp_{"laof_atomic_"};
+  const fs::path& dir_ = tmp_.path();
 };
 
 TEST_F(AtomicFile, WritesAndReplacesLeavingOnlyTheTarget) {

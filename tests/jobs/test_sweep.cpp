@@ -9,6 +9,7 @@
 #include <fstream>
 #include <string>
 
+#include "common/temp_dir.h"
 #include "jobs/sweep.h"
 #include "laof/run.pb.h"
 
@@ -18,13 +19,6 @@ namespace fs = std::filesystem;
 
 class SweepTest : public ::testing::Test {
  protected:
-  void SetUp() override {
-    root_ = fs::temp_directory_path() / ("laof_sweep_" + std::to_string(::getpid()));
-    fs::remove_all(root_);
-    fs::create_directories(root_);
-  }
-  void TearDown() override { fs::remove_all(root_); }
-
   // A finished run: probe points at steps 1000 (score - 0.1) and `steps` (score).
   void run(const std::string& point, const std::string& name, const std::string& method,
            float ratio, uint64_t seed, double score, double floor, int64_t steps = 3000) {
@@ -53,7 +47,8 @@ class SweepTest : public ::testing::Test {
   }
   std::string at(const std::string& rel) const { return (root_ / rel).string(); }
 
-  fs::path root_;
+  test::TempDir tmp_{"laof_sweep_"};
+  const fs::path& root_ = tmp_.path();
 };
 
 TEST_F(SweepTest, GroupsRunsByMethodAndPointWithMeanStdAndFloor) {
