@@ -51,12 +51,10 @@ find_package(Protobuf REQUIRED)
 
 add_subdirectory(proto)
 add_subdirectory(compute)
-# The service (issue 6): wire types, coordinator and worker, added when present.
-foreach(dir idl server workers)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
-    add_subdirectory(${dir})
-  endif()
-endforeach()
+# The service (issue 6): wire types, coordinator and worker.
+add_subdirectory(idl)
+add_subdirectory(server)
+add_subdirectory(workers)
 add_subdirectory(client)
 
 include(CTest)

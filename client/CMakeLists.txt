@@ -2,11 +2,7 @@
 # client commands. Each command lives in its own cmd_*.cpp.
 file(GLOB LAOF_CLIENT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(laof ${LAOF_CLIENT_SOURCES})
-target_link_libraries(laof PRIVATE laof_compute)
-foreach(lib laof_envs laof_data laof_flow laof_jobs laof_service)
-  if(TARGET ${lib})
-    target_link_libraries(laof PRIVATE ${lib})
-  endif()
-endforeach()
+target_link_libraries(laof PRIVATE laof_compute laof_envs laof_data laof_flow laof_jobs
+                                   laof_service)
 # The demo finds deploy/ (DDS configuration, job specs) in the source tree.
 target_compile_definitions(laof PRIVATE LAOF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -42,21 +42,17 @@
 #include <vector>
 
 #include "commands.h"
+#include "data/trajectory_file.h"
+#include "envs/generate.h"
 #include "flow/estimator.h"
+#include "flow/flow_file.h"
 #include "flow/flow_rgb.h"
+#include "flow/job.h"
 #include "flow/mask.h"
 #include "flow/opencv_threads.h"
 #include "flow/pipeline.h"
 #include "flow/synthetic.h"
 #include "nn/parallel.h"
-#if LAOF_FLOW_HAVE_DATA
-#include "data/trajectory_file.h"
-#include "flow/flow_file.h"
-#include "flow/job.h"
-#endif
-#if LAOF_FLOW_HAVE_ENVS
-#include "envs/generate.h"
-#endif
 
 namespace laof::cli {
 namespace {
@@ -99,7 +95,6 @@ std::vector<std::string> split_list(const std::string& s) {
 // Trajectories with obs_render at `scale` x 64 px.
 std::vector<data::Trajectory> make_data(int episodes, int steps, int scale, const char** source) {
   std::vector<data::Trajectory> out;
-#if LAOF_FLOW_HAVE_ENVS
   *source = "fish";
   envs::Knobs k;
   k.render_scale = scale;
@@ -109,21 +104,6 @@ std::vector<data::Trajectory> make_data(int episodes, int steps, int scale, cons
   for (int e = 0; e < episodes; ++e) {
     out.push_back(envs::record_episode(*env, expert, envs::episode_seed(1, e), true));
   }
-#else
-  *source = "synthetic";
-  for (int e = 0; e < episodes; ++e) {
-    flow::SyntheticOptions o;
-    o.seed = static_cast<uint64_t>(e + 1);
-    o.scale = scale;
-    o.T = steps;
-    std::vector<cv::Mat> render;
-    data::Trajectory tr = flow::make_synthetic_trajectory(o, &render);
-    tr.render_size = o.size * scale;
-    for (const cv::Mat& r : render)
-      tr.obs_render.insert(tr.obs_render.end(), r.datastart, r.dataend);
-    out.push_back(std::move(tr));
-  }
-#endif
   return out;
 }
 
@@ -167,16 +147,13 @@ int bench_flow(const Args& args) {
   if (scale < 1 || scale > 8 || threads < 1) throw std::invalid_argument("bad --scale / --threads");
   if (budget <= 0) budget = quick ? 1.5 : 4.0;
   flow::single_threaded_opencv();
-#if LAOF_FLOW_HAVE_DATA
   flow::keep_freed_memory();  // before both measurements: the estimator alone gets it too
-#endif
   const int steps = quick ? 24 : 48, episodes = quick ? 8 : 16;
   const char* source = "";
   const std::vector<data::Trajectory> trajs = make_data(episodes, steps, scale, &source);
   const int R = trajs[0].render_size, S = trajs[0].H;
   const double sigma = 0.01;
 
-#if LAOF_FLOW_HAVE_DATA
   const fs::path root =
       fs::temp_directory_path() / ("laof_bench_flow_" + std::to_string(::getpid()));
   fs::remove_all(root);
@@ -191,9 +168,7 @@ int bench_flow(const Args& args) {
         files.back(), {{"env", source}},
         std::vector<data::Trajectory>(trajs.begin() + static_cast<long>(e), last));
   }
-#endif
 
-#if LAOF_FLOW_HAVE_DATA
   // The other stages alone, per frame, one thread, on every file (real outputs: those of
   // dis-ultrafast, computed untimed, so the deflate sees realistic images). CPU time of this
   // thread (CLOCK_THREAD_CPUTIME_ID): what the stage costs the cores, without the waits (the
@@ -270,7 +245,6 @@ int bench_flow(const Args& args) {
     std::fflush(stdout);
   }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-#endif
 
   for (const std::string& n : names) {
     auto est = flow::make_estimator(n);
@@ -318,7 +292,6 @@ int bench_flow(const Args& args) {
         n.c_str(), source, R, R, S, S, threads, rounds, static_cast<long long>(pairs), est_s,
         est_fps);
     std::fflush(stdout);
-#if LAOF_FLOW_HAVE_DATA
     // 2. the whole job on the same trajectories (hard links: the job renames over them)
     used = std::min(trajs.size(), (used + kPerFile - 1) / kPerFile * kPerFile);  // whole files
     pairs = pairs_of(trajs, used);
@@ -359,11 +332,8 @@ int bench_flow(const Args& args) {
         static_cast<long long>(pairs_of(trajs, used)), job_s, job_cpu, job_fps, job_fps / est_fps,
         other_ms, std::min(1.0, est_ms / best_ms));
     std::fflush(stdout);
-#endif
   }
-#if LAOF_FLOW_HAVE_DATA
   fs::remove_all(root);
-#endif
   return 0;
 }
 

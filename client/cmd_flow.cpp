@@ -11,21 +11,17 @@
 #include <vector>
 
 #include "commands.h"
+#include "data/dataset.h"
+#include "data/trajectory_file.h"
+#include "envs/tasks.h"
 #include "flow/eval.h"
 #include "flow/flow_rgb.h"
+#include "flow/job.h"
 #include "flow/mask.h"
 #include "flow/opencv_threads.h"
 #include "flow/pipeline.h"
 #include "flow/strip.h"
 #include "flow/synthetic.h"
-#if LAOF_FLOW_HAVE_DATA
-#include "data/dataset.h"
-#include "data/trajectory_file.h"
-#include "flow/job.h"
-#endif
-#if LAOF_FLOW_HAVE_ENVS
-#include "envs/tasks.h"
-#endif
 
 namespace laof::cli {
 namespace {
@@ -105,21 +101,18 @@ std::vector<std::string> split_list(const std::string& s) {
 
 // The environment a dataset was generated from ("" when unknown).
 std::string dataset_env([[maybe_unused]] const std::string& path) {
-#if LAOF_FLOW_HAVE_DATA
   namespace fs = std::filesystem;
   std::error_code ec;
   const fs::path m = fs::is_directory(path, ec)
                          ? fs::path(path) / data::kManifestName
                          : fs::path(path).parent_path() / data::kManifestName;
   if (fs::exists(m, ec)) return data::read_manifest(m.string()).env;
-#endif
   return "";
 }
 
 // Defaults from the task (envs/tasks.h) when the options are not given.
 void task_defaults([[maybe_unused]] const std::string& env, bool& have_mask, std::string& mask,
                    bool& have_sigma, double& sigma) {
-#if LAOF_FLOW_HAVE_ENVS
   if (env.empty()) return;
   try {
     const auto& info = envs::task_info(env);
@@ -133,16 +126,8 @@ void task_defaults([[maybe_unused]] const std::string& env, bool& have_mask, std
     }
   } catch (const std::invalid_argument&) {
   }
-#else
-  (void)env;
-  (void)have_mask;
-  (void)mask;
-  (void)have_sigma;
-  (void)sigma;
-#endif
 }
 
-#if LAOF_FLOW_HAVE_DATA
 // Trajectories of a dataset in order (files in dataset_files order, groups in numeric order),
 // at most `limit` of them (0: all), with the given fields.
 std::vector<data::Trajectory> read_trajectories(const std::string& path, int first, int limit,
@@ -159,10 +144,8 @@ std::vector<data::Trajectory> read_trajectories(const std::string& path, int fir
   }
   return out;
 }
-#endif
 
 int flow_extract(const Args& a) {
-#if LAOF_FLOW_HAVE_DATA
   if (a.empty() || a[0].rfind("--", 0) == 0)
     throw std::invalid_argument("laof flow extract DIR ...");
   const std::string dir = a[0];
@@ -209,10 +192,6 @@ int flow_extract(const Args& a) {
   for (const auto& [file, msg] : r.failed)
     std::fprintf(stderr, "FAILED %s: %s\n", file.c_str(), msg.c_str());
   return r.failed.empty() ? 0 : 1;
-#else
-  (void)a;
-  throw std::runtime_error("laof flow extract: built without laof_data (datasets)");
-#endif
 }
 
 int flow_eval(const Args& a) {
@@ -253,12 +232,8 @@ int flow_eval(const Args& a) {
       trajs.push_back(std::move(tr));
     }
   } else {
-#if LAOF_FLOW_HAVE_DATA
     trajs = read_trajectories(a[0], 0, limit,
                               data::kObs | data::kGtFlow | data::kGtMask | data::kObsRender);
-#else
-    throw std::runtime_error("laof flow eval: built without laof_data (datasets); try --synthetic");
-#endif
   }
   if (trajs.empty()) throw std::runtime_error("laof flow eval: no trajectories");
   if (steps > 0)
@@ -370,7 +345,6 @@ int flow_show(const Args& a) {
     if (!have_mask) s.mask = "green";
     have_mask = true;
   } else {
-#if LAOF_FLOW_HAVE_DATA
     auto v = read_trajectories(a[0], traj, 1, data::kAllFields);
     if (v.empty()) throw std::runtime_error(a[0] + ": no trajectory " + std::to_string(traj));
     tr = std::move(v[0]);
@@ -382,9 +356,6 @@ int flow_show(const Args& a) {
       const auto attrs = data::TrajectoryFileReader(files[0]).attributes();
       if (attrs.count("flow_sigma")) s.sigma = to_double("flow_sigma", attrs.at("flow_sigma"));
     }
-#else
-    throw std::runtime_error("laof flow show: built without laof_data (datasets); try --synthetic");
-#endif
   }
   flow::TrajectoryFlow f;
   if (compute) {

@@ -11,7 +11,5 @@ target_link_libraries(laof_compute PUBLIC laof_options laof_proto Eigen3::Eigen 
                                           Threads::Threads)
 
 foreach(area envs data flow jobs)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
-    add_subdirectory(${area})
-  endif()
+  add_subdirectory(${area})
 endforeach()

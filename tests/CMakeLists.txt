@@ -8,9 +8,7 @@ target_link_libraries(laof_nn_tests PRIVATE laof_compute GTest::gtest GTest::gte
 gtest_discover_tests(laof_nn_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 foreach(area envs data flow jobs service fuzz security client io)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
-    add_subdirectory(${area})
-  endif()
+  add_subdirectory(${area})
 endforeach()
 
 # The README's main command, shrunk to a smoke run of every part (service, dataset and flow

@@ -2,7 +2,6 @@
 // exact agent masks. Built only when laof_envs exists.
 #include <gtest/gtest.h>
 
-#if LAOF_FLOW_HAVE_ENVS
 #include <cstdio>
 #include <opencv2/imgproc.hpp>
 
@@ -75,4 +74,3 @@ TEST(EnvMasks, ColourPromptFindsTheAgent) {
 
 }  // namespace
 }  // namespace laof::flow
-#endif
