@@ -2,12 +2,13 @@ include(GoogleTest)
 # tests/common: helpers every test area shares (common/temp_dir.h).
 include_directories(${CMAKE_CURRENT_SOURCE_DIR})
 # One test binary per area, so a broken area does not stop the others from building.
+# The tree mirrors compute/ and the service: tests/<area> tests <area>; common/ is shared.
 file(GLOB_RECURSE LAOF_NN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/nn/*.cpp)
-add_executable(laof_nn_tests ${LAOF_NN_TEST_SOURCES})
+add_executable(laof_nn_tests ${LAOF_NN_TEST_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/common/gradcheck.cpp)
 target_link_libraries(laof_nn_tests PRIVATE laof_compute GTest::gtest GTest::gtest_main)
 gtest_discover_tests(laof_nn_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
-foreach(area envs data flow jobs service fuzz security client io)
+foreach(area envs data flow methods jobs service fuzz security client io)
   add_subdirectory(${area})
 endforeach()
 

@@ -5,7 +5,7 @@
 #include <cmath>
 #include <set>
 
-#include "gradcheck.h"
+#include "common/gradcheck.h"
 #include "nn/blocks/impala.h"
 #include "nn/blocks/mlp.h"
 #include "nn/blocks/unet.h"

@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "gradcheck.h"
+#include "common/gradcheck.h"
 #include "nn/latent/gaussian.h"
 #include "nn/latent/vq_ema.h"
 #include "nn/ops/conv.h"

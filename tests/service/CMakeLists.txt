@@ -1,5 +1,5 @@
 # Service tests. unit/: no DDS (scheduling, reduction order, journal replay, validation,
-# SHA-256, job specs). cluster/: multi-process runs of coordinator + workers on loopback
+# job specs). cluster/: multi-process runs of coordinator + workers on loopback
 # (deploy/dds/loopback.xml), each test on its own domain and partition, processes started by
 # the test and always killed at its end.
 file(GLOB LAOF_SERVICE_UNIT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)

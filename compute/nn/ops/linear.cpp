@@ -37,7 +37,7 @@ Var linear(Graph& g, Var x, Var w, Var b) {
           // db = sum over rows, rows added in order. Not Eigen's colwise().sum(): its
           // summation order depends on where the gradient buffer starts (packet-aligned
           // columns vs scalar head / tail), so the result would depend on the heap
-          // (tests/nn/test_alignment.cpp).
+          // (tests/methods/test_alignment.cpp).
           float* db = gr.grad(b).data();
           const float* d = gr.grad(self).data();
           std::vector<float> acc(d, d + out);

@@ -1,4 +1,4 @@
-#include "gradcheck.h"
+#include "common/gradcheck.h"
 
 #include <algorithm>
 #include <cmath>

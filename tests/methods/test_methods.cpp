@@ -4,7 +4,7 @@
 #include <cmath>
 #include <utility>
 
-#include "gradcheck.h"
+#include "common/gradcheck.h"
 #include "methods/latent_action_model.h"
 #include "nn/rng.h"
 
