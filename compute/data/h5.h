@@ -1,5 +1,6 @@
 #pragma once
-// Internal to laof_data: RAII owners of HDF5 handles and checked calls.
+// The project's one owner of HDF5 handles, with checked calls: used by laof_data and by
+// laof_flow's HDF5 adapter (flow/flow_file.cpp); nothing outside the compute libraries.
 //
 // The HDF5 library's automatic error printing is switched off on every thread that enters
 // laof_data (quiet()); failures become std::runtime_error whose message names the file, the

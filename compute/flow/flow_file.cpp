@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "data/h5.h"
 #include "data/trajectory_file.h"
 #include "io/atomic_file.h"
 #if LAOF_FLOW_HAVE_LIBDEFLATE
@@ -22,31 +23,14 @@
 namespace laof::flow {
 namespace {
 
-// Minimal RAII for the handles used here.
-class H {
- public:
-  using Closer = herr_t (*)(hid_t);
-  H(hid_t id, Closer c) : id_(id), close_(c) {}
-  ~H() {
-    if (id_ >= 0) close_(id_);
-  }
-  H(const H&) = delete;
-  H& operator=(const H&) = delete;
-  hid_t get() const { return id_; }
-  bool ok() const { return id_ >= 0; }
-  herr_t close() {
-    const herr_t rc = id_ >= 0 ? close_(id_) : 0;
-    id_ = -1;
-    return rc;
-  }
+// laof_data's handle owner (data/h5.h); failures carry HDF5's own message.
+using H = data::h5::Handle;
 
- private:
-  hid_t id_;
-  Closer close_;
-};
-
+// Throws naming `where`, with the innermost message of HDF5's error stack when it has one.
 [[noreturn]] void fail(const std::string& where, const std::string& what) {
-  throw std::runtime_error(where + ": " + what);
+  const std::string detail = data::h5::last_error();
+  throw std::runtime_error(where + ": " + what +
+                           (detail == "no HDF5 message" ? "" : " (" + detail + ")"));
 }
 void check(herr_t rc, const std::string& where, const char* what) {
   if (rc < 0) fail(where, std::string(what) + " failed");
@@ -85,16 +69,16 @@ void copy_attributes(hid_t from, hid_t to, const std::set<std::string>& skip,
     auto* c = static_cast<Ctx*>(data);
     if (c->skip->count(name)) return 0;
     H a(H5Aopen(loc, name, H5P_DEFAULT), H5Aclose);
-    if (!a.ok()) return -1;
+    if (!a.valid()) return -1;
     H type(H5Aget_type(a.get()), H5Tclose), space(H5Aget_space(a.get()), H5Sclose);
-    if (!type.ok() || !space.ok()) return -1;
+    if (!type.valid() || !space.valid()) return -1;
     const hssize_t n = H5Sget_simple_extent_npoints(space.get());
     const size_t size = H5Tget_size(type.get());
     if (n < 0 || size == 0) return -1;
     std::vector<unsigned char> buf(static_cast<size_t>(std::max<hssize_t>(n, 1)) * size);
     if (H5Aread(a.get(), type.get(), buf.data()) < 0) return -1;
     H out(H5Acreate2(c->to, name, type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
-    const bool ok = out.ok() && H5Awrite(out.get(), type.get(), buf.data()) >= 0;
+    const bool ok = out.valid() && H5Awrite(out.get(), type.get(), buf.data()) >= 0;
     const bool vlen =
         H5Tdetect_class(type.get(), H5T_VLEN) > 0 ||
         (H5Tget_class(type.get()) == H5T_STRING && H5Tis_variable_str(type.get()) > 0);
@@ -114,7 +98,7 @@ void write_string_attr(hid_t loc, const std::string& name, const std::string& va
   H space(H5Screate(H5S_SCALAR), H5Sclose);
   if (H5Aexists(loc, name.c_str()) > 0) check(H5Adelete(loc, name.c_str()), where, "H5Adelete");
   H a(H5Acreate2(loc, name.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
-  if (!a.ok()) fail(where, "cannot create attribute '" + name + "'");
+  if (!a.valid()) fail(where, "cannot create attribute '" + name + "'");
   const char* p = value.c_str();
   check(H5Awrite(a.get(), type.get(), &p), where, "H5Awrite");
 }
@@ -182,7 +166,7 @@ void write_dataset(hid_t group, const std::string& name, hid_t type,
   H ds(H5Dcreate2(group, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
        H5Dclose);
   const std::string at = where + ", field '" + name + "'";
-  if (!ds.ok()) fail(at, "cannot create the dataset");
+  if (!ds.valid()) fail(at, "cannot create the dataset");
   if (!deflate || dims.size() != 4 || H5Tget_size(type) != 1 || dims[0] == 0) {
     check(H5Dwrite(ds.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), at, "H5Dwrite");
     return;
@@ -208,7 +192,7 @@ void write_dataset(hid_t group, const std::string& name, hid_t type,
 // obs dims of a group: (T, H, W, 3).
 std::vector<hsize_t> obs_dims(hid_t group, const std::string& where) {
   H ds(H5Dopen2(group, "obs", H5P_DEFAULT), H5Dclose);
-  if (!ds.ok()) fail(where, "no obs");
+  if (!ds.valid()) fail(where, "no obs");
   H space(H5Dget_space(ds.get()), H5Sclose);
   hsize_t d[4] = {0, 0, 0, 0};
   if (H5Sget_simple_extent_ndims(space.get()) != 4 ||
@@ -292,9 +276,9 @@ bool FlowSourceReader::Impl::read_render_direct(const std::string& group, int T,
   }
   const std::string name = group + "/obs_render";
   H ds(H5Dopen2(file, name.c_str(), H5P_DEFAULT), H5Dclose);
-  if (!ds.ok()) return false;
+  if (!ds.valid()) return false;
   H type(H5Dget_type(ds.get()), H5Tclose), dcpl(H5Dget_create_plist(ds.get()), H5Pclose);
-  if (!type.ok() || !dcpl.ok() || H5Tget_class(type.get()) != H5T_INTEGER ||
+  if (!type.valid() || !dcpl.valid() || H5Tget_class(type.get()) != H5T_INTEGER ||
       H5Tget_size(type.get()) != 1 || H5Tget_sign(type.get()) != H5T_SGN_NONE)
     return false;
   if (H5Pget_layout(dcpl.get()) != H5D_CHUNKED) return false;
@@ -373,7 +357,7 @@ void write_flow_outputs(const SourceInfo& srcinfo,
                         const std::function<const TrajectoryFlow&(size_t)>& flow_of,
                         const data::Attributes& attrs) {
   const std::string& path = srcinfo.path;
-  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  data::h5::quiet();
   const std::filesystem::path p(path);
   // (appended piece by piece: GCC 12 -O3 reports a false -Wrestrict for "." + std::string)
   std::string tmp_name = ".";
@@ -386,9 +370,9 @@ void write_flow_outputs(const SourceInfo& srcinfo,
     H fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
     H5Pset_file_locking(fapl.get(), false, true);
     H src(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()), H5Fclose);
-    if (!src.ok()) fail(path, "cannot open as HDF5");
+    if (!src.valid()) fail(path, "cannot open as HDF5");
     H dst(H5Fcreate(tmp.c_str(), H5F_ACC_EXCL, H5P_DEFAULT, fapl.get()), H5Fclose);
-    if (!dst.ok()) fail(tmp, "cannot create");
+    if (!dst.valid()) fail(tmp, "cannot create");
     const std::set<std::string> traj(srcinfo.groups.begin(), srcinfo.groups.end());
     std::vector<size_t> order(srcinfo.groups.size());
     for (size_t i = 0; i < order.size(); ++i) order[i] = i;
@@ -404,9 +388,9 @@ void write_flow_outputs(const SourceInfo& srcinfo,
       const std::string& g = srcinfo.groups[i];
       const std::string where = path + ": group '" + g + "'";
       H sg(H5Gopen2(src.get(), g.c_str(), H5P_DEFAULT), H5Gclose);
-      if (!sg.ok()) fail(where, "cannot open group");
+      if (!sg.valid()) fail(where, "cannot open group");
       H dg(H5Gcreate2(dst.get(), g.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
-      if (!dg.ok()) fail(tmp, "cannot create group '" + g + "'");
+      if (!dg.valid()) fail(tmp, "cannot create group '" + g + "'");
       copy_attributes(sg.get(), dg.get(), {}, where);
       for (const std::string& c : children(sg.get(), where)) {
         if (is_flow_field(c)) continue;

@@ -275,6 +275,25 @@ TEST(FlowJob, KilledJobLeavesWholeFilesAndResumes) {
   EXPECT_FALSE(fs::exists(d.path() / ".flow-parts"));
 }
 
+// The HDF5 adapter shares laof_data's handle owner, and its errors carry HDF5's own message
+// (they used to end at "cannot open as HDF5").
+TEST(FlowFile, AnUnreadableSourceIsNamedWithHdf5sMessage) {
+  TempDir d;
+  const std::string f = (d.path() / "a.hdf5").string();
+  data::write_trajectory_file(f, {}, {synthetic(1, 4)});
+  const SourceInfo info = inspect_source(f);
+  std::ofstream(f, std::ios::binary | std::ios::trunc) << "not an HDF5 file any more";
+  try {
+    write_flow_outputs(
+        info, [](size_t) -> const TrajectoryFlow& { throw std::logic_error("not reached"); }, {});
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error& e) {
+    const std::string m = e.what();
+    EXPECT_EQ(m.rfind(f + ": cannot open as HDF5 (", 0), 0u) << m;
+    EXPECT_GT(m.size(), f.size() + 26) << m;  // something of HDF5's inside the parentheses
+  }
+}
+
 TEST(FlowJob, MissingGroundTruthForOracleIsNamed) {
   TempDir d;
   data::Trajectory t = synthetic(1, 4);
