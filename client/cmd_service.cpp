@@ -8,6 +8,7 @@
 #include <functional>
 #include <stdexcept>
 #include <thread>
+#include <vector>
 
 #include "commands.h"
 #include "jobs/job_spec.h"
@@ -18,6 +19,7 @@ namespace laof::cli {
 namespace {
 
 using namespace std::chrono_literals;
+using service::AdmissionMsg;
 using service::ClientSession;
 using service::JobResultMsg;
 using service::JobStatusMsg;
@@ -320,30 +322,46 @@ int results(const Opts& o) {
   return 0;
 }
 
+// Each worker with the coordinator's admission: "yes", "refused" (the reason follows the
+// table) or "?" (no coordinator has decided on it yet).
 int workers(const Opts& o) {
   auto s = connect(o, false);
   std::this_thread::sleep_for(500ms);
   s->poll();
+  auto admission = [&](const std::string& id) -> const AdmissionMsg* {
+    auto it = s->admissions().find(id);
+    return it == s->admissions().end() ? nullptr : &it->second;
+  };
   if (o.json) {
     std::printf("[");
     bool first = true;
     for (const auto& [id, w] : s->workers()) {
+      const AdmissionMsg* a = admission(id);
       std::printf(
           "%s{\"worker\":%s,\"host\":%s,\"pid\":%d,\"threads\":%d,\"state\":%s,\"job\":%s,"
-          "\"tasks_done\":%lld}",
+          "\"tasks_done\":%lld,\"numerics_fingerprint\":%s,\"admitted\":%s,\"refused\":%s}",
           first ? "" : ",", json_str(id).c_str(), json_str(w.host).c_str(), w.pid, w.threads,
           json_str(w.state).c_str(), json_str(w.job_id).c_str(),
-          static_cast<long long>(w.tasks_done));
+          static_cast<long long>(w.tasks_done), json_str(w.numerics_fingerprint).c_str(),
+          a ? (a->admitted ? "true" : "false") : "null", json_str(a ? a->reason : "").c_str());
       first = false;
     }
     std::printf("]\n");
     return 0;
   }
-  std::printf("%-24s %-16s %-8s %-8s %-6s %-10s %s\n", "WORKER", "HOST", "PID", "THREADS", "STATE",
-              "TASKS", "JOB");
-  for (const auto& [id, w] : s->workers())
-    std::printf("%-24s %-16s %-8d %-8d %-6s %-10lld %s\n", id.c_str(), w.host.c_str(), w.pid,
-                w.threads, w.state.c_str(), static_cast<long long>(w.tasks_done), w.job_id.c_str());
+  std::printf("%-24s %-16s %-8s %-8s %-6s %-10s %-8s %-17s %s\n", "WORKER", "HOST", "PID",
+              "THREADS", "STATE", "TASKS", "ADMITTED", "FINGERPRINT", "JOB");
+  std::vector<std::string> refused;
+  for (const auto& [id, w] : s->workers()) {
+    const AdmissionMsg* a = admission(id);
+    const char* admitted = !a ? "?" : a->admitted ? "yes" : "refused";
+    if (a && !a->admitted) refused.push_back(id + ": " + a->reason);
+    const std::string fp = w.numerics_fingerprint.substr(0, 16);
+    std::printf("%-24s %-16s %-8d %-8d %-6s %-10lld %-8s %-17s %s\n", id.c_str(), w.host.c_str(),
+                w.pid, w.threads, w.state.c_str(), static_cast<long long>(w.tasks_done), admitted,
+                fp.empty() ? "-" : fp.c_str(), w.job_id.c_str());
+  }
+  for (const std::string& r : refused) std::printf("refused %s\n", r.c_str());
   return 0;
 }
 

@@ -1,5 +1,6 @@
 // laof-worker [--threads N] [--name ID] [--dds-config FILE] [--domain N] [--partition NS]
 //             [--params-timeout S] [--log-level LEVEL]
+// laof-worker --print-fingerprint   (prints this build's numerics fingerprint on this CPU)
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -8,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "jobs/numerics_fingerprint.h"
 #include "service/allocator.h"
 #include "worker.h"
 
@@ -35,6 +37,9 @@ int main(int argc, char** argv) {
         if (!(sec > 0 && sec <= 86400))
           throw std::invalid_argument("--params-timeout: (0, 86400] s");
         opt.params_timeout = std::chrono::milliseconds(static_cast<int64_t>(sec * 1e3));
+      } else if (a == "--print-fingerprint") {
+        std::printf("%s\n", laof::jobs::numerics_fingerprint().c_str());
+        return 0;
       } else if (a == "--name") {
         opt.id = value();
       } else if (a == "--log-level") {
@@ -43,8 +48,11 @@ int main(int argc, char** argv) {
         std::printf(
             "usage: laof-worker [--threads N] [--name ID] [--dds-config FILE] [--domain N]\n"
             "         [--partition NS] [--params-timeout S] [--log-level L]\n"
+            "       laof-worker --print-fingerprint\n"
             "--params-timeout S: drop an assignment whose parameters are not in after S s "
-            "(default 60)\n");
+            "(default 60)\n"
+            "--print-fingerprint: print this build's numerics fingerprint on this CPU (what the\n"
+            "  worker announces; the coordinator admits only workers matching its reference)\n");
         return 0;
       } else {
         throw std::invalid_argument("unknown option '" + a + "'");

@@ -10,6 +10,7 @@
 #include "flow/job.h"
 #include "flow/opencv_threads.h"
 #include "flow/part.h"
+#include "jobs/numerics_fingerprint.h"
 #include "jobs/run.h"
 #include "service/task_specs.h"
 
@@ -59,6 +60,16 @@ Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
                  std::getenv("LAOF_TEST_FAULT"));
   ws_.attach_reader(assign_reader_.get());
   ws_.attach_reader(params_reader_.get());
+  if (jobs::fingerprint_salt_from_env() != 0)
+    spdlog::warn(
+        "worker {}: test hook LAOF_TEST_FINGERPRINT_SALT={} is active (its numerics "
+        "fingerprint stands for another CPU's)",
+        opt_.id, std::getenv("LAOF_TEST_FINGERPRINT_SALT"));
+  const auto t0 = Clock::now();
+  status_.numerics_fingerprint = jobs::numerics_fingerprint();
+  spdlog::info("worker {}: numerics fingerprint {} ({:.0f} ms)", opt_.id,
+               status_.numerics_fingerprint,
+               std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
   status_.worker_id = opt_.id;
   status_.host = hostname();
   status_.pid = static_cast<int32_t>(getpid());

@@ -1,9 +1,10 @@
 #pragma once
-// The worker: announces itself (laof_worker_status: id, host, pid, threads; a heartbeat every
-// second from its own thread), takes assignments and parameters from its own partition, runs
-// the tasks with the compute library -- up to `threads` tasks side by side, one thread each --
-// and returns each task's result in chunks. Stateless apart from a cache of built models, so
-// workers can join and leave between steps.
+// The worker: announces itself (laof_worker_status: id, host, pid, threads and its numerics
+// fingerprint, computed at start -- jobs/numerics_fingerprint.h -- so that the coordinator
+// admits only workers that compute its bits; a heartbeat every second from its own thread), takes
+// assignments and parameters from its own partition, runs the tasks with the compute library -- up
+// to `threads` tasks side by side, one thread each -- and returns each task's result in chunks.
+// Stateless apart from a cache of built models, so workers can join and leave between steps.
 //
 // Task kinds: "train_shard" (Trainer::shard_gradient of (step, shard), after the parameters
 // of the step have arrived); "distill_shard" (jobs::Distiller::shard_gradient of an evaluation

@@ -15,12 +15,13 @@
 #                                       --dds-config OUT/<role>.xml or CYCLONEDDS_URI=file://...
 #
 # Grants (the IDL's topic table, idl/laof_service.idl):
-#   coordinator  publishes job_status, job_result, assign, params, log;
+#   coordinator  publishes job_status, job_result, worker_admission, assign, params, log;
 #                subscribes submit, cancel, worker_status, shard_result
 #   worker       publishes worker_status, shard_result, log; subscribes assign, params
-#   client       publishes submit, cancel; subscribes job_status, job_result, worker_status, log
+#   client       publishes submit, cancel; subscribes job_status, job_result, worker_status,
+#                worker_admission, log
 # Every participant also creates the topics it does not use (server/service/topics.cpp creates
-# all nine): each grant has a second rule naming every topic in a partition no program uses.
+# all ten): each grant has a second rule naming every topic in a partition no program uses.
 #
 # Usage: make-pki.sh [--out DIR] [--base FILE] [--domain N] [--days N] [--sign-only]
 #                    [--extra-ca NAME]     also make a second, unrelated CA with a "rogue"
@@ -165,21 +166,22 @@ $(topics_xml subscribe $all_topics | sed "s#<partition>\*</partition>#<partition
 EOF
 }
 
-# Every program creates all nine topics (server/service/topics.cpp), and Cyclone allows a
+# Every program creates all ten topics (server/service/topics.cpp), and Cyclone allows a
 # topic only to a participant whose grant names it. The second allow rule of each grant names
 # every topic for a partition no laof program uses (its characters are outside the partition
 # alphabet laof accepts), so topics can be created while readers and writers stay limited to
 # the first rule.
-all_topics="submit cancel job_status job_result worker_status assign params shard_result log"
+all_topics="submit cancel job_status job_result worker_status worker_admission assign params
+            shard_result log"
 topic_only='!create-topics-only!'
 cat >"$out/permissions.xml" <<EOF
 <?xml version="1.0" encoding="UTF-8"?>
 <dds xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance"
      xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_permissions.xsd">
   <permissions>
-$(grant coordinator "job_status job_result assign params log" "submit cancel worker_status shard_result")
+$(grant coordinator "job_status job_result worker_admission assign params log" "submit cancel worker_status shard_result")
 $(grant worker "worker_status shard_result log" "assign params")
-$(grant client "submit cancel" "job_status job_result worker_status log")
+$(grant client "submit cancel" "job_status job_result worker_status worker_admission log")
 $( ((bench)) && grant bench "$all_topics" "$all_topics")
   </permissions>
 </dds>

@@ -13,7 +13,9 @@
 #include "coordinator/task_drivers.h"
 #include "coordinator/training_driver.h"
 #include "jobs/job_spec.h"
+#include "jobs/numerics_fingerprint.h"
 #include "methods/latent_action_model.h"
+#include "service/admission.h"
 #include "service/task_specs.h"
 
 namespace laof::service {
@@ -131,6 +133,20 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
       result_reader_(make_reader(coord_sub_.get(), topics_.shard_result, Profile::kBulk)),
       ws_(participant_) {
   if (opt_.state_dir.empty()) throw std::invalid_argument("--state DIR is required");
+  admission_writer_ = make_writer(pub_.get(), topics_.admission, Profile::kState);
+  if (opt_.numerics_fingerprint.empty()) {
+    const auto t0 = Clock::now();
+    expected_fingerprint_ = jobs::numerics_fingerprint();
+    spdlog::info(
+        "numerics fingerprint {} (this build on this CPU, {:.0f} ms): workers announcing "
+        "another are refused (--numerics-fingerprint HEX|any to choose)",
+        expected_fingerprint_,
+        std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  } else {
+    expected_fingerprint_ = parse_fingerprint_option(opt_.numerics_fingerprint);
+    spdlog::info("numerics fingerprint required of workers: {} (--numerics-fingerprint)",
+                 expected_fingerprint_);
+  }
   opt_.state_dir = std::filesystem::absolute(opt_.state_dir).lexically_normal().string();
   make_dirs(opt_.state_dir + "/jobs");
   ws_.attach_reader(submit_reader_.get());
@@ -437,6 +453,8 @@ void Coordinator::tick() {
       w.ready = a.current_count > 0 && p.current_count > 0;
     }
   }
+  for (const auto& [id, r] : refused_)
+    if (now - r.last_seen > opt_.worker_timeout) stale.push_back(id);
   for (const auto& id : stale) lose_worker(id, "sent no heartbeat within the worker timeout");
   for (size_t i = 0; i < queue_.size() && static_cast<int>(active_.size()) < opt_.max_jobs;) {
     Job& job = *jobs_[queue_[i]];
@@ -524,6 +542,21 @@ void Coordinator::advance(Job& job) {
   }
   send_tasks(job);
   if (!active_job(job.id)) return;
+  // With no admitted worker the job waits like any job without workers (the step timeout's
+  // reports go on); its status says why nothing runs, until a worker is admitted.
+  const bool no_workers = live_workers().empty();
+  const bool says_why = job.status.message.find("waiting for workers: ") != std::string::npos;
+  if (no_workers) {
+    const std::string why = no_workers_reason();
+    if (job.status.message.find(why) == std::string::npos) {
+      job.status.message = why;
+      publish(job);
+      job_log(job.id, refused_.empty() ? SPDLOG_LEVEL_INFO : SPDLOG_LEVEL_WARN, why);
+    }
+  } else if (says_why) {
+    job.status.message.clear();
+    publish(job);
+  }
   const auto now = Clock::now();
   if (now - job.batch_started > opt_.step_timeout &&
       now - job.last_late_report > opt_.step_timeout) {
@@ -538,9 +571,9 @@ void Coordinator::advance(Job& job) {
     const std::string what = job.driver->stepwise()
                                  ? "step " + std::to_string(job.driver->progress())
                                  : job.driver->stage() + " tasks";
-    job.status.message = what + " late (" + std::to_string(int(late)) + " s): " +
-                         (waiting.empty() ? std::string("no live workers to run it")
-                                          : "waiting for " + join(waiting, ", "));
+    job.status.message =
+        what + " late (" + std::to_string(int(late)) +
+        " s): " + (waiting.empty() ? no_workers_reason() : "waiting for " + join(waiting, ", "));
     publish(job);
     job_log(job.id, SPDLOG_LEVEL_WARN, job.status.message);
   }

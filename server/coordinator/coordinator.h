@@ -17,6 +17,11 @@
 // reports dropped: that worker is late for the job (no more of its tasks until it answers). A
 // worker that fails max_task_errors tasks of a job is drained for it; the job fails when no
 // undrained worker is left or after max_job_errors errors.
+//
+// Admission (pool.cpp, service/admission.h): a worker whose numerics fingerprint is not the
+// reference (CoordinatorOptions::numerics_fingerprint) is refused: it gets no tasks, is
+// logged once with both fingerprints and announced on laof_worker_admission; a job with no
+// admitted worker waits like any job without workers, its status saying why.
 #include <chrono>
 #include <deque>
 #include <functional>
@@ -47,6 +52,10 @@ struct CoordinatorOptions {
   int max_task_errors = 3;
   int max_job_errors = 30;
   int max_jobs = 4;  // jobs running at once
+  // The numerics fingerprint workers must announce to get tasks: "" computes this process's
+  // own at start (jobs::numerics_fingerprint(): the coordinator runs the same build as its
+  // workers), "any" admits every worker, else 64 hex digits (see parse_fingerprint_option).
+  std::string numerics_fingerprint;
 };
 
 class Coordinator : public Outbox {
@@ -103,6 +112,12 @@ class Coordinator : public Outbox {
   void on_worker(const WorkerStatusMsg& m);
   void on_chunk(const ChunkView& c);
   void lose_worker(const std::string& id, const std::string& why);
+  // A worker whose fingerprint is not the reference: kept out of the pool, logged and
+  // announced when first seen (or when its reason changes).
+  void refuse(const WorkerStatusMsg& m, const std::string& reason);
+  void publish_admission(const WorkerStatusMsg& m, const std::string& reason);
+  // Why a job gets no tasks when no live worker is admitted: the refused ones and why.
+  std::string no_workers_reason() const;
   void tick();
   void start(Job& job);
   void advance(Job& job);
@@ -131,7 +146,14 @@ class Coordinator : public Outbox {
   Entity status_writer_, result_writer_, log_writer_;
   Entity submit_reader_, cancel_reader_, worker_reader_, result_reader_;
   Waitset ws_;
-  std::map<std::string, Worker> workers_;
+  std::map<std::string, Worker> workers_;  // admitted workers
+  struct Refused {
+    std::string reason;
+    Clock::time_point last_seen;
+  };
+  std::map<std::string, Refused> refused_;  // workers refused admission, by id
+  std::string expected_fingerprint_;        // the reference, or "any"
+  Entity admission_writer_;
   std::map<dds_instance_handle_t, std::string> worker_instances_;
   std::map<std::string, std::unique_ptr<Job>> jobs_;
   std::map<std::string, std::string> requests_;  // request id -> job id

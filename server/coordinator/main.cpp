@@ -1,6 +1,6 @@
 // laof-coordinator --state DIR [--dds-config FILE] [--domain N] [--partition NS]
 //                  [--step-timeout S] [--worker-timeout S] [--max-jobs N] [--log-level LEVEL]
-//                  [--max-task-errors N] [--max-job-errors N]
+//                  [--max-task-errors N] [--max-job-errors N] [--numerics-fingerprint HEX|any]
 #include <spdlog/spdlog.h>
 
 #include <cstdio>
@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "coordinator/coordinator.h"
+#include "service/admission.h"
 #include "service/allocator.h"
 
 int main(int argc, char** argv) {
@@ -38,6 +39,8 @@ int main(int argc, char** argv) {
       } else if (a == "--max-job-errors") {
         opt.max_job_errors = std::stoi(value());
         if (opt.max_job_errors < 1) throw std::invalid_argument("--max-job-errors must be >= 1");
+      } else if (a == "--numerics-fingerprint") {
+        opt.numerics_fingerprint = parse_fingerprint_option(value());
       } else if (a == "--max-jobs") {
         opt.max_jobs = std::stoi(value());
         if (opt.max_jobs < 1) throw std::invalid_argument("--max-jobs must be >= 1");
@@ -48,11 +51,14 @@ int main(int argc, char** argv) {
             "usage: laof-coordinator --state DIR [--dds-config FILE] [--domain N]\n"
             "         [--partition NS] [--step-timeout S] [--worker-timeout S] [--max-jobs N]\n"
             "         [--max-task-errors N] [--max-job-errors N] [--log-level L]\n"
+            "         [--numerics-fingerprint HEX|any]\n"
             "--max-jobs N: jobs running at once (default 4; 1: one at a time in order)\n"
             "--max-task-errors N: task errors of one worker in one job before it is drained\n"
             "  (gets no more tasks of the job; default 3)\n"
             "--max-job-errors N: task errors in one job before it fails (default 30; it also\n"
-            "  fails when every live worker is drained)\n");
+            "  fails when every live worker is drained)\n"
+            "--numerics-fingerprint HEX|any: the fingerprint workers must announce to get\n"
+            "  tasks (default: this coordinator's own, computed at start; 'any' admits all)\n");
         return 0;
       } else {
         throw std::invalid_argument("unknown option '" + a + "'");

@@ -4,6 +4,7 @@
 
 #include "coordinator/coordinator.h"
 #include "coordinator/strings.h"
+#include "service/admission.h"
 
 namespace laof::service {
 
@@ -30,24 +31,80 @@ void Coordinator::on_worker_sample(const laof_wire_WorkerStatus& s, const dds_sa
 void Coordinator::on_worker(const WorkerStatusMsg& m) {
   auto it = workers_.find(m.worker_id);
   if (m.state == "stopping") {
-    if (it != workers_.end()) lose_worker(m.worker_id, "stopping");
+    lose_worker(m.worker_id, "stopping");
     return;
   }
+  if (auto why = admission_refusal(expected_fingerprint_, m.numerics_fingerprint); !why.empty()) {
+    // (A worker that was admitted cannot change its fingerprint, but one restarted under the
+    // same name on another host can.)
+    if (it != workers_.end()) lose_worker(m.worker_id, "restarted with another fingerprint");
+    refuse(m, why);
+    return;
+  }
+  if (refused_.erase(m.worker_id) > 0)
+    spdlog::info("worker {} now announces the pool's numerics fingerprint", m.worker_id);
   if (it == workers_.end()) {
     Worker w;
     w.publisher = make_publisher(participant_, worker_partition(args_.ns, m.worker_id));
     w.assign_writer = make_writer(w.publisher.get(), topics_.assign, Profile::kCommand);
     w.params_writer = make_writer(w.publisher.get(), topics_.params, Profile::kBulk);
     it = workers_.emplace(m.worker_id, std::move(w)).first;
-    spdlog::info("worker {} joined ({} threads, host {}, pid {})", m.worker_id, m.threads, m.host,
-                 m.pid);
+    spdlog::info("worker {} joined ({} threads, host {}, pid {}, numerics fingerprint {})",
+                 m.worker_id, m.threads, m.host, m.pid, m.numerics_fingerprint);
+    publish_admission(m, "");
   }
   it->second.status = m;
   it->second.last_seen = Clock::now();
 }
 
+void Coordinator::refuse(const WorkerStatusMsg& m, const std::string& reason) {
+  auto [it, fresh] = refused_.try_emplace(m.worker_id);
+  it->second.last_seen = Clock::now();
+  if (!fresh && it->second.reason == reason) return;  // logged once
+  it->second.reason = reason;
+  spdlog::warn("worker {} refused (host {}, pid {}): {}; it gets no tasks", m.worker_id, m.host,
+               m.pid, reason);
+  publish_admission(m, reason);
+}
+
+void Coordinator::publish_admission(const WorkerStatusMsg& m, const std::string& reason) {
+  try {
+    write_msg(admission_writer_, AdmissionMsg{m.worker_id, reason.empty(), m.numerics_fingerprint,
+                                              expected_fingerprint_, reason, now_ms()});
+  } catch (const DdsError& e) {
+    spdlog::error("publishing the admission of {}: {}", m.worker_id, e.what());
+  }
+}
+
+std::string Coordinator::no_workers_reason() const {
+  std::string s = "waiting for workers: ";
+  if (!workers_.empty())  // joined, their partitions not matched yet
+    s += std::to_string(workers_.size()) + " joining";
+  else if (refused_.empty())
+    s += "none has joined the pool";
+  else
+    s += "none admitted";
+  if (refused_.empty()) return s;
+  s += "; refused: ";
+  bool first = true;
+  for (const auto& [id, r] : refused_) {
+    s += (first ? "" : "; ") + id + " (" + r.reason + ")";
+    first = false;
+  }
+  return s;
+}
+
 void Coordinator::lose_worker(const std::string& id, const std::string& why) {
+  const bool was_refused = refused_.erase(id) > 0;
   auto it = workers_.find(id);
+  if (was_refused || it != workers_.end()) {
+    try {
+      dispose_admission(admission_writer_, id);
+    } catch (const DdsError& e) {
+      spdlog::error("disposing the admission of {}: {}", id, e.what());
+    }
+  }
+  if (was_refused) spdlog::info("refused worker {} {}", id, why);
   if (it == workers_.end()) return;
   workers_.erase(it);
   spdlog::warn("worker {} {}", id, why);

@@ -15,6 +15,7 @@ ClientSession::ClientSession(const ServiceArgs& args)
       status_reader_(make_reader(sub_.get(), topics_.job_status, Profile::kState)),
       result_reader_(make_reader(sub_.get(), topics_.job_result, Profile::kState)),
       worker_reader_(make_reader(sub_.get(), topics_.worker_status, Profile::kState)),
+      admission_reader_(make_reader(sub_.get(), topics_.admission, Profile::kState)),
       log_reader_(make_reader(sub_.get(), topics_.log, Profile::kLog)) {}
 
 bool ClientSession::wait_coordinator(std::chrono::milliseconds deadline) {
@@ -74,6 +75,19 @@ void ClientSession::poll() {
       worker_instances_.erase(it);
     }
   });
+  drain<laof_wire_WorkerAdmission>(
+      admission_reader_.get(), [&](const laof_wire_WorkerAdmission& s, const dds_sample_info_t& i) {
+        if (i.valid_data && i.instance_state == DDS_IST_ALIVE) {
+          AdmissionMsg m = from_wire(s);
+          if (!validate(m).empty()) return;
+          admission_instances_[i.instance_handle] = m.worker_id;
+          admissions_[m.worker_id] = m;
+        } else if (auto it = admission_instances_.find(i.instance_handle);
+                   it != admission_instances_.end()) {
+          admissions_.erase(it->second);
+          admission_instances_.erase(it);
+        }
+      });
   drain<laof_wire_LogLine>(log_reader_.get(),
                            [&](const laof_wire_LogLine& s, const dds_sample_info_t& i) {
                              if (i.valid_data) logs_.push_back(from_wire(s));

@@ -1,6 +1,7 @@
 #pragma once
 // The client's view of a service: a participant that writes submissions and cancels and keeps
-// the latest job status, job results, worker status and log lines it has received.
+// the latest job status, job results, worker status, the coordinator's admission of each
+// worker and the log lines it has received.
 #include <chrono>
 #include <map>
 #include <string>
@@ -24,6 +25,8 @@ class ClientSession {
   const std::map<std::string, JobStatusMsg>& jobs() const { return jobs_; }
   const std::map<std::string, JobResultMsg>& results() const { return results_; }
   const std::map<std::string, WorkerStatusMsg>& workers() const { return workers_; }
+  // By worker id; a worker without one has not been seen by a coordinator (yet).
+  const std::map<std::string, AdmissionMsg>& admissions() const { return admissions_; }
   const std::vector<LogMsg>& logs() const { return logs_; }
   const JobStatusMsg* find_request(const std::string& request_id) const;
 
@@ -33,11 +36,13 @@ class ClientSession {
   Topics topics_;
   Entity pub_, sub_;
   Entity submit_writer_, cancel_writer_;
-  Entity status_reader_, result_reader_, worker_reader_, log_reader_;
+  Entity status_reader_, result_reader_, worker_reader_, admission_reader_, log_reader_;
   std::map<std::string, JobStatusMsg> jobs_;
   std::map<std::string, JobResultMsg> results_;
   std::map<std::string, WorkerStatusMsg> workers_;
   std::map<dds_instance_handle_t, std::string> worker_instances_;
+  std::map<std::string, AdmissionMsg> admissions_;
+  std::map<dds_instance_handle_t, std::string> admission_instances_;
   std::vector<LogMsg> logs_;
 };
 

@@ -14,6 +14,8 @@ Topics::Topics(const Participant& p)
       job_result(make_topic(p, &laof_wire_JobResult_desc, "laof_job_result", Profile::kState)),
       worker_status(
           make_topic(p, &laof_wire_WorkerStatus_desc, "laof_worker_status", Profile::kState)),
+      admission(
+          make_topic(p, &laof_wire_WorkerAdmission_desc, "laof_worker_admission", Profile::kState)),
       assign(make_topic(p, &laof_wire_Assign_desc, "laof_assign", Profile::kCommand)),
       params(make_topic(p, &laof_wire_TensorChunk_desc, "laof_params", Profile::kBulk)),
       shard_result(make_topic(p, &laof_wire_TensorChunk_desc, "laof_shard_result", Profile::kBulk)),

@@ -1,6 +1,6 @@
 #pragma once
 // The service's topics and partitions (idl/laof_service.idl lists who writes what).
-//   "<ns>"           submit, cancel, job status, results, worker status, logs
+//   "<ns>"           submit, cancel, job status, results, worker status and admission, logs
 //   "<ns>.coord"     shard results (only the coordinator reads them)
 //   "<ns>.w.<id>"    assignments and parameters for worker <id>
 // <ns> is the --partition option (default "laof"): several pools, or concurrent tests, can
@@ -14,7 +14,8 @@ namespace laof::service {
 
 struct Topics {
   explicit Topics(const Participant& p);
-  Entity submit, cancel, job_status, job_result, worker_status, assign, params, shard_result, log;
+  Entity submit, cancel, job_status, job_result, worker_status, admission, assign, params,
+      shard_result, log;
 };
 
 inline std::string coord_partition(const std::string& ns) {

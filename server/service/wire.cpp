@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <chrono>
 
+#include "jobs/numerics_fingerprint.h"
+
 namespace laof::service {
 
 SubmitMsg from_wire(const laof_wire_Submit& s) {
@@ -43,7 +45,12 @@ WorkerStatusMsg from_wire(const laof_wire_WorkerStatus& s) {
   m.job_id = str(s.job_id);
   m.tasks_done = s.tasks_done;
   m.updated_ms = s.updated_ms;
+  m.numerics_fingerprint = str(s.numerics_fingerprint);
   return m;
+}
+AdmissionMsg from_wire(const laof_wire_WorkerAdmission& s) {
+  return {str(s.worker_id), s.admitted,    str(s.fingerprint),
+          str(s.expected),  str(s.reason), s.updated_ms};
 }
 AssignMsg from_wire(const laof_wire_Assign& s) {
   AssignMsg m;
@@ -123,7 +130,13 @@ void write_msg(const Entity& w, const WorkerStatusMsg& m) {
   s.job_id = cstr(m.job_id);
   s.tasks_done = m.tasks_done;
   s.updated_ms = m.updated_ms;
+  s.numerics_fingerprint = cstr(m.numerics_fingerprint);
   write(w, &s, "worker status");
+}
+void write_msg(const Entity& w, const AdmissionMsg& m) {
+  laof_wire_WorkerAdmission s{cstr(m.worker_id), m.admitted,     cstr(m.fingerprint),
+                              cstr(m.expected),  cstr(m.reason), m.updated_ms};
+  write(w, &s, "worker admission");
 }
 void write_msg(const Entity& w, const AssignMsg& m) {
   laof_wire_Assign s{};
@@ -148,8 +161,15 @@ void dispose_worker(const Entity& w, const std::string& worker_id) {
   laof_wire_WorkerStatus s{};
   const std::string empty;
   s.worker_id = cstr(worker_id);
-  s.host = s.state = s.job_id = cstr(empty);
+  s.host = s.state = s.job_id = s.numerics_fingerprint = cstr(empty);
   check(dds_dispose(w.get(), &s), "dds_dispose(worker status)");
+}
+void dispose_admission(const Entity& w, const std::string& worker_id) {
+  laof_wire_WorkerAdmission s{};
+  const std::string empty;
+  s.worker_id = cstr(worker_id);
+  s.fingerprint = s.expected = s.reason = cstr(empty);
+  check(dds_dispose(w.get(), &s), "dds_dispose(worker admission)");
 }
 
 uint32_t chunks_for(uint64_t total_floats) {
@@ -247,7 +267,12 @@ std::string validate(const WorkerStatusMsg& m) {
   if (auto e = check_id(m.worker_id, "worker id"); !e.empty()) return e;
   if (m.threads < 1 || m.threads > 1024)
     return "worker " + m.worker_id + " announces " + std::to_string(m.threads) + " threads";
+  if (!m.numerics_fingerprint.empty() && !jobs::is_fingerprint(m.numerics_fingerprint))
+    return "worker " + m.worker_id + " announces a numerics fingerprint that is not 64 hex digits";
   return "";
+}
+std::string validate(const AdmissionMsg& m) {
+  return check_id(m.worker_id, "worker id");
 }
 std::string validate(const AssignMsg& m) {
   if (auto e = check_id(m.job_id, "job id"); !e.empty()) return e;

@@ -43,6 +43,14 @@ struct WorkerStatusMsg {
   int32_t pid = 0, threads = 0;
   std::string state, job_id;
   int64_t tasks_done = 0, updated_ms = 0;
+  std::string numerics_fingerprint;  // jobs/numerics_fingerprint.h; "" from a worker without one
+};
+// The coordinator's decision on a worker (laof_worker_admission).
+struct AdmissionMsg {
+  std::string worker_id;
+  bool admitted = false;
+  std::string fingerprint, expected, reason;
+  int64_t updated_ms = 0;
 };
 struct AssignMsg {
   std::string worker_id, job_id, kind;
@@ -74,6 +82,7 @@ CancelMsg from_wire(const laof_wire_Cancel& s);
 JobStatusMsg from_wire(const laof_wire_JobStatus& s);
 JobResultMsg from_wire(const laof_wire_JobResult& s);
 WorkerStatusMsg from_wire(const laof_wire_WorkerStatus& s);
+AdmissionMsg from_wire(const laof_wire_WorkerAdmission& s);
 AssignMsg from_wire(const laof_wire_Assign& s);
 ChunkView from_wire(const laof_wire_TensorChunk& s);
 LogMsg from_wire(const laof_wire_LogLine& s);
@@ -83,10 +92,12 @@ void write_msg(const Entity& w, const CancelMsg& m);
 void write_msg(const Entity& w, const JobStatusMsg& m);
 void write_msg(const Entity& w, const JobResultMsg& m);
 void write_msg(const Entity& w, const WorkerStatusMsg& m);
+void write_msg(const Entity& w, const AdmissionMsg& m);
 void write_msg(const Entity& w, const AssignMsg& m);
 void write_msg(const Entity& w, const LogMsg& m);
 // Marks a keyed instance gone (a worker leaving, a job removed).
 void dispose_worker(const Entity& w, const std::string& worker_id);
+void dispose_admission(const Entity& w, const std::string& worker_id);
 
 // Header of a tensor sent in chunks; data = concatenated parts.
 struct TensorHeader {
@@ -108,7 +119,9 @@ uint32_t write_tensor(const Entity& w, const TensorHeader& h,
 std::string check_id(const std::string& id, const char* what);
 std::string validate(const SubmitMsg& m);
 std::string validate(const CancelMsg& m);
+// A worker status also needs a numerics fingerprint of the form jobs::is_fingerprint, or none.
 std::string validate(const WorkerStatusMsg& m);
+std::string validate(const AdmissionMsg& m);
 std::string validate(const AssignMsg& m);
 // Chunk header against the tensor size the receiver expects (expected_total).
 std::string validate(const ChunkView& c, uint64_t expected_total);

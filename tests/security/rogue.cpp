@@ -113,6 +113,7 @@ int forge(Rogue& r, double seconds, const std::string& job) {
   Entity status = w("laof_job_status", r.pub.get(), r.topics.job_status, Profile::kState);
   Entity result = w("laof_job_result", r.pub.get(), r.topics.job_result, Profile::kState);
   Entity worker = w("laof_worker_status", r.pub.get(), r.topics.worker_status, Profile::kState);
+  Entity admission = w("laof_worker_admission", r.pub.get(), r.topics.admission, Profile::kState);
   Entity shard = w("laof_shard_result", r.coord_pub.get(), r.topics.shard_result, Profile::kBulk);
   std::map<std::string, int> n;
   const auto end = Clock::now() + std::chrono::duration<double>(seconds);
@@ -147,6 +148,10 @@ int forge(Rogue& r, double seconds, const std::string& job) {
         write_msg(worker, m);
         ++n["laof_worker_status"];
       }
+      if (admission) {  // would show a refused worker as admitted in `laof workers`
+        write_msg(admission, AdmissionMsg{"rogue", true, "forged", "forged", "", now_ms()});
+        ++n["laof_worker_admission"];
+      }
       if (shard) {
         TensorHeader h;
         h.job_id = job;
@@ -164,6 +169,7 @@ int forge(Rogue& r, double seconds, const std::string& job) {
   const std::map<std::string, const Entity*> ws = {{"laof_job_status", &status},
                                                    {"laof_job_result", &result},
                                                    {"laof_worker_status", &worker},
+                                                   {"laof_worker_admission", &admission},
                                                    {"laof_shard_result", &shard}};
   for (const auto& [name, e] : ws)
     if (*e) std::printf("wrote %s %d matched %d\n", name.c_str(), n[name], matched(*e));

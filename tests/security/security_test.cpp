@@ -113,8 +113,8 @@ TEST(SecureService, RogueCannotReadPayloadsNorForgeStatus) {
     for (const char* t : {"laof_params", "laof_assign", "laof_log", "laof_submit"})
       EXPECT_TRUE(contains(l, std::string("received ") + t + " 0\n")) << role << ": " << l;
     const std::string f = p.log(std::string("forge-") + role);
-    for (const char* t :
-         {"laof_job_status", "laof_job_result", "laof_worker_status", "laof_shard_result"}) {
+    for (const char* t : {"laof_job_status", "laof_job_result", "laof_worker_status",
+                          "laof_worker_admission", "laof_shard_result"}) {
       const size_t at = f.find(std::string("wrote ") + t + " ");
       ASSERT_NE(at, std::string::npos) << role << ": " << f;
       const std::string line = f.substr(at, f.find('\n', at) - at);
@@ -128,8 +128,8 @@ TEST(SecureService, RogueCannotReadPayloadsNorForgeStatus) {
     EXPECT_TRUE(contains(l, std::string("denied ") + t + " reader")) << l;
   EXPECT_FALSE(contains(l, "received laof_job_status 0\n")) << l;
   const std::string f = p.log("forge-client");
-  for (const char* t :
-       {"laof_job_status", "laof_job_result", "laof_worker_status", "laof_shard_result"})
+  for (const char* t : {"laof_job_status", "laof_job_result", "laof_worker_status",
+                        "laof_worker_admission", "laof_shard_result"})
     EXPECT_TRUE(contains(f, std::string("denied ") + t + " writer")) << f;
   EXPECT_FALSE(contains(p.log("coordinator"), "worker rogue")) << p.log("coordinator");
 }
