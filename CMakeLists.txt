@@ -11,6 +11,9 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(LAOF_NATIVE "Compile for the host CPU (-march=native)" ON)
+# With LAOF_NATIVE OFF: the CPU level to compile for (-march=<value>, e.g. x86-64-v3 for a pool
+# of mixed AVX2 hosts, the `portable` preset); empty: the compiler's default (x86-64).
+set(LAOF_MARCH "" CACHE STRING "-march value when LAOF_NATIVE is OFF (e.g. x86-64-v3)")
 option(LAOF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(LAOF_WERROR "Treat warnings as errors" ON)
 
@@ -34,7 +37,12 @@ endif()
 add_library(laof_options INTERFACE)
 target_compile_options(laof_options INTERFACE $<$<COMPILE_LANGUAGE:CXX>:${LAOF_WARNINGS}>)
 if(LAOF_NATIVE)
+  if(NOT LAOF_MARCH STREQUAL "")
+    message(FATAL_ERROR "LAOF_MARCH=${LAOF_MARCH} needs LAOF_NATIVE=OFF (native wins otherwise)")
+  endif()
   target_compile_options(laof_options INTERFACE -march=native)
+elseif(NOT LAOF_MARCH STREQUAL "")
+  target_compile_options(laof_options INTERFACE -march=${LAOF_MARCH})
 endif()
 if(LAOF_SANITIZE)
   target_compile_options(laof_options INTERFACE -fsanitize=address,undefined

@@ -72,6 +72,7 @@ file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/parent.cmake CONTENT
 set(LAOF_PARENT_LIBS \"${libs}\")
 set(LAOF_PARENT_INCLUDES \"${CMAKE_BINARY_DIR}/proto;${CMAKE_BINARY_DIR}/idl\")
 set(LAOF_NATIVE ${LAOF_NATIVE})
+set(LAOF_MARCH \"${LAOF_MARCH}\")
 ")
 include(ExternalProject)
 ExternalProject_Add(laof_fuzzers

@@ -24,6 +24,8 @@ set(defs EIGEN_DONT_PARALLELIZE EIGEN_MPL2_ONLY H5_USE_110_API)
 set(arch)
 if(LAOF_NATIVE)
   set(arch -march=native)
+elseif(NOT "${LAOF_MARCH}" STREQUAL "")
+  set(arch -march=${LAOF_MARCH})
 endif()
 # Our own fuzz code is held to the project's warnings; the readers under test are other
 # areas' code, whose clang-only warnings must not break this build.
