@@ -322,8 +322,8 @@ int results(const Opts& o) {
   return 0;
 }
 
-// Each worker with the coordinator's admission: "yes", "refused" (the reason follows the
-// table) or "?" (no coordinator has decided on it yet).
+// Each worker with its throughput and the coordinator's admission: "yes", "refused" (the
+// reason follows the table) or "?" (no coordinator has decided on it yet).
 int workers(const Opts& o) {
   auto s = connect(o, false);
   std::this_thread::sleep_for(500ms);
@@ -339,27 +339,35 @@ int workers(const Opts& o) {
       const AdmissionMsg* a = admission(id);
       std::printf(
           "%s{\"worker\":%s,\"host\":%s,\"pid\":%d,\"threads\":%d,\"state\":%s,\"job\":%s,"
-          "\"tasks_done\":%lld,\"numerics_fingerprint\":%s,\"admitted\":%s,\"refused\":%s}",
+          "\"tasks_done\":%lld,\"shards_per_s\":%.3f,\"mean_shard_ms\":%.3f,\"bytes_in\":%llu,"
+          "\"bytes_out\":%llu,\"bytes_in_per_s\":%.0f,\"bytes_out_per_s\":%.0f,"
+          "\"numerics_fingerprint\":%s,\"admitted\":%s,\"refused\":%s}",
           first ? "" : ",", json_str(id).c_str(), json_str(w.host).c_str(), w.pid, w.threads,
           json_str(w.state).c_str(), json_str(w.job_id).c_str(),
-          static_cast<long long>(w.tasks_done), json_str(w.numerics_fingerprint).c_str(),
+          static_cast<long long>(w.tasks_done), w.shards_per_s, w.mean_shard_ms,
+          static_cast<unsigned long long>(w.bytes_in), static_cast<unsigned long long>(w.bytes_out),
+          w.bytes_in_per_s, w.bytes_out_per_s, json_str(w.numerics_fingerprint).c_str(),
           a ? (a->admitted ? "true" : "false") : "null", json_str(a ? a->reason : "").c_str());
       first = false;
     }
     std::printf("]\n");
     return 0;
   }
-  std::printf("%-24s %-16s %-8s %-8s %-6s %-10s %-8s %-17s %s\n", "WORKER", "HOST", "PID",
-              "THREADS", "STATE", "TASKS", "ADMITTED", "FINGERPRINT", "JOB");
+  // SHARD/S and MS/SHARD over the last 30 s; IN/OUT MB: tensor payload since the worker started.
+  std::printf("%-24s %-16s %-8s %-8s %-6s %-10s %-8s %-9s %-9s %-9s %-8s %-17s %s\n", "WORKER",
+              "HOST", "PID", "THREADS", "STATE", "TASKS", "SHARD/S", "MS/SHARD", "IN_MB", "OUT_MB",
+              "ADMITTED", "FINGERPRINT", "JOB");
   std::vector<std::string> refused;
   for (const auto& [id, w] : s->workers()) {
     const AdmissionMsg* a = admission(id);
     const char* admitted = !a ? "?" : a->admitted ? "yes" : "refused";
     if (a && !a->admitted) refused.push_back(id + ": " + a->reason);
     const std::string fp = w.numerics_fingerprint.substr(0, 16);
-    std::printf("%-24s %-16s %-8d %-8d %-6s %-10lld %-8s %-17s %s\n", id.c_str(), w.host.c_str(),
-                w.pid, w.threads, w.state.c_str(), static_cast<long long>(w.tasks_done), admitted,
-                fp.empty() ? "-" : fp.c_str(), w.job_id.c_str());
+    std::printf("%-24s %-16s %-8d %-8d %-6s %-10lld %-8.2f %-9.1f %-9.2f %-9.2f %-8s %-17s %s\n",
+                id.c_str(), w.host.c_str(), w.pid, w.threads, w.state.c_str(),
+                static_cast<long long>(w.tasks_done), w.shards_per_s, w.mean_shard_ms,
+                static_cast<double>(w.bytes_in) / 1e6, static_cast<double>(w.bytes_out) / 1e6,
+                admitted, fp.empty() ? "-" : fp.c_str(), w.job_id.c_str());
   }
   for (const std::string& r : refused) std::printf("refused %s\n", r.c_str());
   return 0;

@@ -23,6 +23,9 @@ int64_t ns_of(Clock::time_point t) {
 int64_t steady_ns() {
   return ns_of(Clock::now());
 }
+int64_t steady_ms() {
+  return steady_ns() / 1000000;
+}
 std::string hostname() {
   char buf[256] = {0};
   if (gethostname(buf, sizeof buf - 1) != 0) return "?";
@@ -53,7 +56,10 @@ Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
       log_writer_(make_writer(pub_.get(), topics_.log, Profile::kLog)),
       assign_reader_(make_reader(own_sub_.get(), topics_.assign, Profile::kCommand)),
       params_reader_(make_reader(own_sub_.get(), topics_.params, Profile::kBulk)),
-      ws_(participant_) {
+      ws_(participant_),
+      shards_meter_(steady_ms()),
+      in_meter_(steady_ms()),
+      out_meter_(steady_ms()) {
   fault_ = test_fault_from_env();
   if (fault_ != TestFault::kNone)
     spdlog::warn("worker {}: test fault injection LAOF_TEST_FAULT={} is active", opt_.id,
@@ -88,10 +94,33 @@ Worker::~Worker() {
   }
 }
 
+void Worker::count_shard(double compute_ms, uint64_t bytes_sent) {
+  std::lock_guard<std::mutex> lock(status_mu_);
+  const int64_t t = steady_ms();
+  shards_meter_.add(t, 1.0, compute_ms);
+  out_meter_.add(t, static_cast<double>(bytes_sent));
+}
+
+void Worker::count_bytes_in(uint64_t bytes) {
+  std::lock_guard<std::mutex> lock(status_mu_);
+  in_meter_.add(steady_ms(), static_cast<double>(bytes));
+}
+
+void Worker::refresh_throughput() {
+  const int64_t t = steady_ms();
+  status_.shards_per_s = shards_meter_.per_second(t);
+  status_.mean_shard_ms = shards_meter_.mean_duration(t);
+  status_.bytes_in = static_cast<uint64_t>(in_meter_.total());
+  status_.bytes_out = static_cast<uint64_t>(out_meter_.total());
+  status_.bytes_in_per_s = in_meter_.per_second(t);
+  status_.bytes_out_per_s = out_meter_.per_second(t);
+}
+
 void Worker::heartbeat_loop() {
   while (!stop_heartbeat_) {
     try {
       std::lock_guard<std::mutex> lock(status_mu_);
+      refresh_throughput();
       status_.updated_ms = now_ms();
       write_msg(status_writer_, status_);
     } catch (const std::exception& e) {
@@ -106,6 +135,7 @@ void Worker::set_state(const std::string& state, const std::string& job) {
   std::lock_guard<std::mutex> lock(status_mu_);
   status_.state = state;
   status_.job_id = job;
+  refresh_throughput();
   status_.updated_ms = now_ms();
   write_msg(status_writer_, status_);
 }
@@ -142,6 +172,7 @@ void Worker::on_params(const ChunkView& c) {
   }
   if (it->second.tensor.total() != c.total_floats) return;
   it->second.tensor.add(c);
+  count_bytes_in(c.n * sizeof(float));
   if (it->second.tensor.complete() && it->second.complete_ns == 0)
     it->second.complete_ns = steady_ns();
 }
@@ -443,10 +474,13 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
           c.run->trainer.shard_gradient(a.step, shard, out);
         h.metrics = out.metrics;
         h.metrics.push_back(params_transfer_s);
-        h.metrics.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+        const double compute_ms =
+            std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+        h.metrics.push_back(compute_ms);
+        const size_t n_stats = local ? 0 : out.stats.size();
         write_tensor(result_writer_, h,
-                     {{out.grads.data(), out.grads.size()},
-                      {out.stats.data(), local ? 0 : out.stats.size()}});
+                     {{out.grads.data(), out.grads.size()}, {out.stats.data(), n_stats}});
+        count_shard(compute_ms, (out.grads.size() + n_stats) * sizeof(float));
       } catch (const std::exception& e) {
         h.error = e.what();
         try {

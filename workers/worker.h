@@ -1,7 +1,9 @@
 #pragma once
 // The worker: announces itself (laof_worker_status: id, host, pid, threads and its numerics
 // fingerprint, computed at start -- jobs/numerics_fingerprint.h -- so that the coordinator
-// admits only workers that compute its bits; a heartbeat every second from its own thread), takes
+// admits only workers that compute its bits; and its throughput: shards per second and their
+// mean compute time over the last 30 s, tensor bytes in and out; a heartbeat every second
+// from its own thread), takes
 // assignments and parameters from its own partition, runs the tasks with the compute library -- up
 // to `threads` tasks side by side, one thread each -- and returns each task's result in chunks.
 // Stateless apart from a cache of built models, so workers can join and leave between steps.
@@ -15,6 +17,7 @@
 // Assignments run one at a time in arrival order, whatever job they belong to.
 #include <atomic>
 #include <chrono>
+#include <cstdint>
 #include <deque>
 #include <map>
 #include <memory>
@@ -24,6 +27,7 @@
 
 #include "jobs/job_spec.h"
 #include "jobs/latent_policy.h"
+#include "service/rate_window.h"
 #include "service/signals.h"
 #include "service/topics.h"
 #include "service/wire.h"
@@ -112,6 +116,13 @@ class Worker {
   std::deque<CachedRun> cache_;
   std::mutex status_mu_;
   WorkerStatusMsg status_;
+  // Throughput announced with every status (rate_window.h), under status_mu_: shard tasks
+  // finished (amount 1, duration their compute ms), tensor payload bytes received and sent.
+  RateWindow shards_meter_, in_meter_, out_meter_;
+  void count_shard(double compute_ms, uint64_t bytes_sent);
+  void count_bytes_in(uint64_t bytes);
+  // Writes the meters' current values into status_ (status_mu_ held).
+  void refresh_throughput();
   std::atomic<bool> stop_heartbeat_{false};
   std::thread heartbeat_;
 };

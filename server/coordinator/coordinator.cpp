@@ -31,6 +31,12 @@ std::string sanitize_name(const std::string& name) {
   return out.empty() ? "job" : out;
 }
 
+int64_t steady_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+
 bool terminal(const std::string& s) {
   return s == "done" || s == "failed" || s == "cancelled" || s == "rejected";
 }
@@ -417,6 +423,7 @@ void Coordinator::on_chunk(const ChunkView& c) {
     if (!job.driver->stepwise() &&
         Clock::now() - job.last_publish > std::chrono::milliseconds(250)) {
       job.status.step = job.driver->progress();  // long batches: progress per task
+      update_rate(job);
       publish(job);
     }
     return;
@@ -426,13 +433,7 @@ void Coordinator::on_chunk(const ChunkView& c) {
   job.status.step = job.driver->progress();
   job.status.stage = job.driver->stage();
   job.status.loss = job.driver->loss();
-  const double elapsed = std::chrono::duration<double>(Clock::now() - job.started).count();
-  const int64_t done_here = job.status.step - job.progress_at_start;
-  if (elapsed > 0 && done_here > 0) {
-    const double per_s = static_cast<double>(done_here) / elapsed;
-    job.status.samples_per_s = per_s * job.driver->samples_per_unit();
-    job.status.eta_s = static_cast<double>(job.status.total - job.status.step) / per_s;
-  }
+  update_rate(job);
   job.status.message =
       job.drained.empty() ? "" : "drained " + join(job.drained, ", ") + " (task errors)";
   job.status.waiting_for.clear();
@@ -497,8 +498,8 @@ void Coordinator::start(Job& job) {
   job.status.stage = job.driver->stage();
   job.status.total = job.driver->total();
   job.status.step = job.driver->progress();
-  job.progress_at_start = job.status.step;
-  job.started = Clock::now();
+  job.rate = RateWindow(steady_ms());
+  job.rate_progress = job.status.step;
   job.sched.clear();
   publish(job);
   const int64_t from = job.status.step;
@@ -571,6 +572,7 @@ void Coordinator::advance(Job& job) {
     const std::string what = job.driver->stepwise()
                                  ? "step " + std::to_string(job.driver->progress())
                                  : job.driver->stage() + " tasks";
+    update_rate(job);  // a stalled job's current rate decays
     job.status.message =
         what + " late (" + std::to_string(int(late)) +
         " s): " + (waiting.empty() ? no_workers_reason() : "waiting for " + join(waiting, ", "));
@@ -597,6 +599,18 @@ void Coordinator::end_job(Job& job, const std::string& state, const std::string&
   if (state != "done")
     job_log(job.id, state == "failed" ? SPDLOG_LEVEL_ERROR : SPDLOG_LEVEL_INFO,
             state + (message.empty() ? "" : ": " + message));
+}
+
+void Coordinator::update_rate(Job& job) {
+  const int64_t now = steady_ms();
+  if (const int64_t done = job.status.step - job.rate_progress; done > 0) {
+    job.rate.add(now, static_cast<double>(done));
+    job.rate_progress = job.status.step;
+  }
+  const double per_s = job.rate.per_second(now);
+  job.status.samples_per_s = per_s * job.driver->samples_per_unit();
+  job.status.eta_s =  // -1: unknown, nothing finished within the window
+      per_s > 0 ? static_cast<double>(job.status.total - job.status.step) / per_s : -1.0;
 }
 
 void Coordinator::publish(Job& job) {

@@ -33,6 +33,7 @@
 #include "coordinator/job_driver.h"
 #include "laof/job.pb.h"
 #include "service/journal.h"
+#include "service/rate_window.h"
 #include "service/scheduler.h"
 #include "service/signals.h"
 #include "service/topics.h"
@@ -86,8 +87,11 @@ class Coordinator : public Outbox {
     JobStatusMsg status;
     std::unique_ptr<JobDriver> driver;
     Scheduler sched;
-    Clock::time_point batch_started, last_late_report, started;
-    int64_t progress_at_start = 0;
+    Clock::time_point batch_started, last_late_report;
+    // Progress units (steps or tasks) finished per second over the last kRateWindowMs, from
+    // the job's start in this process: the status's current samples per second and ETA.
+    RateWindow rate;
+    int64_t rate_progress = 0;  // progress already counted in `rate`
     Clock::time_point last_publish;
     int errors = 0;
     bool has_result = false;
@@ -123,6 +127,8 @@ class Coordinator : public Outbox {
   void advance(Job& job);
   void end_job(Job& job, const std::string& state, const std::string& message);
   void publish(Job& job);
+  // Counts the job's new progress into its rate and sets samples_per_s and eta_s from it.
+  void update_rate(Job& job);
   void job_log(const std::string& job, int level, const std::string& text);
   std::vector<WorkerSlot> live_workers() const;
   // A worker reported a task error of `job`: counts it, drains the worker at its budget and

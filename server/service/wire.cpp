@@ -46,6 +46,14 @@ WorkerStatusMsg from_wire(const laof_wire_WorkerStatus& s) {
   m.tasks_done = s.tasks_done;
   m.updated_ms = s.updated_ms;
   m.numerics_fingerprint = str(s.numerics_fingerprint);
+  // Only shown, never used for decisions: a rate that is negative or not finite reads as 0.
+  auto rate = [](double v) { return v >= 0.0 && v < 1e18 ? v : 0.0; };
+  m.shards_per_s = rate(s.shards_per_s);
+  m.mean_shard_ms = rate(s.mean_shard_ms);
+  m.bytes_in = s.bytes_in;
+  m.bytes_out = s.bytes_out;
+  m.bytes_in_per_s = rate(s.bytes_in_per_s);
+  m.bytes_out_per_s = rate(s.bytes_out_per_s);
   return m;
 }
 AdmissionMsg from_wire(const laof_wire_WorkerAdmission& s) {
@@ -131,6 +139,12 @@ void write_msg(const Entity& w, const WorkerStatusMsg& m) {
   s.tasks_done = m.tasks_done;
   s.updated_ms = m.updated_ms;
   s.numerics_fingerprint = cstr(m.numerics_fingerprint);
+  s.shards_per_s = m.shards_per_s;
+  s.mean_shard_ms = m.mean_shard_ms;
+  s.bytes_in = m.bytes_in;
+  s.bytes_out = m.bytes_out;
+  s.bytes_in_per_s = m.bytes_in_per_s;
+  s.bytes_out_per_s = m.bytes_out_per_s;
   write(w, &s, "worker status");
 }
 void write_msg(const Entity& w, const AdmissionMsg& m) {

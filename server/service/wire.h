@@ -44,6 +44,10 @@ struct WorkerStatusMsg {
   std::string state, job_id;
   int64_t tasks_done = 0, updated_ms = 0;
   std::string numerics_fingerprint;  // jobs/numerics_fingerprint.h; "" from a worker without one
+  // Throughput: rates over the last kRateWindowMs (rate_window.h), byte totals since start.
+  double shards_per_s = 0.0, mean_shard_ms = 0.0;
+  uint64_t bytes_in = 0, bytes_out = 0;
+  double bytes_in_per_s = 0.0, bytes_out_per_s = 0.0;
 };
 // The coordinator's decision on a worker (laof_worker_admission).
 struct AdmissionMsg {

@@ -37,6 +37,31 @@ TEST(Cluster, SubmitTrainResultsWithTwoWorkers) {
   EXPECT_NE(w.out.find("w2"), std::string::npos) << w.out;
   const CliResult s = c.cli({"status", job, "--json"});
   EXPECT_EQ(json_field(s.out, "state"), "done") << s.out;
+  // Issue 14 "monitoring a pool": the job's current samples per second (over the last 30 s;
+  // the job took seconds) and each worker's throughput. 20 steps x 4 shards, each shard's
+  // result at least its gradient (param_floats floats), so the pool sent at least that.
+  EXPECT_GT(std::stod("0" + json_field(s.out, "samples_per_s")), 0.0) << s.out;
+  const double param_floats = std::stod("0" + json_field(r.out, "param_floats"));
+  ASSERT_GT(param_floats, 0.0) << r.out;
+  const CliResult wj = c.cli({"workers", "--json"});
+  double bytes_out = 0.0;
+  for (const char* id : {"w1", "w2"}) {
+    const size_t at = wj.out.find(std::string("{\"worker\":\"") + id + "\"");
+    ASSERT_NE(at, std::string::npos) << wj.out;
+    const std::string one = wj.out.substr(at, wj.out.find('}', at) - at + 1);
+    auto num = [&](const char* key) { return std::stod("0" + json_field(one, key)); };
+    EXPECT_GT(num("shards_per_s"), 0.0) << one;
+    EXPECT_LT(num("shards_per_s"), 80.0 / 0.1) << one;  // not 80 shards in under 0.1 s
+    EXPECT_GT(num("mean_shard_ms"), 0.0) << one;
+    EXPECT_LT(num("mean_shard_ms"), 10000.0) << one;
+    EXPECT_GE(num("bytes_in"), param_floats * 4) << one;  // at least one step's parameters
+    EXPECT_GT(num("bytes_in_per_s"), 0.0) << one;
+    EXPECT_GT(num("bytes_out_per_s"), 0.0) << one;
+    bytes_out += num("bytes_out");
+  }
+  EXPECT_GE(bytes_out, 20 * 4 * param_floats * 4) << wj.out;
+  const CliResult wt = c.cli({"workers"});
+  EXPECT_NE(wt.out.find("SHARD/S"), std::string::npos) << wt.out;
   const CliResult l = c.cli({"logs", job});
   EXPECT_NE(l.out.find("running"), std::string::npos) << l.out;
   EXPECT_NE(l.out.find("done"), std::string::npos) << l.out;

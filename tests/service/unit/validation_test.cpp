@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
+
 #include "jobs/job_spec.h"
 #include "service/wire.h"
 
@@ -113,6 +116,24 @@ TEST(JobSpec, DefaultsOverridesAndRejections) {
   rejects("training { " + data + "steps: 8 sync_every: 4 probe { every: 6 } }", "sync_every");
   rejects("training { " + data + "steps: 8 sync_every: -1 }", "sync_every");
   rejects("dataset { env: \"x\" }", "not a training job");
+}
+
+TEST(Validation, AWorkersThroughputIsReadAsZeroWhenNegativeOrNotFinite) {
+  laof_wire_WorkerStatus s{};
+  s.worker_id = const_cast<char*>("w1");
+  s.threads = 2;
+  s.shards_per_s = std::nan("");
+  s.mean_shard_ms = -1.0;
+  s.bytes_in_per_s = std::numeric_limits<double>::infinity();
+  s.bytes_out_per_s = 12.5;
+  s.bytes_in = 100;
+  const WorkerStatusMsg m = from_wire(s);
+  EXPECT_EQ(validate(m), "");  // only shown, so the worker still counts
+  EXPECT_EQ(m.shards_per_s, 0.0);
+  EXPECT_EQ(m.mean_shard_ms, 0.0);
+  EXPECT_EQ(m.bytes_in_per_s, 0.0);
+  EXPECT_EQ(m.bytes_out_per_s, 12.5);
+  EXPECT_EQ(m.bytes_in, 100u);
 }
 
 }  // namespace
