@@ -13,7 +13,9 @@
 #include "coordinator/task_drivers.h"
 #include "coordinator/training_driver.h"
 #include "jobs/job_spec.h"
+#include "jobs/numerics_fingerprint.h"
 #include "methods/latent_action_model.h"
+#include "service/admission.h"
 #include "service/task_specs.h"
 
 namespace laof::service {
@@ -27,6 +29,12 @@ std::string sanitize_name(const std::string& name) {
         out.size() < 40)
       out += c;
   return out.empty() ? "job" : out;
+}
+
+int64_t steady_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::steady_clock::now().time_since_epoch())
+      .count();
 }
 
 bool terminal(const std::string& s) {
@@ -131,6 +139,20 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
       result_reader_(make_reader(coord_sub_.get(), topics_.shard_result, Profile::kBulk)),
       ws_(participant_) {
   if (opt_.state_dir.empty()) throw std::invalid_argument("--state DIR is required");
+  admission_writer_ = make_writer(pub_.get(), topics_.admission, Profile::kState);
+  if (opt_.numerics_fingerprint.empty()) {
+    const auto t0 = Clock::now();
+    expected_fingerprint_ = jobs::numerics_fingerprint();
+    spdlog::info(
+        "numerics fingerprint {} (this build on this CPU, {:.0f} ms): workers announcing "
+        "another are refused (--numerics-fingerprint HEX|any to choose)",
+        expected_fingerprint_,
+        std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  } else {
+    expected_fingerprint_ = parse_fingerprint_option(opt_.numerics_fingerprint);
+    spdlog::info("numerics fingerprint required of workers: {} (--numerics-fingerprint)",
+                 expected_fingerprint_);
+  }
   opt_.state_dir = std::filesystem::absolute(opt_.state_dir).lexically_normal().string();
   make_dirs(opt_.state_dir + "/jobs");
   ws_.attach_reader(submit_reader_.get());
@@ -401,6 +423,7 @@ void Coordinator::on_chunk(const ChunkView& c) {
     if (!job.driver->stepwise() &&
         Clock::now() - job.last_publish > std::chrono::milliseconds(250)) {
       job.status.step = job.driver->progress();  // long batches: progress per task
+      update_rate(job);
       publish(job);
     }
     return;
@@ -410,13 +433,7 @@ void Coordinator::on_chunk(const ChunkView& c) {
   job.status.step = job.driver->progress();
   job.status.stage = job.driver->stage();
   job.status.loss = job.driver->loss();
-  const double elapsed = std::chrono::duration<double>(Clock::now() - job.started).count();
-  const int64_t done_here = job.status.step - job.progress_at_start;
-  if (elapsed > 0 && done_here > 0) {
-    const double per_s = static_cast<double>(done_here) / elapsed;
-    job.status.samples_per_s = per_s * job.driver->samples_per_unit();
-    job.status.eta_s = static_cast<double>(job.status.total - job.status.step) / per_s;
-  }
+  update_rate(job);
   job.status.message =
       job.drained.empty() ? "" : "drained " + join(job.drained, ", ") + " (task errors)";
   job.status.waiting_for.clear();
@@ -437,6 +454,8 @@ void Coordinator::tick() {
       w.ready = a.current_count > 0 && p.current_count > 0;
     }
   }
+  for (const auto& [id, r] : refused_)
+    if (now - r.last_seen > opt_.worker_timeout) stale.push_back(id);
   for (const auto& id : stale) lose_worker(id, "sent no heartbeat within the worker timeout");
   for (size_t i = 0; i < queue_.size() && static_cast<int>(active_.size()) < opt_.max_jobs;) {
     Job& job = *jobs_[queue_[i]];
@@ -479,8 +498,8 @@ void Coordinator::start(Job& job) {
   job.status.stage = job.driver->stage();
   job.status.total = job.driver->total();
   job.status.step = job.driver->progress();
-  job.progress_at_start = job.status.step;
-  job.started = Clock::now();
+  job.rate = RateWindow(steady_ms());
+  job.rate_progress = job.status.step;
   job.sched.clear();
   publish(job);
   const int64_t from = job.status.step;
@@ -524,6 +543,21 @@ void Coordinator::advance(Job& job) {
   }
   send_tasks(job);
   if (!active_job(job.id)) return;
+  // With no admitted worker the job waits like any job without workers (the step timeout's
+  // reports go on); its status says why nothing runs, until a worker is admitted.
+  const bool no_workers = live_workers().empty();
+  const bool says_why = job.status.message.find("waiting for workers: ") != std::string::npos;
+  if (no_workers) {
+    const std::string why = no_workers_reason();
+    if (job.status.message.find(why) == std::string::npos) {
+      job.status.message = why;
+      publish(job);
+      job_log(job.id, refused_.empty() ? SPDLOG_LEVEL_INFO : SPDLOG_LEVEL_WARN, why);
+    }
+  } else if (says_why) {
+    job.status.message.clear();
+    publish(job);
+  }
   const auto now = Clock::now();
   if (now - job.batch_started > opt_.step_timeout &&
       now - job.last_late_report > opt_.step_timeout) {
@@ -538,9 +572,10 @@ void Coordinator::advance(Job& job) {
     const std::string what = job.driver->stepwise()
                                  ? "step " + std::to_string(job.driver->progress())
                                  : job.driver->stage() + " tasks";
-    job.status.message = what + " late (" + std::to_string(int(late)) + " s): " +
-                         (waiting.empty() ? std::string("no live workers to run it")
-                                          : "waiting for " + join(waiting, ", "));
+    update_rate(job);  // a stalled job's current rate decays
+    job.status.message =
+        what + " late (" + std::to_string(int(late)) +
+        " s): " + (waiting.empty() ? no_workers_reason() : "waiting for " + join(waiting, ", "));
     publish(job);
     job_log(job.id, SPDLOG_LEVEL_WARN, job.status.message);
   }
@@ -564,6 +599,18 @@ void Coordinator::end_job(Job& job, const std::string& state, const std::string&
   if (state != "done")
     job_log(job.id, state == "failed" ? SPDLOG_LEVEL_ERROR : SPDLOG_LEVEL_INFO,
             state + (message.empty() ? "" : ": " + message));
+}
+
+void Coordinator::update_rate(Job& job) {
+  const int64_t now = steady_ms();
+  if (const int64_t done = job.status.step - job.rate_progress; done > 0) {
+    job.rate.add(now, static_cast<double>(done));
+    job.rate_progress = job.status.step;
+  }
+  const double per_s = job.rate.per_second(now);
+  job.status.samples_per_s = per_s * job.driver->samples_per_unit();
+  job.status.eta_s =  // -1: unknown, nothing finished within the window
+      per_s > 0 ? static_cast<double>(job.status.total - job.status.step) / per_s : -1.0;
 }
 
 void Coordinator::publish(Job& job) {
