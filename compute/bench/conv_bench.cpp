@@ -166,6 +166,10 @@ void bench_shape(std::ostream& out, const Shape& s, int reps, Rate sgemm1) {
 
 }  // namespace
 
+double sgemm_gflops_median(int n, int reps, int threads) {
+  return (threads >= 2 ? sgemm2_gflops(n, reps) : sgemm_gflops(n, reps)).median;
+}
+
 void run_conv_bench(std::ostream& out, bool quick) {
   // The machine may be shared: record its load, and report best-of-N figures next to the
   // medians (contention only ever slows a run down).

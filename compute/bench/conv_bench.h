@@ -28,4 +28,8 @@ namespace laof::bench {
 // quick = true uses fewer repetitions and only the listed shapes (whole run well under 20 s).
 void run_conv_bench(std::ostream& out, bool quick);
 
+// The Eigen SGEMM rate (n x n, median of `reps`) on 1 thread, or for threads >= 2 the aggregate
+// of two independent GEMMs on two threads at once (the figures "sgemm" above).
+double sgemm_gflops_median(int n, int reps, int threads);
+
 }  // namespace laof::bench

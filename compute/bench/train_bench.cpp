@@ -7,7 +7,9 @@
 #include <string>
 #include <vector>
 
+#include "bench/conv_bench.h"
 #include "methods/trainer.h"
+#include "nn/kernels/flops.h"
 #include "nn/rng.h"
 
 namespace laof::bench {
@@ -70,6 +72,8 @@ methods::ModelConfig model_of(const Figure& f) {
 }  // namespace
 
 void run_train_bench(std::ostream& out, bool quick, int threads) {
+  // The roofline of this run: the SGEMM rate on the same thread count, measured now.
+  const double gemm = sgemm_gflops_median(1024, quick ? 3 : 7, threads);
   const std::vector<Figure> figs = {
       {methods::Method::kLaof, 1.f, 32, 8.8},
       {methods::Method::kLapo, 1.f, 32, 14.4},
@@ -91,26 +95,33 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
     tr.step();  // warm-up: first-touch allocations
     const int steps = quick ? 2 : 5;
     std::vector<double> times;
+    nn::kernels::reset_flops();
     for (int i = 0; i < steps; ++i) {
       const auto t0 = std::chrono::steady_clock::now();
       tr.step();
       times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     }
+    // FLOPs the kernels performed (nn/kernels/flops.h), per sample of one step.
+    const double flops_per_sample =
+        static_cast<double>(nn::kernels::flops_counted()) / (static_cast<double>(steps) * f.batch);
     std::sort(times.begin(), times.end());
     const double med = times[times.size() / 2];
     const double sps = f.batch / med;
-    char buf[512];
+    const double gflops = flops_per_sample * sps * 1e-9;
+    char buf[768];
     std::snprintf(
         buf, sizeof buf,
         "{\"figure\":\"%s\",\"method\":\"%s\",\"width\":%g,\"image\":%d,\"batch\":%d,"
         "\"micro_shards\":%d,\"threads\":%d,\"params\":%lld,\"steps\":%d,\"stat\":\"median\","
         "\"s_per_step\":%.4f,\"s_per_1000_steps\":%.1f,\"samples_per_s\":%.2f,"
         "\"pytorch_reference_samples_per_s\":%.1f,\"ratio_to_pytorch\":%.2f,"
-        "\"peak_rss_mib\":%.0f}",
+        "\"gflop_per_sample\":%.3f,\"gflops\":%.1f,\"sgemm_gflops_same_threads\":%.1f,"
+        "\"fraction_of_sgemm\":%.3f,\"peak_rss_mib\":%.0f}",
         f.regime ? "train_step_regime32" : "train_step", methods::method_name(f.method), f.width,
         f.image, f.batch, cfg.micro_shards, threads,
         static_cast<long long>(model.store().params.total()), steps, med, 1000.0 * med, sps,
-        f.pytorch, f.pytorch > 0 ? sps / f.pytorch : 0.0, can_reset ? peak_rss_mib() : -1.0);
+        f.pytorch, f.pytorch > 0 ? sps / f.pytorch : 0.0, flops_per_sample * 1e-9, gflops, gemm,
+        gflops / gemm, can_reset ? peak_rss_mib() : -1.0);
     out << buf << std::endl;
   }
 }

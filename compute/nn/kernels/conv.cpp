@@ -12,6 +12,7 @@
 #include <algorithm>
 
 #include "nn/kernels/conv_detail.h"
+#include "nn/kernels/flops.h"
 
 namespace laof::nn::kernels {
 namespace detail {
@@ -236,13 +237,28 @@ void conv_backward_impl(const Conv2dGeom& g, const float* x, WeightView w, const
 
 }  // namespace detail
 
+namespace {
+// 2 n c_out oh ow c_in k k: one dense pass of the convolution (flops.h).
+uint64_t conv_flops(const Conv2dGeom& g, int c_in) {
+  return 2ull * static_cast<uint64_t>(g.n) * static_cast<uint64_t>(g.c_out) *
+         static_cast<uint64_t>(g.out_h()) * static_cast<uint64_t>(g.out_w()) *
+         static_cast<uint64_t>(c_in) * static_cast<uint64_t>(g.k) * static_cast<uint64_t>(g.k);
+}
+}  // namespace
+
+uint64_t conv2d_pass_flops(const Conv2dGeom& g, int c_in) {
+  return conv_flops(g, c_in);
+}
+
 void conv2d_forward(const Conv2dGeom& g, const float* x, const float* w, const float* b, float* y) {
+  add_flops(conv_flops(g, g.c_in));
   const detail::WeightView wv{w, static_cast<long>(g.c_in) * g.k * g.k};
   detail::conv_forward_impl(g, x, wv, b, y, false);
 }
 
 void conv2d_backward(const Conv2dGeom& g, const float* x, const float* w, const float* dy,
                      float* dx, float* dw, float* db) {
+  add_flops(conv_flops(g, g.c_in) * ((dx != nullptr ? 1u : 0u) + (dw != nullptr ? 1u : 0u)));
   const long os = static_cast<long>(g.c_in) * g.k * g.k;
   detail::conv_backward_impl(g, x, detail::WeightView{w, os}, dy, dx, dw, os, db);
 }

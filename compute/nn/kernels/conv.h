@@ -25,6 +25,8 @@
 // thread_local and grows to the largest call; steady-state calls do not allocate.
 #pragma once
 
+#include <cstdint>
+
 namespace laof::nn::kernels {
 
 // Geometry of a 2-D convolution with a square k x k kernel, equal stride in both dimensions and
@@ -56,6 +58,10 @@ void conv2d_forward(const Conv2dGeom& g, const float* x, const float* w, const f
 // null and is then skipped; x is only read when dw is non-null, w only when dx is non-null.
 void conv2d_backward(const Conv2dGeom& g, const float* x, const float* w, const float* dy,
                      float* dx, float* dw, float* db);
+
+// 2 * n * c_out * out_h * out_w * c_in * k * k for `c_in` of the input channels: one dense pass
+// (the FLOP counts of flops.h).
+uint64_t conv2d_pass_flops(const Conv2dGeom& g, int c_in);
 
 // Transposed convolution with kernel 2, stride 2, no padding (PyTorch ConvTranspose2d weight
 // layout wt [c_in, c_out, 2, 2]):

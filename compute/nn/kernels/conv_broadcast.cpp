@@ -9,6 +9,7 @@
 
 #include "nn/kernels/conv.h"
 #include "nn/kernels/conv_detail.h"
+#include "nn/kernels/flops.h"
 
 namespace laof::nn::kernels {
 namespace {
@@ -65,6 +66,16 @@ void tap_ranges(const Conv2dGeom& g, BroadcastScratch& s) {
 
 }  // namespace
 
+namespace {
+// The latent part as computed (flops.h): `passes` tap-table products 2 n c_out c_z k k, plus one
+// add per output pixel (forward: y += T sums; backward: the rectangle sums G).
+uint64_t broadcast_latent_flops(const Conv2dGeom& g, int c_z, unsigned passes) {
+  const uint64_t n = static_cast<uint64_t>(g.n), co = static_cast<uint64_t>(g.c_out);
+  return passes * 2ull * n * co * static_cast<uint64_t>(c_z) * static_cast<uint64_t>(g.k * g.k) +
+         n * co * static_cast<uint64_t>(g.out_h()) * static_cast<uint64_t>(g.out_w());
+}
+}  // namespace
+
 void conv2d_broadcast_forward(const Conv2dGeom& g, int c_img, const float* x_img, const float* z,
                               const float* w, const float* b, float* y) {
   BroadcastScratch& s = t_bc;
@@ -72,6 +83,7 @@ void conv2d_broadcast_forward(const Conv2dGeom& g, int c_img, const float* x_img
   const int OH = g.out_h(), OW = g.out_w();
   const long P = static_cast<long>(OH) * OW;
   const long w_os = static_cast<long>(g.c_in) * kk;
+  add_flops(conv2d_pass_flops(g, c_img) + broadcast_latent_flops(g, c_z, 1));
   tap_ranges(g, s);
   s.T.resize(static_cast<std::size_t>(g.c_out) * kk);
   s.R.resize(static_cast<std::size_t>(k));
@@ -122,6 +134,10 @@ void conv2d_broadcast_backward(const Conv2dGeom& g, int c_img, const float* x_im
   const int OH = g.out_h(), OW = g.out_w();
   const long P = static_cast<long>(OH) * OW;
   const long w_os = static_cast<long>(g.c_in) * kk;
+  const unsigned img_passes = (dx_img != nullptr ? 1u : 0u) + (dw != nullptr ? 1u : 0u);
+  const unsigned z_passes = (dz != nullptr ? 1u : 0u) + (dw != nullptr ? 1u : 0u);
+  add_flops(conv2d_pass_flops(g, c_img) * img_passes +
+            (z_passes > 0 ? broadcast_latent_flops(g, c_z, z_passes) : 0));
   if (db != nullptr) detail::bias_backward(g.n, g.c_out, P, dy, db);
   if (c_img > 0 && (dx_img != nullptr || dw != nullptr)) {
     Conv2dGeom gi = g;

@@ -15,6 +15,7 @@
 
 #include "nn/kernels/conv.h"
 #include "nn/kernels/conv_detail.h"
+#include "nn/kernels/flops.h"
 
 namespace laof::nn::kernels {
 namespace {
@@ -47,6 +48,8 @@ void gather(const float* src, int C, long P, int i0, int cnt, float* dst) {
 
 void conv_transpose2x2_forward(int n, int c_in, int h, int w, int c_out, const float* x,
                                const float* wt, const float* b, float* y) {
+  add_flops(8ull * static_cast<uint64_t>(n) * static_cast<uint64_t>(c_in) *
+            static_cast<uint64_t>(c_out) * static_cast<uint64_t>(h) * static_cast<uint64_t>(w));
   if (detail::simd_available() && detail::simd_transpose_ok(h, w)) {
     detail::simd_conv_transpose2x2_forward(n, c_in, h, w, c_out, x, wt, b, y);
     return;
@@ -93,6 +96,9 @@ void conv_transpose2x2_forward(int n, int c_in, int h, int w, int c_out, const f
 
 void conv_transpose2x2_backward(int n, int c_in, int h, int w, int c_out, const float* x,
                                 const float* wt, const float* dy, float* dx, float* dw, float* db) {
+  add_flops(8ull * static_cast<uint64_t>(n) * static_cast<uint64_t>(c_in) *
+            static_cast<uint64_t>(c_out) * static_cast<uint64_t>(h) * static_cast<uint64_t>(w) *
+            ((dx != nullptr ? 1u : 0u) + (dw != nullptr ? 1u : 0u)));
   const long P = static_cast<long>(h) * w;
   const long M = 4L * c_out;
   if (db != nullptr) detail::bias_backward(n, c_out, 4 * P, dy, db);
