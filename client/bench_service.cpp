@@ -1,5 +1,12 @@
 // `laof bench service`: the service on loopback, all figures from the same run:
-//   - step time of one training job with 1 worker and with 2 workers;
+//   - for each worker count of --workers (default 1,2,4): step time of one training job, and
+//     the tensor bytes per step in and out of the coordinator (counted by the coordinator where
+//     it writes the parameters and reads the shard results) and of the busiest worker (the
+//     workers' own counters, worker status bytes_in/bytes_out, the job's difference), each
+//     also as a multiple of the parameter bytes (4 * param_floats); next to the exact traffic
+//     of today's star topology (service/cost_model.h: star_traffic);
+//   - a per-byte cost model fitted from those runs (service/cost_model.h: fit_cost_model) and
+//     its step time at 16 / 64 / 256 workers (one micro-shard each) on 10 and 100 GbE;
 //   - the share of step time the coordinator spends aggregating (shard-ordered reduction +
 //     optimizer step; target <= 10 %);
 //   - parameter-sync MB/s (the assignment, written just before params | buffers, arrives at a
@@ -8,7 +15,10 @@
 //     next to ddsperf pub/sub on the same configuration, with samples of the whole tensor's
 //     size and of the chunk size the service sends (1 MiB), each with glibc's default
 //     allocator settings and with the service's (service/allocator.h); ratios use the faster.
-// One JSON line per figure. Options: --quick, --steps N, --dds-config FILE, --domain N.
+// One JSON line per figure. Options: --quick, --steps N, --workers LIST (ascending, e.g.
+// 1,2,4,8), --model small|19m (small: 0.77 M parameters at 32 px; 19m: the default laof model,
+// 19.3 M parameters at 64 px), --micro-shards N (default 8), --no-ddsperf, --dds-config FILE,
+// --domain N. Byte counts are exact (no retries on a quiet host); times are not.
 #include <signal.h>
 #include <unistd.h>
 
@@ -16,6 +26,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -24,6 +35,7 @@
 #include "jobs/job_spec.h"
 #include "service/allocator.h"
 #include "service/client_session.h"
+#include "service/cost_model.h"
 #include "service/journal.h"
 #include "service/process.h"
 #include "service/wire.h"
@@ -106,18 +118,65 @@ Reference ddsperf_reference(const std::string& config, int domain, uint64_t byte
   return r;
 }
 
+std::vector<int> parse_list(const std::string& text) {
+  std::vector<int> v;
+  std::stringstream in(text);
+  for (std::string item; std::getline(in, item, ',');) {
+    const int n = std::stoi(item);
+    if (n <= 0 || n > 64) throw std::invalid_argument("--workers: each count in 1..64");
+    if (!v.empty() && n <= v.back()) throw std::invalid_argument("--workers: ascending counts");
+    v.push_back(n);
+  }
+  if (v.empty()) throw std::invalid_argument("--workers: no worker count");
+  return v;
+}
+
+// The bench workers' status once every one of them has announced itself after `since_ms`
+// (wall clock; workers announce every second), so their byte totals include everything
+// they did before then.
+std::map<std::string, service::WorkerStatusMsg> fresh_statuses(service::ClientSession& s, size_t n,
+                                                               int64_t since_ms,
+                                                               const std::string& dir) {
+  const auto end = std::chrono::steady_clock::now() + 15s;
+  while (std::chrono::steady_clock::now() < end) {
+    s.poll();
+    std::map<std::string, service::WorkerStatusMsg> got;
+    for (const auto& [id, w] : s.workers())
+      if (id.rfind("bench-w", 0) == 0 && w.updated_ms > since_ms) got[id] = w;
+    if (got.size() >= n) return got;
+    std::this_thread::sleep_for(50ms);
+  }
+  throw std::runtime_error("bench: no fresh worker status (logs in " + dir + ")");
+}
+
+struct Run {
+  int workers = 0;
+  std::string details;
+  uint64_t worker_in = 0, worker_out = 0;  // busiest worker, whole job
+  std::string busiest;
+};
+
 }  // namespace
 
 int bench_service(const Args& args) {
-  bool quick = false;
-  int steps = 0;
-  std::string config;
+  bool quick = false, run_ddsperf = true;
+  int steps = 0, micro_shards = 8;
+  std::string config, model = "small";
+  std::vector<int> counts = {1, 2, 4};
   int domain = 90 + static_cast<int>(getpid() % 50);
   for (size_t i = 0; i < args.size(); ++i) {
     if (args[i] == "--quick")
       quick = true;
+    else if (args[i] == "--no-ddsperf")
+      run_ddsperf = false;
     else if (args[i] == "--steps" && i + 1 < args.size())
       steps = std::stoi(args[++i]);
+    else if (args[i] == "--workers" && i + 1 < args.size())
+      counts = parse_list(args[++i]);
+    else if (args[i] == "--model" && i + 1 < args.size())
+      model = args[++i];
+    else if (args[i] == "--micro-shards" && i + 1 < args.size())
+      micro_shards = std::stoi(args[++i]);
     else if (args[i] == "--dds-config" && i + 1 < args.size())
       config = args[++i];
     else if (args[i] == "--domain" && i + 1 < args.size())
@@ -125,7 +184,18 @@ int bench_service(const Args& args) {
     else
       throw std::invalid_argument("laof bench service: unknown option '" + args[i] + "'");
   }
-  if (steps <= 0) steps = quick ? 15 : 40;
+  // batch_size 2 per micro-shard.
+  std::string model_text;
+  if (model == "small")  // a few MB of parameters so that parameter sync is measurable
+    model_text =
+        R"(method: "laof" image_size: 32 impala_channels: [16, 32, 32] impala_features: 256 unet_base: 8)";
+  else if (model == "19m")  // the default laof model: 19.3 M parameters at 64 px
+    model_text = R"(method: "laof")";
+  else
+    throw std::invalid_argument("laof bench service: --model small|19m");
+  if (micro_shards <= 0 || micro_shards > 64)
+    throw std::invalid_argument("laof bench service: --micro-shards in 1..64");
+  if (steps <= 0) steps = model == "small" ? (quick ? 10 : 20) : (quick ? 2 : 4);
   if (config.empty()) config = find_config();
   const std::string dir =
       (fs::temp_directory_path() / ("laof-bench-" + std::to_string(getpid()))).string();
@@ -147,31 +217,37 @@ int bench_service(const Args& args) {
   service::ClientSession s(sa);
   if (!s.wait_coordinator(15s))
     throw std::runtime_error("bench: the coordinator did not come up (logs in " + dir + ")");
-  // A model with a few MB of parameters so that parameter sync is measurable.
-  const std::string spec_text = R"(name: "bench" training {
-      data { synthetic: "rolling_noise" }
-      model { method: "laof" image_size: 32 impala_channels: [16, 32, 32] impala_features: 256 unet_base: 8 }
-      optim { lr: 0.001 warmup_steps: 5 }
-      batch_size: 16 micro_shards: 4 seed: 1 })";
-  std::string details[2];
-  for (int n = 1; n <= 2; ++n) {
-    workers.push_back(service::Child::spawn(argv({service::find_program("laof-worker"), "--name",
-                                                  "bench-w" + std::to_string(n), "--threads", "2"}),
-                                            dir + "/w" + std::to_string(n) + ".log"));
-    const auto wend = std::chrono::steady_clock::now() + 15s;
+  const std::string spec_text =
+      "name: \"bench\" training { data { synthetic: \"rolling_noise\" } "
+      "model { " +
+      model_text +
+      " } optim { lr: 0.001 warmup_steps: 5 } batch_size: " + std::to_string(2 * micro_shards) +
+      " micro_shards: " + std::to_string(micro_shards) + " seed: 1 }";
+  const int threads = 2;  // per worker
+  std::vector<Run> runs;
+  int64_t last_done_ms = 0;
+  for (const int n : counts) {
+    while (static_cast<int>(workers.size()) < n) {
+      const std::string name = "bench-w" + std::to_string(workers.size() + 1);
+      workers.push_back(service::Child::spawn(argv({service::find_program("laof-worker"), "--name",
+                                                    name, "--threads", std::to_string(threads)}),
+                                              dir + "/" + name + ".log"));
+    }
+    const auto wend = std::chrono::steady_clock::now() + 30s;
     while (std::chrono::steady_clock::now() < wend) {
       s.poll();
       if (static_cast<int>(s.workers().size()) >= n) break;
       std::this_thread::sleep_for(50ms);
     }
     std::this_thread::sleep_for(500ms);
+    const auto before = fresh_statuses(s, static_cast<size_t>(n), last_done_ms, dir);
     proto::JobSpec spec = jobs::parse_spec(spec_text);
     spec.mutable_training()->set_steps(steps);
     service::SubmitMsg m{"bench-" + std::to_string(getpid()) + "-" + std::to_string(n), "bench",
                          jobs::spec_text(spec)};
     s.submit(m);
     std::string job;
-    const auto end = std::chrono::steady_clock::now() + 600s;
+    const auto end = std::chrono::steady_clock::now() + 1200s;
     for (;;) {
       if (std::chrono::steady_clock::now() > end)
         throw std::runtime_error("bench: job timed out (logs in " + dir + ")");
@@ -185,39 +261,135 @@ int bench_service(const Args& args) {
       }
       std::this_thread::sleep_for(50ms);
     }
-    details[n - 1] = s.results().at(job).details_json;
-  }
-  const double param_floats =
-      field(details[0], "param_floats") + field(details[0], "buffer_floats");
-  const auto bytes = static_cast<uint64_t>(param_floats * 4);
-  for (int n = 1; n <= 2; ++n) {
-    const std::string& d = details[n - 1];
-    std::printf(
-        "{\"figure\":\"service_step\",\"workers\":%d,\"steps\":%d,\"step_ms\":%.2f,\"aggregate_"
-        "ms\":%.3f,"
-        "\"aggregate_share\":%.4f,\"aggregate_target\":0.10,\"param_send_ms\":%.2f,\"param_bytes\":"
-        "%llu}\n",
-        n, steps, field(d, "step_ms"), field(d, "aggregate_ms"), field(d, "aggregate_share"),
-        field(d, "param_send_ms"), static_cast<unsigned long long>(bytes));
+    last_done_ms = service::now_ms();
+    const auto after = fresh_statuses(s, static_cast<size_t>(n), last_done_ms, dir);
+    Run r;
+    r.workers = n;
+    r.details = s.results().at(job).details_json;
+    for (const auto& [id, w] : after) {
+      const auto b = before.find(id);
+      const uint64_t in = w.bytes_in - (b == before.end() ? 0 : b->second.bytes_in);
+      const uint64_t out = w.bytes_out - (b == before.end() ? 0 : b->second.bytes_out);
+      if (r.busiest.empty() || in + out > r.worker_in + r.worker_out) {
+        r.busiest = id;
+        r.worker_in = in;
+        r.worker_out = out;
+      }
+    }
+    runs.push_back(r);
   }
   for (auto& w : workers) w.signal(SIGTERM);
   coord.signal(SIGTERM);
   for (auto& w : workers) w.wait(5s);
   coord.wait(5s);
+
+  const std::string& d0 = runs[0].details;
+  const auto params = static_cast<uint64_t>(field(d0, "param_floats"));
+  const auto buffers = static_cast<uint64_t>(field(d0, "buffer_floats"));
+  const auto stats = static_cast<uint64_t>(field(d0, "stats_floats"));
+  const uint64_t bytes = (params + buffers) * 4, param_bytes = params * 4;
+  auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
+  const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  std::vector<service::CostSample> samples;
+  for (const Run& r : runs) {
+    const std::string& d = r.details;
+    const double steps_run = std::max(1.0, field(d, "steps") - field(d, "resumed_from"));
+    const double cin = field(d, "coordinator_bytes_in") / steps_run,
+                 cout = field(d, "coordinator_bytes_out") / steps_run,
+                 win = static_cast<double>(r.worker_in) / steps_run,
+                 wout = static_cast<double>(r.worker_out) / steps_run;
+    const service::StepTraffic star =
+        service::star_traffic(r.workers, micro_shards, params + buffers, params + stats);
+    std::printf(
+        "{\"figure\":\"service_traffic\",\"model\":\"%s\",\"workers\":%d,\"micro_shards\":%d,"
+        "\"param_floats\":%llu,\"buffer_floats\":%llu,\"stats_floats\":%llu,\"steps\":%d,"
+        "\"step_ms\":%.2f,\"shard_compute_ms\":%.2f,\"coordinator_in_bytes_per_step\":%.0f,"
+        "\"coordinator_out_bytes_per_step\":%.0f,\"coordinator_in_x_params\":%.3f,"
+        "\"coordinator_out_x_params\":%.3f,\"busiest_worker\":\"%s\","
+        "\"busiest_worker_in_bytes_per_step\":%.0f,\"busiest_worker_out_bytes_per_step\":%.0f,"
+        "\"busiest_worker_in_x_params\":%.3f,\"busiest_worker_out_x_params\":%.3f,"
+        "\"star_coordinator_in\":%llu,\"star_coordinator_out\":%llu,\"star_worker_in\":%llu,"
+        "\"star_worker_out\":%llu}\n",
+        model.c_str(), r.workers, micro_shards, static_cast<unsigned long long>(params),
+        static_cast<unsigned long long>(buffers), static_cast<unsigned long long>(stats), steps,
+        field(d, "step_ms"), field(d, "shard_compute_ms"), cin, cout,
+        ratio(cin, static_cast<double>(param_bytes)), ratio(cout, static_cast<double>(param_bytes)),
+        r.busiest.c_str(), win, wout, ratio(win, static_cast<double>(param_bytes)),
+        ratio(wout, static_cast<double>(param_bytes)),
+        static_cast<unsigned long long>(star.coord_in),
+        static_cast<unsigned long long>(star.coord_out),
+        static_cast<unsigned long long>(star.worker_in),
+        static_cast<unsigned long long>(star.worker_out));
+    service::CostSample c;
+    c.workers = r.workers;
+    c.micro_shards = micro_shards;
+    c.parallel = std::min({r.workers * threads, micro_shards, cores});
+    c.step_ms = field(d, "step_ms");
+    c.shard_ms = field(d, "shard_compute_ms");
+    c.aggregate_ms = field(d, "aggregate_ms");
+    c.coord_in = static_cast<uint64_t>(cin);
+    c.coord_out = static_cast<uint64_t>(cout);
+    samples.push_back(c);
+  }
+  for (const Run& r : runs) {
+    const std::string& d = r.details;
+    std::printf(
+        "{\"figure\":\"service_step\",\"workers\":%d,\"steps\":%d,\"step_ms\":%.2f,\"aggregate_"
+        "ms\":%.3f,"
+        "\"aggregate_share\":%.4f,\"aggregate_target\":0.10,\"param_send_ms\":%.2f,\"param_bytes\":"
+        "%llu}\n",
+        r.workers, steps, field(d, "step_ms"), field(d, "aggregate_ms"),
+        field(d, "aggregate_share"), field(d, "param_send_ms"),
+        static_cast<unsigned long long>(bytes));
+  }
+  // The model (service/cost_model.h), fitted on this host's loopback runs:
+  //   step_ms = waves * shard_ms + aggregate_ms + (coord_in + coord_out) * ms_per_byte
+  //             + max(coord_in, coord_out) / link,
+  // predicted for W workers with one micro-shard each (waves = 1; the same per-shard batch),
+  // the star's traffic for that W, and the link's nominal rate (10 GbE: 1.25e9 B/s).
+  const service::CostModel cm = service::fit_cost_model(samples);
+  std::printf(
+      "{\"figure\":\"service_cost_model\",\"model\":\"%s\",\"formula\":\"step_ms = waves * "
+      "shard_ms + aggregate_ms + (coord_in + coord_out) * ms_per_byte + max(coord_in, "
+      "coord_out) / link\",\"shard_ms\":%.3f,\"aggregate_ms\":%.3f,\"ns_per_byte\":%.4f,"
+      "\"parallel_shards_here\":%d}\n",
+      model.c_str(), cm.shard_ms, cm.aggregate_ms, cm.ms_per_byte * 1e6,
+      samples.empty() ? 0 : samples.back().parallel);
+  for (const int w : {16, 64, 256}) {
+    const service::StepTraffic t = service::star_traffic(w, w, params + buffers, params + stats);
+    for (const auto& [link, rate] : {std::pair<const char*, double>{"10GbE", 1.25e9},
+                                     std::pair<const char*, double>{"100GbE", 12.5e9}}) {
+      std::printf(
+          "{\"figure\":\"service_step_model\",\"model\":\"%s\",\"workers\":%d,\"micro_shards\":%"
+          "d,\"link\":\"%s\",\"coordinator_in_bytes_per_step\":%llu,"
+          "\"coordinator_out_bytes_per_step\":%llu,\"busiest_worker_bytes_per_step\":%llu,"
+          "\"step_ms\":%.1f,\"link_ms\":%.1f}\n",
+          model.c_str(), w, w, link, static_cast<unsigned long long>(t.coord_in),
+          static_cast<unsigned long long>(t.coord_out),
+          static_cast<unsigned long long>(t.worker_in + t.worker_out),
+          service::predict_step_ms(cm, t, 1, rate),
+          1e3 * static_cast<double>(std::max(t.coord_in, t.coord_out)) / rate);
+    }
+  }
+  std::fflush(stdout);
+  if (!run_ddsperf) {
+    fs::remove_all(dir);
+    return 0;
+  }
   const int secs = quick ? 3 : 5;
   const Reference ddsperf = ddsperf_reference(config, domain, bytes, secs, dir);
   const uint64_t chunk_bytes = service::kChunkFloats * 4;
   const Reference chunk = ddsperf_reference(config, domain, chunk_bytes, secs, dir);
-  const double sync1 = field(details[0], "param_sync_median_mb_s"),
-               sync2 = field(details[1], "param_sync_median_mb_s");
-  auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
+  const double sync1 = field(d0, "param_sync_median_mb_s"),
+               sync2 = runs.size() > 1 ? field(runs[1].details, "param_sync_median_mb_s") : 0.0;
   std::printf(
-      "{\"figure\":\"param_sync\",\"sample_bytes\":%llu,\"sync_mb_s_1_worker\":%.1f,"
-      "\"sync_mb_s_2_workers\":%.1f,\"sync_mean_mb_s_1_worker\":%.1f,\"ddsperf_mb_s\":%.1f,"
+      "{\"figure\":\"param_sync\",\"sample_bytes\":%llu,\"sync_mb_s_%d_worker\":%.1f,"
+      "\"sync_mb_s_%d_workers\":%.1f,\"sync_mean_mb_s_%d_worker\":%.1f,\"ddsperf_mb_s\":%.1f,"
       "\"ddsperf_kept_alloc_mb_s\":%.1f,\"ratio_1_worker\":%.3f,\"chunk_bytes\":%llu,"
       "\"ddsperf_chunk_mb_s\":%.1f,\"ddsperf_chunk_kept_alloc_mb_s\":%.1f,"
       "\"ratio_1_worker_vs_chunk\":%.3f,\"target_ratio\":0.70}\n",
-      static_cast<unsigned long long>(bytes), sync1, sync2, field(details[0], "param_sync_mb_s"),
+      static_cast<unsigned long long>(bytes), runs[0].workers, sync1,
+      runs.size() > 1 ? runs[1].workers : 0, sync2, runs[0].workers, field(d0, "param_sync_mb_s"),
       ddsperf.plain, ddsperf.kept, ratio(sync1, ddsperf.best()),
       static_cast<unsigned long long>(chunk_bytes), chunk.plain, chunk.kept,
       ratio(sync1, chunk.best()));

@@ -86,6 +86,9 @@ ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {
   // above an hour is not a transfer time (an older worker sent its clock's reading there).
   const double transfer_s = done.metrics[n_metrics_];
   if (transfer_s > 0 && transfer_s < 3600) r.transfer_s = transfer_s;
+  if (done.metrics.size() > n_metrics_ + 1 && done.metrics[n_metrics_ + 1] > 0 &&
+      done.metrics[n_metrics_ + 1] < 3.6e6)
+    r.compute_ms = done.metrics[n_metrics_ + 1];
   return r;
 }
 

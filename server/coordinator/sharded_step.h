@@ -44,6 +44,7 @@ class ShardedStep {
   struct Complete {
     int64_t task = -1;        // -1: nothing completed by this chunk (or a duplicate shard)
     double transfer_s = 0.0;  // parameters' transfer, worker's clock (0 when unknown)
+    double compute_ms = 0.0;  // the shard's compute time as the worker measured it (0: unknown)
   };
   // One result chunk. Throws TaskFailed (job_driver.h) for a worker's error report and
   // std::runtime_error naming the problem for a chunk that does not belong to this step.

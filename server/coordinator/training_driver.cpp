@@ -57,6 +57,8 @@ void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64
                               Outbox& out) {
   const auto t0 = Clock::now();
   const auto np = static_cast<uint64_t>(n_params_), nb = static_cast<uint64_t>(n_buffers_);
+  // The tensor bytes the coordinator writes (issue 14: its traffic per step).
+  bytes_out_ += 4 * (local_ ? state_.size() : np + nb);
   if (local_)  // the round's state: every replica starts from it
     batch_.send(out, job_id_, worker, task_kind(), tasks, spec_text_, np, nb,
                 {{state_.data(), state_.size()}});
@@ -68,7 +70,12 @@ void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64
 }
 
 int64_t TrainingDriver::on_chunk(const ChunkView& c) {
+  bytes_in_ += c.n * sizeof(float);  // every result chunk read, duplicates too
   const ShardedStep::Complete done = batch_.on_chunk(c);
+  if (done.task >= 0 && done.compute_ms > 0) {
+    compute_ms_ += done.compute_ms;
+    ++computed_;
+  }
   if (done.task >= 0 && step_ > resumed_from_ && done.transfer_s > 0) {
     const double bytes =
         static_cast<double>(local_ ? state_.size() * 4 : (n_params_ + n_buffers_) * 4);
@@ -125,20 +132,24 @@ std::string TrainingDriver::details_json() const {
   const double median = rates.empty() ? 0.0 : rates[rates.size() / 2];
   const std::string workers = json_list(workers_used_);
   char buf[1024];
-  std::snprintf(buf, sizeof buf,
-                "{\"steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,\"batch_size\":%d,"
-                "\"param_floats\":%lld,\"buffer_floats\":%lld,\"timed_steps\":%lld,"
-                "\"step_ms\":%.3f,\"aggregate_ms\":%.3f,\"aggregate_share\":%.4f,"
-                "\"param_send_ms\":%.3f,\"checkpoint_ms\":%.3f,\"param_sync_mb_s\":%.1f,"
-                "\"param_sync_median_mb_s\":%.1f,\"param_syncs\":%lld,\"workers\":%s}",
-                static_cast<long long>(total()), static_cast<long long>(resumed_from_), n_shards_,
-                run_->setup.train.batch_size, static_cast<long long>(n_params_),
-                static_cast<long long>(n_buffers_), static_cast<long long>(timed_steps_),
-                1e3 * step_s_ / n, 1e3 * aggregate_s_ / n,
-                step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, 1e3 * send_s_ / n,
-                1e3 * checkpoint_s_ / n, sync_s_ > 0 ? sync_bytes_ / sync_s_ / 1e6 : 0.0, median,
-                static_cast<long long>(sync_samples_), workers.c_str());
-  return buf;
+  std::snprintf(
+      buf, sizeof buf,
+      "{\"steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,\"batch_size\":%d,"
+      "\"param_floats\":%lld,\"buffer_floats\":%lld,\"timed_steps\":%lld,"
+      "\"step_ms\":%.3f,\"aggregate_ms\":%.3f,\"aggregate_share\":%.4f,"
+      "\"param_send_ms\":%.3f,\"checkpoint_ms\":%.3f,\"param_sync_mb_s\":%.1f,"
+      "\"param_sync_median_mb_s\":%.1f,\"param_syncs\":%lld,"
+      "\"stats_floats\":%lld,\"coordinator_bytes_in\":%llu,"
+      "\"coordinator_bytes_out\":%llu,\"shard_compute_ms\":%.3f,\"workers\":",
+      static_cast<long long>(total()), static_cast<long long>(resumed_from_), n_shards_,
+      run_->setup.train.batch_size, static_cast<long long>(n_params_),
+      static_cast<long long>(n_buffers_), static_cast<long long>(timed_steps_), 1e3 * step_s_ / n,
+      1e3 * aggregate_s_ / n, step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, 1e3 * send_s_ / n,
+      1e3 * checkpoint_s_ / n, sync_s_ > 0 ? sync_bytes_ / sync_s_ / 1e6 : 0.0, median,
+      static_cast<long long>(sync_samples_), static_cast<long long>(n_stats_),
+      static_cast<unsigned long long>(bytes_in_), static_cast<unsigned long long>(bytes_out_),
+      computed_ > 0 ? compute_ms_ / static_cast<double>(computed_) : 0.0);
+  return buf + workers + "}";
 }
 
 JobResultMsg TrainingDriver::finish() {

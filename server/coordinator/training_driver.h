@@ -69,6 +69,11 @@ class TrainingDriver : public JobDriver {
          checkpoint_s_ = 0;
   int64_t timed_steps_ = 0, sync_samples_ = 0;
   std::vector<double> sync_rates_;  // MB/s of each parameter transfer (timed steps)
+  // Tensor payload the coordinator wrote (parameters) and read (result chunks) for this job,
+  // all steps of this run; the shards' compute time as the workers measured it.
+  uint64_t bytes_out_ = 0, bytes_in_ = 0;
+  double compute_ms_ = 0;
+  int64_t computed_ = 0;
 };
 
 }  // namespace laof::service
