@@ -417,8 +417,13 @@ void Coordinator::on_chunk(const ChunkView& c) {
   }
   job.late.erase(c.worker_id);  // it answers again
   if (task < 0 || !job.sched.complete(task)) return;
-  job.journal.append("task " + job.driver->task_kind() + " " + std::to_string(task) + " " +
-                     c.worker_id);
+  // A task record is one fdatasync; only task-by-task jobs (evaluation, flow, datasets) read
+  // them back. A stepwise job (training, distillation) resumes from its last checkpoint and
+  // redoes the step in flight, so its durable point is the step record below (issue 14: no
+  // per-shard fdatasync for training tasks).
+  if (!job.driver->stepwise())
+    job.journal.append("task " + job.driver->task_kind() + " " + std::to_string(task) + " " +
+                       c.worker_id);
   if (!job.sched.idle()) {
     if (!job.driver->stepwise() &&
         Clock::now() - job.last_publish > std::chrono::milliseconds(250)) {

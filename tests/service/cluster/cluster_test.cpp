@@ -6,6 +6,7 @@
 #include <thread>
 
 #include "laof_service.h"
+#include "service/journal.h"
 #include "service/topics.h"
 #include "service/wire.h"
 
@@ -148,6 +149,16 @@ TEST(Cluster, CoordinatorKilledAndRestartedResumesFromCheckpoint) {
   const std::string resumed = json_field(r.out, "resumed_from");
   EXPECT_FALSE(resumed.empty() || resumed == "0") << r.out;
   EXPECT_NE(c.log("coordinator").find("resumed from the checkpoint"), std::string::npos);
+  // Durability is per step, not per shard (issue 14): the journal has the step records (and
+  // the checkpoints the restart resumed from) but no task record, each of which was an
+  // fdatasync per micro-shard.
+  const std::string path = c.dir() + "/state/jobs/" + job + "/journal.log";
+  const JournalState js = replay_journal_file(path);
+  EXPECT_TRUE(js.tasks_done.empty()) << path;
+  EXPECT_GE(js.checkpoint_step, 10) << path;
+  const std::string text = read_file(path);
+  EXPECT_EQ(text.find("\ntask "), std::string::npos) << text.substr(0, 2000);
+  EXPECT_NE(text.find("\nstep 150 "), std::string::npos) << text.substr(0, 2000);
 }
 
 TEST(Cluster, InvalidJobIsRejectedWithTheReason) {
