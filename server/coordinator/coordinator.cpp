@@ -253,10 +253,13 @@ void Coordinator::run(const StopSignals& stop) {
                                 const CancelMsg m = from_wire(s);
                                 guarded("a cancel", m.job_id, [&] { on_cancel(m); });
                               });
-      drain<laof_wire_WorkerStatus>(
-          worker_reader_.get(), [&](const laof_wire_WorkerStatus& s, const dds_sample_info_t& i) {
-            guarded("a worker status", "", [&] { on_worker_sample(s, i); });
-          });
+      const auto drain_status = [&] {
+        drain<laof_wire_WorkerStatus>(
+            worker_reader_.get(), [&](const laof_wire_WorkerStatus& s, const dds_sample_info_t& i) {
+              guarded("a worker status", "", [&] { on_worker_sample(s, i); });
+            });
+      };
+      drain_status();
       drain<laof_wire_TensorChunk>(result_reader_.get(),
                                    [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
                                      if (!i.valid_data) return;
@@ -264,6 +267,11 @@ void Coordinator::run(const StopSignals& stop) {
                                      guarded("a result chunk", c.job_id, [&] { on_chunk(c); });
                                    });
       if (Clock::now() >= next_tick) {
+        // The heartbeats that came in while the chunks above were handled (with a large model
+        // a step's last result, its reduction, optimizer step and the next step's parameter
+        // sends take seconds) are read before tick() judges who is silent: else a busy
+        // coordinator loses live workers and sends their tasks again.
+        drain_status();
         tick();
         next_tick = Clock::now() + std::chrono::milliseconds(50);
       }
