@@ -18,7 +18,8 @@
 // One JSON line per figure. Options: --quick, --steps N, --workers LIST (ascending, e.g.
 // 1,2,4,8), --model small|19m (small: 0.77 M parameters at 32 px; 19m: the default laof model,
 // 19.3 M parameters at 64 px), --micro-shards N (default 8), --no-ddsperf, --dds-config FILE,
-// --domain N. Byte counts are exact (no retries on a quiet host); times are not.
+// --domain N. Byte counts are exact; "matches_star":false says tasks were sent twice (a worker
+// late or lost), and the logs are then kept. Times are not exact (and not asserted anywhere).
 #include <signal.h>
 #include <unistd.h>
 
@@ -291,6 +292,7 @@ int bench_service(const Args& args) {
   auto ratio = [](double a, double b) { return b > 0 ? a / b : 0.0; };
   const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   std::vector<service::CostSample> samples;
+  bool resent = false;
   for (const Run& r : runs) {
     const std::string& d = r.details;
     const double steps_run = std::max(1.0, field(d, "steps") - field(d, "resumed_from"));
@@ -300,6 +302,12 @@ int bench_service(const Args& args) {
                  wout = static_cast<double>(r.worker_out) / steps_run;
     const service::StepTraffic star =
         service::star_traffic(r.workers, micro_shards, params + buffers, params + stats);
+    // Anything above the star's traffic is tasks sent twice (a worker late past the step
+    // timeout or lost, on a busy host): the byte counts are then not the topology's.
+    const bool exact =
+        cin == static_cast<double>(star.coord_in) && cout == static_cast<double>(star.coord_out) &&
+        win == static_cast<double>(star.worker_in) && wout == static_cast<double>(star.worker_out);
+    resent = resent || !exact;
     std::printf(
         "{\"figure\":\"service_traffic\",\"model\":\"%s\",\"workers\":%d,\"micro_shards\":%d,"
         "\"param_floats\":%llu,\"buffer_floats\":%llu,\"stats_floats\":%llu,\"steps\":%d,"
@@ -309,7 +317,7 @@ int bench_service(const Args& args) {
         "\"busiest_worker_in_bytes_per_step\":%.0f,\"busiest_worker_out_bytes_per_step\":%.0f,"
         "\"busiest_worker_in_x_params\":%.3f,\"busiest_worker_out_x_params\":%.3f,"
         "\"star_coordinator_in\":%llu,\"star_coordinator_out\":%llu,\"star_worker_in\":%llu,"
-        "\"star_worker_out\":%llu}\n",
+        "\"star_worker_out\":%llu,\"matches_star\":%s}\n",
         model.c_str(), r.workers, micro_shards, static_cast<unsigned long long>(params),
         static_cast<unsigned long long>(buffers), static_cast<unsigned long long>(stats), steps,
         field(d, "step_ms"), field(d, "shard_compute_ms"), cin, cout,
@@ -319,7 +327,7 @@ int bench_service(const Args& args) {
         static_cast<unsigned long long>(star.coord_in),
         static_cast<unsigned long long>(star.coord_out),
         static_cast<unsigned long long>(star.worker_in),
-        static_cast<unsigned long long>(star.worker_out));
+        static_cast<unsigned long long>(star.worker_out), exact ? "true" : "false");
     service::CostSample c;
     c.workers = r.workers;
     c.micro_shards = micro_shards;
@@ -372,8 +380,13 @@ int bench_service(const Args& args) {
     }
   }
   std::fflush(stdout);
+  if (resent)
+    std::fprintf(stderr,
+                 "bench: traffic above the star's (tasks sent twice: see the coordinator's "
+                 "log); logs kept in %s\n",
+                 dir.c_str());
   if (!run_ddsperf) {
-    fs::remove_all(dir);
+    if (!resent) fs::remove_all(dir);
     return 0;
   }
   const int secs = quick ? 3 : 5;
@@ -393,7 +406,7 @@ int bench_service(const Args& args) {
       ddsperf.plain, ddsperf.kept, ratio(sync1, ddsperf.best()),
       static_cast<unsigned long long>(chunk_bytes), chunk.plain, chunk.kept,
       ratio(sync1, chunk.best()));
-  fs::remove_all(dir);
+  if (!resent) fs::remove_all(dir);
   return 0;
 }
 
