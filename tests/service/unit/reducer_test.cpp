@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <string>
 #include <utility>
 
 #include "jobs/job_spec.h"
@@ -12,22 +13,37 @@
 namespace laof::service {
 namespace {
 
-// Shards arriving in any order reduce to exactly nn::run_shards' sum, bit for bit, using
-// real shard gradients of a tiny model.
-TEST(ShardReducer, BitwiseEqualToRunShardsInAnyArrivalOrder) {
-  proto::JobSpec spec = jobs::parse_spec(R"(training {
+// Real shard gradients of a tiny model at one step: shards[s] for s < n (batch 2n), and the
+// state they came from.
+struct StepShards {
+  jobs::TrainingRun run;
+  std::vector<nn::ShardBuffers> shards;
+  StepShards(int n, int seed, int64_t step)
+      : run(jobs::training_setup(jobs::parse_spec(
+            R"(training {
       data { synthetic: "rolling_noise" }
       model { method: "laof" image_size: 16 impala_channels: [4, 8, 8] impala_features: 16
               unet_base: 4 }
-      steps: 3 batch_size: 10 micro_shards: 5 seed: 3 })");
-  jobs::TrainingRun run(jobs::training_setup(spec));
-  const nn::ParamStore& store = run.model.store();
-  const int n = 5;
-  std::vector<nn::ShardBuffers> shards(n);
-  for (int s = 0; s < n; ++s) {
-    shards[static_cast<size_t>(s)] = nn::ShardBuffers::zeros(store, methods::kNumMetrics);
-    run.trainer.shard_gradient(0, s, shards[static_cast<size_t>(s)]);
+      steps: 3 batch_size: )" +
+            std::to_string(2 * n) + " micro_shards: " + std::to_string(n) +
+            " seed: " + std::to_string(seed) + " }"))),
+        shards(static_cast<size_t>(n)) {
+    for (int s = 0; s < n; ++s) {
+      shards[static_cast<size_t>(s)] = nn::ShardBuffers::zeros(store(), methods::kNumMetrics);
+      run.trainer.shard_gradient(step, s, shards[static_cast<size_t>(s)]);
+    }
   }
+  const nn::ParamStore& store() const { return run.model.store(); }
+};
+
+// Shards arriving in any order reduce to exactly nn::run_shards' sum, bit for bit, using
+// real shard gradients of a tiny model.
+TEST(ShardReducer, BitwiseEqualToRunShardsInAnyArrivalOrder) {
+  const int n = 5;
+  StepShards step(n, 3, 0);
+  jobs::TrainingRun& run = step.run;
+  const nn::ParamStore& store = step.store();
+  const std::vector<nn::ShardBuffers>& shards = step.shards;
   std::vector<nn::ShardBuffers> scratch;
   nn::ShardBuffers& expect = nn::run_shards(
       store, n, 3, methods::kNumMetrics,
@@ -62,19 +78,11 @@ nn::ShardBuffers reduce_after_last(const std::vector<nn::ShardBuffers>& shards) 
 // wait. Out-of-order arrivals give, bit for bit, nn::run_shards' sum and the
 // reduce-after-the-last-shard sum.
 TEST(ShardReducer, FoldsAsShardsArriveBitwiseLikeRunShards) {
-  proto::JobSpec spec = jobs::parse_spec(R"(training {
-      data { synthetic: "rolling_noise" }
-      model { method: "laof" image_size: 16 impala_channels: [4, 8, 8] impala_features: 16
-              unet_base: 4 }
-      steps: 3 batch_size: 12 micro_shards: 6 seed: 5 })");
-  jobs::TrainingRun run(jobs::training_setup(spec));
-  const nn::ParamStore& store = run.model.store();
   const int n = 6;
-  std::vector<nn::ShardBuffers> shards(n);
-  for (int s = 0; s < n; ++s) {
-    shards[static_cast<size_t>(s)] = nn::ShardBuffers::zeros(store, methods::kNumMetrics);
-    run.trainer.shard_gradient(1, s, shards[static_cast<size_t>(s)]);
-  }
+  StepShards step(n, 5, 1);
+  jobs::TrainingRun& run = step.run;
+  const nn::ParamStore& store = step.store();
+  const std::vector<nn::ShardBuffers>& shards = step.shards;
   std::vector<nn::ShardBuffers> scratch;
   const nn::ShardBuffers expect = nn::run_shards(
       store, n, 2, methods::kNumMetrics,
