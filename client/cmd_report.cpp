@@ -4,6 +4,7 @@
 // --out); the runs are grouped by method and action ratio (jobs/sweep.h). Prints a markdown
 // table (and writes it to --md), and with --png a line plot: one line per method (supervised =
 // the ceiling), the floor (the random-init IDM) and, for discrete actions, chance.
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -70,7 +71,7 @@ int report_sweep(const Args& args) {
   for (const jobs::SweepCell& c : s.cells) chance_at[c.x].push_back(c.chance_mean);
   for (const auto& [x, cs] : chance_at) {
     const double f = jobs::sweep_floor_at(s, x);
-    if (f == f) floor.x.push_back(x), floor.y.push_back(f);
+    if (!std::isnan(f)) floor.x.push_back(x), floor.y.push_back(f);
     double sum = 0;
     for (double v : cs) sum += v;
     chance.x.push_back(x);

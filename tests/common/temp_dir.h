@@ -34,10 +34,8 @@ class TempDir {
   TempDir& operator=(const TempDir&) = delete;
 
   const std::filesystem::path& path() const { return path_; }
-  std::string str() const { return path_.string(); }
   // A path inside the folder (not created).
   std::string file(const std::string& name) const { return (path_ / name).string(); }
-  std::string sub(const std::string& name) const { return file(name); }
   // The names directly inside the folder, sorted.
   std::vector<std::string> listing() const {
     std::vector<std::string> v;

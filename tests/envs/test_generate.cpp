@@ -59,16 +59,17 @@ TEST(Generate, DatasetIsDeterministicWhateverTheThreads) {
   o.test_fraction = 0.2;
   o.episodes_per_file = 2;
   o.level_episodes = 4;
-  o.out_dir = tmp.sub("a");
+  o.out_dir = tmp.file("a");
   const GenerateSummary s1 = generate_dataset(o);
-  o.out_dir = tmp.sub("b");
+  o.out_dir = tmp.file("b");
   o.threads = 2;
   const GenerateSummary s2 = generate_dataset(o);
   EXPECT_EQ(s1.frames, s2.frames);
   EXPECT_EQ(s1.train_episodes, 4);
   EXPECT_EQ(s1.test_episodes, 1);
   EXPECT_EQ(s1.files, 3);  // train 2 + 2, test 1
-  const data::Dataset a = data::Dataset::open(tmp.sub("a")), b = data::Dataset::open(tmp.sub("b"));
+  const data::Dataset a = data::Dataset::open(tmp.file("a")),
+                      b = data::Dataset::open(tmp.file("b"));
   EXPECT_FALSE(a.manifest().scanned);
   EXPECT_EQ(a.manifest().env, "fish");
   EXPECT_TRUE(a.manifest().has_return_levels);
@@ -115,7 +116,7 @@ TEST(Generate, ReachWithRenderFramesAndInstructions) {
   o.seed = 8;
   o.test_fraction = 0;
   o.level_episodes = 0;
-  o.out_dir = tmp.sub("r");
+  o.out_dir = tmp.file("r");
   generate_dataset(o);
   const data::Dataset d = data::Dataset::open(o.out_dir);
   ASSERT_EQ(d.trajectories("train").size(), 2u);
@@ -135,7 +136,7 @@ TEST(Generate, ReachWithRenderFramesAndInstructions) {
 TEST(Generate, RejectsBadOptions) {
   TempDir tmp;
   GenerateOptions o;
-  o.out_dir = tmp.sub("x");
+  o.out_dir = tmp.file("x");
   o.episodes = 0;
   EXPECT_THROW(generate_dataset(o), std::invalid_argument);
   o.episodes = 2;
@@ -159,7 +160,7 @@ TEST(Generate, AnErrorOnAWorkerThreadIsThrownToTheCaller) {
   o.episodes = 4;
   o.threads = 2;
   o.level_episodes = 0;
-  o.out_dir = tmp.sub("x");
+  o.out_dir = tmp.file("x");
   o.recorded = [](int64_t episode, data::Trajectory&) -> bool {
     if (episode == 1) throw std::runtime_error("episode 1 unreadable");
     return false;  // record it here
@@ -189,16 +190,16 @@ TEST(Generate, MinReturnKeepsOnlyGoodEpisodesDeterministically) {
   o.test_fraction = 0;
   o.level_episodes = 0;
   o.min_return = 10;  // crossed the road and the river
-  o.out_dir = tmp.sub("a");
+  o.out_dir = tmp.file("a");
   const GenerateSummary a = generate_dataset(o);
   o.threads = 3;
-  o.out_dir = tmp.sub("b");
+  o.out_dir = tmp.file("b");
   const GenerateSummary b = generate_dataset(o);
   EXPECT_EQ(a.episodes, 4);
   EXPECT_GT(a.played, 4);
   EXPECT_EQ(a.played, b.played);
-  const data::Dataset da = data::Dataset::open(tmp.sub("a")),
-                      db = data::Dataset::open(tmp.sub("b"));
+  const data::Dataset da = data::Dataset::open(tmp.file("a")),
+                      db = data::Dataset::open(tmp.file("b"));
   const auto ta = da.trajectories(), tb = db.trajectories();
   ASSERT_EQ(ta.size(), 4u);
   for (size_t i = 0; i < ta.size(); ++i) {
@@ -208,7 +209,7 @@ TEST(Generate, MinReturnKeepsOnlyGoodEpisodesDeterministically) {
   }
   o.min_return = 1000;  // impossible
   o.max_attempts_factor = 2;
-  o.out_dir = tmp.sub("c");
+  o.out_dir = tmp.file("c");
   EXPECT_THROW(generate_dataset(o), std::runtime_error);
 }
 

@@ -96,8 +96,8 @@ TEST(Sticky, WithoutItTheDatasetIsUnchanged) {
                                                   {"chase", 0x795b4d9b6f808517ull},
                                                   {"reach", 0xfd199eb0bb28a4e2ull}};
   for (const auto& [env, want] : golden) {
-    generate_dataset(small(env, tmp.sub(env)));
-    const uint64_t got = content_hash(tmp.sub(env));
+    generate_dataset(small(env, tmp.file(env)));
+    const uint64_t got = content_hash(tmp.file(env));
     std::printf("%s content hash 0x%016llxull\n", env.c_str(),
                 static_cast<unsigned long long>(got));
     EXPECT_EQ(got, want) << env;
@@ -123,18 +123,18 @@ TEST(Sticky, EveryActionIsCommonOnFishWithoutDistractors) {
   // with sticky random actions (p 0.3, mean 8) every action's share is above 4 %.
   constexpr double kFloor = 0.04;
   TempDir tmp;
-  GenerateOptions o = small("fish", tmp.sub("plain"));
+  GenerateOptions o = small("fish", tmp.file("plain"));
   o.knobs.distractors = 0;
   o.knobs.max_steps = 200;
   o.episodes = 12;
   o.level_episodes = 0;
   o.threads = 2;
   generate_dataset(o);
-  const std::vector<double> plain = shares(tmp.sub("plain"));
+  const std::vector<double> plain = shares(tmp.file("plain"));
   o.sticky_p = 0.3;
-  o.out_dir = tmp.sub("sticky");
+  o.out_dir = tmp.file("sticky");
   generate_dataset(o);
-  const std::vector<double> sticky = shares(tmp.sub("sticky"));
+  const std::vector<double> sticky = shares(tmp.file("sticky"));
   double plain_min = 1, plain_max = 0;
   for (int a = 0; a < kNumDiscreteActions; ++a) {
     std::printf("action %d: expert %.3f, sticky %.3f\n", a, plain[static_cast<size_t>(a)],
@@ -147,17 +147,17 @@ TEST(Sticky, EveryActionIsCommonOnFishWithoutDistractors) {
       << "without the option some action is rare (the floor means something)";
   EXPECT_GT(plain_max, 0.5);
   // Recorded, and the same whatever the threads.
-  const data::Dataset ds = data::Dataset::open(tmp.sub("sticky"));
+  const data::Dataset ds = data::Dataset::open(tmp.file("sticky"));
   EXPECT_EQ(ds.manifest().generator.at("sticky_p"), std::to_string(0.3));
   EXPECT_EQ(ds.manifest().generator.at("sticky_mean"), std::to_string(8.0));
   EXPECT_EQ(
       data::TrajectoryFileReader(ds.path_of(ds.manifest().files[0])).attributes().at("sticky_p"),
       std::to_string(0.3));
-  EXPECT_EQ(data::Dataset::open(tmp.sub("plain")).manifest().generator.count("sticky_p"), 0u);
+  EXPECT_EQ(data::Dataset::open(tmp.file("plain")).manifest().generator.count("sticky_p"), 0u);
   o.threads = 1;
-  o.out_dir = tmp.sub("sticky1");
+  o.out_dir = tmp.file("sticky1");
   generate_dataset(o);
-  EXPECT_EQ(content_hash(tmp.sub("sticky1")), content_hash(tmp.sub("sticky")));
+  EXPECT_EQ(content_hash(tmp.file("sticky1")), content_hash(tmp.file("sticky")));
 }
 
 TEST(Sticky, AHeldActionIsTakenForItsWholeHold) {

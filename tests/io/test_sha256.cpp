@@ -1,8 +1,8 @@
-#include "io/sha256.h"
-
 #include <gtest/gtest.h>
 
 #include <string>
+
+#include "io/sha256.h"
 
 namespace laof::io {
 namespace {

@@ -36,6 +36,13 @@ struct StepShards {
   const nn::ParamStore& store() const { return run.model.store(); }
 };
 
+// A shard's result as ShardReducer::put takes it: grads | stats.
+std::vector<float> put_data(const nn::ShardBuffers& b) {
+  std::vector<float> data(b.grads);
+  data.insert(data.end(), b.stats.begin(), b.stats.end());
+  return data;
+}
+
 // Shards arriving in any order reduce to exactly nn::run_shards' sum, bit for bit, using
 // real shard gradients of a tiny model.
 TEST(ShardReducer, BitwiseEqualToRunShardsInAnyArrivalOrder) {
@@ -52,8 +59,7 @@ TEST(ShardReducer, BitwiseEqualToRunShardsInAnyArrivalOrder) {
     ShardReducer r(n, store.params.total(), store.stats.total(), methods::kNumMetrics);
     for (int s : order) {
       const auto& b = shards[static_cast<size_t>(s)];
-      std::vector<float> data(b.grads);
-      data.insert(data.end(), b.stats.begin(), b.stats.end());
+      const std::vector<float> data = put_data(b);
       EXPECT_FALSE(r.complete());
       EXPECT_TRUE(r.put(s, data, b.metrics));
       EXPECT_FALSE(r.put(s, data, b.metrics));  // duplicates are refused
@@ -105,8 +111,7 @@ TEST(ShardReducer, FoldsAsShardsArriveBitwiseLikeRunShards) {
     for (size_t k = 0; k < c.order.size(); ++k) {
       const int s = c.order[k];
       const auto& b = shards[static_cast<size_t>(s)];
-      std::vector<float> data(b.grads);
-      data.insert(data.end(), b.stats.begin(), b.stats.end());
+      const std::vector<float> data = put_data(b);
       EXPECT_FALSE(r.complete());
       ASSERT_TRUE(r.put(s, data, b.metrics));
       EXPECT_FALSE(r.put(s, data, b.metrics));  // a duplicate changes nothing
