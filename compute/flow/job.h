@@ -26,6 +26,8 @@
 // (bit for bit on the same machine type and OpenCV build).
 // Errors: a file that cannot be read (corrupt, truncated, missing fields) is reported with its
 // name in JobReport::failed and the job goes on with the other files.
+// The pieces: job_plan.h (step 1), job_stages.h (the reader, compute and colour threads),
+// job_writer.h (parts and merges, on the calling thread), work_queue.h, buffer_pool.h.
 #include <cstdint>
 #include <functional>
 #include <string>
