@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <stdexcept>
 
 #include "jobs/dataset_batches.h"
@@ -88,8 +89,9 @@ void set_scalar(pb::Message& m, const pb::FieldDescriptor* f, const std::string&
   }
 }
 
-void apply_one(pb::Message& root, const std::string& path, const std::string& value,
-               const std::string& key) {
+// Sets the field at `path` below root; returns its descriptor.
+const pb::FieldDescriptor* apply_one(pb::Message& root, const std::string& path,
+                                     const std::string& value, const std::string& key) {
   pb::Message* m = &root;
   size_t start = 0;
   for (;;) {
@@ -114,7 +116,7 @@ void apply_one(pb::Message& root, const std::string& path, const std::string& va
       } else {
         set_scalar(*m, f, value, key);
       }
-      return;
+      return f;
     }
     if (f->cpp_type() != pb::FieldDescriptor::CPPTYPE_MESSAGE || f->is_repeated())
       throw std::invalid_argument("override '" + key + "': '" + name + "' is not a message");
@@ -150,6 +152,8 @@ std::string spec_text(const proto::JobSpec& spec) {
 }
 
 void apply_overrides(proto::JobSpec& spec, const std::vector<std::string>& kv) {
+  bool name_set = false;
+  std::optional<std::string> method;  // the last model.method override
   for (const std::string& item : kv) {
     const size_t eq = item.find('=');
     if (eq == std::string::npos || eq == 0)
@@ -164,13 +168,20 @@ void apply_overrides(proto::JobSpec& spec, const std::vector<std::string>& kv) {
                         : spec.has_evaluation()
                             ? static_cast<pb::Message*>(spec.mutable_evaluation())
                             : nullptr;
+    const pb::FieldDescriptor* f = nullptr;
     if (kind != nullptr && kind->GetDescriptor()->FindFieldByName(first) != nullptr)
-      apply_one(*kind, key, value, item);
+      f = apply_one(*kind, key, value, item);
     else if (spec.GetDescriptor()->FindFieldByName(first) != nullptr)
-      apply_one(spec, key, value, item);
+      f = apply_one(spec, key, value, item);
     else
       throw std::invalid_argument("override '" + item + "': JobSpec has no field '" + first + "'");
+    if (f == proto::JobSpec::descriptor()->FindFieldByName("name")) name_set = true;
+    if (f == proto::ModelSpec::descriptor()->FindFieldByName("method")) method = value;
   }
+  // One spec serves every method (deploy/jobs/<task><size>.textproto): the run it makes for an
+  // overridden method is named after both, so that runs of different methods do not share a
+  // name (nor `laof train`'s default directory runs/<name>).
+  if (method && !name_set && !spec.name().empty()) spec.set_name(spec.name() + "-" + *method);
 }
 
 const char* job_kind(const proto::JobSpec& spec) {

@@ -21,7 +21,10 @@ std::string spec_text(const proto::JobSpec& spec);
 // Applies "path=value" overrides, path in field names relative to the job's kind ("steps",
 // "model.image_size"; for an evaluation job "checkpoint", "training.steps") or, when the kind
 // has no such field, relative to JobSpec ("name", "training.steps" of a training job). Repeated
-// scalars take comma-separated values ("impala_channels=4,8,8").
+// scalars take comma-separated values ("impala_channels=4,8,8"). When an override sets the
+// model's method (model.method; an evaluation job's training.model.method) and none sets
+// "name", the spec's name (if any) gets "-<method>" appended: one spec per task serves every
+// method, and "fish16" run with model.method=lapo is named "fish16-lapo".
 void apply_overrides(proto::JobSpec& spec, const std::vector<std::string>& kv);
 
 // training | dataset | flow | evaluation | none

@@ -11,11 +11,11 @@
 #       [--episodes N] [--data DIR] [--gen-args "..."] [--flow-args "..."] [--tag T]
 #       [--table-only] [--smoke] [--size 16|32] [key=value ...]
 #
-# Specs: deploy/jobs/<task>16-<method>.textproto (--size 16, the default), or with --size 32
-#   the one spec deploy/jobs/<task>32.textproto with the method set by model.method=<method>:
-#   frames stored at 32 px, rendered at 64 (--obs-size 32 --render-scale 2 --store-render), so
-#   the flow is computed on the renders and resized (issue 19: at 16 px the agent's motion is
-#   below the pixel grid). Method `supervised` is the ceiling (the IDM trained on every true
+# Specs: one per task and size, deploy/jobs/<task><size>.textproto (--size 16, the default, or
+#   32), the method set by model.method=<method>; a method "<m>-pool" (fish-table.sh) is <m>
+#   with the pooled flow target, model.flow_pool=1. At 32 px frames are stored at 32 px and
+#   rendered at 64 (--obs-size 32 --render-scale 2 --store-render), so the flow is computed on
+#   the renders and resized (issue 19: at 16 px the agent's motion is below the pixel grid). Method `supervised` is the ceiling (the IDM trained on every true
 #   action); every run probes its random-init IDM first (the floor), and the table prints both.
 #   key=value overrides go to every run.
 # --ratios: the action-ratio sweep; each ratio becomes action_ratio=R (the labelled share for
@@ -107,12 +107,14 @@ out=${out:-runs/repro/$task}
 data=${data:-$out/${task}${size}}
 mkdir -p "$out"
 [ $table_only = 1 ] || [ -x "$laof" ] || { echo "reproduce.sh: no laof binary at $laof (--laof)" >&2; exit 2; }
-spec_of() {  # method -> the spec file
-  if [ "$size" = 16 ]; then echo "$here/deploy/jobs/${task}16-$1.textproto"
-  else echo "$here/deploy/jobs/${task}${size}.textproto"; fi
+spec_of() {  # method -> the spec file (one per task and size, every method)
+  echo "$here/deploy/jobs/${task}${size}.textproto"
 }
-method_args() {  # method -> the overrides that select it (--size 32: one spec per task)
-  [ "$size" = 16 ] || echo "model.method=$1"
+method_args() {  # method -> the overrides that select it
+  case "$1" in
+    *-pool) echo "model.method=${1%-pool} model.flow_pool=1 name=${task}${size}-$1" ;;
+    *) echo "model.method=$1" ;;
+  esac
 }
 for m in $methods; do
   [ -f "$(spec_of "$m")" ] || { echo "reproduce.sh: no spec $(spec_of "$m")" >&2; exit 2; }

@@ -118,14 +118,86 @@ TEST(JobSpec, EvaluationJobsCarryACheckedTrainingSpec) {
   EXPECT_TRUE(fails("training { " + t.substr(11), "not an evaluation job"));
 }
 
+std::string read_text(const std::filesystem::path& p) {
+  std::ifstream f(p);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+TEST(JobSpec, OverridingTheMethodNamesTheRunAfterIt) {
+  const proto::JobSpec task = parse_spec(
+      "name: \"fish16\" training { data { dataset_dir: \"d\" } steps: 5 model { method: "
+      "\"laof\" } }");
+  proto::JobSpec s = task;
+  apply_overrides(s, {"model.method=lapo", "seed=2"});
+  EXPECT_EQ(s.name(), "fish16-lapo");
+  EXPECT_EQ(s.training().model().method(), "lapo");
+  s = task;  // the last method counts
+  apply_overrides(s, {"model.method=lapo", "model.method=como"});
+  EXPECT_EQ(s.name(), "fish16-como");
+  s = task;  // a name given with the overrides wins, before or after the method
+  apply_overrides(s, {"name=mine", "model.method=lapo"});
+  EXPECT_EQ(s.name(), "mine");
+  s = task;
+  apply_overrides(s, {"model.method=lapo", "name=mine"});
+  EXPECT_EQ(s.name(), "mine");
+  s = task;  // other overrides leave the name alone
+  apply_overrides(s, {"seed=3", "model.flow_pool=1"});
+  EXPECT_EQ(s.name(), "fish16");
+  s = task;  // so does a separate call without the method
+  apply_overrides(s, {"model.method=lapo"});
+  apply_overrides(s, {"steps=9"});
+  EXPECT_EQ(s.name(), "fish16-lapo");
+  proto::JobSpec unnamed = parse_spec("training { steps: 5 }");
+  apply_overrides(unnamed, {"model.method=lapo"});
+  EXPECT_EQ(unnamed.name(), "");
+  proto::JobSpec eval = parse_spec(
+      "name: \"e\" evaluation { training { steps: 5 model { method: \"laof\" } } checkpoint: "
+      "\"c\" out_dir: \"o\" }");
+  apply_overrides(eval, {"training.model.method=lapo"});
+  EXPECT_EQ(eval.name(), "e-lapo");
+  EXPECT_EQ(eval.evaluation().training().model().method(), "lapo");
+}
+
+// deploy/jobs holds one spec per task and image size, <task><size>.textproto, named after both;
+// every method runs from it by override, under its own name.
+TEST(JobSpec, EveryTaskSpecServesEveryMethod) {
+  int n = 0;
+  for (const auto& e : std::filesystem::directory_iterator(LAOF_EXAMPLE_JOBS)) {
+    const std::string stem = e.path().stem().string();
+    if (e.path().extension() != ".textproto" || stem.find('-') != std::string::npos) continue;
+    const proto::JobSpec spec = parse_spec(read_text(e.path()), e.path().string());
+    if (!spec.has_training()) continue;
+    EXPECT_EQ(spec.name(), stem) << e.path();
+    for (const std::string m : {"lapo", "laof", "como", "laom_action", "laof_action"}) {
+      proto::JobSpec s = spec;
+      apply_overrides(s, {"model.method=" + m});
+      EXPECT_EQ(s.name(), stem + "-" + m) << e.path();
+      EXPECT_NO_THROW(training_setup(s)) << e.path() << " " << m;
+    }
+    ++n;
+  }
+  EXPECT_GE(n, 9);  // fish, chase, heist, leap, reach at 16 px; fish, chase, heist, leap at 32
+  // The fish variants are overrides of the task spec.
+  proto::JobSpec pool = parse_spec(read_text(std::string(LAOF_EXAMPLE_JOBS) + "/fish16.textproto"));
+  apply_overrides(
+      pool, {"model.method=laof_action", "model.flow_pool=1", "name=fish16-laof_action-pool"});
+  EXPECT_EQ(pool.name(), "fish16-laof_action-pool");
+  EXPECT_EQ(training_setup(pool).model.flow_pool, 1);
+  for (const std::string m :
+       {"como_flow", "laof_ae", "laof_flowfdm", "laof_only_z", "laof_only_zs"}) {
+    proto::JobSpec s = parse_spec(read_text(std::string(LAOF_EXAMPLE_JOBS) + "/fish16.textproto"));
+    apply_overrides(s, {"model.method=" + m});
+    EXPECT_NO_THROW(training_setup(s)) << m;
+  }
+}
+
 TEST(JobSpec, EveryExampleSpecIsValid) {
   int n = 0;
   for (const auto& e : std::filesystem::directory_iterator(LAOF_EXAMPLE_JOBS)) {
     if (e.path().extension() != ".textproto") continue;
-    std::ifstream f(e.path());
-    std::stringstream ss;
-    ss << f.rdbuf();
-    const proto::JobSpec spec = parse_spec(ss.str(), e.path().string());
+    const proto::JobSpec spec = parse_spec(read_text(e.path()), e.path().string());
     if (spec.has_training()) {
       EXPECT_NO_THROW(training_setup(spec)) << e.path();
     }
