@@ -62,10 +62,10 @@ void gemm_forward(const Conv2dGeom& g, const float* x, WeightView w, const float
 void gemm_backward(const Conv2dGeom& g, const float* x, WeightView w, const float* dy, float* dx,
                    float* dw, long dw_os);
 
-// AVX-512 register-tile kernels (conv_simd.cpp): a direct path for stride-1 convolutions with
-// rows >= 16 wide (no im2col) and a packed path (im2col batched over images) for the rest.
-// simd_available() is false when the library is built without AVX-512; the other two must then
-// not be called.
+// AVX-512 register-tile kernels (conv_simd*.cpp, overview in conv_simd.cpp): a direct path for
+// stride-1 convolutions with rows >= 16 wide (no im2col) and a packed path (im2col batched over
+// images) for the rest. simd_available() is false when the library is built without AVX-512; the
+// other two must then not be called.
 bool simd_available();
 void simd_forward(const Conv2dGeom& g, const float* x, WeightView w, const float* b, float* y,
                   bool accumulate);

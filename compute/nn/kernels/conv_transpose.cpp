@@ -1,6 +1,6 @@
 // ConvTranspose2d with kernel 2, stride 2, no padding. With AVX-512 and h*w % 16 == 0 the
-// register-tile engines of conv_simd.cpp do the work; otherwise Eigen GEMMs over batches of
-// images:
+// register-tile engines do the work (conv_simd_transpose.cpp); otherwise Eigen GEMMs over batches
+// of images:
 //   Y'[(o,a,b), p] = sum_c wt[c,(o,a,b)] * X[c, p]      (Y' = Wt^T X, p = pixel of x)
 // followed by a depth-to-space scatter y[o, 2i+a, 2j+b] = Y'[(o,a,b), i*w+j] + bias[o].
 // Backward gathers dY' (space-to-depth of dy) and uses dX = Wt dY', dWt += X dY'^T.
