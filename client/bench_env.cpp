@@ -10,16 +10,15 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <sstream>
-#include <stdexcept>
+#include <memory>
 #include <string>
 #include <vector>
 
-#include "commands.h"
 #include "envs/env.h"
 #include "envs/generate.h"
 #include "envs/policy.h"
 #include "envs/return_levels.h"
+#include "options.h"
 
 namespace laof::cli {
 namespace {
@@ -60,35 +59,16 @@ void print(const std::string& task, const char* policy, bool gt, int obs, int sc
   std::fflush(stdout);
 }
 
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  for (std::string x; std::getline(ss, x, ',');)
-    if (!x.empty()) out.push_back(x);
-  return out;
-}
-
-}  // namespace
-
-int bench_env(const Args& args) {
+struct EnvBenchOptions {
   bool quick = false;
   int levels = 0;
   std::vector<std::string> tasks;
-  for (const auto& t : envs::all_tasks()) tasks.push_back(t.name);
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--quick") {
-      quick = true;
-    } else if (args[i] == "--tasks" && i + 1 < args.size()) {
-      tasks = split_list(args[++i]);
-      for (const auto& t : tasks) envs::task_info(t);
-    } else if (args[i] == "--levels" && i + 1 < args.size()) {
-      levels = std::stoi(args[++i]);
-      if (levels < 1) throw std::invalid_argument("--levels must be >= 1");
-    } else {
-      throw std::invalid_argument(
-          "usage: laof bench env [--quick] [--tasks fish,chase,...] [--levels N]");
-    }
-  }
+};
+
+int bench_env(const EnvBenchOptions& opts) {
+  const bool quick = opts.quick;
+  const int levels = opts.levels;
+  const std::vector<std::string>& tasks = opts.tasks;
   const double secs = quick ? 0.3 : 1.5;
   for (const std::string& task : tasks) {
     envs::Knobs k;
@@ -132,6 +112,24 @@ int bench_env(const Args& args) {
       std::fflush(stdout);
     }
   return 0;
+}
+
+}  // namespace
+
+void add_bench_env(CLI::App& bench, Command& run) {
+  auto o = std::make_shared<EnvBenchOptions>();
+  for (const auto& t : envs::all_tasks()) o->tasks.push_back(t.name);
+  CLI::App& env = *bench.add_subcommand("env", "environment throughput (frames per second)");
+  env.add_flag("--quick", o->quick, "a short run");
+  env.add_option("--tasks", o->tasks, "comma-separated tasks (default: all)")
+      ->delimiter(',')
+      ->check(known_task());
+  env.add_option(
+         "--levels", o->levels,
+         "also measure the random and expert return levels over N episodes per task (0: off)")
+      ->type_name("N")
+      ->check(at_least(1));
+  env.callback([&run, o] { run = [o] { return bench_env(*o); }; });
 }
 
 }  // namespace laof::cli

@@ -36,12 +36,12 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
 
-#include "commands.h"
 #include "data/trajectory_file.h"
 #include "envs/generate.h"
 #include "flow/estimator.h"
@@ -53,6 +53,7 @@
 #include "flow/pipeline.h"
 #include "flow/synthetic.h"
 #include "nn/parallel.h"
+#include "options.h"
 
 namespace laof::cli {
 namespace {
@@ -75,21 +76,6 @@ double thread_cpu() {
 
 double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::string cur;
-  for (char c : s) {
-    if (c == ',') {
-      if (!cur.empty()) out.push_back(cur);
-      cur.clear();
-    } else {
-      cur += c;
-    }
-  }
-  if (!cur.empty()) out.push_back(cur);
-  return out;
 }
 
 // Trajectories with obs_render at `scale` x 64 px.
@@ -115,36 +101,18 @@ int64_t pairs_of(const std::vector<data::Trajectory>& v, size_t n) {
   return p;
 }
 
-}  // namespace
-
-int bench_flow(const Args& args) {
+struct FlowBenchOptions {
   bool quick = false;
-  std::vector<std::string> names = flow::real_estimator_names();
-  names.push_back("diff");
+  std::vector<std::string> names;
   int scale = 4, threads = 1;
   double budget = -1;
-  for (size_t i = 0; i < args.size(); ++i) {
-    auto value = [&]() -> std::string {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
-    if (args[i] == "--quick") {
-      quick = true;
-    } else if (args[i] == "--estimators") {
-      names = split_list(value());
-    } else if (args[i] == "--scale") {
-      scale = std::stoi(value());
-    } else if (args[i] == "--threads") {
-      threads = std::stoi(value());
-    } else if (args[i] == "--seconds") {
-      budget = std::stod(value());
-    } else {
-      throw std::invalid_argument(
-          "usage: laof bench flow [--quick] [--estimators a,b] [--scale K] [--threads N] "
-          "[--seconds S]");
-    }
-  }
-  if (scale < 1 || scale > 8 || threads < 1) throw std::invalid_argument("bad --scale / --threads");
+};
+
+int bench_flow(const FlowBenchOptions& opts) {
+  const bool quick = opts.quick;
+  const std::vector<std::string>& names = opts.names;
+  const int scale = opts.scale, threads = opts.threads;
+  double budget = opts.budget;
   if (budget <= 0) budget = quick ? 1.5 : 4.0;
   flow::single_threaded_opencv();
   flow::keep_freed_memory();  // before both measurements: the estimator alone gets it too
@@ -335,6 +303,26 @@ int bench_flow(const Args& args) {
   }
   fs::remove_all(root);
   return 0;
+}
+
+}  // namespace
+
+void add_bench_flow(CLI::App& bench, Command& run) {
+  auto o = std::make_shared<FlowBenchOptions>();
+  o->names = flow::real_estimator_names();
+  o->names.push_back("diff");
+  CLI::App& f = *bench.add_subcommand("flow", "optical-flow throughput (estimator and pipeline)");
+  f.add_flag("--quick", o->quick, "a short run");
+  f.add_option("--estimators", o->names, "comma-separated estimators")->delimiter(',');
+  f.add_option("--scale", o->scale, "render scale of the frames (64 px x K)")
+      ->type_name("K")
+      ->check(CLI::Range(1, 8));
+  f.add_option("--threads", o->threads, "estimator threads")->type_name("N")->check(at_least(1));
+  f.add_option("--seconds", o->budget,
+               "time per estimator, about (default 4, --quick 1.5; <= 0: the default)")
+      ->type_name("S")
+      ->default_str("");
+  f.callback([&run, o] { run = [o] { return bench_flow(*o); }; });
 }
 
 }  // namespace laof::cli

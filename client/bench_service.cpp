@@ -28,12 +28,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
 
-#include "commands.h"
 #include "jobs/job_spec.h"
+#include "options.h"
 #include "service/allocator.h"
 #include "service/client_session.h"
 #include "service/cost_model.h"
@@ -119,19 +120,6 @@ Reference ddsperf_reference(const std::string& config, int domain, uint64_t byte
   return r;
 }
 
-std::vector<int> parse_list(const std::string& text) {
-  std::vector<int> v;
-  std::stringstream in(text);
-  for (std::string item; std::getline(in, item, ',');) {
-    const int n = std::stoi(item);
-    if (n <= 0 || n > 64) throw std::invalid_argument("--workers: each count in 1..64");
-    if (!v.empty() && n <= v.back()) throw std::invalid_argument("--workers: ascending counts");
-    v.push_back(n);
-  }
-  if (v.empty()) throw std::invalid_argument("--workers: no worker count");
-  return v;
-}
-
 // The bench workers' status once every one of them has announced itself after `since_ms`
 // (wall clock; workers announce every second), so their byte totals include everything
 // they did before then.
@@ -157,34 +145,23 @@ struct Run {
   std::string busiest;
 };
 
-}  // namespace
-
-int bench_service(const Args& args) {
+struct ServiceBenchOptions {
   bool quick = false, run_ddsperf = true;
   int steps = 0, micro_shards = 8;
   std::string config, model = "small";
   std::vector<int> counts = {1, 2, 4};
   int domain = 90 + static_cast<int>(getpid() % 50);
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--quick")
-      quick = true;
-    else if (args[i] == "--no-ddsperf")
-      run_ddsperf = false;
-    else if (args[i] == "--steps" && i + 1 < args.size())
-      steps = std::stoi(args[++i]);
-    else if (args[i] == "--workers" && i + 1 < args.size())
-      counts = parse_list(args[++i]);
-    else if (args[i] == "--model" && i + 1 < args.size())
-      model = args[++i];
-    else if (args[i] == "--micro-shards" && i + 1 < args.size())
-      micro_shards = std::stoi(args[++i]);
-    else if (args[i] == "--dds-config" && i + 1 < args.size())
-      config = args[++i];
-    else if (args[i] == "--domain" && i + 1 < args.size())
-      domain = std::stoi(args[++i]);
-    else
-      throw std::invalid_argument("laof bench service: unknown option '" + args[i] + "'");
-  }
+};
+
+int bench_service(ServiceBenchOptions opts) {
+  const bool quick = opts.quick, run_ddsperf = opts.run_ddsperf;
+  int steps = opts.steps;
+  const int micro_shards = opts.micro_shards, domain = opts.domain;
+  std::string config = opts.config;
+  const std::string model = opts.model;
+  const std::vector<int>& counts = opts.counts;
+  for (size_t i = 1; i < counts.size(); ++i)
+    if (counts[i] <= counts[i - 1]) throw std::invalid_argument("--workers: ascending counts");
   // batch_size 2 per micro-shard.
   std::string model_text;
   if (model == "small")  // a few MB of parameters so that parameter sync is measurable
@@ -408,6 +385,36 @@ int bench_service(const Args& args) {
       ratio(sync1, chunk.best()));
   if (!resent) fs::remove_all(dir);
   return 0;
+}
+
+}  // namespace
+
+void add_bench_service(CLI::App& bench, Command& run) {
+  auto o = std::make_shared<ServiceBenchOptions>();
+  CLI::App& svc = *bench.add_subcommand(
+      "service", "the service on loopback: step time, traffic, cost model, parameter sync");
+  svc.add_flag("--quick", o->quick, "a short run");
+  svc.add_flag_callback(
+      "--no-ddsperf", [o] { o->run_ddsperf = false; }, "skip the ddsperf reference");
+  svc.add_option("--steps", o->steps, "training steps per run (default: by --model and --quick)")
+      ->type_name("N")
+      ->default_str("");
+  svc.add_option("--workers", o->counts, "ascending worker counts, comma-separated")
+      ->type_name("LIST")
+      ->delimiter(',')
+      ->check(CLI::Range(1, 64));
+  svc.add_option("--model", o->model,
+                 "small: 0.77 M parameters at 32 px; 19m: the default laof model at 64 px")
+      ->check(CLI::IsMember({"small", "19m"}));
+  svc.add_option("--micro-shards", o->micro_shards, "micro-shards per step")
+      ->type_name("N")
+      ->check(CLI::Range(1, 64));
+  svc.add_option("--dds-config", o->config, "Cyclone DDS XML (default: deploy/dds/loopback.xml)")
+      ->type_name("FILE");
+  svc.add_option("--domain", o->domain, "DDS domain id (default: 90 + pid % 50)")
+      ->type_name("N")
+      ->default_str("");
+  svc.callback([&run, o] { run = [o] { return bench_service(*o); }; });
 }
 
 }  // namespace laof::cli

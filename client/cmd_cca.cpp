@@ -6,46 +6,33 @@
 // its top D principal components first (methods/cca.h).
 #include <algorithm>
 #include <cstdio>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "commands.h"
 #include "data/action_count.h"
 #include "data/dataset.h"
 #include "data/window_reader.h"
 #include "envs/tasks.h"
 #include "methods/cca.h"
+#include "options.h"
 
 namespace laof::cli {
 
-int cmd_cca(const Args& args) {
+namespace {
+
+struct CcaOptions {
   std::string dir, split = "test";
   int samples = 2000, pca = 50;
   uint64_t seed = 1;
-  for (size_t i = 0; i < args.size(); ++i) {
-    auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
-    if (args[i] == "--split") {
-      split = value();
-    } else if (args[i] == "--samples") {
-      samples = std::stoi(value());
-    } else if (args[i] == "--seed") {
-      seed = std::stoull(value());
-    } else if (args[i] == "--pca") {
-      pca = std::stoi(value());
-    } else if (args[i].rfind("--", 0) == 0 || !dir.empty()) {
-      throw std::invalid_argument("laof cca: unexpected argument '" + args[i] + "'");
-    } else {
-      dir = args[i];
-    }
-  }
-  if (dir.empty())
-    throw std::invalid_argument(
-        "usage: laof cca DIR [--split S] [--samples N] [--seed K] [--pca D]");
-  if (samples < 10 || pca < 1) throw std::invalid_argument("--samples >= 10 and --pca >= 1");
+};
+
+int cca(const CcaOptions& opts) {
+  const std::string& dir = opts.dir;
+  const std::string& split = opts.split;
+  const int samples = opts.samples, pca = opts.pca;
+  const uint64_t seed = opts.seed;
   const data::Dataset ds = data::Dataset::open(dir);
   std::printf("CCA vs true actions on %d windows of %s (split '%s'), PCA to %d dims\n", samples,
               dir.c_str(), split.c_str(), pca);
@@ -82,6 +69,22 @@ int cmd_cca(const Args& args) {
     std::printf("%-22s %10.3f %10.3f\n", rep.c_str(), c.first(), c.mean());
   }
   return 0;
+}
+
+}  // namespace
+
+void add_cca(CLI::App& laof, Command& run) {
+  auto o = std::make_shared<CcaOptions>();
+  CLI::App& c = *laof.add_subcommand(
+      "cca", "canonical correlations of flow representations with the true actions");
+  c.add_option("DIR", o->dir, "the dataset")->required();
+  c.add_option("--split", o->split, "the split whose windows are used")->type_name("S");
+  c.add_option("--samples", o->samples, "windows")->type_name("N")->check(at_least(10));
+  c.add_option("--seed", o->seed, "window sampling seed")->type_name("K")->check(at_least(0));
+  c.add_option("--pca", o->pca, "principal components each representation is reduced to")
+      ->type_name("D")
+      ->check(at_least(1));
+  c.callback([&run, o] { run = [o] { return cca(*o); }; });
 }
 
 }  // namespace laof::cli

@@ -9,11 +9,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "commands.h"
 #include "data/action_count.h"
 #include "data/dataset.h"
 #include "data/trajectory_file.h"
@@ -21,85 +21,10 @@
 #include "envs/generate.h"
 #include "envs/knobs.h"
 #include "envs/tasks.h"
+#include "options.h"
 
 namespace laof::cli {
 namespace {
-
-void usage() {
-  std::printf(
-      "usage: laof dataset generate --env TASK --episodes N --seed S --out DIR [options]\n"
-      "       laof dataset info DIR [--visibility-trajectories N]\n"
-      "       laof dataset split DIR|FILE --test-fraction F [--seed S] [--overwrite]\n"
-      "info: splits, fields, the action count (the dataset's num_actions, the task's, else the\n"
-      "  largest label + 1) and histogram (names only for this project's tasks), returns, and\n"
-      "  the action visibility, where the data has the ground truth (gt_mask, gt_flow): the\n"
-      "  fraction of windows (o_t, o_t+1) in which some stored pixel of the agent in o_t\n"
-      "  (gt_mask) with a non-zero ground-truth flow (gt_flow: the rendered agent moved) has\n"
-      "  another colour in o_t+1, i.e. the agent's motion changes a pixel it covers; a move\n"
-      "  hidden by rounding or area averaging is not visible, nor is any window where the\n"
-      "  agent does not move, whatever else changes (compute/data/visibility.h).\n"
-      "  Over the first N trajectories in manifest order (default 200, 0: all).\n"
-      "split: writes DIR/dataset.json (for FILE: in its directory, listing that file only)\n"
-      "  with round(F * trajectories) whole trajectories (at least 1) in the test split, chosen\n"
-      "  by a seeded hash (default seed 0); deterministic, no trajectory on both sides, no data\n"
-      "  copied. The same split as the job spec's data.test_fraction / data.split_seed. An\n"
-      "  existing manifest with a test split is replaced only with --overwrite.\n"
-      "generate options:\n"
-      "  --test-fraction F      fraction of episodes in the test split (default 0.1)\n"
-      "  --epsilon E            the expert's random-action probability (default 0.1)\n"
-      "  --sticky-p P           at each step not holding one, with probability P switch to a\n"
-      "                         uniformly random action held for a geometric number of steps\n"
-      "                         (default 0: off), then the expert resumes\n"
-      "  --sticky-mean M        mean steps a sticky random action is held (default 8, >= 1)\n"
-      "  --threads N            episodes generated in parallel (same result; default 1)\n"
-      "  --episodes-per-file K  trajectories per HDF5 file (default 32)\n"
-      "  --levels M             episodes to measure random/expert returns (default 32, 0: off)\n"
-      "  --min-return R         keep only episodes with return >= R (as the paper's filter)\n"
-      "  --no-gt                do not write gt_mask / gt_flow\n"
-      "  --store-render         also write the render-size frames (obs_render)\n"
-      "  --overwrite            replace a dataset already in DIR\n"
-      "  --gzip L               gzip level 0..9 (default 4)\n"
-      "knobs (envs/knobs.h; defaults per task, see envs/tasks.h):\n");
-  for (const auto& [name, help] : envs::knob_help()) {
-    std::string opt = "--" + name;
-    std::replace(opt.begin(), opt.end(), '_', '-');
-    std::printf("  %-22s %s\n", (opt + " V").c_str(), help.c_str());
-  }
-  std::printf("tasks:");
-  for (const auto& t : envs::all_tasks()) std::printf(" %s", t.name.c_str());
-  std::printf("\n");
-}
-
-std::string need_value(const Args& a, size_t& i) {
-  if (i + 1 >= a.size()) throw std::invalid_argument("laof dataset: " + a[i] + " needs a value");
-  return a[++i];
-}
-
-double to_double(const std::string& opt, const std::string& v) {
-  size_t used = 0;
-  double x = 0;
-  try {
-    x = std::stod(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != v.size())
-    throw std::invalid_argument(opt + ": '" + v + "' is not a number");
-  return x;
-}
-
-long long to_int(const std::string& opt, const std::string& v) {
-  size_t used = 0;
-  long long x = 0;
-  try {
-    x = std::stoll(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != v.size())
-    throw std::invalid_argument(opt + ": '" + v + "' is not an integer");
-  return x;
-}
 
 // A progress bar when stderr is a terminal, plain lines (about every 10 %) otherwise.
 class Progress {
@@ -141,77 +66,7 @@ class Progress {
   bool open_ = false;
 };
 
-int generate(const Args& a) {
-  envs::GenerateOptions o;
-  bool have_env = false, have_episodes = false, have_seed = false;
-  for (size_t i = 0; i < a.size(); ++i) {
-    const std::string& opt = a[i];
-    if (opt == "-h" || opt == "--help") {
-      usage();
-      return 0;
-    }
-    if (opt.rfind("--", 0) != 0)
-      throw std::invalid_argument("laof dataset generate: unexpected '" + opt + "'");
-    std::string name = opt.substr(2);
-    std::replace(name.begin(), name.end(), '-', '_');
-    if (name == "no_gt") {
-      o.ground_truth = false;
-    } else if (name == "store_render") {
-      o.store_render = true;
-    } else if (name == "overwrite") {
-      o.overwrite = true;
-    } else if (name == "env") {
-      o.env = need_value(a, i);
-      envs::task_info(o.env);  // fails early on a bad name
-      have_env = true;
-    } else if (name == "episodes") {
-      const long long n = to_int(opt, need_value(a, i));
-      if (n < 1 || n > 100000000) throw std::invalid_argument("--episodes must be in 1..1e8");
-      o.episodes = static_cast<int>(n);
-      have_episodes = true;
-    } else if (name == "seed") {
-      const long long s = to_int(opt, need_value(a, i));
-      if (s < 0) throw std::invalid_argument("--seed must be >= 0");
-      o.seed = static_cast<uint64_t>(s);
-      have_seed = true;
-    } else if (name == "out") {
-      o.out_dir = need_value(a, i);
-    } else if (name == "test_fraction") {
-      o.test_fraction = to_double(opt, need_value(a, i));
-    } else if (name == "epsilon") {
-      o.epsilon = to_double(opt, need_value(a, i));
-    } else if (name == "sticky_p") {
-      o.sticky_p = to_double(opt, need_value(a, i));
-    } else if (name == "sticky_mean") {
-      o.sticky_mean = to_double(opt, need_value(a, i));
-    } else if (name == "threads") {
-      const long long t = to_int(opt, need_value(a, i));
-      if (t < 1 || t > 256) throw std::invalid_argument("--threads must be in 1..256");
-      o.threads = static_cast<int>(t);
-    } else if (name == "episodes_per_file") {
-      const long long k = to_int(opt, need_value(a, i));
-      if (k < 1 || k > 1000000) throw std::invalid_argument("--episodes-per-file must be >= 1");
-      o.episodes_per_file = static_cast<int>(k);
-    } else if (name == "levels") {
-      const long long k = to_int(opt, need_value(a, i));
-      if (k < 0 || k > 100000) throw std::invalid_argument("--levels must be in 0..100000");
-      o.level_episodes = static_cast<int>(k);
-    } else if (name == "min_return") {
-      o.min_return = to_double(opt, need_value(a, i));
-    } else if (name == "gzip") {
-      const long long k = to_int(opt, need_value(a, i));
-      if (k < 0 || k > 9) throw std::invalid_argument("--gzip must be in 0..9");
-      o.gzip_level = static_cast<int>(k);
-    } else if (envs::knob_help().count(name)) {
-      envs::set_knob(o.knobs, name, need_value(a, i));
-    } else {
-      throw std::invalid_argument("laof dataset generate: unknown option '" + opt +
-                                  "' (laof dataset generate --help)");
-    }
-  }
-  if (!have_env || !have_episodes || !have_seed || o.out_dir.empty())
-    throw std::invalid_argument(
-        "laof dataset generate: --env, --episodes, --seed and --out are required");
+int generate(const envs::GenerateOptions& o) {
   Progress progress;
   const envs::GenerateSummary s =
       envs::generate_dataset(o, [&](const envs::GenerateProgress& p) { progress(p); });
@@ -289,21 +144,14 @@ void print_visibility(const data::Dataset& ds, const std::vector<data::Trajector
   }
 }
 
-int info(const Args& a) {
+struct InfoOptions {
   std::string dir;
   int64_t vis_traj = 200;
-  for (size_t i = 0; i < a.size(); ++i) {
-    if (a[i] == "--visibility-trajectories") {
-      vis_traj = to_int(a[i], need_value(a, i));
-      if (vis_traj < 0) throw std::invalid_argument("--visibility-trajectories must be >= 0");
-    } else if (a[i].rfind("--", 0) == 0 || !dir.empty()) {
-      throw std::invalid_argument("usage: laof dataset info DIR [--visibility-trajectories N]");
-    } else {
-      dir = a[i];
-    }
-  }
-  if (dir.empty())
-    throw std::invalid_argument("usage: laof dataset info DIR [--visibility-trajectories N]");
+};
+
+int info(const InfoOptions& opts) {
+  const std::string& dir = opts.dir;
+  const int64_t vis_traj = opts.vis_traj;
   const data::Dataset ds = data::Dataset::open(dir);
   const data::Manifest& m = ds.manifest();
   std::printf("dataset %s (%s)\n", ds.dir().c_str(),
@@ -436,34 +284,19 @@ int info(const Args& a) {
   return 0;
 }
 
-int split(const Args& a) {
-  namespace fs = std::filesystem;
+struct SplitOptions {
   std::string target;
   double fraction = -1;
   uint64_t seed = 0;
   bool overwrite = false;
-  for (size_t i = 0; i < a.size(); ++i) {
-    const std::string& opt = a[i];
-    if (opt == "--test-fraction") {
-      fraction = to_double(opt, need_value(a, i));
-    } else if (opt == "--seed") {
-      const long long v = to_int(opt, need_value(a, i));
-      if (v < 0) throw std::invalid_argument("--seed must be >= 0");
-      seed = static_cast<uint64_t>(v);
-    } else if (opt == "--overwrite") {
-      overwrite = true;
-    } else if (opt.rfind("--", 0) == 0 || !target.empty()) {
-      throw std::invalid_argument("laof dataset split: unexpected '" + opt +
-                                  "' (laof dataset --help)");
-    } else {
-      target = opt;
-    }
-  }
-  if (target.empty() || fraction < 0)
-    throw std::invalid_argument(
-        "usage: laof dataset split DIR|FILE --test-fraction F [--seed S] [--overwrite]");
-  if (!(fraction > 0 && fraction < 1))
-    throw std::invalid_argument("--test-fraction must be in (0, 1)");
+};
+
+int split(const SplitOptions& opts) {
+  namespace fs = std::filesystem;
+  const std::string& target = opts.target;
+  const double fraction = opts.fraction;
+  const uint64_t seed = opts.seed;
+  const bool overwrite = opts.overwrite;
   std::error_code ec;
   const bool is_file = fs::is_regular_file(target, ec);
   const std::string dir = is_file ? fs::absolute(target).parent_path().string() : target;
@@ -511,19 +344,117 @@ int split(const Args& a) {
   return 0;
 }
 
+// --NAME for an option named with dashes, plus --NAME_WITH_UNDERSCORES as the knobs are
+// spelled (`dataset generate` has always read both).
+std::string both_spellings(const std::string& dashed) {
+  std::string under = dashed;
+  std::replace(under.begin(), under.end(), '-', '_');
+  return "--" + dashed + (under == dashed ? "" : ",--" + under);
+}
+
+void add_generate(CLI::App& dataset, Command& run) {
+  auto o = std::make_shared<envs::GenerateOptions>();
+  CLI::App& g = *dataset.add_subcommand(
+      "generate", "generate a synthetic dataset of a task (expert episodes, HDF5, paper layout)");
+  std::string tasks = "tasks:";
+  for (const auto& t : envs::all_tasks()) tasks += " " + t.name;
+  g.footer(tasks);
+  auto opt = [&g](const std::string& name, auto& var, const std::string& help) {
+    return g.add_option(both_spellings(name), var, help);
+  };
+  opt("env", o->env, "the task")->type_name("TASK")->required()->check(known_task());
+  opt("episodes", o->episodes, "episodes")
+      ->type_name("N")
+      ->required()
+      ->check(CLI::Range(1, 100000000));
+  opt("seed", o->seed, "seed of the episodes")->type_name("S")->required()->check(at_least(0));
+  opt("out", o->out_dir, "output directory")->type_name("DIR")->required();
+  opt("test-fraction", o->test_fraction, "fraction of episodes in the test split")->type_name("F");
+  opt("epsilon", o->epsilon, "the expert's random-action probability")->type_name("E");
+  opt("sticky-p", o->sticky_p,
+      "at each step not holding one, with probability P switch to a uniformly random action "
+      "held for a geometric number of steps (0: off), then the expert resumes")
+      ->type_name("P");
+  opt("sticky-mean", o->sticky_mean, "mean steps a sticky random action is held (>= 1)")
+      ->type_name("M");
+  opt("threads", o->threads, "episodes generated in parallel (same result)")
+      ->type_name("N")
+      ->check(CLI::Range(1, 256));
+  opt("episodes-per-file", o->episodes_per_file, "trajectories per HDF5 file")
+      ->type_name("K")
+      ->check(CLI::Range(1, 1000000));
+  opt("levels", o->level_episodes, "episodes to measure random/expert returns (0: off)")
+      ->type_name("M")
+      ->check(CLI::Range(0, 100000));
+  opt("min-return", o->min_return,
+      "keep only episodes with return >= R (as the paper's filter; default: all)")
+      ->type_name("R")
+      ->default_str("");
+  opt("gzip", o->gzip_level, "gzip level")->type_name("L")->check(CLI::Range(0, 9));
+  g.add_flag_callback(
+      "--no-gt,--no_gt", [o] { o->ground_truth = false; }, "do not write gt_mask / gt_flow");
+  g.add_flag(both_spellings("store-render"), o->store_render,
+             "also write the render-size frames (obs_render)");
+  g.add_flag("--overwrite", o->overwrite, "replace a dataset already in DIR");
+  add_knob_options(g, o->knobs);
+  g.callback([&run, o] { run = [o] { return generate(*o); }; });
+}
+
+void add_info(CLI::App& dataset, Command& run) {
+  auto o = std::make_shared<InfoOptions>();
+  CLI::App& i = *dataset.add_subcommand("info", "what a dataset holds");
+  i.footer(
+      "Splits, fields, the action count (the dataset's num_actions, the task's, else the\n"
+      "largest label + 1) and histogram (names only for this project's tasks), returns, and\n"
+      "the action visibility, where the data has the ground truth (gt_mask, gt_flow): the\n"
+      "fraction of windows (o_t, o_t+1) in which some stored pixel of the agent in o_t\n"
+      "(gt_mask) with a non-zero ground-truth flow (gt_flow: the rendered agent moved) has\n"
+      "another colour in o_t+1, i.e. the agent's motion changes a pixel it covers; a move\n"
+      "hidden by rounding or area averaging is not visible, nor is any window where the\n"
+      "agent does not move, whatever else changes (compute/data/visibility.h).");
+  i.add_option("DIR", o->dir, "the dataset")->required();
+  i.add_option("--visibility-trajectories", o->vis_traj,
+               "the action visibility over the first N trajectories in manifest order (0: all)")
+      ->type_name("N")
+      ->check(at_least(0));
+  i.callback([&run, o] { run = [o] { return info(*o); }; });
+}
+
+void add_split(CLI::App& dataset, Command& run) {
+  auto o = std::make_shared<SplitOptions>();
+  CLI::App& sp = *dataset.add_subcommand(
+      "split", "a train / test split by trajectory for a dataset without one");
+  sp.footer(
+      "Writes DIR/dataset.json (for FILE: in its directory, listing that file only) with\n"
+      "round(F * trajectories) whole trajectories (at least 1) in the test split, chosen by a\n"
+      "seeded hash; deterministic, no trajectory on both sides, no data copied. The same split\n"
+      "as the job spec's data.test_fraction / data.split_seed. An existing manifest with a test\n"
+      "split is replaced only with --overwrite.");
+  sp.add_option("DIR|FILE", o->target, "the dataset, or one file")->required();
+  sp.add_option("--test-fraction", o->fraction, "fraction of trajectories in the test split")
+      ->type_name("F")
+      ->required()
+      ->check(CLI::Validator(
+          [](std::string& v) {
+            double f = 0;
+            const bool ok = CLI::detail::lexical_cast(v, f) && f > 0 && f < 1;
+            return ok ? std::string() : "'" + v + "' is not in (0, 1)";
+          },
+          "(0, 1)"));
+  sp.add_option("--seed", o->seed, "seed of the split")->type_name("S")->check(at_least(0));
+  sp.add_flag("--overwrite", o->overwrite, "replace an existing manifest's split");
+  sp.callback([&run, o] { run = [o] { return split(*o); }; });
+}
+
 }  // namespace
 
-int cmd_dataset(const Args& args) {
-  if (args.empty() || args[0] == "-h" || args[0] == "--help") {
-    usage();
-    return args.empty() ? 2 : 0;
-  }
-  const Args rest(args.begin() + 1, args.end());
-  if (args[0] == "generate") return generate(rest);
-  if (args[0] == "info") return info(rest);
-  if (args[0] == "split") return split(rest);
-  usage();
-  throw std::invalid_argument("laof dataset: unknown subcommand '" + args[0] + "'");
+void add_dataset(CLI::App& laof, Command& run) {
+  CLI::App& dataset =
+      *laof.add_subcommand("dataset", "synthetic datasets in the paper's HDF5 layout");
+  subcommand_group(dataset, run);
+  add_generate(dataset, run);
+  add_info(dataset, run);
+  add_split(dataset, run);
 }
 
 }  // namespace laof::cli

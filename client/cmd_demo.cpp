@@ -24,10 +24,9 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <sstream>
+#include <memory>
 #include <stdexcept>
 
-#include "commands.h"
 #include "data/trajectory_file.h"
 #include "demo_cluster.h"
 #include "envs/generate.h"
@@ -36,6 +35,7 @@
 #include "jobs/dataset_batches.h"
 #include "jobs/job_spec.h"
 #include "jobs/run.h"
+#include "options.h"
 #include "report_plot.h"
 #include "service/journal.h"
 
@@ -97,9 +97,7 @@ const std::map<std::string, std::string> kLabels = {
 const std::vector<std::string> kDemoOverrides = {"steps=3000", "probe.fit_windows=8192"};
 constexpr int64_t kCurveEvery = 1000;  // checkpoints probed for the curve
 
-}  // namespace
-
-int cmd_demo(const Args& args) {
+struct DemoOptions {
   std::string out = "runs/demo";
   std::string task = "fish";
   bool local = false;
@@ -108,38 +106,17 @@ int cmd_demo(const Args& args) {
   bool quick = false;
   std::vector<std::string> methods = {"supervised", "lapo", "laof"};
   int distractor_count = 0;
-  for (size_t i = 0; i < args.size(); ++i) {
-    auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
-    if (args[i] == "--out") {
-      out = value();
-    } else if (args[i] == "--task") {
-      task = value();
-    } else if (args[i] == "--distractors") {
-      distractor_count = std::stoi(value());
-      if (distractor_count < 0 || distractor_count > 32)
-        throw std::invalid_argument("--distractors must be in [0, 32]");
-    } else if (args[i] == "--quick") {
-      quick = true;
-    } else if (args[i] == "--local") {
-      local = true;
-    } else if (args[i] == "--workers") {
-      workers = std::stoi(value());
-      if (workers < 1 || workers > 16) throw std::invalid_argument("--workers must be in [1, 16]");
-    } else if (args[i] == "--steps") {
-      steps = std::stoll(value());
-      if (steps <= 0) throw std::invalid_argument("--steps must be positive");
-    } else if (args[i] == "--methods") {
-      methods.clear();
-      std::stringstream ss(value());
-      for (std::string m; std::getline(ss, m, ',');)
-        if (!m.empty()) methods.push_back(m);
-    } else {
-      throw std::invalid_argument("laof demo: unknown option '" + args[i] + "'");
-    }
-  }
+};
+
+int demo(DemoOptions opts) {
+  std::string& out = opts.out;
+  std::string& task = opts.task;
+  bool& local = opts.local;
+  int& workers = opts.workers;
+  int64_t& steps = opts.steps;
+  bool& quick = opts.quick;
+  std::vector<std::string>& methods = opts.methods;
+  int& distractor_count = opts.distractor_count;
   install_interrupt_handler();
   const auto t_start = Clock::now();
   const std::string src = LAOF_SOURCE_DIR;
@@ -236,7 +213,7 @@ int cmd_demo(const Args& args) {
   std::snprintf(share_text, sizeof share_text,
                 "the colour mask finds the agent in %.0f %% of the test frames", 100 * agent_share);
   say("  flow target: " + std::string(share_text));
-  cmd_flow({"show", data_dir, "--out", report + "/flow-strip.png"});
+  flow_strip(data_dir, report + "/flow-strip.png");
 
   // 4. Stage 1.
   std::vector<MethodRun> runs;
@@ -490,6 +467,33 @@ int cmd_demo(const Args& args) {
   std::snprintf(tail, sizeof tail, "wall time %.0f s; report: %s/report.md", wall, report.c_str());
   say(tail);
   return 0;
+}
+
+}  // namespace
+
+void add_demo(CLI::App& laof, Command& run) {
+  auto o = std::make_shared<DemoOptions>();
+  CLI::App& d = *laof.add_subcommand(
+      "demo",
+      "the README's main job: dataset, flow, and LAPO vs LAOF next to the supervised ceiling "
+      "on a local service");
+  d.add_option("--out", o->out, "output directory")->type_name("DIR");
+  d.add_option("--task", o->task, "the task (its spec is deploy/jobs/<task>32.textproto)")
+      ->check(known_task());
+  d.add_option("--distractors", o->distractor_count, "moving distractors")
+      ->type_name("N")
+      ->check(CLI::Range(0, 32));
+  d.add_flag("--local", o->local, "run every job in this process (no service)");
+  d.add_option("--workers", o->workers, "workers of the local service")
+      ->type_name("N")
+      ->check(CLI::Range(1, 16));
+  d.add_option("--steps", o->steps, "stage-1 steps (default: the demo's 3000)")
+      ->type_name("N")
+      ->check(at_least(1))
+      ->default_str("");
+  d.add_option("--methods", o->methods, "comma-separated methods")->delimiter(',');
+  d.add_flag("--quick", o->quick, "shrink every stage to a smoke run (the demo's test)");
+  d.callback([&run, o] { run = [o] { return demo(*o); }; });
 }
 
 }  // namespace laof::cli

@@ -3,14 +3,15 @@
 //   laof flow extract DIR|FILE --estimator NAME --mask SPEC --sigma S [--scale K] [--threads N]
 //   laof flow eval DIR|FILE [--estimators a,b|all] [--scale K] [--trajectories N] [--steps N]
 //   laof flow show DIR|FILE|--synthetic --out X.png [--traj N] [--t0 T] [--steps N] ...
+// `laof flow SUBCOMMAND --help` lists the options.
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "commands.h"
 #include "data/dataset.h"
 #include "data/trajectory_file.h"
 #include "envs/tasks.h"
@@ -22,82 +23,15 @@
 #include "flow/pipeline.h"
 #include "flow/strip.h"
 #include "flow/synthetic.h"
+#include "options.h"
 
 namespace laof::cli {
 namespace {
 
-void usage() {
-  std::printf(
-      "usage: laof flow extract DIR|FILE [--estimator NAME] [--mask SPEC] [--sigma S] [options]\n"
-      "       laof flow eval DIR|FILE [--estimators a,b,...|all] [options]\n"
-      "       laof flow show DIR|FILE|--synthetic --out X.png [options]\n"
-      "estimators: dis-ultrafast dis-fast dis-medium farneback tvl1 oracle diff\n"
-      "mask SPEC:  none | gt | a colour prompt (\"green\", \"purple\", \"orange-white\", ...)\n"
-      "extract (writes obs_of, obs_sam, mask_nums into every file; resumable, skips finished):\n"
-      "  --estimator NAME  default dis-medium\n"
-      "  --mask SPEC       default: the task's agent prompt (manifest env), else none\n"
-      "  --sigma S         default: the task's sigma (manifest env), else required\n"
-      "  --scale K         compute flow at K x the stored size; 0 = auto (obs_render if stored,\n"
-      "                    else the stored size); default 0\n"
-      "  --threads N       chunks computed side by side (same result; default 1)\n"
-      "  --chunk N         trajectories per resumable part (default 16)\n"
-      "  --min-area N      colour masks: smallest component kept, pixels (default 3)\n"
-      "eval (against gt_flow / gt_mask; one row per estimator and compute size):\n"
-      "  --estimators L    comma-separated, or all (default: every flow estimator)\n"
-      "  --scale K         the render scale for the second row (default: obs_render, else 4)\n"
-      "  --trajectories N  at most N trajectories (default 8); --steps N at most N steps each\n"
-      "  --mask SPEC       also score this mask against gt_mask (IoU, precision, recall)\n"
-      "show (a PNG strip: frames, global flow, masked flow, gt flow, gt mask):\n"
-      "  --traj N --t0 T --steps N   which trajectory (global index) and steps (default 0 0 8)\n"
-      "  --estimator/--mask/--sigma/--scale   compute the flow (default: the stored obs_of)\n"
-      "  --zoom Z          tile magnification (default 3)\n");
-}
-
-std::string need_value(const Args& a, size_t& i) {
-  if (i + 1 >= a.size()) throw std::invalid_argument("laof flow: " + a[i] + " needs a value");
-  return a[++i];
-}
-
-double to_double(const std::string& opt, const std::string& v) {
-  size_t used = 0;
-  double x = 0;
-  try {
-    x = std::stod(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != v.size())
-    throw std::invalid_argument(opt + ": '" + v + "' is not a number");
-  return x;
-}
-
-int to_int(const std::string& opt, const std::string& v) {
-  size_t used = 0;
-  int x = 0;
-  try {
-    x = std::stoi(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || used != v.size())
-    throw std::invalid_argument(opt + ": '" + v + "' is not an integer");
-  return x;
-}
-
-std::vector<std::string> split_list(const std::string& s) {
-  std::vector<std::string> out;
-  std::string cur;
-  for (char c : s) {
-    if (c == ',') {
-      if (!cur.empty()) out.push_back(cur);
-      cur.clear();
-    } else {
-      cur += c;
-    }
-  }
-  if (!cur.empty()) out.push_back(cur);
-  return out;
-}
+// The lines every `laof flow` help ends with.
+const char kFlowFooter[] =
+    "estimators: dis-ultrafast dis-fast dis-medium farneback tvl1 oracle diff\n"
+    "mask SPEC:  none | gt | a colour prompt (\"green\", \"purple\", \"orange-white\", ...)";
 
 // The environment a dataset was generated from ("" when unknown).
 std::string dataset_env([[maybe_unused]] const std::string& path) {
@@ -145,33 +79,16 @@ std::vector<data::Trajectory> read_trajectories(const std::string& path, int fir
   return out;
 }
 
-int flow_extract(const Args& a) {
-  if (a.empty() || a[0].rfind("--", 0) == 0)
-    throw std::invalid_argument("laof flow extract DIR ...");
-  const std::string dir = a[0];
-  flow::JobOptions o;
+struct ExtractOptions {
+  std::string dir;
+  flow::JobOptions job;
   bool have_mask = false, have_sigma = false;
-  for (size_t i = 1; i < a.size(); ++i) {
-    if (a[i] == "--estimator") {
-      o.settings.estimator = need_value(a, i);
-    } else if (a[i] == "--mask") {
-      o.settings.mask = need_value(a, i);
-      have_mask = true;
-    } else if (a[i] == "--sigma") {
-      o.settings.sigma = to_double(a[i], need_value(a, i));
-      have_sigma = true;
-    } else if (a[i] == "--scale") {
-      o.settings.scale = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--threads") {
-      o.threads = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--chunk") {
-      o.chunk = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--min-area") {
-      o.settings.min_area = to_int(a[i], need_value(a, i));
-    } else {
-      throw std::invalid_argument("laof flow extract: unknown option '" + a[i] + "'");
-    }
-  }
+};
+
+int flow_extract(ExtractOptions e) {
+  const std::string& dir = e.dir;
+  flow::JobOptions& o = e.job;
+  bool &have_mask = e.have_mask, &have_sigma = e.have_sigma;
   task_defaults(dataset_env(dir), have_mask, o.settings.mask, have_sigma, o.settings.sigma);
   if (!have_sigma)
     throw std::invalid_argument(
@@ -194,28 +111,22 @@ int flow_extract(const Args& a) {
   return r.failed.empty() ? 0 : 1;
 }
 
-int flow_eval(const Args& a) {
-  if (a.empty()) throw std::invalid_argument("laof flow eval DIR|FILE|--synthetic ...");
-  const bool synthetic = a[0] == "--synthetic";
+struct EvalOptions {
+  std::string path;
+  bool synthetic = false;
   std::vector<std::string> names = flow::real_estimator_names();
   int scale = -1, limit = 8, steps = 0;
   std::string mask;
-  for (size_t i = 1; i < a.size(); ++i) {
-    if (a[i] == "--estimators") {
-      const std::string v = need_value(a, i);
-      names = v == "all" ? flow::estimator_names() : split_list(v);
-    } else if (a[i] == "--scale") {
-      scale = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--trajectories") {
-      limit = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--steps") {
-      steps = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--mask") {
-      mask = need_value(a, i);
-    } else {
-      throw std::invalid_argument("laof flow eval: unknown option '" + a[i] + "'");
-    }
-  }
+};
+
+int flow_eval(const EvalOptions& e) {
+  if (e.synthetic == !e.path.empty())
+    throw std::invalid_argument("laof flow eval: give DIR|FILE or --synthetic");
+  const bool synthetic = e.synthetic;
+  const std::vector<std::string> names =
+      e.names == std::vector<std::string>{"all"} ? flow::estimator_names() : e.names;
+  const int scale = e.scale, limit = e.limit, steps = e.steps;
+  const std::string& mask = e.mask;
   flow::single_threaded_opencv();
   std::vector<data::Trajectory> trajs;
   if (synthetic) {
@@ -232,7 +143,7 @@ int flow_eval(const Args& a) {
       trajs.push_back(std::move(tr));
     }
   } else {
-    trajs = read_trajectories(a[0], 0, limit,
+    trajs = read_trajectories(e.path, 0, limit,
                               data::kObs | data::kGtFlow | data::kGtMask | data::kObsRender);
   }
   if (trajs.empty()) throw std::runtime_error("laof flow eval: no trajectories");
@@ -299,41 +210,23 @@ int flow_eval(const Args& a) {
   return 0;
 }
 
-int flow_show(const Args& a) {
-  if (a.empty()) throw std::invalid_argument("laof flow show DIR|FILE|--synthetic --out X.png");
-  const bool synthetic = a[0] == "--synthetic";
+struct ShowOptions {
+  std::string path;
+  bool synthetic = false;
   std::string out;
   int traj = 0, t0 = 0, steps = 8, zoom = 3;
   flow::FlowSettings s;
   bool compute = false, have_mask = false, have_sigma = false;
-  for (size_t i = 1; i < a.size(); ++i) {
-    if (a[i] == "--out") {
-      out = need_value(a, i);
-    } else if (a[i] == "--traj") {
-      traj = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--t0") {
-      t0 = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--steps") {
-      steps = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--zoom") {
-      zoom = to_int(a[i], need_value(a, i));
-    } else if (a[i] == "--estimator") {
-      s.estimator = need_value(a, i);
-      compute = true;
-    } else if (a[i] == "--mask") {
-      s.mask = need_value(a, i);
-      have_mask = compute = true;
-    } else if (a[i] == "--sigma") {
-      s.sigma = to_double(a[i], need_value(a, i));
-      have_sigma = true;
-    } else if (a[i] == "--scale") {
-      s.scale = to_int(a[i], need_value(a, i));
-      compute = true;
-    } else {
-      throw std::invalid_argument("laof flow show: unknown option '" + a[i] + "'");
-    }
-  }
-  if (out.empty()) throw std::invalid_argument("laof flow show: --out X.png is required");
+};
+
+int flow_show(ShowOptions e) {
+  if (e.synthetic == !e.path.empty())
+    throw std::invalid_argument("laof flow show: give DIR|FILE or --synthetic");
+  const bool synthetic = e.synthetic;
+  const std::string& out = e.out;
+  const int traj = e.traj, t0 = e.t0, steps = e.steps, zoom = e.zoom;
+  flow::FlowSettings& s = e.s;
+  bool &compute = e.compute, &have_mask = e.have_mask, &have_sigma = e.have_sigma;
   flow::single_threaded_opencv();
   data::Trajectory tr;
   if (synthetic) {
@@ -345,16 +238,19 @@ int flow_show(const Args& a) {
     if (!have_mask) s.mask = "green";
     have_mask = true;
   } else {
-    auto v = read_trajectories(a[0], traj, 1, data::kAllFields);
-    if (v.empty()) throw std::runtime_error(a[0] + ": no trajectory " + std::to_string(traj));
+    const std::string& path = e.path;
+    auto v = read_trajectories(path, traj, 1, data::kAllFields);
+    if (v.empty()) throw std::runtime_error(path + ": no trajectory " + std::to_string(traj));
     tr = std::move(v[0]);
-    task_defaults(dataset_env(a[0]), have_mask, s.mask, have_sigma, s.sigma);
+    task_defaults(dataset_env(path), have_mask, s.mask, have_sigma, s.sigma);
     if (!compute && tr.obs_of.empty()) compute = true;
     if (!have_sigma && !compute) {
       // the sigma the stored flow was made with, for the gt-flow row
-      const auto files = flow::dataset_files(a[0]);
+      const auto files = flow::dataset_files(path);
       const auto attrs = data::TrajectoryFileReader(files[0]).attributes();
-      if (attrs.count("flow_sigma")) s.sigma = to_double("flow_sigma", attrs.at("flow_sigma"));
+      if (attrs.count("flow_sigma") && !CLI::detail::lexical_cast(attrs.at("flow_sigma"), s.sigma))
+        throw std::runtime_error(files[0] + ": flow_sigma '" + attrs.at("flow_sigma") +
+                                 "' is not a number");
     }
   }
   flow::TrajectoryFlow f;
@@ -375,19 +271,113 @@ int flow_show(const Args& a) {
   return 0;
 }
 
+// --estimator, --mask, --sigma and --scale of extract and show: `*have_mask` / `*have_sigma`
+// record that the option was given (else the task's default applies), `*compute` that one of
+// them asks for computed flow (show; nullptr for extract).
+void add_flow_settings(CLI::App& app, flow::FlowSettings& s, bool* have_mask, bool* have_sigma,
+                       bool* compute) {
+  const bool show = compute != nullptr;
+  app.add_option_function<std::string>(
+         "--estimator",
+         [&s, compute](const std::string& v) {
+           s.estimator = v;
+           if (compute) *compute = true;
+         },
+         show ? "compute the flow with this estimator (default: the stored obs_of)"
+              : "the flow estimator (default dis-medium)")
+      ->type_name("NAME");
+  app.add_option_function<std::string>(
+         "--mask",
+         [&s, have_mask, compute](const std::string& v) {
+           s.mask = v;
+           *have_mask = true;
+           if (compute) *compute = true;
+         },
+         "mask SPEC (default: the task's agent prompt (manifest env), else none)")
+      ->type_name("SPEC");
+  app.add_option_function<double>(
+         "--sigma",
+         [&s, have_sigma](double v) {
+           s.sigma = v;
+           *have_sigma = true;
+         },
+         "flow colour scale (default: the task's sigma (manifest env)" +
+             std::string(show ? ", else the stored flow's)" : "; required without one)"))
+      ->type_name("S");
+  app.add_option_function<int>(
+         "--scale",
+         [&s, compute](int v) {
+           s.scale = v;
+           if (compute) *compute = true;
+         },
+         "compute flow at K x the stored size; 0 = auto (obs_render if stored, else the stored "
+         "size); default 0")
+      ->type_name("K");
+}
+
 }  // namespace
 
-int cmd_flow(const Args& args) {
-  if (args.empty() || args[0] == "-h" || args[0] == "--help") {
-    usage();
-    return args.empty() ? 2 : 0;
-  }
-  const Args rest(args.begin() + 1, args.end());
-  if (args[0] == "extract") return flow_extract(rest);
-  if (args[0] == "eval") return flow_eval(rest);
-  if (args[0] == "show") return flow_show(rest);
-  usage();
-  throw std::invalid_argument("laof flow: unknown subcommand '" + args[0] + "'");
+void add_flow(CLI::App& laof, Command& run) {
+  CLI::App& flow = *laof.add_subcommand("flow", "optical-flow pseudo-labels");
+  flow.footer(kFlowFooter);
+  subcommand_group(flow, run);
+
+  auto x = std::make_shared<ExtractOptions>();
+  CLI::App& ext = *flow.add_subcommand(
+      "extract",
+      "write obs_of, obs_sam, mask_nums into every file of a dataset (resumable: skips finished "
+      "files and parts)");
+  ext.footer(kFlowFooter);
+  ext.add_option("DIR|FILE", x->dir, "the dataset, or one of its files")->required();
+  add_flow_settings(ext, x->job.settings, &x->have_mask, &x->have_sigma, nullptr);
+  ext.add_option("--threads", x->job.threads, "chunks computed side by side (same result)")
+      ->type_name("N");
+  ext.add_option("--chunk", x->job.chunk, "trajectories per resumable part")->type_name("N");
+  ext.add_option("--min-area", x->job.settings.min_area,
+                 "colour masks: smallest component kept, pixels")
+      ->type_name("N");
+  ext.callback([&run, x] { run = [x] { return flow_extract(*x); }; });
+
+  auto e = std::make_shared<EvalOptions>();
+  CLI::App& ev = *flow.add_subcommand(
+      "eval", "score estimators against gt_flow / gt_mask: one row per estimator and size");
+  ev.footer(kFlowFooter);
+  ev.add_option("DIR|FILE", e->path, "the dataset, or one of its files");
+  ev.add_flag("--synthetic", e->synthetic, "synthetic trajectories instead of a dataset");
+  ev.add_option("--estimators", e->names, "comma-separated, or all (default: every flow estimator)")
+      ->type_name("L")
+      ->delimiter(',')
+      ->default_str("");
+  ev.add_option("--scale", e->scale,
+                "the render scale for the second row (default: obs_render, else 4)")
+      ->type_name("K")
+      ->default_str("");
+  ev.add_option("--trajectories", e->limit, "at most N trajectories")->type_name("N");
+  ev.add_option("--steps", e->steps, "at most N steps of each (0: all)")->type_name("N");
+  ev.add_option("--mask", e->mask, "also score this mask against gt_mask (IoU, precision, recall)")
+      ->type_name("SPEC");
+  ev.callback([&run, e] { run = [e] { return flow_eval(*e); }; });
+
+  auto s = std::make_shared<ShowOptions>();
+  CLI::App& sh = *flow.add_subcommand(
+      "show", "a PNG strip: frames, global flow, masked flow, gt flow, gt mask");
+  sh.footer(kFlowFooter);
+  sh.add_option("DIR|FILE", s->path, "the dataset, or one of its files");
+  sh.add_flag("--synthetic", s->synthetic, "a synthetic trajectory instead of a dataset");
+  sh.add_option("--out", s->out, "the PNG to write")->type_name("X.png")->required();
+  sh.add_option("--traj", s->traj, "which trajectory (global index)")->type_name("N");
+  sh.add_option("--t0", s->t0, "first step")->type_name("T");
+  sh.add_option("--steps", s->steps, "steps shown")->type_name("N");
+  sh.add_option("--zoom", s->zoom, "tile magnification")->type_name("Z");
+  add_flow_settings(sh, s->s, &s->have_mask, &s->have_sigma, &s->compute);
+  sh.callback([&run, s] { run = [s] { return flow_show(*s); }; });
+}
+
+int flow_strip(const std::string& dataset, const std::string& png) {
+  ShowOptions s;
+  s.path = dataset;
+  s.out = png;
+  return flow_show(s);
 }
 
 }  // namespace laof::cli

@@ -8,43 +8,28 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "commands.h"
 #include "jobs/sweep.h"
+#include "options.h"
 #include "report_plot.h"
 
 namespace laof::cli {
 namespace {
 
-int report_sweep(const Args& args) {
+struct SweepOptions {
   std::string x_label = "moving distractors", title, png, md;
+  std::vector<std::string> points;  // X=FOLDER
+};
+
+int report_sweep(const SweepOptions& opts) {
+  const std::string& x_label = opts.x_label;
+  const std::string &title = opts.title, &png = opts.png, &md = opts.md;
   std::vector<jobs::SweepPoint> points;
-  for (size_t i = 0; i < args.size(); ++i) {
-    auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw std::invalid_argument(args[i] + " needs a value");
-      return args[++i];
-    };
-    if (args[i] == "--x-label") {
-      x_label = value();
-    } else if (args[i] == "--title") {
-      title = value();
-    } else if (args[i] == "--png") {
-      png = value();
-    } else if (args[i] == "--md") {
-      md = value();
-    } else if (args[i].rfind("--", 0) == 0) {
-      throw std::invalid_argument("laof report sweep: unexpected argument '" + args[i] + "'");
-    } else {
-      points.push_back(jobs::parse_sweep_point(args[i]));
-    }
-  }
-  if (points.empty())
-    throw std::invalid_argument(
-        "usage: laof report sweep [--x-label L] [--title T] [--png FILE] [--md FILE] "
-        "X=FOLDER ...");
+  for (const std::string& p : opts.points) points.push_back(jobs::parse_sweep_point(p));
   const jobs::Sweep s = jobs::read_sweep(points);
   const std::string table = jobs::sweep_table(s, x_label);
   std::fputs(table.c_str(), stdout);
@@ -90,10 +75,20 @@ int report_sweep(const Args& args) {
 
 }  // namespace
 
-int cmd_report(const Args& args) {
-  if (!args.empty() && args[0] == "sweep") return report_sweep(Args(args.begin() + 1, args.end()));
-  throw std::invalid_argument(
-      "usage: laof report sweep [--x-label L] [--title T] [--png FILE] [--md FILE] X=FOLDER ...");
+void add_report(CLI::App& laof, Command& run) {
+  CLI::App& report = *laof.add_subcommand("report", "reports over finished runs");
+  subcommand_group(report, run);
+  auto o = std::make_shared<SweepOptions>();
+  CLI::App& sweep = *report.add_subcommand(
+      "sweep", "probe scores of finished runs against a knob: a markdown table, and a plot");
+  sweep.add_option("X=FOLDER", o->points, "a knob value and a folder of finished runs")->required();
+  sweep.add_option("--x-label", o->x_label, "the knob's name (the table's and plot's x axis)")
+      ->type_name("L");
+  sweep.add_option("--title", o->title, "plot title (default: held-out probe against L)")
+      ->type_name("T");
+  sweep.add_option("--png", o->png, "also write a line plot")->type_name("FILE");
+  sweep.add_option("--md", o->md, "also write the table")->type_name("FILE");
+  sweep.callback([&run, o] { run = [o] { return report_sweep(*o); }; });
 }
 
 }  // namespace laof::cli

@@ -6,14 +6,16 @@
 #include <chrono>
 #include <cstdio>
 #include <functional>
+#include <memory>
 #include <stdexcept>
 #include <thread>
 #include <vector>
 
-#include "commands.h"
 #include "jobs/job_spec.h"
+#include "options.h"
 #include "service/client_session.h"
 #include "service/journal.h"
+#include "service/service_options.h"
 
 namespace laof::cli {
 namespace {
@@ -31,28 +33,6 @@ struct Opts {
   std::string worker;
   std::vector<std::string> positional;
 };
-
-Opts parse(const std::string& name, Args args) {
-  Opts o;
-  o.svc = service::take_service_args(args);
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    if (a == "--json") {
-      o.json = true;
-    } else if (a == "--wait") {
-      o.wait = true;
-    } else if (a == "--timeout" && i + 1 < args.size()) {
-      o.timeout = std::chrono::milliseconds(static_cast<int64_t>(std::stod(args[++i]) * 1e3));
-    } else if (a == "--worker" && i + 1 < args.size()) {
-      o.worker = args[++i];
-    } else if (a.size() > 1 && a[0] == '-') {
-      throw std::invalid_argument("laof " + name + ": unknown option '" + a + "'");
-    } else {
-      o.positional.push_back(a);
-    }
-  }
-  return o;
-}
 
 std::string json_str(const std::string& s) {
   std::string r = "\"";
@@ -415,10 +395,7 @@ int logs(const Opts& o) {
   return 0;
 }
 
-}  // namespace
-
-int cmd_service(const std::string& name, const Args& args) {
-  const Opts o = parse(name, args);
+int run_service(const std::string& name, const Opts& o) {
   if (name == "submit") return submit(o);
   if (name == "status") return status(o);
   if (name == "watch") {
@@ -433,6 +410,57 @@ int cmd_service(const std::string& name, const Args& args) {
   if (name == "results") return results(o);
   if (name == "logs") return logs(o);
   throw std::invalid_argument("unknown service command '" + name + "'");
+}
+
+}  // namespace
+
+void add_service_commands(CLI::App& laof, Command& run) {
+  struct Spec {
+    const char* name;
+    const char* help;
+    const char* positional;  // "" for none
+    const char* positional_help;
+    bool json, wait, worker;
+  };
+  static const Spec kCommands[] = {
+      {"submit", "submit a job spec to the coordinator", "JOB.textproto key=value",
+       "the job spec, then key=value overrides of its fields", true, true, false},
+      {"status", "the coordinator's jobs, or one job", "JOB", "only this job", true, false, false},
+      {"watch", "follow a job's progress until it ends", "JOB", "the job", false, false, false},
+      {"workers", "the workers, their throughput and admission", "", "", true, false, false},
+      {"cancel", "cancel a job", "JOB", "the job", false, false, false},
+      {"results", "a finished job's result", "JOB", "the job", true, false, false},
+      {"logs", "a job's log lines", "JOB", "the job", false, false, true},
+  };
+  for (const Spec& c : kCommands) {
+    auto o = std::make_shared<Opts>();
+    CLI::App& sub = *laof.add_subcommand(c.name, std::string(c.help) + " (over DDS)");
+    service::add_service_options(sub, o->svc);
+    sub.add_option_function<double>(
+           "--timeout",
+           [o](double s) { o->timeout = std::chrono::milliseconds(static_cast<int64_t>(s * 1e3)); },
+           "seconds to wait for the coordinator")
+        ->type_name("S")
+        ->default_str("10");
+    if (c.json) sub.add_flag("--json", o->json, "JSON output");
+    if (c.wait)
+      sub.add_flag("--wait", o->wait, "follow the job until it ends, then print its result");
+    if (c.worker)
+      sub.add_option("--worker", o->worker, "only this worker's lines")->type_name("ID");
+    if (*c.positional != 0) {
+      CLI::Option* p =
+          sub.add_option(c.positional, o->positional, c.positional_help)->default_str("");
+      if (std::string(c.name) == "status")
+        p->expected(0, 1);
+      else if (std::string(c.name) == "submit")
+        p->required();
+      else
+        p->required()->expected(1);
+    }
+    sub.callback([&run, o, name = std::string(c.name)] {
+      run = [o, name] { return run_service(name, *o); };
+    });
+  }
 }
 
 }  // namespace laof::cli

@@ -7,45 +7,29 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 
-#include "commands.h"
 #include "jobs/job_spec.h"
 #include "jobs/run.h"
+#include "options.h"
 
 namespace laof::cli {
 
-int cmd_train(const Args& args) {
+namespace {
+
+struct TrainOptions {
   std::string file, out, from;
   std::vector<std::string> overrides;
   int threads = 0;
   bool quiet = false;
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    if (a == "--out" && i + 1 < args.size()) {
-      out = args[++i];
-    } else if (a == "--threads" && i + 1 < args.size()) {
-      threads = std::stoi(args[++i]);
-      if (threads < 1) throw std::invalid_argument("--threads must be >= 1");
-    } else if (a == "--from-checkpoint" && i + 1 < args.size()) {
-      from = args[++i];
-    } else if (a == "--quiet") {
-      quiet = true;
-    } else if (a.rfind("--", 0) == 0) {
-      throw std::invalid_argument("laof train: unknown option '" + a + "'");
-    } else if (file.empty()) {
-      file = a;
-    } else if (a.find('=') != std::string::npos) {
-      overrides.push_back(a);
-    } else {
-      throw std::invalid_argument("laof train: '" + a + "' is neither an option nor key=value");
-    }
-  }
-  if (file.empty())
-    throw std::invalid_argument(
-        "usage: laof train JOB.textproto [key=value ...] [--out DIR] [--threads N] [--quiet] "
-        "[--from-checkpoint CKPT]");
+};
+
+int train(const TrainOptions& opts) {
+  const std::string& file = opts.file;
+  const std::vector<std::string>& overrides = opts.overrides;
+  std::string out = opts.out;
   std::ifstream in(file);
   if (!in) throw std::runtime_error(file + ": cannot read the job spec");
   std::stringstream ss;
@@ -67,9 +51,9 @@ int cmd_train(const Args& args) {
         "runs/" + (spec.name().empty() ? std::filesystem::path(file).stem().string() : spec.name());
   jobs::RunOptions o;
   o.out_dir = out;
-  o.threads = threads;
-  o.stage1_checkpoint = from;
-  if (!quiet)
+  o.threads = opts.threads;
+  o.stage1_checkpoint = opts.from;
+  if (!opts.quiet)
     o.progress = [](const std::string& line) {
       std::printf("%s\n", line.c_str());
       std::fflush(stdout);
@@ -97,6 +81,35 @@ int cmd_train(const Args& args) {
   std::printf("; wall %.1f s\nparams sha256 %s\nsummary: %s/summary.textproto\n", s.wall_seconds(),
               s.params_sha256().c_str(), out.c_str());
   return 0;
+}
+
+}  // namespace
+
+void add_train(CLI::App& laof, Command& run) {
+  auto o = std::make_shared<TrainOptions>();
+  CLI::App& t = *laof.add_subcommand(
+      "train", "run a training job (all three stages) in this process, as the workers do");
+  t.add_option("JOB.textproto", o->file, "the job spec")->required();
+  t.add_option("key=value", o->overrides, "overrides of spec fields, e.g. steps=3000")
+      ->default_str("")
+      ->check(CLI::Validator(
+          [](std::string& a) {
+            return a.find('=') != std::string::npos
+                       ? std::string()
+                       : "'" + a + "' is neither an option nor key=value";
+          },
+          "", "key=value"));
+  t.add_option("--out", o->out, "output directory (default: runs/<job name or file stem>)")
+      ->type_name("DIR");
+  t.add_option("--threads", o->threads, "compute threads (default: the spec's)")
+      ->type_name("N")
+      ->check(at_least(1))
+      ->default_str("");
+  t.add_flag("--quiet", o->quiet, "no progress lines");
+  t.add_option("--from-checkpoint", o->from,
+               "take stage 1 from this checkpoint of the same spec, run the probe and stages 2-3")
+      ->type_name("CKPT");
+  t.callback([&run, o] { run = [o] { return train(*o); }; });
 }
 
 }  // namespace laof::cli

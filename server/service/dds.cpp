@@ -40,35 +40,6 @@ void apply_profile(Qos& q, Profile p) {
   }
 }
 
-DomainConfig take_domain_args(std::vector<std::string>& args) {
-  DomainConfig cfg;
-  std::vector<std::string> rest;
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    if ((a == "--dds-config" || a == "--domain") && i + 1 >= args.size())
-      throw std::invalid_argument(a + " needs a value");
-    if (a == "--dds-config") {
-      cfg.config_file = args[++i];
-    } else if (a == "--domain") {
-      const std::string& v = args[++i];
-      size_t used = 0;
-      int d = -1;
-      try {
-        d = std::stoi(v, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != v.size() || d < 0 || d > 230)
-        throw std::invalid_argument("--domain must be an integer in [0, 230], got '" + v + "'");
-      cfg.domain = d;
-    } else {
-      rest.push_back(a);
-    }
-  }
-  args = rest;
-  return cfg;
-}
-
 Participant::Participant(const DomainConfig& cfg) : domain_id_(cfg.domain) {
   const auto id = static_cast<dds_domainid_t>(cfg.domain);
   if (!cfg.config_file.empty()) {

@@ -81,8 +81,7 @@ struct DomainConfig {
   int domain = 0;
   std::string config_file;  // Cyclone XML; empty: CYCLONEDDS_URI or Cyclone's defaults
 };
-// Reads --dds-config FILE and --domain N out of args (removing them).
-DomainConfig take_domain_args(std::vector<std::string>& args);
+// The command line sets it with --dds-config FILE and --domain N (service/service_options.h).
 
 // A participant on its own domain instance (created from the XML file when given).
 class Participant {

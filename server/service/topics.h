@@ -34,9 +34,7 @@ struct ServiceArgs {
   std::string ns = "laof";
   bool public_status = false;
 };
-// Removes the options above from args. --partition defaults to $LAOF_PARTITION or "laof";
-// --public-status is also set by LAOF_PUBLIC_STATUS=1.
-ServiceArgs take_service_args(std::vector<std::string>& args);
+// service/service_options.h declares them for CLI11 (add_service_options).
 
 // The publisher of status topics and logs: partition <ns>, plus the default partition with
 // --public-status.

@@ -11,6 +11,7 @@
 //   laof_rogue flood  SECONDS JOB   writes malformed and oversized samples of every type the
 //                                   coordinator reads, as fast as the coordinator takes them
 // plus --dds-config FILE --domain N --partition NS as for every laof program.
+#include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdio>
 #include <functional>
@@ -20,6 +21,7 @@
 #include <vector>
 
 #include "laof_service.h"
+#include "service/service_options.h"
 #include "service/topics.h"
 #include "service/wire.h"
 
@@ -270,20 +272,29 @@ int flood(Rogue& r, double seconds, const std::string& job) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  ServiceArgs sa;
+  std::string mode, job = "tiny-1";
+  double seconds = 0;
+  CLI::App app("The intruder of the security tests.", "laof_rogue");
+  add_service_options(app, sa);
+  app.add_option("mode", mode, "what to do")
+      ->required()
+      ->check(CLI::IsMember({"listen", "forge", "flood"}));
+  app.add_option("seconds", seconds, "how long")->required();
+  app.add_option("job", job, "the job id forge and flood aim at")->capture_default_str();
   try {
-    std::vector<std::string> args(argv + 1, argv + argc);
-    const ServiceArgs sa = take_service_args(args);
-    if (args.size() < 2) {
-      std::fprintf(stderr, "usage: laof_rogue listen|forge|flood SECONDS [JOB] [DDS options]\n");
-      return 2;
-    }
-    const double seconds = std::stod(args[1]);
-    const std::string job = args.size() > 2 ? args[2] : "tiny-1";
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "usage: laof_rogue listen|forge|flood SECONDS [JOB] [DDS options]: %s\n",
+                 e.what());
+    return 2;
+  }
+  try {
     Rogue r(sa);
     int rc = 2;
-    if (args[0] == "listen") rc = listen(r, seconds);
-    if (args[0] == "forge") rc = forge(r, seconds, job);
-    if (args[0] == "flood") rc = flood(r, seconds, job);
+    if (mode == "listen") rc = listen(r, seconds);
+    if (mode == "forge") rc = forge(r, seconds, job);
+    if (mode == "flood") rc = flood(r, seconds, job);
     std::fflush(stdout);
     return rc;
   } catch (const std::exception& e) {
