@@ -35,6 +35,9 @@ int train(const TrainOptions& opts) {
   std::stringstream ss;
   ss << in.rdbuf();
   proto::JobSpec spec = jobs::parse_spec(ss.str(), file);
+  // A spec without a name is named after its file, before the overrides, so that a method
+  // override makes the name (and the default run directory) "<stem>-<method>".
+  if (spec.name().empty()) spec.set_name(std::filesystem::path(file).stem().string());
   jobs::apply_overrides(spec, overrides);
   if (!spec.has_training())
     throw std::invalid_argument(file + ": not a training job (kind: " + jobs::job_kind(spec) +
@@ -46,9 +49,7 @@ int train(const TrainOptions& opts) {
     throw std::invalid_argument(file + (overrides.empty() ? "" : " (with key=value overrides)") +
                                 ": " + e.what());
   }
-  if (out.empty())
-    out =
-        "runs/" + (spec.name().empty() ? std::filesystem::path(file).stem().string() : spec.name());
+  if (out.empty()) out = "runs/" + spec.name();
   jobs::RunOptions o;
   o.out_dir = out;
   o.threads = opts.threads;

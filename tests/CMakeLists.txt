@@ -30,3 +30,8 @@ add_test(NAME cli.train_error_names_the_spec
                  --out ${CMAKE_CURRENT_BINARY_DIR}/bad-steps)
 set_tests_properties(cli.train_error_names_the_spec PROPERTIES
                      PASS_REGULAR_EXPRESSION "laof: error: [^\n]*bad-steps.textproto: steps must be in")
+# A spec without a name runs in runs/<file stem>-<method> when the method is overridden, so
+# two methods of one nameless spec do not share a run directory.
+add_test(NAME cli.train_names_a_nameless_spec_after_its_file
+         COMMAND sh -c "d='${CMAKE_CURRENT_BINARY_DIR}/nameless' && rm -rf \"$d\" && mkdir -p \"$d\" && cd \"$d\" && '$<TARGET_FILE:laof>' train '${CMAKE_CURRENT_SOURCE_DIR}/specs/nameless-tiny.textproto' model.method=lapo --quiet && test -d runs/nameless-tiny-lapo && test ! -e runs/nameless-tiny")
+set_tests_properties(cli.train_names_a_nameless_spec_after_its_file PROPERTIES TIMEOUT 120)
