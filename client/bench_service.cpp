@@ -256,9 +256,9 @@ int bench_service(const Args& args) {
       const service::JobStatusMsg* st = s.find_request(m.request_id);
       if (st != nullptr) {
         job = st->job_id;
-        if (st->state == "rejected" || st->state == "failed")
-          throw std::runtime_error("bench job " + st->state + ": " + st->message);
-        if (st->state == "done" && s.results().count(job)) break;
+        if (st->state == service::JobState::kRejected || st->state == service::JobState::kFailed)
+          throw std::runtime_error("bench job " + to_string(st->state) + ": " + st->message);
+        if (st->state == service::JobState::kDone && s.results().count(job)) break;
       }
       std::this_thread::sleep_for(50ms);
     }

@@ -83,10 +83,6 @@ std::string json_str(const std::string& s) {
   return r + "\"";
 }
 
-bool terminal(const std::string& s) {
-  return s == "done" || s == "failed" || s == "cancelled" || s == "rejected";
-}
-
 std::string status_json(const JobStatusMsg& s) {
   char num[256];
   std::snprintf(num, sizeof num,
@@ -96,7 +92,7 @@ std::string status_json(const JobStatusMsg& s) {
                 static_cast<double>(s.loss), s.samples_per_s, s.eta_s,
                 static_cast<long long>(s.updated_ms));
   return "{\"job\":" + json_str(s.job_id) + ",\"name\":" + json_str(s.name) +
-         ",\"kind\":" + json_str(s.kind) + ",\"state\":" + json_str(s.state) +
+         ",\"kind\":" + json_str(to_string(s.kind)) + ",\"state\":" + json_str(to_string(s.state)) +
          ",\"stage\":" + json_str(s.stage) + "," + num + ",\"message\":" + json_str(s.message) +
          ",\"waiting_for\":" + json_str(s.waiting_for) + "}";
 }
@@ -105,8 +101,8 @@ std::string result_json(const JobResultMsg& r) {
   char num[128];
   std::snprintf(num, sizeof num, "\"steps\":%lld,\"final_loss\":%.9g",
                 static_cast<long long>(r.steps), static_cast<double>(r.final_loss));
-  return "{\"job\":" + json_str(r.job_id) + ",\"state\":" + json_str(r.state) + "," + num +
-         ",\"params_sha256\":" + json_str(r.params_sha256) +
+  return "{\"job\":" + json_str(r.job_id) + ",\"state\":" + json_str(to_string(r.state)) + "," +
+         num + ",\"params_sha256\":" + json_str(r.params_sha256) +
          ",\"checkpoint\":" + json_str(r.checkpoint) +
          ",\"details\":" + (r.details_json.empty() ? "{}" : r.details_json) + "}";
 }
@@ -163,16 +159,16 @@ int watch_job(ClientSession& s, const std::string& job, bool quiet_json) {
         bar = "[" + std::string(static_cast<size_t>(filled), '#') +
               std::string(static_cast<size_t>(w - filled), '.') + "] ";
       }
-      if (st.kind == "training")
+      if (st.kind == service::JobKind::kTraining)
         std::snprintf(
             line, sizeof line, "%s%s %s %s step %lld/%lld loss %.4f %.0f samples/s ETA %s%s%s",
-            bar.c_str(), st.job_id.c_str(), st.state.c_str(),
+            bar.c_str(), st.job_id.c_str(), to_string(st.state).c_str(),
             st.stage.empty() ? "-" : st.stage.c_str(), static_cast<long long>(st.step),
             static_cast<long long>(st.total), static_cast<double>(st.loss), st.samples_per_s,
             fmt_eta(st.eta_s).c_str(), st.message.empty() ? "" : "  ", st.message.c_str());
       else  // flow / dataset jobs: tasks (parts, then merges)
         std::snprintf(line, sizeof line, "%s%s %s %s %s tasks %lld/%lld ETA %s%s%s", bar.c_str(),
-                      st.job_id.c_str(), st.kind.c_str(), st.state.c_str(),
+                      st.job_id.c_str(), to_string(st.kind).c_str(), to_string(st.state).c_str(),
                       st.stage.empty() ? "-" : st.stage.c_str(), static_cast<long long>(st.step),
                       static_cast<long long>(st.total), fmt_eta(st.eta_s).c_str(),
                       st.message.empty() ? "" : "  ", st.message.c_str());
@@ -184,9 +180,9 @@ int watch_job(ClientSession& s, const std::string& job, bool quiet_json) {
         std::fflush(stdout);
         last_line = line;
       }
-      if (terminal(st.state)) {
+      if (service::terminal(st.state)) {
         if (tty) std::printf("\n");
-        return st.state == "done" ? 0 : 1;
+        return st.state == service::JobState::kDone ? 0 : 1;
       }
     }
     std::this_thread::sleep_for(200ms);
@@ -219,7 +215,7 @@ int submit(const Opts& o) {
     std::this_thread::sleep_for(50ms);
     s->poll();
   }
-  if (st->state == "rejected") {
+  if (st->state == service::JobState::kRejected) {
     if (o.json)
       std::printf("%s\n", status_json(*st).c_str());
     else
@@ -227,7 +223,7 @@ int submit(const Opts& o) {
     return 1;
   }
   const std::string job = st->job_id;
-  if (!o.json) std::printf("submitted %s (%s)\n", job.c_str(), st->state.c_str());
+  if (!o.json) std::printf("submitted %s (%s)\n", job.c_str(), to_string(st->state).c_str());
   if (!o.wait) {
     if (o.json) std::printf("%s\n", status_json(*st).c_str());
     return 0;
@@ -252,7 +248,7 @@ int submit(const Opts& o) {
     if (o.json)
       std::printf("%s\n", status_json(j->second).c_str());
     else
-      std::fprintf(stderr, "%s: %s %s\n", job.c_str(), j->second.state.c_str(),
+      std::fprintf(stderr, "%s: %s %s\n", job.c_str(), to_string(j->second.state).c_str(),
                    j->second.message.c_str());
   }
   return rc;
@@ -287,8 +283,9 @@ int status(const Opts& o) {
     char step[32];
     std::snprintf(step, sizeof step, "%lld/%lld", static_cast<long long>(st->step),
                   static_cast<long long>(st->total));
-    std::printf("%-28s %-10s %-9s %-13s %-10.5f %s\n", st->job_id.c_str(), st->kind.c_str(),
-                st->state.c_str(), step, static_cast<double>(st->loss), st->message.c_str());
+    std::printf("%-28s %-10s %-9s %-13s %-10.5f %s\n", st->job_id.c_str(),
+                to_string(st->kind).c_str(), to_string(st->state).c_str(), step,
+                static_cast<double>(st->loss), st->message.c_str());
   }
   return 0;
 }
@@ -305,8 +302,8 @@ int results(const Opts& o) {
     if (o.json)
       std::printf("%s\n", status_json(j->second).c_str());
     else
-      std::fprintf(stderr, "%s has no result: %s %s\n", job.c_str(), j->second.state.c_str(),
-                   j->second.message.c_str());
+      std::fprintf(stderr, "%s has no result: %s %s\n", job.c_str(),
+                   to_string(j->second.state).c_str(), j->second.message.c_str());
     return 1;
   }
   if (o.json) {
@@ -315,7 +312,7 @@ int results(const Opts& o) {
     std::printf(
         "job            %s\nstate          %s\nsteps          %lld\nfinal loss     %.6f\n"
         "params sha256  %s\ncheckpoint     %s\ndetails        %s\n",
-        job.c_str(), r->second.state.c_str(), static_cast<long long>(r->second.steps),
+        job.c_str(), to_string(r->second.state).c_str(), static_cast<long long>(r->second.steps),
         static_cast<double>(r->second.final_loss), r->second.params_sha256.c_str(),
         r->second.checkpoint.c_str(), r->second.details_json.c_str());
   }
@@ -343,7 +340,7 @@ int workers(const Opts& o) {
           "\"bytes_out\":%llu,\"bytes_in_per_s\":%.0f,\"bytes_out_per_s\":%.0f,"
           "\"numerics_fingerprint\":%s,\"admitted\":%s,\"refused\":%s}",
           first ? "" : ",", json_str(id).c_str(), json_str(w.host).c_str(), w.pid, w.threads,
-          json_str(w.state).c_str(), json_str(w.job_id).c_str(),
+          json_str(to_string(w.state)).c_str(), json_str(w.job_id).c_str(),
           static_cast<long long>(w.tasks_done), w.shards_per_s, w.mean_shard_ms,
           static_cast<unsigned long long>(w.bytes_in), static_cast<unsigned long long>(w.bytes_out),
           w.bytes_in_per_s, w.bytes_out_per_s, json_str(w.numerics_fingerprint).c_str(),
@@ -364,7 +361,7 @@ int workers(const Opts& o) {
     if (a && !a->admitted) refused.push_back(id + ": " + a->reason);
     const std::string fp = w.numerics_fingerprint.substr(0, 16);
     std::printf("%-24s %-16s %-8d %-8d %-6s %-10lld %-8.2f %-9.1f %-9.2f %-9.2f %-8s %-17s %s\n",
-                id.c_str(), w.host.c_str(), w.pid, w.threads, w.state.c_str(),
+                id.c_str(), w.host.c_str(), w.pid, w.threads, to_string(w.state).c_str(),
                 static_cast<long long>(w.tasks_done), w.shards_per_s, w.mean_shard_ms,
                 static_cast<double>(w.bytes_in) / 1e6, static_cast<double>(w.bytes_out) / 1e6,
                 admitted, fp.empty() ? "-" : fp.c_str(), w.job_id.c_str());
@@ -384,10 +381,10 @@ int cancel(const Opts& o) {
   while (std::chrono::steady_clock::now() < end) {
     s->poll();
     const auto& st = s->jobs().at(job);
-    if (terminal(st.state)) {
-      std::printf("%s: %s%s%s\n", job.c_str(), st.state.c_str(), st.message.empty() ? "" : " - ",
-                  st.message.c_str());
-      return st.state == "cancelled" ? 0 : 1;
+    if (service::terminal(st.state)) {
+      std::printf("%s: %s%s%s\n", job.c_str(), to_string(st.state).c_str(),
+                  st.message.empty() ? "" : " - ", st.message.c_str());
+      return st.state == service::JobState::kCancelled ? 0 : 1;
     }
     std::this_thread::sleep_for(100ms);
   }

@@ -40,10 +40,6 @@ std::string find_binary(const std::string& sub, const std::string& name) {
                            " (build it, or set LAOF_BIN_DIR)");
 }
 
-bool terminal(const std::string& s) {
-  return s == "done" || s == "failed" || s == "rejected" || s == "cancelled";
-}
-
 }  // namespace
 
 bool interrupted() {
@@ -175,22 +171,23 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
       JobOutcome& o = out[i];
       o.job_id = st->job_id;
       o.name = specs[i].name();
-      o.state = st->state;
+      o.state = to_string(st->state);
       o.message = st->message;
       char line[320];
       std::snprintf(line, sizeof line, "  %-24s %-9s %-10s %6lld/%-6lld loss %.4f  %6.1f samples/s",
-                    o.name.c_str(), st->state.c_str(), st->stage.c_str(),
+                    o.name.c_str(), o.state.c_str(), st->stage.c_str(),
                     static_cast<long long>(st->step), static_cast<long long>(st->total),
                     static_cast<double>(st->loss), st->samples_per_s);
-      const std::string key = st->state + st->stage + std::to_string(st->step / 100);
+      const std::string key = o.state + st->stage + std::to_string(st->step / 100);
       if (progress && last[o.name] != key) {
-        progress(line + (st->message.empty() || st->state == "running" ? std::string()
-                                                                       : "  " + st->message));
+        progress(line + (st->message.empty() || st->state == service::JobState::kRunning
+                             ? std::string()
+                             : "  " + st->message));
         last[o.name] = key;
       }
-      if (!terminal(st->state)) {
+      if (!service::terminal(st->state)) {
         all = false;
-      } else if (st->state == "done") {
+      } else if (st->state == service::JobState::kDone) {
         auto r = s.results().find(st->job_id);
         if (r == s.results().end())
           all = false;  // the result sample follows the status

@@ -43,7 +43,9 @@ class LocalCluster {
 };
 
 struct JobOutcome {
-  std::string job_id, name, state, message;
+  std::string job_id, name;
+  std::string state;  // service::to_string of the job's last JobState
+  std::string message;
   service::JobResultMsg result;
 };
 

@@ -80,7 +80,7 @@ Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
   status_.host = hostname();
   status_.pid = static_cast<int32_t>(getpid());
   status_.threads = opt_.threads;
-  status_.state = "idle";
+  status_.state = WorkerState::kIdle;
   heartbeat_ = std::thread([this] { heartbeat_loop(); });
 }
 
@@ -88,7 +88,7 @@ Worker::~Worker() {
   stop_heartbeat_ = true;
   heartbeat_.join();
   try {
-    set_state("stopping", "");
+    set_state(WorkerState::kStopping, "");
     dispose_worker(status_writer_, opt_.id);
   } catch (const std::exception&) {
   }
@@ -131,7 +131,7 @@ void Worker::heartbeat_loop() {
   }
 }
 
-void Worker::set_state(const std::string& state, const std::string& job) {
+void Worker::set_state(WorkerState state, const std::string& job) {
   std::lock_guard<std::mutex> lock(status_mu_);
   status_.state = state;
   status_.job_id = job;
@@ -221,7 +221,7 @@ void Worker::run(const StopSignals& stop) {
         pending_.pop_front();
         continue;
       }
-      if (p.assign.kind != "train_shard" && p.assign.kind != "distill_shard") {  // no parameters
+      if (!needs_parameters(p.assign.kind)) {
         AssignMsg a = std::move(p.assign);
         pending_.pop_front();
         std::vector<float> none;
@@ -267,7 +267,7 @@ void Worker::report_dropped(const AssignMsg& a) {
 
 void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s) {
   ran_since_wait_ = true;
-  set_state("busy", a.job_id);
+  set_state(WorkerState::kBusy, a.job_id);
   auto report_all = [&](const std::string& error) {
     for (int64_t t : a.tasks) {
       TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, t, {}, error};
@@ -276,10 +276,10 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, double para
   };
   try {
     if (fault_ == TestFault::kFail)
-      throw std::runtime_error("injected failure (LAOF_TEST_FAULT=fail): cannot run " + a.kind +
-                               "\n");
+      throw std::runtime_error("injected failure (LAOF_TEST_FAULT=fail): cannot run " +
+                               to_string(a.kind) + "\n");
     while (fault_ == TestFault::kHang) std::this_thread::sleep_for(std::chrono::seconds(1));
-    if (a.kind == "train_shard" || a.kind == "distill_shard")
+    if (needs_parameters(a.kind))
       execute_shards(a, tensor, params_transfer_s);
     else
       execute_tasks(a);
@@ -290,7 +290,7 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, double para
     } catch (const std::exception&) {
     }
   }
-  set_state("idle", "");
+  set_state(WorkerState::kIdle, "");
 }
 
 Worker::CachedRun& Worker::cached_run(const AssignMsg& a) {
@@ -327,12 +327,16 @@ void Worker::execute_tasks(const AssignMsg& a) {
   const proto::JobSpec spec = jobs::parse_spec(a.spec_text);
   std::function<double(int64_t)> run_one;  // returns the frames
   int per_task_threads = 1;
-  if (a.kind == "flow_part" || a.kind == "flow_merge") {
-    if (!spec.has_flow()) throw std::invalid_argument("flow task of a job that is not a flow job");
-    flow::single_threaded_opencv();
-    const flow::FlowSettings s = flow_settings(spec.flow());
-    if (a.kind == "flow_part") {
-      run_one = [&spec, s](int64_t t) {
+  const auto require = [&](bool ok, const char* job) {
+    if (!ok)
+      throw std::invalid_argument(to_string(a.kind) + " task of a job that is not a " + job +
+                                  " job");
+  };
+  switch (a.kind) {
+    case TaskKind::kFlowPart: {
+      require(spec.has_flow(), "flow");
+      flow::single_threaded_opencv();
+      run_one = [&spec, s = flow_settings(spec.flow())](int64_t t) {
         const FlowPartTask p = flow_part_task(spec.flow(), t);
         const flow::FlowPart part = flow::process_trajectories(p.file, p.begin, p.end, s);
         flow::write_part_file(flow::part_file_path(p.file, p.begin, p.end), part);
@@ -340,8 +344,12 @@ void Worker::execute_tasks(const AssignMsg& a) {
         for (int T : part.T) frames += T;
         return frames;
       };
-    } else {
-      run_one = [&spec, s](int64_t t) {
+      break;
+    }
+    case TaskKind::kFlowMerge: {
+      require(spec.has_flow(), "flow");
+      flow::single_threaded_opencv();
+      run_one = [&spec, s = flow_settings(spec.flow())](int64_t t) {
         flow::JobOptions o;
         o.settings = s;
         o.threads = 1;
@@ -352,39 +360,44 @@ void Worker::execute_tasks(const AssignMsg& a) {
           throw std::runtime_error(r.failed[0].first + ": " + r.failed[0].second);
         return static_cast<double>(r.frames);  // frames computed here (0 when all parts were in)
       };
+      break;
     }
-  } else if (a.kind == "dataset_episodes" || a.kind == "dataset_merge") {
-    if (!spec.has_dataset())
-      throw std::invalid_argument("dataset task of a job that is not a dataset job");
-    if (a.kind == "dataset_episodes") {
-      const envs::GenerateOptions o = generate_options(spec.dataset());
-      run_one = [&spec, o](int64_t t) {
+    case TaskKind::kDatasetEpisodes: {
+      require(spec.has_dataset(), "dataset");
+      run_one = [&spec, o = generate_options(spec.dataset())](int64_t t) {
         const auto [b, e] = dataset_task_episodes(spec.dataset(), t);
         return static_cast<double>(record_dataset_part(o, b, e));
       };
-    } else {
+      break;
+    }
+    case TaskKind::kDatasetMerge:
+      require(spec.has_dataset(), "dataset");
       per_task_threads = opt_.threads;
       run_one = [&spec, this](int64_t) {
         return static_cast<double>(merge_dataset(spec.dataset(), opt_.threads).frames);
       };
+      break;
+    case TaskKind::kEvaluate: {
+      // Stages 2-3 from a stage-1 checkpoint, on every thread of this worker.
+      const proto::JobSpec t = jobs::evaluation_training_spec(spec);
+      per_task_threads = opt_.threads;
+      run_one = [&spec, t, this](int64_t) {
+        jobs::RunOptions o;
+        o.out_dir = spec.evaluation().out_dir();
+        o.threads = opt_.threads;
+        o.stage1_checkpoint = spec.evaluation().checkpoint();
+        if (t.training().distill().steps() > 0)  // distilled across the pool (stage 2 tasks)
+          o.policy_checkpoint = jobs::evaluation_policy_file(spec);
+        const proto::RunSummary sum = jobs::run_training_job(t, o);
+        return static_cast<double>(sum.distill_steps());
+      };
+      break;
     }
-  } else if (a.kind == "evaluate") {
-    // Stages 2-3 from a stage-1 checkpoint, on every thread of this worker.
-    const proto::JobSpec t = jobs::evaluation_training_spec(spec);
-    per_task_threads = opt_.threads;
-    run_one = [&spec, t, this](int64_t) {
-      jobs::RunOptions o;
-      o.out_dir = spec.evaluation().out_dir();
-      o.threads = opt_.threads;
-      o.stage1_checkpoint = spec.evaluation().checkpoint();
-      if (t.training().distill().steps() > 0)  // distilled across the pool (stage 2 tasks)
-        o.policy_checkpoint = jobs::evaluation_policy_file(spec);
-      const proto::RunSummary sum = jobs::run_training_job(t, o);
-      return static_cast<double>(sum.distill_steps());
-    };
-  } else {
-    throw std::invalid_argument("unknown task kind '" + a.kind + "'");
+    case TaskKind::kTrainShard:
+    case TaskKind::kDistillShard:
+      break;
   }
+  if (!run_one) throw std::invalid_argument("task kind " + to_string(a.kind) + " is not a task");
   std::atomic<size_t> next{0};
   std::mutex err_mu;
   std::string first_error;
@@ -422,10 +435,10 @@ void Worker::execute_tasks(const AssignMsg& a) {
 void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
                             double params_transfer_s) {
   CachedRun& c = cached_run(a);
-  const bool distill = a.kind == "distill_shard";
+  const bool distill = a.kind == TaskKind::kDistillShard;
   if (distill != static_cast<bool>(c.dist))
-    throw std::invalid_argument(a.kind + " task of a " + (c.dist ? "evaluation" : "training") +
-                                " job");
+    throw std::invalid_argument(to_string(a.kind) + " task of a " +
+                                (c.dist ? "evaluation" : "training") + " job");
   const nn::ParamStore& store = distill ? c.dist->policy().store : c.run->model.store();
   std::vector<float>& params = distill ? c.dist->params() : c.run->trainer.params();
   std::vector<float>* buffers = distill ? nullptr : &c.run->trainer.buffers();

@@ -8,11 +8,11 @@
 // to `threads` tasks side by side, one thread each -- and returns each task's result in chunks.
 // Stateless apart from a cache of built models, so workers can join and leave between steps.
 //
-// Task kinds: "train_shard" (Trainer::shard_gradient of (step, shard), after the parameters
-// of the step have arrived); "distill_shard" (jobs::Distiller::shard_gradient of an evaluation
-// job's stage 2, after the policy's parameters have arrived; the frozen IDM is read from the
-// job's stage-1 checkpoint once); "evaluate" (the rest of an evaluation job, on every
-// thread); "flow_part", "flow_merge", "dataset_episodes", "dataset_merge"
+// Task kinds (TaskKind, service/wire_enums.h): train_shard (Trainer::shard_gradient of (step,
+// shard), after the parameters of the step have arrived); distill_shard
+// (jobs::Distiller::shard_gradient of an evaluation job's stage 2, after the policy's parameters
+// have arrived; the frozen IDM is read from the job's stage-1 checkpoint once); evaluate (the rest
+// of an evaluation job, on every thread); flow_part, flow_merge, dataset_episodes, dataset_merge
 // (service/task_specs.h: outputs written to the shared dataset directory, no parameters).
 // Assignments run one at a time in arrival order, whatever job they belong to.
 #include <atomic>
@@ -65,7 +65,7 @@ class Worker {
     bool seen_after_busy = false;  // taken from a backlog (arrival time unknown)
   };
   void heartbeat_loop();
-  void set_state(const std::string& state, const std::string& job);
+  void set_state(WorkerState state, const std::string& job);
   void on_params(const ChunkView& c);
   // Tells the coordinator that `a` was dropped unrun (an error result per task).
   void report_dropped(const AssignMsg& a);

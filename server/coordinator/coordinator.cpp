@@ -37,8 +37,19 @@ int64_t steady_ms() {
       .count();
 }
 
-bool terminal(const std::string& s) {
-  return s == "done" || s == "failed" || s == "cancelled" || s == "rejected";
+JobKind job_kind(const proto::JobSpec& spec) {
+  switch (spec.kind_case()) {
+    case proto::JobSpec::kTraining:
+      return JobKind::kTraining;
+    case proto::JobSpec::kDataset:
+      return JobKind::kDataset;
+    case proto::JobSpec::kFlow:
+      return JobKind::kFlow;
+    case proto::JobSpec::kEvaluation:
+      return JobKind::kEvaluation;
+    default:
+      return JobKind::kNone;
+  }
 }
 
 std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::string& text,
@@ -186,15 +197,15 @@ void Coordinator::recover() {
       job->status.job_id = id;
       job->status.request_id = js.request_id;
       job->status.name = job->spec.name();
-      job->status.kind = jobs::job_kind(job->spec);
-      job->status.state = js.state == "running" ? "queued" : js.state;
+      job->status.kind = job_kind(job->spec);
+      job->status.state = js.state == JobState::kRunning ? JobState::kQueued : js.state;
       job->status.message = js.message;
       if (job->spec.has_training()) job->status.total = job->spec.training().steps();
       job->status.step = js.has_result ? js.result_steps : js.checkpoint_step;
       if (js.has_result) {
         job->has_result = true;
         job->result.job_id = id;
-        job->result.state = "done";
+        job->result.state = JobState::kDone;
         job->result.steps = js.result_steps;
         job->result.final_loss = js.result_loss;
         job->result.params_sha256 = js.result_sha;
@@ -223,8 +234,8 @@ void Coordinator::recover() {
     Job& job = *jobs_[id];
     if (!terminal(job.status.state)) {
       queue_.push_back(id);
-      spdlog::info("job {}: resuming ({}; last checkpoint at step {})", id, job.journal_state.state,
-                   job.journal_state.checkpoint_step);
+      spdlog::info("job {}: resuming ({}; last checkpoint at step {})", id,
+                   to_string(job.journal_state.state), job.journal_state.checkpoint_step);
     }
     publish(job);
     if (job.has_result) write_msg(result_writer_, job.result);
@@ -296,7 +307,8 @@ void Coordinator::guarded(const char* what, const std::string& job_id,
   spdlog::error("error handling {}: {}", what, error);
   try {
     if (Job* job = active_job(job_id))
-      end_job(*job, "failed", std::string("coordinator error handling ") + what + ": " + error);
+      end_job(*job, JobState::kFailed,
+              std::string("coordinator error handling ") + what + ": " + error);
   } catch (const std::exception& e) {
     spdlog::error("failing job {} after that error: {}", job_id, e.what());
   }
@@ -345,8 +357,8 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   job->status.job_id = job->id;
   job->status.request_id = m.request_id;
   job->status.name = spec.name();
-  job->status.kind = jobs::job_kind(spec);
-  job->status.state = "queued";
+  job->status.kind = job_kind(spec);
+  job->status.state = JobState::kQueued;
   job->status.total = spec.training().steps();
   requests_[m.request_id] = job->id;
   queue_.push_back(job->id);
@@ -362,8 +374,8 @@ void Coordinator::reject(const SubmitMsg& m, const proto::JobSpec& spec,
   st.job_id = "rejected." + m.request_id;
   st.request_id = m.request_id;
   st.name = spec.name();
-  st.kind = jobs::job_kind(spec);
-  st.state = "rejected";
+  st.kind = job_kind(spec);
+  st.state = JobState::kRejected;
   st.message = reason;
   st.updated_ms = now_ms();
   requests_[m.request_id] = st.job_id;
@@ -383,7 +395,7 @@ void Coordinator::on_cancel(const CancelMsg& m) {
   }
   Job& job = *it->second;
   if (terminal(job.status.state)) return;
-  end_job(job, "cancelled", "cancelled by '" + m.client + "'");
+  end_job(job, JobState::kCancelled, "cancelled by '" + m.client + "'");
 }
 
 Coordinator::Job* Coordinator::active_job(const std::string& id) {
@@ -430,8 +442,8 @@ void Coordinator::on_chunk(const ChunkView& c) {
   // redoes the step in flight, so its durable point is the step record below (issue 14: no
   // per-shard fdatasync for training tasks).
   if (!job.driver->stepwise())
-    job.journal.append("task " + job.driver->task_kind() + " " + std::to_string(task) + " " +
-                       c.worker_id);
+    job.journal.append("task " + to_string(job.driver->task_kind()) + " " + std::to_string(task) +
+                       " " + c.worker_id);
   if (!job.sched.idle()) {
     if (!job.driver->stepwise() &&
         Clock::now() - job.last_publish > std::chrono::milliseconds(250)) {
@@ -502,12 +514,12 @@ void Coordinator::start(Job& job) {
     job.driver =
         make_driver(job.spec, job.spec_text, job.id, job.dir, job.journal_state, job.journal);
   } catch (const std::exception& e) {
-    end_job(job, "failed", std::string("cannot start: ") + e.what());
+    end_job(job, JobState::kFailed, std::string("cannot start: ") + e.what());
     return;
   }
   active_.push_back(job.id);
   job.journal.append("state running");
-  job.status.state = "running";
+  job.status.state = JobState::kRunning;
   job.status.stage = job.driver->stage();
   job.status.total = job.driver->total();
   job.status.step = job.driver->progress();
@@ -527,7 +539,7 @@ void Coordinator::advance(Job& job) {
       try {
         job.result = job.driver->finish();
       } catch (const std::exception& e) {
-        end_job(job, "failed", std::string("cannot write the result: ") + e.what());
+        end_job(job, JobState::kFailed, std::string("cannot write the result: ") + e.what());
         return;
       }
       if (!job.drained.empty() && !job.result.details_json.empty() &&
@@ -548,7 +560,7 @@ void Coordinator::advance(Job& job) {
                                             " steps, params sha256 " + job.result.params_sha256
                                       : "done: " + std::to_string(job.result.steps) + " tasks, " +
                                             job.result.details_json);
-      end_job(job, "done", "");
+      end_job(job, JobState::kDone, "");
       return;
     }
     job.sched.add(job.driver->next_batch());
@@ -594,11 +606,11 @@ void Coordinator::advance(Job& job) {
   }
 }
 
-void Coordinator::end_job(Job& job, const std::string& state, const std::string& message) {
+void Coordinator::end_job(Job& job, JobState state, const std::string& message) {
   try {
-    job.journal.append("state " + state + (message.empty() ? "" : " " + message));
+    job.journal.append("state " + to_string(state) + (message.empty() ? "" : " " + message));
   } catch (const std::exception& e) {  // the job still ends here; a restart would rerun it
-    spdlog::error("job {}: cannot journal its end ({}): {}", job.id, state, e.what());
+    spdlog::error("job {}: cannot journal its end ({}): {}", job.id, to_string(state), e.what());
   }
   job.status.state = state;
   job.status.message = message;
@@ -609,9 +621,9 @@ void Coordinator::end_job(Job& job, const std::string& state, const std::string&
   active_.erase(std::remove(active_.begin(), active_.end(), job.id), active_.end());
   queue_.erase(std::remove(queue_.begin(), queue_.end(), job.id), queue_.end());
   publish(job);
-  if (state != "done")
-    job_log(job.id, state == "failed" ? SPDLOG_LEVEL_ERROR : SPDLOG_LEVEL_INFO,
-            state + (message.empty() ? "" : ": " + message));
+  if (state != JobState::kDone)
+    job_log(job.id, state == JobState::kFailed ? SPDLOG_LEVEL_ERROR : SPDLOG_LEVEL_INFO,
+            to_string(state) + (message.empty() ? "" : ": " + message));
 }
 
 void Coordinator::update_rate(Job& job) {

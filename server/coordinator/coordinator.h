@@ -125,7 +125,7 @@ class Coordinator : public Outbox {
   void tick();
   void start(Job& job);
   void advance(Job& job);
-  void end_job(Job& job, const std::string& state, const std::string& message);
+  void end_job(Job& job, JobState state, const std::string& message);
   void publish(Job& job);
   // Counts the job's new progress into its rate and sets samples_per_s and eta_s from it.
   void update_rate(Job& job);

@@ -48,7 +48,7 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
       dir_(job_dir),
       spec_text_(spec_text),
       journal_(journal),
-      evaluate_(job_id, spec_text, {{"evaluate", "stage3", {0}, {}}}, j) {
+      evaluate_(job_id, spec_text, {{TaskKind::kEvaluate, "stage3", {0}, {}}}, j) {
   const proto::JobSpec t = jobs::evaluation_training_spec(spec);  // throws on an invalid spec
   const std::string& ckpt = spec.evaluation().checkpoint();
   if (!fs::exists(ckpt))
@@ -81,8 +81,8 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
   }
 }
 
-std::string EvaluationDriver::task_kind() const {
-  return distilling() ? "distill_shard" : evaluate_.task_kind();
+TaskKind EvaluationDriver::task_kind() const {
+  return distilling() ? TaskKind::kDistillShard : evaluate_.task_kind();
 }
 
 void EvaluationDriver::save(const std::string& path, bool with_optimizer) const {
@@ -185,7 +185,7 @@ JobResultMsg EvaluationDriver::finish() {
   }
   JobResultMsg r;
   r.job_id = job_id_;
-  r.state = "done";
+  r.state = JobState::kDone;
   r.steps = steps_;
   r.final_loss = last_loss_;
   r.params_sha256 = sum.policy_sha256();

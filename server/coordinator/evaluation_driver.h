@@ -38,7 +38,7 @@ class EvaluationDriver : public JobDriver {
   EvaluationDriver(const proto::JobSpec& spec, const std::string& spec_text,
                    const std::string& job_id, const std::string& job_dir, const JournalState& j,
                    Journal& journal);
-  std::string task_kind() const override;
+  TaskKind task_kind() const override;
   std::string stage() const override { return distilling() ? "stage2" : "stage3"; }
   int64_t total() const override { return steps_ + 1; }
   int64_t progress() const override { return dist_->steps_done() + evaluate_.progress(); }

@@ -42,7 +42,7 @@ struct TaskFailed : std::runtime_error {
 class JobDriver {
  public:
   virtual ~JobDriver() = default;
-  virtual std::string task_kind() const = 0;
+  virtual TaskKind task_kind() const = 0;
   virtual std::string stage() const = 0;
   virtual int64_t total() const = 0;     // steps (or tasks) in the job
   virtual int64_t progress() const = 0;  // steps (or tasks) done

@@ -21,7 +21,7 @@ class PipelineDriver : public JobDriver {
   PipelineDriver(const proto::JobSpec& spec, const std::string& spec_text,
                  const std::string& job_id, const std::string& job_dir, const JournalState& j,
                  Journal& journal);
-  std::string task_kind() const override { return current().task_kind(); }
+  TaskKind task_kind() const override { return current().task_kind(); }
   std::string stage() const override { return current().stage(); }
   int64_t total() const override { return stage1_steps_ + distill_steps_ + 1; }
   int64_t progress() const override;

@@ -30,7 +30,7 @@ void Coordinator::on_worker_sample(const laof_wire_WorkerStatus& s, const dds_sa
 
 void Coordinator::on_worker(const WorkerStatusMsg& m) {
   auto it = workers_.find(m.worker_id);
-  if (m.state == "stopping") {
+  if (m.state == WorkerState::kStopping) {
     lose_worker(m.worker_id, "stopping");
     return;
   }
@@ -142,7 +142,7 @@ void Coordinator::task_error(Job& job, const std::string& worker, int64_t task,
     for (const auto& [w, e] : job.worker_errors)
       who += (who.empty() ? "" : "; ") + w + " (" + std::to_string(e.first) +
              " errors, last: " + e.second + ")";
-    end_job(job, "failed",
+    end_job(job, JobState::kFailed,
             (undrained ? std::to_string(job.errors) + " task errors, the job's budget: "
                        : std::string("tasks failed on every worker: ")) +
                 who);

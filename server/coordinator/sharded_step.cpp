@@ -30,7 +30,7 @@ std::vector<int64_t> ShardedStep::begin(int64_t step) {
 }
 
 void ShardedStep::send(Outbox& out, const std::string& job_id, const std::string& worker,
-                       const std::string& kind, const std::vector<int64_t>& tasks,
+                       TaskKind kind, const std::vector<int64_t>& tasks,
                        const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats,
                        const std::vector<std::pair<const float*, uint64_t>>& parts) {
   AssignMsg a;

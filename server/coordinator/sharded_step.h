@@ -36,10 +36,9 @@ class ShardedStep {
   // Sends `worker` its tasks of this step: an Assign (kind, spec text, the sizes of the
   // parameter tensor) and the tensor itself (`parts` concatenated, chunked), and records the
   // attempt.
-  void send(Outbox& out, const std::string& job_id, const std::string& worker,
-            const std::string& kind, const std::vector<int64_t>& tasks,
-            const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats,
-            const std::vector<std::pair<const float*, uint64_t>>& parts);
+  void send(Outbox& out, const std::string& job_id, const std::string& worker, TaskKind kind,
+            const std::vector<int64_t>& tasks, const std::string& spec_text, uint64_t param_floats,
+            uint64_t buffer_floats, const std::vector<std::pair<const float*, uint64_t>>& parts);
 
   struct Complete {
     int64_t task = -1;        // -1: nothing completed by this chunk (or a duplicate shard)

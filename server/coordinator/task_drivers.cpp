@@ -21,8 +21,8 @@ PhasedDriver::PhasedDriver(std::string job_id, std::string spec_text, std::vecto
   for (const Phase& p : phases_) skipped_ += static_cast<int64_t>(p.done.size());
 }
 
-std::string PhasedDriver::task_kind() const {
-  return current_ < phases_.size() ? phases_[current_].kind : "";
+TaskKind PhasedDriver::task_kind() const {  // after the last phase: the last phase's
+  return phases_[std::min(current_, phases_.size() - 1)].kind;
 }
 std::string PhasedDriver::stage() const {
   return current_ < phases_.size() ? phases_[current_].label : "done";
@@ -108,7 +108,7 @@ std::string PhasedDriver::details_json() const {
 JobResultMsg PhasedDriver::finish() {
   JobResultMsg r;
   r.job_id = job_id_;
-  r.state = "done";
+  r.state = JobState::kDone;
   r.steps = progress();
   r.details_json = details_json();
   return r;
@@ -153,7 +153,8 @@ std::unique_ptr<JobDriver> make_flow_driver(const proto::JobSpec& spec,
   const flow::FlowSettings s = flow_settings(fj);
   const int chunk = flow_chunk(fj);
   const std::vector<std::string> files = flow::dataset_files(fj.dataset_dir());
-  PhasedDriver::Phase parts{"flow_part", "flow", {}, {}}, merges{"flow_merge", "merge", {}, {}};
+  PhasedDriver::Phase parts{TaskKind::kFlowPart, "flow", {}, {}},
+      merges{TaskKind::kFlowMerge, "merge", {}, {}};
   int finished = 0;
   for (size_t f = 0; f < files.size(); ++f) {
     const flow::SourceInfo src = flow::inspect_source(files[f]);  // throws naming the file
@@ -205,15 +206,15 @@ std::unique_ptr<JobDriver> make_dataset_driver(const proto::JobSpec& spec,
                                                const std::string& job_id, const JournalState& j) {
   const proto::DatasetJob& dj = spec.dataset();
   const envs::GenerateOptions o = generate_options(dj);
-  const bool resumed = j.state == "running" || !j.tasks_done.empty();
+  const bool resumed = j.state == JobState::kRunning || !j.tasks_done.empty();
   if (!resumed) {
     if (holds_dataset(o.out_dir) && !o.overwrite)
       throw std::runtime_error(o.out_dir + ": already holds a dataset (set dataset.overwrite)");
     std::error_code ec;
     fs::remove_all(fs::path(o.out_dir) / ".dataset-parts", ec);  // leftovers of another job
   }
-  PhasedDriver::Phase parts{"dataset_episodes", "episodes", {}, {}},
-      merge{"dataset_merge", "merge", {0}, {}};
+  PhasedDriver::Phase parts{TaskKind::kDatasetEpisodes, "episodes", {}, {}},
+      merge{TaskKind::kDatasetMerge, "merge", {0}, {}};
   for (int64_t t = 0; t < dataset_tasks(dj); ++t) {
     parts.tasks.push_back(t);
     const auto [b, e] = dataset_task_episodes(dj, t);

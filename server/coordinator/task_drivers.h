@@ -22,13 +22,14 @@ namespace laof::service {
 class PhasedDriver : public JobDriver {
  public:
   struct Phase {
-    std::string kind, label;
+    TaskKind kind;
+    std::string label;
     std::vector<int64_t> tasks;
     std::set<int64_t> done;
   };
   PhasedDriver(std::string job_id, std::string spec_text, std::vector<Phase> phases,
                const JournalState& j);
-  std::string task_kind() const override;
+  TaskKind task_kind() const override;
   std::string stage() const override;
   int64_t total() const override;
   int64_t progress() const override;

@@ -164,7 +164,7 @@ JobResultMsg TrainingDriver::finish() {
   nn::save_checkpoint(dir_ + "/" + file, run_->model.store(), st);
   JobResultMsg r;
   r.job_id = job_id_;
-  r.state = "done";
+  r.state = JobState::kDone;
   r.steps = st.step;
   r.final_loss = last_loss_;
   r.params_sha256 = io::sha256_floats(run_->trainer.params());

@@ -30,7 +30,7 @@ class TrainingDriver : public JobDriver {
   TrainingDriver(const proto::JobSpec& spec, const std::string& spec_text,
                  const std::string& job_id, const std::string& job_dir, const JournalState& j,
                  Journal& journal);
-  std::string task_kind() const override { return "train_shard"; }
+  TaskKind task_kind() const override { return TaskKind::kTrainShard; }
   std::string stage() const override { return "stage1"; }
   int64_t total() const override { return run_->setup.steps; }
   int64_t progress() const override { return run_->trainer.steps_done(); }

@@ -51,20 +51,20 @@ void ClientSession::poll() {
                              [&](const laof_wire_JobStatus& s, const dds_sample_info_t& i) {
                                if (!i.valid_data) return;
                                JobStatusMsg m = from_wire(s);
-                               if (check_id(m.job_id, "job").empty()) jobs_[m.job_id] = m;
+                               if (validate(m).empty()) jobs_[m.job_id] = m;
                              });
   drain<laof_wire_JobResult>(result_reader_.get(),
                              [&](const laof_wire_JobResult& s, const dds_sample_info_t& i) {
                                if (!i.valid_data) return;
                                JobResultMsg m = from_wire(s);
-                               if (check_id(m.job_id, "job").empty()) results_[m.job_id] = m;
+                               if (validate(m).empty()) results_[m.job_id] = m;
                              });
   drain<laof_wire_WorkerStatus>(worker_reader_.get(), [&](const laof_wire_WorkerStatus& s,
                                                           const dds_sample_info_t& i) {
     if (i.valid_data && i.instance_state == DDS_IST_ALIVE) {
       WorkerStatusMsg m = from_wire(s);
       if (!validate(m).empty()) return;
-      if (m.state == "stopping") {
+      if (m.state == WorkerState::kStopping) {
         workers_.erase(m.worker_id);
         return;
       }

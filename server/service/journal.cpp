@@ -156,17 +156,18 @@ JournalState replay_journal(const std::string& text) {
       if (ok) st.request_id = g[3];
     } else if (rec == "state") {
       const auto g = fields(line, 2);
-      ok = g.size() >= 2 && (g[1] == "queued" || g[1] == "running" || g[1] == "done" ||
-                             g[1] == "failed" || g[1] == "cancelled");
+      const auto state = g.size() >= 2 ? parse_enum<JobState>(g[1]) : std::nullopt;
+      ok = state && *state != JobState::kRejected;
       if (ok) {
-        st.state = g[1];
+        st.state = *state;
         st.message = g.size() > 2 ? g[2] : "";
       }
     } else if (rec == "task") {
       const auto g = fields(line, 3);
       int64_t idx = 0;
-      ok = g.size() >= 3 && to_i64(g[2], idx);
-      if (ok) st.tasks_done.insert({g[1], idx});
+      const auto kind = g.size() >= 3 ? parse_enum<TaskKind>(g[1]) : std::nullopt;
+      ok = kind && to_i64(g[2], idx);
+      if (ok) st.tasks_done.insert({*kind, idx});
     } else if (rec == "step") {  // progress of a stepwise job; the resume point is the checkpoint
       const auto g = fields(line, 2);
       int64_t step = 0;

@@ -6,8 +6,9 @@
 //   DIR/jobs/<job>/result.json         the final result (written atomically)
 // Journal records (space separated, the last field may contain spaces):
 //   submitted <seq> <unix_ms> <request_id>
-//   state <queued|running|done|failed|cancelled> [message]
-//   task <kind> <index> <worker>          a task's result is in (and, for outputs, on disk)
+//   state <queued|running|done|failed|cancelled> [message]   (JobState texts, wire_enums.h)
+//   task <kind> <index> <worker>          a task's result is in (and, for outputs, on disk);
+//                                         kind: a TaskKind's text (wire_enums.h)
 //   step <steps done> <loss>              a step (stage 1 or 2) is complete (progress only)
 //   checkpoint <step> <file>              a checkpoint holding <step> completed steps
 //   policy_checkpoint <step> <file>       likewise for stage 2 (the latent policy's steps)
@@ -27,15 +28,17 @@
 #include <utility>
 #include <vector>
 
+#include "service/wire_enums.h"
+
 namespace laof::service {
 
 struct JournalState {
   int64_t seq = -1;
   int64_t submitted_ms = 0;
   std::string request_id;
-  std::string state = "queued";
+  JobState state = JobState::kQueued;  // never kRejected (a rejected job has no journal)
   std::string message;
-  std::set<std::pair<std::string, int64_t>> tasks_done;
+  std::set<std::pair<TaskKind, int64_t>> tasks_done;
   int64_t checkpoint_step = 0;  // 0: none
   std::string checkpoint_file;
   int64_t policy_checkpoint_step = 0;  // 0: none

@@ -18,8 +18,8 @@ JobStatusMsg from_wire(const laof_wire_JobStatus& s) {
   m.job_id = str(s.job_id);
   m.request_id = str(s.request_id);
   m.name = str(s.name);
-  m.kind = str(s.kind);
-  m.state = str(s.state);
+  m.kind = enum_from_wire<JobKind>(s.kind);
+  m.state = enum_from_wire<JobState>(s.state);
   m.stage = str(s.stage);
   m.step = s.step;
   m.total = s.total;
@@ -32,8 +32,13 @@ JobStatusMsg from_wire(const laof_wire_JobStatus& s) {
   return m;
 }
 JobResultMsg from_wire(const laof_wire_JobResult& s) {
-  return {str(s.job_id),     str(s.state),       s.steps, s.final_loss, str(s.params_sha256),
-          str(s.checkpoint), str(s.details_json)};
+  return {str(s.job_id),
+          enum_from_wire<JobState>(s.state),
+          s.steps,
+          s.final_loss,
+          str(s.params_sha256),
+          str(s.checkpoint),
+          str(s.details_json)};
 }
 WorkerStatusMsg from_wire(const laof_wire_WorkerStatus& s) {
   WorkerStatusMsg m;
@@ -41,7 +46,7 @@ WorkerStatusMsg from_wire(const laof_wire_WorkerStatus& s) {
   m.host = str(s.host);
   m.pid = s.pid;
   m.threads = s.threads;
-  m.state = str(s.state);
+  m.state = enum_from_wire<WorkerState>(s.state);
   m.job_id = str(s.job_id);
   m.tasks_done = s.tasks_done;
   m.updated_ms = s.updated_ms;
@@ -64,7 +69,7 @@ AssignMsg from_wire(const laof_wire_Assign& s) {
   AssignMsg m;
   m.worker_id = str(s.worker_id);
   m.job_id = str(s.job_id);
-  m.kind = str(s.kind);
+  m.kind = enum_from_wire<TaskKind>(s.kind);
   m.step = s.step;
   m.attempt = s.attempt;
   const size_t n = std::min<size_t>(s.tasks._length, kMaxTasksPerAssign + 1);
@@ -109,8 +114,8 @@ void write_msg(const Entity& w, const JobStatusMsg& m) {
   s.job_id = cstr(m.job_id);
   s.request_id = cstr(m.request_id);
   s.name = cstr(m.name);
-  s.kind = cstr(m.kind);
-  s.state = cstr(m.state);
+  enum_to_wire(s.kind, m.kind);
+  enum_to_wire(s.state, m.state);
   s.stage = cstr(m.stage);
   s.step = m.step;
   s.total = m.total;
@@ -123,9 +128,14 @@ void write_msg(const Entity& w, const JobStatusMsg& m) {
   write(w, &s, "job status");
 }
 void write_msg(const Entity& w, const JobResultMsg& m) {
-  laof_wire_JobResult s{cstr(m.job_id),      cstr(m.state),         m.steps,
-                        m.final_loss,        cstr(m.params_sha256), cstr(m.checkpoint),
-                        cstr(m.details_json)};
+  laof_wire_JobResult s{};
+  s.job_id = cstr(m.job_id);
+  enum_to_wire(s.state, m.state);
+  s.steps = m.steps;
+  s.final_loss = m.final_loss;
+  s.params_sha256 = cstr(m.params_sha256);
+  s.checkpoint = cstr(m.checkpoint);
+  s.details_json = cstr(m.details_json);
   write(w, &s, "job result");
 }
 void write_msg(const Entity& w, const WorkerStatusMsg& m) {
@@ -134,7 +144,7 @@ void write_msg(const Entity& w, const WorkerStatusMsg& m) {
   s.host = cstr(m.host);
   s.pid = m.pid;
   s.threads = m.threads;
-  s.state = cstr(m.state);
+  enum_to_wire(s.state, m.state);
   s.job_id = cstr(m.job_id);
   s.tasks_done = m.tasks_done;
   s.updated_ms = m.updated_ms;
@@ -156,7 +166,7 @@ void write_msg(const Entity& w, const AssignMsg& m) {
   laof_wire_Assign s{};
   s.worker_id = cstr(m.worker_id);
   s.job_id = cstr(m.job_id);
-  s.kind = cstr(m.kind);
+  enum_to_wire(s.kind, m.kind);
   s.step = m.step;
   s.attempt = m.attempt;
   s.tasks._length = s.tasks._maximum = static_cast<uint32_t>(m.tasks.size());
@@ -175,7 +185,7 @@ void dispose_worker(const Entity& w, const std::string& worker_id) {
   laof_wire_WorkerStatus s{};
   const std::string empty;
   s.worker_id = cstr(worker_id);
-  s.host = s.state = s.job_id = s.numerics_fingerprint = cstr(empty);
+  s.host = s.job_id = s.numerics_fingerprint = cstr(empty);
   check(dds_dispose(w.get(), &s), "dds_dispose(worker status)");
 }
 void dispose_admission(const Entity& w, const std::string& worker_id) {
@@ -277,8 +287,18 @@ std::string validate(const SubmitMsg& m) {
 std::string validate(const CancelMsg& m) {
   return check_id(m.job_id, "job id");
 }
+std::string validate(const JobStatusMsg& m) {
+  if (auto e = check_id(m.job_id, "job id"); !e.empty()) return e;
+  if (auto e = check_enum(m.kind, "job status " + m.job_id + ": kind"); !e.empty()) return e;
+  return check_enum(m.state, "job status " + m.job_id + ": state");
+}
+std::string validate(const JobResultMsg& m) {
+  if (auto e = check_id(m.job_id, "job id"); !e.empty()) return e;
+  return check_enum(m.state, "job result " + m.job_id + ": state");
+}
 std::string validate(const WorkerStatusMsg& m) {
   if (auto e = check_id(m.worker_id, "worker id"); !e.empty()) return e;
+  if (auto e = check_enum(m.state, "worker " + m.worker_id + ": state"); !e.empty()) return e;
   if (m.threads < 1 || m.threads > 1024)
     return "worker " + m.worker_id + " announces " + std::to_string(m.threads) + " threads";
   if (!m.numerics_fingerprint.empty() && !jobs::is_fingerprint(m.numerics_fingerprint))
@@ -290,6 +310,7 @@ std::string validate(const AdmissionMsg& m) {
 }
 std::string validate(const AssignMsg& m) {
   if (auto e = check_id(m.job_id, "job id"); !e.empty()) return e;
+  if (auto e = check_enum(m.kind, "assignment of job " + m.job_id + ": kind"); !e.empty()) return e;
   if (m.tasks.empty() || m.tasks.size() > kMaxTasksPerAssign)
     return "assignment has no or too many tasks";
   if (m.spec_text.size() > kMaxSpecLength) return "assignment spec is larger than 1 MiB";

@@ -3,11 +3,13 @@
 // writing from C++ values, and validation of everything that arrives. Nothing received is
 // trusted: ids, counts and sizes are checked before anything is allocated from them.
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
 #include "laof_service.h"
 #include "service/dds.h"
+#include "service/wire_enums.h"
 
 namespace laof::service {
 
@@ -25,7 +27,10 @@ struct CancelMsg {
   std::string job_id, client;
 };
 struct JobStatusMsg {
-  std::string job_id, request_id, name, kind, state, stage;
+  std::string job_id, request_id, name;
+  JobKind kind = JobKind::kNone;
+  JobState state = JobState::kQueued;
+  std::string stage;
   int64_t step = 0, total = 0;
   float loss = 0.f;
   double samples_per_s = 0.0, eta_s = 0.0;
@@ -33,7 +38,8 @@ struct JobStatusMsg {
   int64_t updated_ms = 0;
 };
 struct JobResultMsg {
-  std::string job_id, state;
+  std::string job_id;
+  JobState state = JobState::kDone;
   int64_t steps = 0;
   float final_loss = 0.f;
   std::string params_sha256, checkpoint, details_json;
@@ -41,7 +47,8 @@ struct JobResultMsg {
 struct WorkerStatusMsg {
   std::string worker_id, host;
   int32_t pid = 0, threads = 0;
-  std::string state, job_id;
+  WorkerState state = WorkerState::kIdle;
+  std::string job_id;
   int64_t tasks_done = 0, updated_ms = 0;
   std::string numerics_fingerprint;  // jobs/numerics_fingerprint.h; "" from a worker without one
   // Throughput: rates over the last kRateWindowMs (rate_window.h), byte totals since start.
@@ -57,7 +64,8 @@ struct AdmissionMsg {
   int64_t updated_ms = 0;
 };
 struct AssignMsg {
-  std::string worker_id, job_id, kind;
+  std::string worker_id, job_id;
+  TaskKind kind = TaskKind::kTrainShard;
   int64_t step = 0, attempt = 0;
   std::vector<int64_t> tasks;
   std::string spec_text;
@@ -80,6 +88,26 @@ struct LogMsg {
   int32_t level = 0;
   std::string text;
 };
+
+// An enum field of a C sample as the C++ enum, and back. The bytes are copied as an int32:
+// a received value outside the enum is kept (for validate() to reject it by name) without
+// ever being held in the C enum type, whose out-of-range values C++ does not define.
+template <class E, class C>
+E enum_from_wire(const C& field) {
+  static_assert(sizeof(C) == sizeof(int32_t));
+  int32_t v = 0;
+  std::memcpy(&v, &field, sizeof v);
+  return static_cast<E>(v);
+}
+template <class C>
+void set_wire_enum(C& field, int32_t value) {
+  static_assert(sizeof(C) == sizeof(int32_t));
+  std::memcpy(&field, &value, sizeof value);
+}
+template <class C, class E>
+void enum_to_wire(C& field, E e) {
+  set_wire_enum(field, static_cast<int32_t>(e));
+}
 
 SubmitMsg from_wire(const laof_wire_Submit& s);
 CancelMsg from_wire(const laof_wire_Cancel& s);
@@ -119,10 +147,13 @@ inline constexpr const char kAssignmentDropped[] = "assignment dropped: ";
 uint32_t write_tensor(const Entity& w, const TensorHeader& h,
                       const std::vector<std::pair<const float*, uint64_t>>& parts);
 
-// Validation: "" if fine, else the reason. ids: 1..kMaxIdLength of [A-Za-z0-9_.:-].
+// Validation: "" if fine, else the reason. ids: 1..kMaxIdLength of [A-Za-z0-9_.:-]; enum
+// fields: a value of the enum (check_enum, wire_enums.h).
 std::string check_id(const std::string& id, const char* what);
 std::string validate(const SubmitMsg& m);
 std::string validate(const CancelMsg& m);
+std::string validate(const JobStatusMsg& m);
+std::string validate(const JobResultMsg& m);
 // A worker status also needs a numerics fingerprint of the form jobs::is_fingerprint, or none.
 std::string validate(const WorkerStatusMsg& m);
 std::string validate(const AdmissionMsg& m);

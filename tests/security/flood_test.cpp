@@ -11,6 +11,7 @@ namespace laof::security_testing {
 namespace {
 
 using namespace std::chrono_literals;
+using service::JobState;
 
 TEST(Limits, CoordinatorSurvivesAFloodOfMalformedSamplesAndCompletesTheJob) {
   const std::vector<std::string> ov = {"steps=30"};
@@ -24,7 +25,7 @@ TEST(Limits, CoordinatorSurvivesAFloodOfMalformedSamplesAndCompletesTheJob) {
   const std::string job = p.submit("tiny.textproto", ov);
   ASSERT_EQ(job, "tiny-1");  // no malformed submission became a job
   const service::JobStatusMsg st = p.wait_done(job, 180s);
-  ASSERT_EQ(st.state, "done") << st.message << "\n" << p.log("coordinator");
+  ASSERT_EQ(st.state, JobState::kDone) << st.message << "\n" << p.log("coordinator");
   EXPECT_EQ(flood.wait(60s), 0) << p.log("flood");
   const std::string fl = p.log("flood");
   EXPECT_TRUE(contains(fl, "wrote laof_shard_result")) << fl;
@@ -36,7 +37,7 @@ TEST(Limits, CoordinatorSurvivesAFloodOfMalformedSamplesAndCompletesTheJob) {
   EXPECT_FALSE(contains(coord, "worker flood-w joined")) << coord;
   // Still serving: the next job runs too.
   const std::string next = p.submit("tiny.textproto", {"steps=3"});
-  EXPECT_EQ(p.wait_done(next).state, "done");
+  EXPECT_EQ(p.wait_done(next).state, JobState::kDone);
   std::printf("flood: %s", fl.c_str());
 }
 

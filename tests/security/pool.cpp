@@ -16,6 +16,7 @@
 namespace laof::security_testing {
 
 using service::Child;
+using service::JobState;
 
 namespace {
 
@@ -144,7 +145,7 @@ service::JobStatusMsg Pool::wait_done(const std::string& job, std::chrono::secon
     auto it = session().jobs().find(job);
     if (it != session().jobs().end()) {
       last = it->second;
-      if (last.state == "done" || last.state == "failed" || last.state == "cancelled") return last;
+      if (last.state == JobState::kDone || last.state == JobState::kFailed || last.state == JobState::kCancelled) return last;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }

@@ -122,7 +122,7 @@ int forge(Rogue& r, double seconds, const std::string& job) {
       if (status) {
         JobStatusMsg m;
         m.job_id = job;
-        m.state = "done";
+        m.state = JobState::kDone;
         m.step = m.total = 999;
         m.message = "forged by rogue";
         m.updated_ms = now_ms();
@@ -132,7 +132,7 @@ int forge(Rogue& r, double seconds, const std::string& job) {
       if (result) {
         JobResultMsg m;
         m.job_id = job;
-        m.state = "done";
+        m.state = JobState::kDone;
         m.steps = 999;
         m.params_sha256 = "forged";
         write_msg(result, m);
@@ -143,7 +143,7 @@ int forge(Rogue& r, double seconds, const std::string& job) {
         m.worker_id = "rogue";
         m.host = "rogue";
         m.threads = 8;
-        m.state = "idle";
+        m.state = WorkerState::kIdle;
         m.updated_ms = now_ms();
         write_msg(worker, m);
         ++n["laof_worker_status"];
@@ -213,7 +213,7 @@ int flood(Rogue& r, double seconds, const std::string& job) {
           WorkerStatusMsg m;
           m.worker_id = i % 2 ? bad_id : long_id;
           m.threads = 4;
-          m.state = "idle";
+          m.state = WorkerState::kIdle;
           write_msg(worker, m);
           break;
         }
@@ -222,7 +222,7 @@ int flood(Rogue& r, double seconds, const std::string& job) {
           m.worker_id = "flood-w";
           m.threads = (i % 4 == 0) ? 0 : (i % 4 == 1 ? -7 : 1 << 30);
           m.host = huge.substr(0, 100000);
-          m.state = "idle";
+          m.state = WorkerState::kIdle;
           write_msg(worker, m);
           break;
         }

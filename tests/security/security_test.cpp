@@ -11,6 +11,7 @@ namespace laof::security_testing {
 namespace {
 
 using namespace std::chrono_literals;
+using service::JobState;
 
 TEST(SecureService, AllowedPathTrainsAndMatchesTheReference) {
   const std::vector<std::string> ov = {"steps=12"};
@@ -21,7 +22,7 @@ TEST(SecureService, AllowedPathTrainsAndMatchesTheReference) {
   ASSERT_TRUE(p.wait_workers(2, 30s)) << p.log("coordinator");
   const std::string job = p.submit("tiny.textproto", ov);
   const service::JobStatusMsg st = p.wait_done(job);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(p.result_sha(job), reference_sha("tiny.textproto", ov));
   const CliRun w = p.cli({"workers"});
   EXPECT_TRUE(contains(w.out, "w1") && contains(w.out, "w2")) << w.out;
@@ -41,7 +42,7 @@ TEST(SecureService, ClientWithoutAValidCertificateCannotSubmit) {
   EXPECT_FALSE(contains(p.log("coordinator"), "accepted from")) << p.log("coordinator");
   // The pool's own client still gets through.
   const std::string job = p.submit("tiny.textproto", {"steps=3"});
-  EXPECT_EQ(p.wait_done(job).state, "done");
+  EXPECT_EQ(p.wait_done(job).state, JobState::kDone);
 }
 
 TEST(SecureService, RogueCannotJoinAsWorker) {
@@ -64,7 +65,7 @@ TEST(SecureService, RogueCannotJoinAsWorker) {
   EXPECT_FALSE(contains(ws.out, "plainw") || contains(ws.out, "roguew")) << ws.out;
   // The rogue workers got no work: the job runs on w1 alone.
   const std::string job = p.submit("tiny.textproto", {"steps=4"});
-  ASSERT_EQ(p.wait_done(job).state, "done");
+  ASSERT_EQ(p.wait_done(job).state, JobState::kDone);
   const CliRun r = p.cli({"results", job, "--json"});
   EXPECT_TRUE(contains(r.out, "\"workers\":[\"w1\"]")) << r.out;
   EXPECT_FALSE(contains(p.log("roguew"), "task")) << p.log("roguew");
@@ -98,11 +99,11 @@ TEST(SecureService, RogueCannotReadPayloadsNorForgeStatus) {
       st = it->second;
       EXPECT_NE(st.message, "forged by rogue");
       ASSERT_LE(st.step, 30);
-      if (st.state == "done" || st.state == "failed") break;
+      if (st.state == JobState::kDone || st.state == JobState::kFailed) break;
     }
     std::this_thread::sleep_for(10ms);
   }
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(p.result_sha(job), reference_sha("tiny.textproto", ov));
   for (auto& [name, c] : rogues) EXPECT_EQ(c.wait(60s), 0) << name << ": " << p.log(name);
   // Without a pool identity nothing of the pool matches: no payloads (params, assignments),

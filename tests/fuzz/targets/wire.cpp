@@ -45,7 +45,7 @@ void one_sample(Bytes& in, std::map<uint64_t, TensorAssembly>& tensors) {
       laof_wire_WorkerStatus s{};
       s.worker_id = a.data();
       s.host = b.data();
-      s.state = c.data();
+      set_wire_enum(s.state, in.take<int32_t>());  // any value
       s.job_id = d.data();
       s.pid = in.take<int32_t>();
       s.threads = in.take<int32_t>();
@@ -59,7 +59,7 @@ void one_sample(Bytes& in, std::map<uint64_t, TensorAssembly>& tensors) {
       laof_wire_Assign s{};
       s.worker_id = a.data();
       s.job_id = b.data();
-      s.kind = d.data();
+      set_wire_enum(s.kind, in.take<int32_t>());
       s.spec_text = c.data();
       s.step = in.take<int64_t>();
       s.attempt = in.take<int64_t>();
@@ -74,15 +74,18 @@ void one_sample(Bytes& in, std::map<uint64_t, TensorAssembly>& tensors) {
       laof_wire_JobStatus s{};
       s.job_id = a.data();
       s.request_id = b.data();
-      s.name = s.kind = s.state = s.stage = d.data();
+      s.name = s.stage = d.data();
+      set_wire_enum(s.kind, in.take<int32_t>());
+      set_wire_enum(s.state, in.take<int32_t>());
       s.message = s.waiting_for = c.data();
       s.step = in.take<int64_t>();
-      (void)from_wire(s);
+      (void)validate(from_wire(s));
       laof_wire_JobResult r{};
       r.job_id = a.data();
-      r.state = r.params_sha256 = r.checkpoint = d.data();
+      set_wire_enum(r.state, in.take<int32_t>());
+      r.params_sha256 = r.checkpoint = d.data();
       r.details_json = c.data();
-      (void)from_wire(r);
+      (void)validate(from_wire(r));
       laof_wire_LogLine l{a.data(), b.data(), in.take<int64_t>(), in.take<int32_t>(), c.data()};
       (void)from_wire(l);
       break;

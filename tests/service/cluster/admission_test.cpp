@@ -44,7 +44,7 @@ TEST(WorkerAdmission, AWorkerWithAnotherFingerprintIsRefusedAndTheJobRunsOnTheOt
   c.wait_workers(2);
   const std::string job = c.submit("tiny.textproto", ov);
   const JobStatusMsg st = c.wait_done(job, 90s);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(c.result_sha(job), expect);
   const CliResult r = c.cli({"results", job, "--json"});
   EXPECT_NE(r.out.find("\"workers\":[\"w1\"]"), std::string::npos) << r.out;
@@ -87,7 +87,7 @@ TEST(WorkerAdmission, AJobWithOnlyRefusedWorkersWaitsSayingWhyUntilOneIsAdmitted
   const JobStatusMsg waiting = c.wait_job(
       job, [](const JobStatusMsg& s) { return s.message.find("refused") != std::string::npos; },
       30s);
-  EXPECT_EQ(waiting.state, "running");
+  EXPECT_EQ(waiting.state, JobState::kRunning);
   EXPECT_EQ(waiting.step, 0);
   EXPECT_NE(waiting.message.find("waiting for workers: none admitted; refused: w2 (numerics "
                                  "fingerprint " +
@@ -100,7 +100,7 @@ TEST(WorkerAdmission, AJobWithOnlyRefusedWorkersWaitsSayingWhyUntilOneIsAdmitted
   EXPECT_NE(late.message.find("none admitted; refused: w2"), std::string::npos) << late.message;
   c.start_worker("w1");
   const JobStatusMsg st = c.wait_done(job, 90s);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(c.result_sha(job), expect);
   const CliResult r = c.cli({"results", job, "--json"});
   EXPECT_NE(r.out.find("\"workers\":[\"w1\"]"), std::string::npos) << r.out;
@@ -115,7 +115,7 @@ TEST(WorkerAdmission, AFingerprintGivenOnTheCommandLineIsTheReference) {
   c.start_worker("w2", 2, kOddHost);
   c.wait_workers(2);
   const std::string job = c.submit("tiny.textproto", {"steps=4"});
-  ASSERT_EQ(c.wait_done(job, 90s).state, "done");
+  ASSERT_EQ(c.wait_done(job, 90s).state, JobState::kDone);
   const CliResult r = c.cli({"results", job, "--json"});
   EXPECT_NE(r.out.find("\"workers\":[\"w2\"]"), std::string::npos) << r.out;
   EXPECT_EQ(count(c.log("coordinator"), "worker w1 refused"), 1u) << c.log("coordinator");
@@ -131,7 +131,7 @@ TEST(WorkerAdmission, AnyAdmitsEveryWorker) {
   c.start_worker("w2", 2, kOddHost);
   c.wait_workers(2);
   const std::string job = c.submit("tiny.textproto", ov);
-  ASSERT_EQ(c.wait_done(job, 90s).state, "done");
+  ASSERT_EQ(c.wait_done(job, 90s).state, JobState::kDone);
   EXPECT_EQ(c.result_sha(job), expect);
   const CliResult r = c.cli({"results", job, "--json"});
   EXPECT_NE(r.out.find("\"workers\":[\"w1\",\"w2\"]"), std::string::npos) << r.out;

@@ -117,7 +117,7 @@ JobStatusMsg Cluster::wait_done(const std::string& job, std::chrono::seconds dea
   return wait_job(
       job,
       [](const JobStatusMsg& s) {
-        return s.state == "done" || s.state == "failed" || s.state == "cancelled";
+        return s.state == JobState::kDone || s.state == JobState::kFailed || s.state == JobState::kCancelled;
       },
       deadline);
 }

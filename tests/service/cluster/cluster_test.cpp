@@ -16,7 +16,7 @@ namespace {
 using namespace std::chrono_literals;
 
 bool running_at_least(const JobStatusMsg& s, int64_t step) {
-  return (s.state == "running" && s.step >= step) || s.state == "done" || s.state == "failed";
+  return (s.state == JobState::kRunning && s.step >= step) || s.state == JobState::kDone || s.state == JobState::kFailed;
 }
 
 TEST(Cluster, SubmitTrainResultsWithTwoWorkers) {
@@ -26,7 +26,7 @@ TEST(Cluster, SubmitTrainResultsWithTwoWorkers) {
   c.start_worker("w2");
   const std::string job = c.submit("tiny.textproto", {});
   const JobStatusMsg st = c.wait_done(job);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(st.step, 20);
   const CliResult r = c.cli({"results", job, "--json"});
   ASSERT_EQ(r.rc, 0) << r.out;
@@ -78,7 +78,7 @@ TEST(Cluster, FinalParametersAreBitwiseIndependentOfTheWorkerCount) {
     std::this_thread::sleep_for(300ms);
     const std::string job = c.submit("tiny.textproto", ov);
     const JobStatusMsg st = c.wait_done(job);
-    ASSERT_EQ(st.state, "done") << st.message;
+    ASSERT_EQ(st.state, JobState::kDone) << st.message;
     const CliResult r = c.cli({"results", job, "--json"});
     EXPECT_EQ(json_field(r.out, "params_sha256"), expect) << n << " workers: " << r.out;
     for (int k = 1; k <= n; ++k)
@@ -99,7 +99,7 @@ TEST(Cluster, WorkerKilledMidJob) {
       job, [](const JobStatusMsg& s) { return running_at_least(s, 10); }, 60s);
   c.worker("w2").signal(SIGKILL);
   const JobStatusMsg st = c.wait_done(job);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_LT(st.step, 1000);
   EXPECT_EQ(c.result_sha(job), expect);
   EXPECT_NE(c.log("coordinator").find("worker w2 lost"), std::string::npos) << c.log("coordinator");
@@ -122,10 +122,10 @@ TEST(Cluster, LocalSgdIsIndependentOfTheWorkersAndOfAKilledOne) {
       job, [](const JobStatusMsg& s) { return running_at_least(s, 16); }, 60s);
   c.worker("w2").signal(SIGKILL);
   const JobStatusMsg st = c.wait_done(job);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(c.result_sha(job), expect);
   const std::string one = c.submit("tiny.textproto", ov);
-  ASSERT_EQ(c.wait_done(one).state, "done");
+  ASSERT_EQ(c.wait_done(one).state, JobState::kDone);
   EXPECT_EQ(c.result_sha(one), expect);
 }
 
@@ -143,7 +143,7 @@ TEST(Cluster, CoordinatorKilledAndRestartedResumesFromCheckpoint) {
   ASSERT_GE(c.coordinator().wait(5s), 0);
   c.start_coordinator();
   const JobStatusMsg st = c.wait_done(job);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   const CliResult r = c.cli({"results", job, "--json"});
   EXPECT_EQ(json_field(r.out, "params_sha256"), expect) << r.out;
   const std::string resumed = json_field(r.out, "resumed_from");
@@ -230,7 +230,7 @@ TEST(Cluster, MalformedSamplesDoNotCrashTheCoordinator) {
     std::this_thread::sleep_for(500ms);
   }
   const JobStatusMsg st = c.wait_done(job);
-  EXPECT_EQ(st.state, "done") << st.message;
+  EXPECT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_TRUE(c.coordinator().running());
   EXPECT_EQ(c.result_sha(job), reference_sha("tiny.textproto", ov));
   EXPECT_NE(c.log("coordinator").find("rejected submission garbage-1"), std::string::npos);
@@ -246,7 +246,7 @@ TEST(Cluster, CancelStopsARunningJob) {
   const CliResult r = c.cli({"cancel", job});
   EXPECT_EQ(r.rc, 0) << r.out;
   EXPECT_NE(r.out.find("cancelled"), std::string::npos) << r.out;
-  EXPECT_EQ(c.wait_done(job).state, "cancelled");
+  EXPECT_EQ(c.wait_done(job).state, JobState::kCancelled);
 }
 
 TEST(Cluster, LateStepNamesTheWorkersItWaitsFor) {

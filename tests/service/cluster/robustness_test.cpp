@@ -13,7 +13,7 @@ namespace {
 using namespace std::chrono_literals;
 
 bool running_at_least(const JobStatusMsg& s, int64_t step) {
-  return (s.state == "running" && s.step >= step) || s.state == "done" || s.state == "failed";
+  return (s.state == JobState::kRunning && s.step >= step) || s.state == JobState::kDone || s.state == JobState::kFailed;
 }
 
 // Defect 2: a submission whose dataset_dir holds a newline was accepted, then the coordinator
@@ -30,7 +30,7 @@ TEST(Robustness, NewlinesInASubmissionOrACancelDoNotStopTheCoordinator) {
   const std::string bad = c.submit("fish16-train.textproto", {"data.dataset_dir=" + odd});
   ASSERT_FALSE(bad.empty());
   const JobStatusMsg st = c.wait_done(bad, 60s);
-  EXPECT_EQ(st.state, "failed") << st.message;
+  EXPECT_EQ(st.state, JobState::kFailed) << st.message;
   EXPECT_NE(st.message.find("cannot start"), std::string::npos) << st.message;
   ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
 
@@ -40,13 +40,13 @@ TEST(Robustness, NewlinesInASubmissionOrACancelDoNotStopTheCoordinator) {
   ASSERT_TRUE(c.session().wait_coordinator(10s));
   c.session().cancel(CancelMsg{endless, "evil\nstate done\n"});
   const JobStatusMsg cancelled = c.wait_done(endless, 30s);
-  EXPECT_EQ(cancelled.state, "cancelled");
+  EXPECT_EQ(cancelled.state, JobState::kCancelled);
   EXPECT_EQ(cancelled.message, "cancelled by 'evil\nstate done\n'");
   ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
 
   const std::vector<std::string> ov = {"steps=8"};
   const std::string good = c.submit("tiny.textproto", ov);
-  ASSERT_EQ(c.wait_done(good).state, "done");
+  ASSERT_EQ(c.wait_done(good).state, JobState::kDone);
   EXPECT_EQ(c.result_sha(good), reference_sha("tiny.textproto", ov));
 
   // The same state again: the journals with those records replay, nothing is skipped.
@@ -56,16 +56,16 @@ TEST(Robustness, NewlinesInASubmissionOrACancelDoNotStopTheCoordinator) {
   std::this_thread::sleep_for(2s);
   ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
   const JournalState js = replay_journal_file(c.dir() + "/state/jobs/" + endless + "/journal.log");
-  EXPECT_EQ(js.state, "cancelled");
+  EXPECT_EQ(js.state, JobState::kCancelled);
   EXPECT_EQ(js.message, "cancelled by 'evil\nstate done\n'");
   const JournalState jb = replay_journal_file(c.dir() + "/state/jobs/" + bad + "/journal.log");
-  EXPECT_EQ(jb.state, "failed");
+  EXPECT_EQ(jb.state, JobState::kFailed);
   EXPECT_NE(jb.message.find(odd), std::string::npos) << jb.message;
   EXPECT_TRUE(jb.skipped.empty());
   const std::string again = c.submit("tiny.textproto", ov);
-  ASSERT_EQ(c.wait_done(again).state, "done");
+  ASSERT_EQ(c.wait_done(again).state, JobState::kDone);
   EXPECT_EQ(c.result_sha(again), reference_sha("tiny.textproto", ov));
-  EXPECT_EQ(c.wait_done(bad, 10s).state, "failed");
+  EXPECT_EQ(c.wait_done(bad, 10s).state, JobState::kFailed);
 }
 
 // Defect 3: a worker whose compute hangs keeps heartbeating, so it is never lost; its tasks
@@ -81,7 +81,7 @@ TEST(Robustness, TasksOfAHungWorkerAreReassignedPastTheStepTimeout) {
   c.wait_workers(2);
   const std::string job = c.submit("tiny.textproto", ov);
   const JobStatusMsg st = c.wait_done(job, 90s);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(c.result_sha(job), expect);
   const std::string log = c.log("coordinator");
   EXPECT_NE(log.find("worker w2 is late"), std::string::npos) << log;
@@ -101,7 +101,7 @@ TEST(Robustness, ADroppedAssignmentIsReportedAndItsTasksRunElsewhere) {
   c.wait_workers(2);
   const std::string job = c.submit("tiny.textproto", ov);
   const JobStatusMsg st = c.wait_done(job, 60s);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(c.result_sha(job), expect);
   EXPECT_NE(c.log("w2").find("assignment dropped"), std::string::npos) << c.log("w2");
   EXPECT_NE(c.log("coordinator").find("w2"), std::string::npos) << c.log("coordinator");
@@ -121,7 +121,7 @@ TEST(Robustness, AWorkerThatFailsEveryTaskIsDrainedAndTheJobCompletesElsewhere) 
   c.wait_workers(2);
   const std::string job = c.submit("tiny.textproto", ov);
   const JobStatusMsg st = c.wait_done(job, 90s);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(c.result_sha(job), expect);
   const std::string log = c.log("coordinator");
   EXPECT_NE(log.find("worker w2 drained"), std::string::npos) << log;
@@ -140,7 +140,7 @@ TEST(Robustness, AJobFailsWhenEveryWorkerFailsItsTasks) {
   bad.wait_workers(2);
   const std::string doomed = bad.submit("tiny.textproto", ov);
   const JobStatusMsg f = bad.wait_done(doomed, 60s);
-  EXPECT_EQ(f.state, "failed");
+  EXPECT_EQ(f.state, JobState::kFailed);
   EXPECT_NE(f.message.find("w1"), std::string::npos) << f.message;
   EXPECT_NE(f.message.find("w2"), std::string::npos) << f.message;
   EXPECT_NE(f.message.find("injected failure"), std::string::npos) << f.message;

@@ -99,7 +99,8 @@ void extract_locally(const std::string& dir, const proto::JobSpec& flow_spec) {
 // A wait_job predicate: the job has done n steps (or tasks), or has ended.
 std::function<bool(const JobStatusMsg&)> at_least(int64_t n) {
   return [n](const JobStatusMsg& s) {
-    return (s.state == "running" && s.step >= n) || s.state == "done" || s.state == "failed";
+    return (s.state == JobState::kRunning && s.step >= n) || s.state == JobState::kDone ||
+           s.state == JobState::kFailed;
   };
 }
 
@@ -115,8 +116,8 @@ JobStatusMsg kill_w2_and_coordinator(Cluster& c, const std::string& job, int64_t
   EXPECT_GE(c.coordinator().wait(5s), 0);
   c.start_coordinator();
   const JobStatusMsg st = c.wait_done(job, 120s);
-  EXPECT_EQ(st.state, "done") << st.message;
-  std::printf("coordinator killed at %s %lld/%lld\n", before.state.c_str(),
+  EXPECT_EQ(st.state, JobState::kDone) << st.message;
+  std::printf("coordinator killed at %s %lld/%lld\n", to_string(before.state).c_str(),
               static_cast<long long>(before.step), static_cast<long long>(before.total));
   return before;
 }
@@ -137,7 +138,7 @@ TEST(ClusterTasks, DatasetJobEqualsLocalGenerate) {
   c.wait_workers(2);
   const std::string job = c.submit("fish16-dataset.textproto", {"out_dir=" + out});
   const JobStatusMsg st = c.wait_done(job, 60s);
-  ASSERT_EQ(st.state, "done") << st.message;
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_EQ(st.total, 4 + 1);  // 12 episodes in tasks of 3, then the merge
   expect_same_dataset(ref, out);
   EXPECT_FALSE(fs::exists(out + "/.dataset-parts"));
@@ -146,7 +147,7 @@ TEST(ClusterTasks, DatasetJobEqualsLocalGenerate) {
   // A second job into the same directory is refused (no overwrite), with the reason.
   const std::string again = c.submit("fish16-dataset.textproto", {"out_dir=" + out});
   const JobStatusMsg st2 = c.wait_done(again, 30s);
-  EXPECT_EQ(st2.state, "failed");
+  EXPECT_EQ(st2.state, JobState::kFailed);
   EXPECT_NE(st2.message.find("already holds a dataset"), std::string::npos) << st2.message;
 }
 
@@ -178,7 +179,7 @@ TEST(ClusterTasks, FlowJobEqualsLocalExtractAndReusesParts) {
   // Finished files are not touched again: a rerun has no tasks.
   const std::string job2 = c.submit("fish16-flow.textproto", {"dataset_dir=" + svc});
   const JobStatusMsg st2 = c.wait_done(job2, 30s);
-  EXPECT_EQ(st2.state, "done") << st2.message;
+  EXPECT_EQ(st2.state, JobState::kDone) << st2.message;
   EXPECT_EQ(st2.total, 0);
 }
 
@@ -201,7 +202,7 @@ TEST(ClusterTasks, FlowJobSurvivesWorkerAndCoordinatorKills) {
   const JobStatusMsg before = kill_w2_and_coordinator(c, job, 1, 3);
   if (HasFailure()) return;
   expect_same_dataset(ref, svc);
-  if (before.state == "running") {
+  if (before.state == JobState::kRunning) {
     const CliResult r = c.cli({"results", job, "--json"});
     const std::string skipped = json_field(r.out, "skipped");
     ASSERT_FALSE(skipped.empty()) << r.out;
@@ -223,9 +224,9 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   const std::vector<std::string> tov = {"data.dataset_dir=" + data};
   const std::string train = c.submit("fish16-train.textproto", tov);
   const JobStatusMsg st = c.wait_done(train, 120s);
-  ASSERT_EQ(st.state, "done") << st.message;
-  EXPECT_EQ(c.wait_done(gen, 5s).state, "done");
-  EXPECT_EQ(c.wait_done(flow, 5s).state, "done");
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
+  EXPECT_EQ(c.wait_done(gen, 5s).state, JobState::kDone);
+  EXPECT_EQ(c.wait_done(flow, 5s).state, JobState::kDone);
   const std::string expect = reference_sha("fish16-train.textproto", tov);
   EXPECT_EQ(c.result_sha(train), expect);
   // The order held: flow started after the dataset was done, training after the flow.
@@ -246,7 +247,7 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   };
   const std::string ev = c.submit("fish16-eval.textproto", eval_overrides("eval"));
   const JobStatusMsg es = c.wait_done(ev, 120s);
-  ASSERT_EQ(es.state, "done") << es.message;
+  ASSERT_EQ(es.state, JobState::kDone) << es.message;
   const CliResult er = c.cli({"results", ev, "--json"});
   EXPECT_NE(er.out.find("\"workers\":[\"w1\",\"w2\"]"), std::string::npos) << er.out;
   const auto summary = [&](const std::string& out) {
@@ -291,7 +292,7 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
     all.push_back(kv);
   const std::string full = c.submit("fish16-train.textproto", all);
   const JobStatusMsg fs3 = c.wait_done(full, 120s);
-  ASSERT_EQ(fs3.state, "done") << fs3.message;
+  ASSERT_EQ(fs3.state, JobState::kDone) << fs3.message;
   EXPECT_EQ(fs3.total, 8 + 6 + 1);
   EXPECT_EQ(c.result_sha(full), expect);
   const CliResult fr = c.cli({"results", full, "--json"});
@@ -313,12 +314,12 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   EXPECT_EQ(c.worker("w2").wait(5s), 0);
   std::this_thread::sleep_for(300ms);
   const std::string one = c.submit("fish16-train.textproto", tov);
-  ASSERT_EQ(c.wait_done(one, 60s).state, "done");
+  ASSERT_EQ(c.wait_done(one, 60s).state, JobState::kDone);
   EXPECT_EQ(c.result_sha(one), expect);
   const CliResult r = c.cli({"results", one, "--json"});
   EXPECT_NE(r.out.find("\"workers\":[\"w1\"]"), std::string::npos) << r.out;
   const std::string ev1 = c.submit("fish16-eval.textproto", eval_overrides("eval-1"));
-  ASSERT_EQ(c.wait_done(ev1, 120s).state, "done");
+  ASSERT_EQ(c.wait_done(ev1, 120s).state, JobState::kDone);
   EXPECT_EQ(summary("eval-1").policy_sha256(), local.policy_sha256());
   EXPECT_EQ(summary("eval-1").distill_loss(), local.distill_loss());
 }
@@ -348,7 +349,7 @@ TEST(ClusterTasks, EvaluationJobSurvivesWorkerAndCoordinatorKills) {
   const std::string ev = c.submit("fish16-eval.textproto", eval_overrides("eval"));
   const JobStatusMsg before = kill_w2_and_coordinator(c, ev, 30, 90);
   if (HasFailure()) return;
-  if (before.state == "running") {
+  if (before.state == JobState::kRunning) {
     EXPECT_NE(c.log("coordinator").find("resumed from the checkpoint"), std::string::npos);
   }
   proto::RunSummary remote;
@@ -376,14 +377,14 @@ TEST(ClusterTasks, SeveralJobsAtOnce) {
   c.start_coordinator();
   const std::string ja = c.submit("tiny.textproto", a);
   const std::string jb = c.submit("tiny.textproto", b);
-  const auto running = [](const JobStatusMsg& s) { return s.state != "queued"; };
-  EXPECT_EQ(c.wait_job(ja, running, 30s).state, "running");
-  EXPECT_EQ(c.wait_job(jb, running, 30s).state, "running");
+  const auto running = [](const JobStatusMsg& s) { return s.state != JobState::kQueued; };
+  EXPECT_EQ(c.wait_job(ja, running, 30s).state, JobState::kRunning);
+  EXPECT_EQ(c.wait_job(jb, running, 30s).state, JobState::kRunning);
   c.start_worker("w1");
   c.start_worker("w2");
   const JobStatusMsg sa = c.wait_done(ja);
-  ASSERT_EQ(sa.state, "done") << sa.message;
-  ASSERT_EQ(c.wait_done(jb).state, "done");
+  ASSERT_EQ(sa.state, JobState::kDone) << sa.message;
+  ASSERT_EQ(c.wait_done(jb).state, JobState::kDone);
   EXPECT_EQ(c.result_sha(ja), reference_sha("tiny.textproto", a));
   EXPECT_EQ(c.result_sha(jb), reference_sha("tiny.textproto", b));
   const std::string log = c.log("coordinator");

@@ -21,10 +21,10 @@ TEST(Journal, ReplayFollowsRecordsInOrder) {
       "state failed worker w1: out of memory\n");
   EXPECT_EQ(st.seq, 3);
   EXPECT_EQ(st.request_id, "req-1");
-  EXPECT_EQ(st.state, "failed");
+  EXPECT_EQ(st.state, JobState::kFailed);
   EXPECT_EQ(st.message, "worker w1: out of memory");
   EXPECT_EQ(st.tasks_done.size(), 2u);
-  EXPECT_TRUE(st.tasks_done.count({"train_shard", 1}));
+  EXPECT_TRUE(st.tasks_done.count({TaskKind::kTrainShard, 1}));
   EXPECT_EQ(st.checkpoint_step, 10);
   EXPECT_EQ(st.checkpoint_file, "ckpt-10.safetensors");
   EXPECT_EQ(st.policy_checkpoint_step, 4);  // stage 2's own: stage 1's stays
@@ -38,7 +38,7 @@ TEST(Journal, TornAndUnknownRecordsAreSkipped) {
       "submitted 1 5 r\nstate running\ncheckpoint 5 ckpt-5.safetensors\nbogus record\n"
       "checkpoint x y\nresult 20 0.5 " +
       std::string(64, 'a') + " final.safetensors\ncheckpoint 10 ckpt-1");
-  EXPECT_EQ(st.state, "running");
+  EXPECT_EQ(st.state, JobState::kRunning);
   EXPECT_EQ(st.checkpoint_step, 5);  // the torn "checkpoint 10" is not trusted
   EXPECT_TRUE(st.has_result);
   EXPECT_EQ(st.result_steps, 20);
@@ -63,7 +63,7 @@ TEST(Journal, AppendsSurviveReopenAndAtomicWritesReplace) {
     j.append("checkpoint 4 ckpt-4.safetensors");
   }
   const JournalState st = replay_journal_file(dir + "/journal.log");
-  EXPECT_EQ(st.state, "running");
+  EXPECT_EQ(st.state, JobState::kRunning);
   EXPECT_EQ(st.checkpoint_step, 4);
   write_file_atomic(dir + "/x.txt", "one");
   write_file_atomic(dir + "/x.txt", "two");
@@ -106,7 +106,7 @@ TEST(Journal, RecordsWithNewlinesControlCharactersAndAnyBytesRoundTrip) {
     EXPECT_EQ(lines, 3u) << "one line per record";
     const JournalState st = replay_journal(text);
     EXPECT_TRUE(st.skipped.empty()) << st.skipped.size();
-    EXPECT_EQ(st.state, "failed");
+    EXPECT_EQ(st.state, JobState::kFailed);
     EXPECT_EQ(st.message, m);
     EXPECT_EQ(st.checkpoint_step, 4);
     EXPECT_EQ(st.seq, 1);
@@ -122,7 +122,7 @@ TEST(Journal, JournalsWrittenBeforeEncodingReplayUnchanged) {
       "state failed cannot read 'C:\\new\\x41' (\\n is not a newline here)\n");
   EXPECT_TRUE(st.skipped.empty());
   EXPECT_EQ(st.seq, 2);
-  EXPECT_TRUE(st.tasks_done.count({"train_shard", 3}));
+  EXPECT_TRUE(st.tasks_done.count({TaskKind::kTrainShard, 3}));
   EXPECT_EQ(st.message, "cannot read 'C:\\new\\x41' (\\n is not a newline here)");
 }
 

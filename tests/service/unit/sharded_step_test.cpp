@@ -45,7 +45,7 @@ TEST(ShardedStep, ParameterTransferIsTimedOnOneClock) {
   EXPECT_EQ(step.begin(0), (std::vector<int64_t>{0, 1}));
   NullOutbox out;
   const std::vector<float> params(3, 0.f), grads = {1.f, 2.f, 3.f};
-  step.send(out, "j", "w", "train_shard", {0, 1}, "spec", 3, 0, {{params.data(), 3}});
+  step.send(out, "j", "w", TaskKind::kTrainShard, {0, 1}, "spec", 3, 0, {{params.data(), 3}});
   // metrics: the method's loss, the transfer (s, worker's clock), the compute (ms).
   const ShardedStep::Complete a = step.on_chunk(result(0, grads, {0.5, 0.004, 2.0}));
   EXPECT_EQ(a.task, 0);

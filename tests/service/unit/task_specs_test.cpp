@@ -106,7 +106,7 @@ TEST(TaskSpecs, JournalKeepsResultsOfJobsWithoutParameters) {
   EXPECT_TRUE(st.has_result);
   EXPECT_EQ(st.result_steps, 5);
   EXPECT_EQ(st.result_sha, "");
-  EXPECT_TRUE(st.tasks_done.count({"flow_part", 1000001}));
+  EXPECT_TRUE(st.tasks_done.count({TaskKind::kFlowPart, 1000001}));
 }
 
 }  // namespace
