@@ -12,6 +12,7 @@
 #include "flow/part.h"
 #include "jobs/numerics_fingerprint.h"
 #include "jobs/run.h"
+#include "service/task_ids.h"
 #include "service/task_specs.h"
 
 namespace laof::service {
@@ -460,7 +461,7 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
   }
   const int n_shards = c.run->setup.train.micro_shards;
   for (int64_t t : a.tasks)
-    if (t / n_shards != a.step)
+    if (shard_task(t, n_shards).step != a.step)
       throw std::invalid_argument("task " + std::to_string(t) + " is not in step " +
                                   std::to_string(a.step));
   size_t n_metrics = methods::kNumMetrics;
@@ -474,7 +475,7 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
     nn::ShardBuffers out;
     for (size_t i = next++; i < a.tasks.size(); i = next++) {
       const int64_t t = a.tasks[i];
-      const int shard = static_cast<int>(t % n_shards);
+      const int shard = shard_task(t, n_shards).shard;
       TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, t, {}, ""};
       try {
         const auto t0 = Clock::now();
@@ -486,10 +487,9 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
         else
           c.run->trainer.shard_gradient(a.step, shard, out);
         h.metrics = out.metrics;
-        h.metrics.push_back(params_transfer_s);
-        const double compute_ms =
-            std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-        h.metrics.push_back(compute_ms);
+        h.params_transfer_s = params_transfer_s;
+        h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+        const double compute_ms = h.compute_ms;
         const size_t n_stats = local ? 0 : out.stats.size();
         write_tensor(result_writer_, h,
                      {{out.grads.data(), out.grads.size()}, {out.stats.data(), n_stats}});

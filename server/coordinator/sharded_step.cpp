@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "service/task_ids.h"
+
 namespace laof::service {
 
 std::string step_record(int64_t steps_done, float loss) {
@@ -25,7 +27,7 @@ std::vector<int64_t> ShardedStep::begin(int64_t step) {
   assembling_.clear();
   attempts_.clear();
   std::vector<int64_t> tasks;
-  for (int s = 0; s < n_; ++s) tasks.push_back(step * n_ + s);
+  for (int s = 0; s < n_; ++s) tasks.push_back(shard_task_id(step, s, n_));
   return tasks;
 }
 
@@ -58,7 +60,7 @@ ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {
   if (c.step != step_)
     throw std::runtime_error("result for step " + std::to_string(c.step) + ", current step is " +
                              std::to_string(step_));
-  const int64_t lo = step_ * n_, hi = lo + n_;
+  const int64_t lo = first_task_of_step(step_, n_), hi = lo + n_;
   if (c.task < lo || c.task >= hi)
     throw std::runtime_error("result for task " + std::to_string(c.task) +
                              " outside this step's tasks [" + std::to_string(lo) + ", " +
@@ -68,9 +70,9 @@ ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {
   if (!c.error.empty()) throw TaskFailed(c.task, c.error);
   const uint64_t expected = static_cast<uint64_t>(n_grads_ + n_stats_);
   if (auto e = validate(c, expected); !e.empty()) throw std::runtime_error(e);
-  if (c.chunk == 0 && c.metrics.size() < n_metrics_ + 1)
+  if (c.chunk == 0 && c.metrics.size() < n_metrics_)
     throw std::runtime_error("result chunk 0 has " + std::to_string(c.metrics.size()) +
-                             " metrics, expected at least " + std::to_string(n_metrics_ + 1));
+                             " metrics, expected at least " + std::to_string(n_metrics_));
   const auto key = std::make_pair(c.task, c.attempt);
   auto it = assembling_.find(key);
   if (it == assembling_.end()) it = assembling_.emplace(key, TensorAssembly(expected)).first;
@@ -79,16 +81,14 @@ ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {
   TensorAssembly done = std::move(it->second);
   assembling_.erase(it);
   // (put() takes the first n_metrics; a duplicate shard changes nothing.)
-  if (!reducer_.put(static_cast<int>(c.task - lo), done.data(), done.metrics)) return {};
+  if (!reducer_.put(shard_task(c.task, n_).shard, done.data(), done.metrics)) return {};
   Complete r;
   r.task = c.task;
-  // A duration on the worker's clock (never a difference of two hosts' clocks). Anything
-  // above an hour is not a transfer time (an older worker sent its clock's reading there).
-  const double transfer_s = done.metrics[n_metrics_];
-  if (transfer_s > 0 && transfer_s < 3600) r.transfer_s = transfer_s;
-  if (done.metrics.size() > n_metrics_ + 1 && done.metrics[n_metrics_ + 1] > 0 &&
-      done.metrics[n_metrics_ + 1] < 3.6e6)
-    r.compute_ms = done.metrics[n_metrics_ + 1];
+  // Durations on the worker's clock (never a difference of two hosts' clocks); anything
+  // negative, not finite or above an hour is not one and counts as unknown.
+  if (done.params_transfer_s > 0 && done.params_transfer_s < 3600)
+    r.transfer_s = done.params_transfer_s;
+  if (done.compute_ms > 0 && done.compute_ms < 3.6e6) r.compute_ms = done.compute_ms;
   return r;
 }
 

@@ -4,10 +4,11 @@
 // step * n + s for its n micro-shards, the checks every result chunk must pass (this step,
 // one of its tasks, a known attempt, the expected size and metrics), assembly of the chunked
 // results, and their shard-ordered reduction (ShardReducer: bitwise nn::run_shards).
-// A result tensor is grads | stats; its metrics are the method's n_metrics scalars followed
-// by the parameter transfer time in seconds as the worker measured it on its own clock (from
-// the assignment's arrival to the last parameter chunk's; 0: unknown) and the compute time
-// (ms). Timings that cross hosts are never differences of two hosts' clocks.
+// A result tensor is grads | stats; its metrics are the method's n_metrics scalars; its
+// timing fields (TensorChunk.params_transfer_s and compute_ms) the parameter transfer time
+// in seconds as the worker measured it on its own clock (from the assignment's arrival to the
+// last parameter chunk's; 0: unknown) and the compute time (ms). Timings that cross hosts are
+// never differences of two hosts' clocks.
 #include <chrono>
 #include <cstdint>
 #include <map>

@@ -92,6 +92,8 @@ ChunkView from_wire(const laof_wire_TensorChunk& s) {
   c.total_floats = s.total_floats;
   const size_t nm = std::min<size_t>(s.metrics._length, kMaxMetrics + 1);
   if (s.metrics._buffer != nullptr) c.metrics.assign(s.metrics._buffer, s.metrics._buffer + nm);
+  c.params_transfer_s = s.params_transfer_s;
+  c.compute_ms = s.compute_ms;
   c.error = str(s.error);
   c.data = s.data._buffer;
   c.n = s.data._buffer != nullptr ? s.data._length : 0;
@@ -254,9 +256,12 @@ uint32_t write_tensor(const Entity& w, const TensorHeader& h,
     if (c == 0) {
       s.metrics._buffer = const_cast<double*>(h.metrics.data());
       s.metrics._length = s.metrics._maximum = static_cast<uint32_t>(h.metrics.size());
+      s.params_transfer_s = h.params_transfer_s;
+      s.compute_ms = h.compute_ms;
     } else {
       s.metrics._buffer = nullptr;
       s.metrics._length = s.metrics._maximum = 0;
+      s.params_transfer_s = s.compute_ms = 0.0;
     }
     s.metrics._release = false;
     write(w, &s, "tensor chunk");
@@ -346,7 +351,11 @@ TensorAssembly::TensorAssembly(uint64_t total_floats)
 bool TensorAssembly::add(const ChunkView& c) {
   if (c.chunk >= n_chunks_ || have_[c.chunk]) return false;
   if (c.n > 0) std::copy_n(c.data, c.n, data_.data() + c.offset);
-  if (c.chunk == 0) metrics = c.metrics;
+  if (c.chunk == 0) {
+    metrics = c.metrics;
+    params_transfer_s = c.params_transfer_s;
+    compute_ms = c.compute_ms;
+  }
   have_[c.chunk] = true;
   ++received_;
   return true;

@@ -78,6 +78,7 @@ struct ChunkView {
   uint32_t chunk = 0, n_chunks = 0;
   uint64_t offset = 0, total_floats = 0;
   std::vector<double> metrics;
+  double params_transfer_s = 0.0, compute_ms = 0.0;  // shard results, chunk 0 (0: unknown)
   std::string error;
   const float* data = nullptr;
   uint64_t n = 0;
@@ -135,8 +136,11 @@ void dispose_admission(const Entity& w, const std::string& worker_id);
 struct TensorHeader {
   std::string job_id, worker_id;
   int64_t step = 0, attempt = 0, task = -1;
-  std::vector<double> metrics;  // sent in chunk 0
+  std::vector<double> metrics;  // sent in chunk 0: the shard's scalar metrics
   std::string error;            // non-empty: no data, the task failed
+  // Sent in chunk 0 of a training / distillation shard result, on the worker's clock (0:
+  // unknown): the transfer of the step's parameters (s) and the shard's compute time (ms).
+  double params_transfer_s = 0.0, compute_ms = 0.0;
 };
 // The error text of a task whose assignment the worker dropped without running it (its
 // parameters never arrived) starts with this: the coordinator sends the task elsewhere
@@ -174,7 +178,8 @@ class TensorAssembly {
   uint64_t total() const { return data_.size(); }
   const std::vector<float>& data() const { return data_; }
   std::vector<float>& data() { return data_; }
-  std::vector<double> metrics;
+  std::vector<double> metrics;                       // chunk 0's
+  double params_transfer_s = 0.0, compute_ms = 0.0;  // chunk 0's
 
  private:
   std::vector<float> data_;
