@@ -16,6 +16,7 @@
 #include "jobs/numerics_fingerprint.h"
 #include "methods/latent_action_model.h"
 #include "service/admission.h"
+#include "service/job_details.h"
 #include "service/task_specs.h"
 
 namespace laof::service {
@@ -538,14 +539,12 @@ void Coordinator::advance(Job& job) {
     if (job.driver->finished()) {
       try {
         job.result = job.driver->finish();
+        proto::JobDetails details = job.driver->details();
+        add_ids(details.mutable_drained(), job.drained);  // the workers the job gave up on
+        job.result.details_json = details_json(details);
       } catch (const std::exception& e) {
         end_job(job, JobState::kFailed, std::string("cannot write the result: ") + e.what());
         return;
-      }
-      if (!job.drained.empty() && !job.result.details_json.empty() &&
-          job.result.details_json.back() == '}') {  // the workers the job gave up on
-        job.result.details_json.pop_back();
-        job.result.details_json += ",\"drained\":" + json_list(job.drained) + "}";
       }
       job.has_result = true;
       write_file_atomic(job.dir + "/result.json", job.result.details_json);

@@ -2,16 +2,15 @@
 
 #include <google/protobuf/text_format.h>
 
-#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
 
-#include "data/json.h"
 #include "io/sha256.h"
 #include "laof/run.pb.h"
 #include "nn/checkpoint.h"
+#include "service/job_details.h"
 
 namespace laof::service {
 namespace {
@@ -152,20 +151,20 @@ std::string EvaluationDriver::batch_record() const {
   return step_record(dist_->steps_done(), last_loss_);
 }
 
-std::string EvaluationDriver::details_json() const {
+proto::JobDetails EvaluationDriver::details() const {
   const double n = timed_steps_ > 0 ? static_cast<double>(timed_steps_) : 1.0;
-  const std::string workers = json_list(workers_used_);
-  char buf[512];
-  std::snprintf(buf, sizeof buf,
-                "{\"distill_steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,"
-                "\"policy_floats\":%zu,\"step_ms\":%.3f,\"aggregate_share\":%.4f,"
-                "\"distill_seconds\":%.3f,\"wall_seconds\":%.3f,\"out_dir\":",
-                static_cast<long long>(steps_), static_cast<long long>(resumed_from_), n_shards_,
-                dist_->params().size(), 1e3 * step_s_ / n,
-                step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, distill_s_,
-                seconds(Clock::now() - started_));
-  return std::string(buf) + data::Json::string(spec_.evaluation().out_dir()).dump() +
-         ",\"workers\":" + workers + "}";
+  proto::JobDetails d;
+  d.set_distill_steps(static_cast<int32_t>(steps_));
+  d.set_resumed_from(static_cast<int32_t>(resumed_from_));
+  d.set_micro_shards(n_shards_);
+  d.set_policy_floats(static_cast<int32_t>(dist_->params().size()));
+  d.set_step_ms(rounded(1e3 * step_s_ / n, 3));
+  d.set_aggregate_share(rounded(step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, 4));
+  d.set_distill_seconds(rounded(distill_s_, 3));
+  d.set_wall_seconds(rounded(seconds(Clock::now() - started_), 3));
+  d.set_out_dir(spec_.evaluation().out_dir());
+  add_ids(d.mutable_workers(), workers_used_);
+  return d;
 }
 
 JobResultMsg EvaluationDriver::finish() {
@@ -190,7 +189,6 @@ JobResultMsg EvaluationDriver::finish() {
   r.final_loss = last_loss_;
   r.params_sha256 = sum.policy_sha256();
   r.checkpoint = out;
-  r.details_json = details_json();
   return r;
 }
 

@@ -49,6 +49,7 @@ class EvaluationDriver : public JobDriver {
   int64_t on_chunk(const ChunkView& c) override;
   void batch_done() override;
   JobResultMsg finish() override;
+  proto::JobDetails details() const override;
   float loss() const override { return last_loss_; }
   double samples_per_unit() const override { return batch_size_; }
   std::string batch_record() const override;
@@ -56,7 +57,6 @@ class EvaluationDriver : public JobDriver {
  private:
   bool distilling() const { return dist_->steps_done() < steps_; }
   void save(const std::string& path, bool with_optimizer) const;
-  std::string details_json() const;
 
   proto::JobSpec spec_;
   std::string job_id_, dir_, spec_text_;

@@ -3,6 +3,7 @@
 // (task = (job, kind, index)); the coordinator's Scheduler spreads each batch over the live
 // workers, the driver sends payloads, assembles results and acts when a batch is complete.
 //   training    one batch per optimizer step, task index = step * micro_shards + shard
+//               (service/task_ids.h)
 //   evaluation  one batch per distillation step (likewise), then one evaluation task
 //   dataset / flow  phases of independent tasks (task_drivers.h)
 #include <cstdint>
@@ -12,16 +13,10 @@
 #include <utility>
 #include <vector>
 
+#include "laof/job_details.pb.h"
 #include "service/wire.h"
 
 namespace laof::service {
-
-// ["a","b"] for the workers a job ran on (ids are checked at the wire: no quotes inside).
-inline std::string json_list(const std::set<std::string>& ids) {
-  std::string r = "[";
-  for (const auto& id : ids) r += (r.size() > 1 ? ",\"" : "\"") + id + "\"";
-  return r + "]";
-}
 
 // How a driver reaches a worker (implemented by the coordinator).
 class Outbox {
@@ -57,8 +52,11 @@ class JobDriver {
   virtual int64_t on_chunk(const ChunkView& c) = 0;
   // Every task of the batch is complete.
   virtual void batch_done() = 0;
-  // When finished(): the result (final checkpoint written, SHA-256 computed).
+  // When finished(): the result (final checkpoint written, SHA-256 computed); its
+  // details_json is left to the coordinator, which writes details() (and what it adds).
   virtual JobResultMsg finish() = 0;
+  // After finish(): what the job measured and counted (proto/laof/job_details.proto).
+  virtual proto::JobDetails details() const = 0;
   // Batches are optimizer steps (progress = steps; late reports name the step) rather than
   // independent tasks (progress published per task).
   virtual bool stepwise() const { return false; }

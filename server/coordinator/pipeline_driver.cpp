@@ -32,6 +32,7 @@ int64_t PipelineDriver::progress() const {
 std::vector<int64_t> PipelineDriver::next_batch() {
   if (!rest_ && stage1_->finished()) {
     stage1_result_ = stage1_->finish();  // writes final.safetensors (state dir: the resume)
+    stage1_details_ = stage1_->details();
     if (journal_state_.checkpoint_step < stage1_steps_)
       journal_.append("checkpoint " + std::to_string(stage1_steps_) + " final.safetensors");
     stage1_.reset();  // its run log is closed before stage 2 opens one in the same folder
@@ -55,14 +56,15 @@ std::vector<int64_t> PipelineDriver::next_batch() {
 }
 
 JobResultMsg PipelineDriver::finish() {
-  const JobResultMsg r = rest_->finish();
-  JobResultMsg out = stage1_result_;
-  // {stage-1 details..., "evaluation": {...}}
-  std::string d = out.details_json;
-  if (!d.empty() && d.back() == '}') d.pop_back();
-  out.details_json =
-      d + ",\"evaluation\":" + r.details_json + ",\"policy_sha256\":\"" + r.params_sha256 + "\"}";
-  return out;
+  policy_sha256_ = rest_->finish().params_sha256;
+  return stage1_result_;
+}
+
+proto::JobDetails PipelineDriver::details() const {
+  proto::JobDetails d = stage1_details_;
+  *d.mutable_evaluation() = rest_->details();
+  d.set_policy_sha256(policy_sha256_);
+  return d;
 }
 
 }  // namespace laof::service

@@ -35,6 +35,8 @@ class PipelineDriver : public JobDriver {
   int64_t on_chunk(const ChunkView& c) override { return current().on_chunk(c); }
   void batch_done() override { current().batch_done(); }
   JobResultMsg finish() override;
+  // Stage 1's details, stages 2-3's in `evaluation`, the distilled policy's SHA-256.
+  proto::JobDetails details() const override;
   float loss() const override { return current().loss(); }
   double samples_per_unit() const override { return current().samples_per_unit(); }
   std::string batch_record() const override { return current().batch_record(); }
@@ -50,6 +52,8 @@ class PipelineDriver : public JobDriver {
   int64_t stage1_steps_ = 0, distill_steps_ = 0;
   std::unique_ptr<TrainingDriver> stage1_;  // until stage 1 is finished
   JobResultMsg stage1_result_;
+  proto::JobDetails stage1_details_;
+  std::string policy_sha256_;               // when finished
   std::unique_ptr<EvaluationDriver> rest_;  // then
 };
 

@@ -7,6 +7,7 @@
 #include "flow/flow_file.h"
 #include "flow/job.h"
 #include "jobs/job_spec.h"
+#include "service/job_details.h"
 #include "service/task_specs.h"
 
 namespace laof::service {
@@ -89,20 +90,25 @@ int64_t PhasedDriver::on_chunk(const ChunkView& c) {
   return c.task;
 }
 
-std::string PhasedDriver::details_json() const {
-  const std::string workers = json_list(workers_used_);
-  std::string phases;
-  for (const Phase& p : phases_)
-    phases += (phases.empty() ? "" : ",") + std::string("\"") + p.label +
-              "\":" + std::to_string(p.tasks.size());
-  char buf[512];
-  std::snprintf(buf, sizeof buf,
-                "{\"tasks\":%lld,\"skipped\":%lld,\"frames\":%.0f,\"task_seconds\":%.3f,"
-                "\"wall_seconds\":%.3f,",
-                static_cast<long long>(total()), static_cast<long long>(skipped_), frames_,
-                task_seconds_,
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count());
-  return std::string(buf) + phases + ",\"workers\":" + workers + "}";
+proto::JobDetails PhasedDriver::details() const {
+  proto::JobDetails d;
+  d.set_tasks(static_cast<int32_t>(total()));
+  d.set_skipped(static_cast<int32_t>(skipped_));
+  d.set_frames(rounded(frames_, 0));
+  d.set_task_seconds(rounded(task_seconds_, 3));
+  d.set_wall_seconds(rounded(
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count(), 3));
+  // Each phase's task count in the field named by its label.
+  const auto* desc = proto::JobDetails::descriptor();
+  for (const Phase& p : phases_) {
+    const auto* f = desc->FindFieldByName(p.label);
+    if (f == nullptr || f->cpp_type() != google::protobuf::FieldDescriptor::CPPTYPE_INT32 ||
+        f->is_repeated())
+      throw std::logic_error("phase '" + p.label + "' has no task count in JobDetails");
+    d.GetReflection()->SetInt32(&d, f, static_cast<int32_t>(p.tasks.size()));
+  }
+  add_ids(d.mutable_workers(), workers_used_);
+  return d;
 }
 
 JobResultMsg PhasedDriver::finish() {
@@ -110,7 +116,6 @@ JobResultMsg PhasedDriver::finish() {
   r.job_id = job_id_;
   r.state = JobState::kDone;
   r.steps = progress();
-  r.details_json = details_json();
   return r;
 }
 
@@ -129,14 +134,12 @@ class FlowDriver : public PhasedDriver {
     r.checkpoint = dir_;
     return r;
   }
-
- protected:
-  std::string details_json() const override {
-    std::string d = PhasedDriver::details_json();
-    d.pop_back();
-    return d + ",\"files\":" + std::to_string(files_) +
-           ",\"already_finished\":" + std::to_string(finished_) + ",\"dataset_dir\":\"" + dir_ +
-           "\"}";
+  proto::JobDetails details() const override {
+    proto::JobDetails d = PhasedDriver::details();
+    d.set_files(files_);
+    d.set_already_finished(finished_);
+    d.set_dataset_dir(dir_);
+    return d;
   }
 
  private:

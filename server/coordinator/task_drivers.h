@@ -23,7 +23,7 @@ class PhasedDriver : public JobDriver {
  public:
   struct Phase {
     TaskKind kind;
-    std::string label;
+    std::string label;  // also its field of JobDetails (the task count): flow, episodes, ...
     std::vector<int64_t> tasks;
     std::set<int64_t> done;
   };
@@ -39,9 +39,9 @@ class PhasedDriver : public JobDriver {
   int64_t on_chunk(const ChunkView& c) override;
   void batch_done() override {}
   JobResultMsg finish() override;
+  proto::JobDetails details() const override;
 
  protected:
-  virtual std::string details_json() const;
   std::string job_id_, spec_text_;
   std::vector<Phase> phases_;
   size_t current_ = 0;  // phase of the current batch

@@ -3,10 +3,10 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <cstdio>
 
 #include "io/sha256.h"
 #include "nn/checkpoint.h"
+#include "service/job_details.h"
 
 namespace laof::service {
 namespace {
@@ -124,32 +124,35 @@ std::string TrainingDriver::batch_record() const {
   return step_record(run_->trainer.steps_done(), last_loss_);
 }
 
-std::string TrainingDriver::details_json() const {
+proto::JobDetails TrainingDriver::details() const {
   const double n = timed_steps_ > 0 ? static_cast<double>(timed_steps_) : 1.0;
   // The median transfer: one descheduled worker (a busy host) does not set the figure.
   std::vector<double> rates = sync_rates_;
   std::sort(rates.begin(), rates.end());
   const double median = rates.empty() ? 0.0 : rates[rates.size() / 2];
-  const std::string workers = json_list(workers_used_);
-  char buf[1024];
-  std::snprintf(
-      buf, sizeof buf,
-      "{\"steps\":%lld,\"resumed_from\":%lld,\"micro_shards\":%d,\"batch_size\":%d,"
-      "\"param_floats\":%lld,\"buffer_floats\":%lld,\"timed_steps\":%lld,"
-      "\"step_ms\":%.3f,\"aggregate_ms\":%.3f,\"aggregate_share\":%.4f,"
-      "\"param_send_ms\":%.3f,\"checkpoint_ms\":%.3f,\"param_sync_mb_s\":%.1f,"
-      "\"param_sync_median_mb_s\":%.1f,\"param_syncs\":%lld,"
-      "\"stats_floats\":%lld,\"coordinator_bytes_in\":%llu,"
-      "\"coordinator_bytes_out\":%llu,\"shard_compute_ms\":%.3f,\"workers\":",
-      static_cast<long long>(total()), static_cast<long long>(resumed_from_), n_shards_,
-      run_->setup.train.batch_size, static_cast<long long>(n_params_),
-      static_cast<long long>(n_buffers_), static_cast<long long>(timed_steps_), 1e3 * step_s_ / n,
-      1e3 * aggregate_s_ / n, step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, 1e3 * send_s_ / n,
-      1e3 * checkpoint_s_ / n, sync_s_ > 0 ? sync_bytes_ / sync_s_ / 1e6 : 0.0, median,
-      static_cast<long long>(sync_samples_), static_cast<long long>(n_stats_),
-      static_cast<unsigned long long>(bytes_in_), static_cast<unsigned long long>(bytes_out_),
-      computed_ > 0 ? compute_ms_ / static_cast<double>(computed_) : 0.0);
-  return buf + workers + "}";
+  proto::JobDetails d;
+  d.set_steps(static_cast<int32_t>(total()));
+  d.set_resumed_from(static_cast<int32_t>(resumed_from_));
+  d.set_micro_shards(n_shards_);
+  d.set_batch_size(run_->setup.train.batch_size);
+  d.set_param_floats(static_cast<int32_t>(n_params_));
+  d.set_buffer_floats(static_cast<int32_t>(n_buffers_));
+  d.set_timed_steps(static_cast<int32_t>(timed_steps_));
+  d.set_step_ms(rounded(1e3 * step_s_ / n, 3));
+  d.set_aggregate_ms(rounded(1e3 * aggregate_s_ / n, 3));
+  d.set_aggregate_share(rounded(step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, 4));
+  d.set_param_send_ms(rounded(1e3 * send_s_ / n, 3));
+  d.set_checkpoint_ms(rounded(1e3 * checkpoint_s_ / n, 3));
+  d.set_param_sync_mb_s(rounded(sync_s_ > 0 ? sync_bytes_ / sync_s_ / 1e6 : 0.0, 1));
+  d.set_param_sync_median_mb_s(rounded(median, 1));
+  d.set_param_syncs(static_cast<int32_t>(sync_samples_));
+  d.set_stats_floats(static_cast<int32_t>(n_stats_));
+  d.set_coordinator_bytes_in(static_cast<double>(bytes_in_));
+  d.set_coordinator_bytes_out(static_cast<double>(bytes_out_));
+  d.set_shard_compute_ms(
+      rounded(computed_ > 0 ? compute_ms_ / static_cast<double>(computed_) : 0.0, 3));
+  add_ids(d.mutable_workers(), workers_used_);
+  return d;
 }
 
 JobResultMsg TrainingDriver::finish() {
@@ -169,7 +172,6 @@ JobResultMsg TrainingDriver::finish() {
   r.final_loss = last_loss_;
   r.params_sha256 = io::sha256_floats(run_->trainer.params());
   r.checkpoint = dir_ + "/" + file;
-  r.details_json = details_json();
   return r;
 }
 

@@ -41,14 +41,13 @@ class TrainingDriver : public JobDriver {
   int64_t on_chunk(const ChunkView& c) override;
   void batch_done() override;
   JobResultMsg finish() override;
+  proto::JobDetails details() const override;
   float loss() const override { return last_loss_; }
   double samples_per_unit() const override { return run_->setup.train.batch_size; }
   std::string batch_record() const override;
   int64_t resumed_from() const { return resumed_from_; }
 
  private:
-  std::string details_json() const;
-
   std::string job_id_, dir_, spec_text_;
   Journal& journal_;
   std::unique_ptr<jobs::TrainingRun> run_;
