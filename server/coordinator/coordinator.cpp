@@ -7,129 +7,20 @@
 #include <filesystem>
 #include <string_view>
 
-#include "coordinator/evaluation_driver.h"
-#include "coordinator/pipeline_driver.h"
+#include "coordinator/job_setup.h"
 #include "coordinator/strings.h"
-#include "coordinator/task_drivers.h"
-#include "coordinator/training_driver.h"
 #include "jobs/job_spec.h"
 #include "jobs/numerics_fingerprint.h"
-#include "methods/latent_action_model.h"
 #include "service/admission.h"
 #include "service/job_details.h"
-#include "service/task_specs.h"
 
 namespace laof::service {
 namespace {
-
-std::string sanitize_name(const std::string& name) {
-  std::string out;
-  for (char c : name)
-    if (((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
-         c == '-') &&
-        out.size() < 40)
-      out += c;
-  return out.empty() ? "job" : out;
-}
 
 int64_t steady_ms() {
   return std::chrono::duration_cast<std::chrono::milliseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
-}
-
-JobKind job_kind(const proto::JobSpec& spec) {
-  switch (spec.kind_case()) {
-    case proto::JobSpec::kTraining:
-      return JobKind::kTraining;
-    case proto::JobSpec::kDataset:
-      return JobKind::kDataset;
-    case proto::JobSpec::kFlow:
-      return JobKind::kFlow;
-    case proto::JobSpec::kEvaluation:
-      return JobKind::kEvaluation;
-    default:
-      return JobKind::kNone;
-  }
-}
-
-std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::string& text,
-                                       const std::string& id, const std::string& dir,
-                                       const JournalState& j, Journal& journal) {
-  if (spec.has_training()) {
-    if (spec.training().distill().steps() > 0)
-      return std::make_unique<PipelineDriver>(spec, text, id, dir, j, journal);
-    return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
-  }
-  if (spec.has_flow()) return make_flow_driver(spec, text, id, j);
-  if (spec.has_dataset()) return make_dataset_driver(spec, text, id, j);
-  if (spec.has_evaluation())
-    return std::make_unique<EvaluationDriver>(spec, text, id, dir, j, journal);
-  throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
-}
-
-// The directories a job reads or writes: (normalised absolute path, writes).
-std::vector<std::pair<std::string, bool>> job_paths(const proto::JobSpec& spec) {
-  auto norm = [](const std::string& p) {
-    std::error_code ec;
-    std::filesystem::path a = std::filesystem::absolute(p, ec);
-    std::string s = (ec ? std::filesystem::path(p) : a).lexically_normal().string();
-    while (s.size() > 1 && s.back() == '/') s.pop_back();
-    return s;
-  };
-  if (spec.has_dataset()) return {{norm(spec.dataset().out_dir()), true}};
-  if (spec.has_flow()) return {{norm(spec.flow().dataset_dir()), true}};
-  if (spec.has_training()) {
-    std::vector<std::pair<std::string, bool>> v;
-    if (!spec.training().data().dataset_dir().empty())
-      v.emplace_back(norm(spec.training().data().dataset_dir()), false);
-    if (!spec.training().out_dir().empty()) v.emplace_back(norm(spec.training().out_dir()), true);
-    return v;
-  }
-  if (spec.has_evaluation())
-    return {{norm(spec.evaluation().training().data().dataset_dir()), false},
-            {norm(spec.evaluation().out_dir()), true}};
-  return {};
-}
-
-bool within(const std::string& a, const std::string& b) {  // a == b or a below b
-  return a == b || (a.size() > b.size() && a.compare(0, b.size(), b) == 0 && a[b.size()] == '/');
-}
-
-bool conflict(const proto::JobSpec& x, const proto::JobSpec& y) {
-  for (const auto& [p, w] : job_paths(x))
-    for (const auto& [q, v] : job_paths(y))
-      if ((w || v) && (within(p, q) || within(q, p))) return true;
-  return false;
-}
-
-// Everything a job needs before it is accepted; throws std::invalid_argument with the reason.
-void check_spec(const proto::JobSpec& spec) {
-  if (spec.has_flow()) return check_flow_job(spec.flow());
-  if (spec.has_dataset()) {
-    generate_options(spec.dataset());
-    return;
-  }
-  if (spec.has_evaluation()) {
-    const jobs::TrainingSetup s = jobs::training_setup(jobs::evaluation_training_spec(spec));
-    methods::LatentActionModel probe(s.model);
-    return;
-  }
-  if (!spec.has_training())
-    throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
-  const jobs::TrainingSetup s = jobs::training_setup(spec);
-  methods::LatentActionModel probe(s.model);  // shape errors surface here
-  if (s.distill.steps > 0) {
-    // Stages 2-3 run on the workers from stage 1's checkpoint: both must be where every host
-    // sees them, never in the coordinator's private --state.
-    const std::string& out = spec.training().out_dir();
-    if (out.empty())
-      throw std::invalid_argument(
-          "training.out_dir is required when distill.steps > 0: the workers read stage 1's "
-          "checkpoint there and write stages 2-3 into out_dir/eval (a path every host sees)");
-    if (!std::filesystem::path(out).is_absolute())
-      throw std::invalid_argument("training.out_dir must be an absolute path, got '" + out + "'");
-  }
 }
 
 }  // namespace
@@ -176,72 +67,6 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
 }
 
 Coordinator::~Coordinator() = default;
-
-void Coordinator::recover() {
-  namespace fs = std::filesystem;
-  std::vector<std::pair<int64_t, std::string>> found;
-  for (const auto& e : fs::directory_iterator(opt_.state_dir + "/jobs")) {
-    if (!e.is_directory()) continue;
-    const std::string id = e.path().filename().string();
-    const std::string dir = e.path().string();
-    try {
-      JournalState js = replay_journal_file(dir + "/journal.log");
-      for (const auto& line : js.skipped)
-        spdlog::warn("job {}: journal record skipped: '{}'", id, line.substr(0, 80));
-      auto job = std::make_unique<Job>();
-      job->id = id;
-      job->dir = dir;
-      job->spec_text = read_file(dir + "/spec.textproto");
-      job->spec = jobs::parse_spec(job->spec_text);
-      job->journal_state = js;
-      job->journal = Journal(dir + "/journal.log");
-      job->status.job_id = id;
-      job->status.request_id = js.request_id;
-      job->status.name = job->spec.name();
-      job->status.kind = job_kind(job->spec);
-      job->status.state = js.state == JobState::kRunning ? JobState::kQueued : js.state;
-      job->status.message = js.message;
-      if (job->spec.has_training()) job->status.total = job->spec.training().steps();
-      job->status.step = js.has_result ? js.result_steps : js.checkpoint_step;
-      if (js.has_result) {
-        job->has_result = true;
-        job->result.job_id = id;
-        job->result.state = JobState::kDone;
-        job->result.steps = js.result_steps;
-        job->result.final_loss = js.result_loss;
-        job->result.params_sha256 = js.result_sha;
-        job->result.checkpoint = js.result_file != "-"  ? dir + "/" + js.result_file
-                                 : job->spec.has_flow() ? job->spec.flow().dataset_dir()
-                                                        : job->spec.dataset().out_dir();
-        if (job->spec.has_training() && job->spec.training().distill().steps() > 0 &&
-            !job->spec.training().out_dir().empty())  // a pipeline's, in its shared out_dir
-          job->result.checkpoint = job->spec.training().out_dir() + "/" + js.result_file;
-        try {
-          job->result.details_json = read_file(dir + "/result.json");
-        } catch (const std::exception&) {
-        }
-        job->status.loss = js.result_loss;
-      }
-      next_seq_ = std::max(next_seq_, js.seq + 1);
-      if (!js.request_id.empty()) requests_[js.request_id] = id;
-      found.emplace_back(js.seq, id);
-      jobs_[id] = std::move(job);
-    } catch (const std::exception& ex) {
-      spdlog::error("state dir: job {} cannot be recovered: {}", id, ex.what());
-    }
-  }
-  std::sort(found.begin(), found.end());
-  for (const auto& [seq, id] : found) {
-    Job& job = *jobs_[id];
-    if (!terminal(job.status.state)) {
-      queue_.push_back(id);
-      spdlog::info("job {}: resuming ({}; last checkpoint at step {})", id,
-                   to_string(job.journal_state.state), job.journal_state.checkpoint_step);
-    }
-    publish(job);
-    if (job.has_result) write_msg(result_writer_, job.result);
-  }
-}
 
 void Coordinator::run(const StopSignals& stop) {
   spdlog::info("coordinator up: domain {}, partition '{}', state '{}'", participant_.domain(),
@@ -336,37 +161,49 @@ void Coordinator::on_submit(const SubmitMsg& m) {
     reject(m, spec, reason);
     return;
   }
-  auto job = std::make_unique<Job>();
   const int64_t seq = next_seq_++;
-  job->id = sanitize_name(spec.name()) + "-" + std::to_string(seq);
-  job->dir = opt_.state_dir + "/jobs/" + job->id;
-  job->spec = spec;
-  job->spec_text = jobs::spec_text(spec);
+  const std::string id = sanitize_name(spec.name()) + "-" + std::to_string(seq);
+  const std::string dir = opt_.state_dir + "/jobs/" + id;
+  std::unique_ptr<Job> job;
   try {
-    make_dirs(job->dir);
-    write_file_atomic(job->dir + "/spec.textproto", job->spec_text);
-    job->journal = Journal(job->dir + "/journal.log");
+    const std::string text = jobs::spec_text(spec);
+    make_dirs(dir);
+    write_file_atomic(dir + "/spec.textproto", text);
+    job = new_job(id, dir, spec, text, m.request_id, JobState::kQueued);
     job->journal.append("submitted " + std::to_string(seq) + " " + std::to_string(now_ms()) + " " +
                         m.request_id);
     job->journal.append("state queued");
   } catch (const std::exception& e) {
     std::error_code ec;  // nothing half-written is left for the next start to recover
-    std::filesystem::remove_all(job->dir, ec);
+    std::filesystem::remove_all(dir, ec);
     reject(m, spec, std::string("cannot record the job in the state directory: ") + e.what());
     return;
   }
-  job->status.job_id = job->id;
-  job->status.request_id = m.request_id;
-  job->status.name = spec.name();
-  job->status.kind = job_kind(spec);
-  job->status.state = JobState::kQueued;
-  job->status.total = spec.training().steps();
   requests_[m.request_id] = job->id;
-  queue_.push_back(job->id);
-  const std::string id = job->id;
+  queue_.push_back(id);
   jobs_[id] = std::move(job);
   publish(*jobs_[id]);
   job_log(id, SPDLOG_LEVEL_INFO, "accepted from '" + m.client + "', queued");
+}
+
+std::unique_ptr<Coordinator::Job> Coordinator::new_job(const std::string& id,
+                                                       const std::string& dir, proto::JobSpec spec,
+                                                       std::string spec_text,
+                                                       const std::string& request_id,
+                                                       JobState state) {
+  auto job = std::make_unique<Job>();
+  job->id = id;
+  job->dir = dir;
+  job->spec = std::move(spec);
+  job->spec_text = std::move(spec_text);
+  job->journal = Journal(dir + "/journal.log");
+  job->status.job_id = id;
+  job->status.request_id = request_id;
+  job->status.name = job->spec.name();
+  job->status.kind = job_kind(job->spec);
+  job->status.state = state;
+  job->status.total = job->spec.training().steps();  // 0 but for training jobs
+  return job;
 }
 
 void Coordinator::reject(const SubmitMsg& m, const proto::JobSpec& spec,

@@ -105,7 +105,14 @@ class Coordinator : public Outbox {
     JobResultMsg result;
   };
 
+  // recovery.cpp: the jobs of the state directory, queued again or published as they ended.
   void recover();
+  // The set-up a job gets both when submitted and when recovered: ids, spec, its journal
+  // opened for appending, its status (name, kind, total steps; `state`). Throws when the
+  // journal cannot be opened.
+  std::unique_ptr<Job> new_job(const std::string& id, const std::string& dir, proto::JobSpec spec,
+                               std::string spec_text, const std::string& request_id,
+                               JobState state);
   // Runs f (the handling of one sample, or one job's part of a tick); an exception is logged
   // and fails the running job `job_id` (if any) with the reason, instead of leaving the loop.
   void guarded(const char* what, const std::string& job_id, const std::function<void()>& f);

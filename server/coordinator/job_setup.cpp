@@ -1,0 +1,124 @@
+#include "coordinator/job_setup.h"
+
+#include <filesystem>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+#include "coordinator/evaluation_driver.h"
+#include "coordinator/pipeline_driver.h"
+#include "coordinator/task_drivers.h"
+#include "coordinator/training_driver.h"
+#include "jobs/job_spec.h"
+#include "methods/latent_action_model.h"
+#include "service/task_specs.h"
+
+namespace laof::service {
+namespace {
+
+// The directories a job reads or writes: (normalised absolute path, writes).
+std::vector<std::pair<std::string, bool>> job_paths(const proto::JobSpec& spec) {
+  auto norm = [](const std::string& p) {
+    std::error_code ec;
+    std::filesystem::path a = std::filesystem::absolute(p, ec);
+    std::string s = (ec ? std::filesystem::path(p) : a).lexically_normal().string();
+    while (s.size() > 1 && s.back() == '/') s.pop_back();
+    return s;
+  };
+  if (spec.has_dataset()) return {{norm(spec.dataset().out_dir()), true}};
+  if (spec.has_flow()) return {{norm(spec.flow().dataset_dir()), true}};
+  if (spec.has_training()) {
+    std::vector<std::pair<std::string, bool>> v;
+    if (!spec.training().data().dataset_dir().empty())
+      v.emplace_back(norm(spec.training().data().dataset_dir()), false);
+    if (!spec.training().out_dir().empty()) v.emplace_back(norm(spec.training().out_dir()), true);
+    return v;
+  }
+  if (spec.has_evaluation())
+    return {{norm(spec.evaluation().training().data().dataset_dir()), false},
+            {norm(spec.evaluation().out_dir()), true}};
+  return {};
+}
+
+bool within(const std::string& a, const std::string& b) {  // a == b or a below b
+  return a == b || (a.size() > b.size() && a.compare(0, b.size(), b) == 0 && a[b.size()] == '/');
+}
+
+}  // namespace
+
+std::string sanitize_name(const std::string& name) {
+  std::string out;
+  for (char c : name)
+    if (((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
+         c == '-') &&
+        out.size() < 40)
+      out += c;
+  return out.empty() ? "job" : out;
+}
+
+JobKind job_kind(const proto::JobSpec& spec) {
+  switch (spec.kind_case()) {
+    case proto::JobSpec::kTraining:
+      return JobKind::kTraining;
+    case proto::JobSpec::kDataset:
+      return JobKind::kDataset;
+    case proto::JobSpec::kFlow:
+      return JobKind::kFlow;
+    case proto::JobSpec::kEvaluation:
+      return JobKind::kEvaluation;
+    default:
+      return JobKind::kNone;
+  }
+}
+
+std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::string& text,
+                                       const std::string& id, const std::string& dir,
+                                       const JournalState& j, Journal& journal) {
+  if (spec.has_training()) {
+    if (spec.training().distill().steps() > 0)
+      return std::make_unique<PipelineDriver>(spec, text, id, dir, j, journal);
+    return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
+  }
+  if (spec.has_flow()) return make_flow_driver(spec, text, id, j);
+  if (spec.has_dataset()) return make_dataset_driver(spec, text, id, j);
+  if (spec.has_evaluation())
+    return std::make_unique<EvaluationDriver>(spec, text, id, dir, j, journal);
+  throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
+}
+
+bool conflict(const proto::JobSpec& x, const proto::JobSpec& y) {
+  for (const auto& [p, w] : job_paths(x))
+    for (const auto& [q, v] : job_paths(y))
+      if ((w || v) && (within(p, q) || within(q, p))) return true;
+  return false;
+}
+
+void check_spec(const proto::JobSpec& spec) {
+  if (spec.has_flow()) return check_flow_job(spec.flow());
+  if (spec.has_dataset()) {
+    generate_options(spec.dataset());
+    return;
+  }
+  if (spec.has_evaluation()) {
+    const jobs::TrainingSetup s = jobs::training_setup(jobs::evaluation_training_spec(spec));
+    methods::LatentActionModel probe(s.model);
+    return;
+  }
+  if (!spec.has_training())
+    throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
+  const jobs::TrainingSetup s = jobs::training_setup(spec);
+  methods::LatentActionModel probe(s.model);  // shape errors surface here
+  if (s.distill.steps > 0) {
+    // Stages 2-3 run on the workers from stage 1's checkpoint: both must be where every host
+    // sees them, never in the coordinator's private --state.
+    const std::string& out = spec.training().out_dir();
+    if (out.empty())
+      throw std::invalid_argument(
+          "training.out_dir is required when distill.steps > 0: the workers read stage 1's "
+          "checkpoint there and write stages 2-3 into out_dir/eval (a path every host sees)");
+    if (!std::filesystem::path(out).is_absolute())
+      throw std::invalid_argument("training.out_dir must be an absolute path, got '" + out + "'");
+  }
+}
+
+}  // namespace laof::service

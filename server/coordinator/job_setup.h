@@ -1,0 +1,28 @@
+#pragma once
+// What the coordinator decides about a job spec before and when it runs it: the job's id
+// prefix, its kind, whether it may be accepted, whether two jobs may run side by side, and
+// the driver that runs it (job_driver.h).
+#include <memory>
+#include <string>
+
+#include "coordinator/job_driver.h"
+#include "laof/job.pb.h"
+#include "service/journal.h"
+
+namespace laof::service {
+
+// The spec's name reduced to [A-Za-z0-9_-], at most 40 characters ("job" when none is left).
+std::string sanitize_name(const std::string& name);
+JobKind job_kind(const proto::JobSpec& spec);
+// Everything a job needs before it is accepted; throws std::invalid_argument with the reason.
+void check_spec(const proto::JobSpec& spec);
+// The two jobs use a directory that one of them writes (the same one, or one inside the
+// other): they may not run side by side.
+bool conflict(const proto::JobSpec& x, const proto::JobSpec& y);
+// The driver of the job's kind; throws std::invalid_argument / std::runtime_error when the
+// job cannot start.
+std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::string& text,
+                                       const std::string& id, const std::string& dir,
+                                       const JournalState& j, Journal& journal);
+
+}  // namespace laof::service
