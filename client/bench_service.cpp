@@ -246,20 +246,16 @@ int bench_service(const Args& args) {
     spec.mutable_training()->set_steps(steps);
     service::SubmitMsg m{"bench-" + std::to_string(getpid()) + "-" + std::to_string(n), "bench",
                          jobs::spec_text(spec)};
-    s.submit(m);
-    std::string job;
     const auto end = std::chrono::steady_clock::now() + 1200s;
+    const std::string job = s.submit_and_wait_ack(m, 1200s).job_id;
     for (;;) {
       if (std::chrono::steady_clock::now() > end)
         throw std::runtime_error("bench: job timed out (logs in " + dir + ")");
       s.poll();
-      const service::JobStatusMsg* st = s.find_request(m.request_id);
-      if (st != nullptr) {
-        job = st->job_id;
-        if (st->state == service::JobState::kRejected || st->state == service::JobState::kFailed)
-          throw std::runtime_error("bench job " + to_string(st->state) + ": " + st->message);
-        if (st->state == service::JobState::kDone && s.results().count(job)) break;
-      }
+      const service::JobStatusMsg& st = s.jobs().at(job);
+      if (st.state == service::JobState::kRejected || st.state == service::JobState::kFailed)
+        throw std::runtime_error("bench job " + to_string(st.state) + ": " + st.message);
+      if (st.state == service::JobState::kDone && s.results().count(job)) break;
       std::this_thread::sleep_for(50ms);
     }
     last_done_ms = service::now_ms();

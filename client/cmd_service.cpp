@@ -206,26 +206,18 @@ int submit(const Opts& o) {
   m.request_id = h + "-" + std::to_string(getpid()) + "-" + std::to_string(service::now_ms());
   m.client = std::string(host) + ":" + std::to_string(getpid());
   m.spec_text = jobs::spec_text(spec);
-  s->submit(m);
-  const auto end = std::chrono::steady_clock::now() + o.timeout;
-  const JobStatusMsg* st = nullptr;
-  while ((st = s->find_request(m.request_id)) == nullptr) {
-    if (std::chrono::steady_clock::now() > end)
-      throw std::runtime_error("the coordinator did not acknowledge the job within the timeout");
-    std::this_thread::sleep_for(50ms);
-    s->poll();
-  }
-  if (st->state == service::JobState::kRejected) {
+  const JobStatusMsg st = s->submit_and_wait_ack(m, o.timeout);
+  if (st.state == service::JobState::kRejected) {
     if (o.json)
-      std::printf("%s\n", status_json(*st).c_str());
+      std::printf("%s\n", status_json(st).c_str());
     else
-      std::fprintf(stderr, "rejected: %s\n", st->message.c_str());
+      std::fprintf(stderr, "rejected: %s\n", st.message.c_str());
     return 1;
   }
-  const std::string job = st->job_id;
-  if (!o.json) std::printf("submitted %s (%s)\n", job.c_str(), to_string(st->state).c_str());
+  const std::string job = st.job_id;
+  if (!o.json) std::printf("submitted %s (%s)\n", job.c_str(), to_string(st.state).c_str());
   if (!o.wait) {
-    if (o.json) std::printf("%s\n", status_json(*st).c_str());
+    if (o.json) std::printf("%s\n", status_json(st).c_str());
     return 0;
   }
   const int rc = watch_job(*s, job, o.json);

@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -143,7 +144,7 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
                                  std::chrono::seconds deadline,
                                  const std::function<void(const std::string&)>& progress) {
   service::ClientSession& s = c.session();
-  std::vector<std::string> requests;
+  std::vector<std::string> ids;  // the jobs, as the coordinator acknowledged them
   for (size_t i = 0; i < specs.size(); ++i) {
     proto::JobSpec spec = specs[i];
     jobs::make_paths_absolute(spec);
@@ -152,8 +153,10 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
                    std::to_string(service::now_ms());
     m.client = "laof-demo:" + std::to_string(getpid());
     m.spec_text = jobs::spec_text(spec);
-    s.submit(m);
-    requests.push_back(m.request_id);
+    if (interrupted()) throw std::runtime_error("interrupted");
+    // A coordinator that is up acknowledges within milliseconds; a minute means it is not.
+    ids.push_back(
+        s.submit_and_wait_ack(m, std::min<std::chrono::milliseconds>(deadline, 60s)).job_id);
   }
   const auto end = std::chrono::steady_clock::now() + deadline;
   std::vector<JobOutcome> out(specs.size());
@@ -163,11 +166,7 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
     s.poll();
     bool all = true;
     for (size_t i = 0; i < specs.size(); ++i) {
-      const service::JobStatusMsg* st = s.find_request(requests[i]);
-      if (st == nullptr) {
-        all = false;
-        continue;
-      }
+      const service::JobStatusMsg* st = &s.jobs().at(ids[i]);
       JobOutcome& o = out[i];
       o.job_id = st->job_id;
       o.name = specs[i].name();

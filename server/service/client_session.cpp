@@ -1,5 +1,6 @@
 #include "service/client_session.h"
 
+#include <stdexcept>
 #include <thread>
 
 namespace laof::service {
@@ -96,6 +97,20 @@ void ClientSession::poll() {
 
 void ClientSession::submit(const SubmitMsg& m) {
   write_msg(submit_writer_, m);
+}
+JobStatusMsg ClientSession::submit_and_wait_ack(const SubmitMsg& m,
+                                                std::chrono::milliseconds timeout) {
+  submit(m);
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    poll();
+    if (const JobStatusMsg* st = find_request(m.request_id)) return *st;
+    if (std::chrono::steady_clock::now() > end)
+      throw std::runtime_error("the coordinator did not acknowledge the job (request " +
+                               m.request_id + ") within " + std::to_string(timeout.count()) +
+                               " ms");
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
 }
 void ClientSession::cancel(const CancelMsg& m) {
   write_msg(cancel_writer_, m);

@@ -21,6 +21,10 @@ class ClientSession {
   void settle(std::chrono::milliseconds deadline);
   void poll();  // takes whatever arrived since the last call
   void submit(const SubmitMsg& m);
+  // Submits `m` and polls until the coordinator acknowledges it: the first status of the job
+  // of m.request_id (queued, or rejected with the reason). Throws std::runtime_error when
+  // none arrives within `timeout`.
+  JobStatusMsg submit_and_wait_ack(const SubmitMsg& m, std::chrono::milliseconds timeout);
   void cancel(const CancelMsg& m);
   const std::map<std::string, JobStatusMsg>& jobs() const { return jobs_; }
   const std::map<std::string, JobResultMsg>& results() const { return results_; }
