@@ -100,15 +100,8 @@ void TrainingDriver::batch_done() {
   log_->log(done, methods::log_scalars(m));
   const int64_t every = run_->setup.checkpoint_every;
   if (every > 0 && done % every == 0 && done < total()) {
-    nn::TrainingState st;
-    st.model = job_id_;
-    st.params = run_->trainer.params();
-    st.buffers = run_->trainer.buffers();
-    st.has_optimizer = true;
-    st.optimizer = run_->trainer.optimizer();
-    st.step = done;
     const std::string file = "ckpt-" + std::to_string(done) + ".safetensors";
-    nn::save_checkpoint(dir_ + "/" + file, run_->model.store(), st);
+    nn::save_checkpoint(dir_ + "/" + file, run_->model.store(), training_state());
     journal_.append("checkpoint " + std::to_string(done) + " " + file);
   }
   const auto t2 = Clock::now();
@@ -155,7 +148,7 @@ proto::JobDetails TrainingDriver::details() const {
   return d;
 }
 
-JobResultMsg TrainingDriver::finish() {
+nn::TrainingState TrainingDriver::training_state() const {
   nn::TrainingState st;
   st.model = job_id_;
   st.params = run_->trainer.params();
@@ -163,6 +156,11 @@ JobResultMsg TrainingDriver::finish() {
   st.has_optimizer = true;
   st.optimizer = run_->trainer.optimizer();
   st.step = run_->trainer.steps_done();
+  return st;
+}
+
+JobResultMsg TrainingDriver::finish() {
+  const nn::TrainingState st = training_state();
   const std::string file = "final.safetensors";
   nn::save_checkpoint(dir_ + "/" + file, run_->model.store(), st);
   JobResultMsg r;

@@ -20,6 +20,7 @@
 #include "coordinator/sharded_step.h"
 #include "io/run_log.h"
 #include "jobs/job_spec.h"
+#include "nn/checkpoint.h"
 #include "service/journal.h"
 
 namespace laof::service {
@@ -48,6 +49,9 @@ class TrainingDriver : public JobDriver {
   int64_t resumed_from() const { return resumed_from_; }
 
  private:
+  // What a checkpoint holds: parameters, buffers, optimizer state and the steps done.
+  nn::TrainingState training_state() const;
+
   std::string job_id_, dir_, spec_text_;
   Journal& journal_;
   std::unique_ptr<jobs::TrainingRun> run_;
