@@ -145,7 +145,9 @@ service::JobStatusMsg Pool::wait_done(const std::string& job, std::chrono::secon
     auto it = session().jobs().find(job);
     if (it != session().jobs().end()) {
       last = it->second;
-      if (last.state == JobState::kDone || last.state == JobState::kFailed || last.state == JobState::kCancelled) return last;
+      if (last.state == JobState::kDone || last.state == JobState::kFailed ||
+          last.state == JobState::kCancelled)
+        return last;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }

@@ -117,7 +117,8 @@ JobStatusMsg Cluster::wait_done(const std::string& job, std::chrono::seconds dea
   return wait_job(
       job,
       [](const JobStatusMsg& s) {
-        return s.state == JobState::kDone || s.state == JobState::kFailed || s.state == JobState::kCancelled;
+        return s.state == JobState::kDone || s.state == JobState::kFailed ||
+               s.state == JobState::kCancelled;
       },
       deadline);
 }

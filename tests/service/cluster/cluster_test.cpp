@@ -16,7 +16,8 @@ namespace {
 using namespace std::chrono_literals;
 
 bool running_at_least(const JobStatusMsg& s, int64_t step) {
-  return (s.state == JobState::kRunning && s.step >= step) || s.state == JobState::kDone || s.state == JobState::kFailed;
+  return (s.state == JobState::kRunning && s.step >= step) || s.state == JobState::kDone ||
+         s.state == JobState::kFailed;
 }
 
 TEST(Cluster, SubmitTrainResultsWithTwoWorkers) {
