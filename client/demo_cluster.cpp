@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -38,10 +39,6 @@ std::string find_binary(const std::string& sub, const std::string& name) {
     if (fs::exists(p)) return p.string();
   throw std::runtime_error("cannot find " + name + " next to " + self.string() +
                            " (build it, or set LAOF_BIN_DIR)");
-}
-
-bool terminal(const std::string& s) {
-  return s == "done" || s == "failed" || s == "rejected" || s == "cancelled";
 }
 
 }  // namespace
@@ -147,7 +144,7 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
                                  std::chrono::seconds deadline,
                                  const std::function<void(const std::string&)>& progress) {
   service::ClientSession& s = c.session();
-  std::vector<std::string> requests;
+  std::vector<std::string> ids;  // the jobs, as the coordinator acknowledged them
   for (size_t i = 0; i < specs.size(); ++i) {
     proto::JobSpec spec = specs[i];
     jobs::make_paths_absolute(spec);
@@ -156,8 +153,10 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
                    std::to_string(service::now_ms());
     m.client = "laof-demo:" + std::to_string(getpid());
     m.spec_text = jobs::spec_text(spec);
-    s.submit(m);
-    requests.push_back(m.request_id);
+    if (interrupted()) throw std::runtime_error("interrupted");
+    // A coordinator that is up acknowledges within milliseconds; a minute means it is not.
+    ids.push_back(
+        s.submit_and_wait_ack(m, std::min<std::chrono::milliseconds>(deadline, 60s)).job_id);
   }
   const auto end = std::chrono::steady_clock::now() + deadline;
   std::vector<JobOutcome> out(specs.size());
@@ -167,30 +166,27 @@ std::vector<JobOutcome> run_jobs(LocalCluster& c, const std::vector<proto::JobSp
     s.poll();
     bool all = true;
     for (size_t i = 0; i < specs.size(); ++i) {
-      const service::JobStatusMsg* st = s.find_request(requests[i]);
-      if (st == nullptr) {
-        all = false;
-        continue;
-      }
+      const service::JobStatusMsg* st = &s.jobs().at(ids[i]);
       JobOutcome& o = out[i];
       o.job_id = st->job_id;
       o.name = specs[i].name();
-      o.state = st->state;
+      o.state = to_string(st->state);
       o.message = st->message;
       char line[320];
       std::snprintf(line, sizeof line, "  %-24s %-9s %-10s %6lld/%-6lld loss %.4f  %6.1f samples/s",
-                    o.name.c_str(), st->state.c_str(), st->stage.c_str(),
+                    o.name.c_str(), o.state.c_str(), st->stage.c_str(),
                     static_cast<long long>(st->step), static_cast<long long>(st->total),
                     static_cast<double>(st->loss), st->samples_per_s);
-      const std::string key = st->state + st->stage + std::to_string(st->step / 100);
+      const std::string key = o.state + st->stage + std::to_string(st->step / 100);
       if (progress && last[o.name] != key) {
-        progress(line + (st->message.empty() || st->state == "running" ? std::string()
-                                                                       : "  " + st->message));
+        progress(line + (st->message.empty() || st->state == service::JobState::kRunning
+                             ? std::string()
+                             : "  " + st->message));
         last[o.name] = key;
       }
-      if (!terminal(st->state)) {
+      if (!service::terminal(st->state)) {
         all = false;
-      } else if (st->state == "done") {
+      } else if (st->state == service::JobState::kDone) {
         auto r = s.results().find(st->job_id);
         if (r == s.results().end())
           all = false;  // the result sample follows the status

@@ -7,117 +7,20 @@
 #include <filesystem>
 #include <string_view>
 
-#include "coordinator/evaluation_driver.h"
-#include "coordinator/pipeline_driver.h"
+#include "coordinator/job_setup.h"
 #include "coordinator/strings.h"
-#include "coordinator/task_drivers.h"
-#include "coordinator/training_driver.h"
 #include "jobs/job_spec.h"
 #include "jobs/numerics_fingerprint.h"
-#include "methods/latent_action_model.h"
 #include "service/admission.h"
-#include "service/task_specs.h"
+#include "service/job_details.h"
 
 namespace laof::service {
 namespace {
-
-std::string sanitize_name(const std::string& name) {
-  std::string out;
-  for (char c : name)
-    if (((c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_' ||
-         c == '-') &&
-        out.size() < 40)
-      out += c;
-  return out.empty() ? "job" : out;
-}
 
 int64_t steady_ms() {
   return std::chrono::duration_cast<std::chrono::milliseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
-}
-
-bool terminal(const std::string& s) {
-  return s == "done" || s == "failed" || s == "cancelled" || s == "rejected";
-}
-
-std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::string& text,
-                                       const std::string& id, const std::string& dir,
-                                       const JournalState& j, Journal& journal) {
-  if (spec.has_training()) {
-    if (spec.training().distill().steps() > 0)
-      return std::make_unique<PipelineDriver>(spec, text, id, dir, j, journal);
-    return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
-  }
-  if (spec.has_flow()) return make_flow_driver(spec, text, id, j);
-  if (spec.has_dataset()) return make_dataset_driver(spec, text, id, j);
-  if (spec.has_evaluation())
-    return std::make_unique<EvaluationDriver>(spec, text, id, dir, j, journal);
-  throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
-}
-
-// The directories a job reads or writes: (normalised absolute path, writes).
-std::vector<std::pair<std::string, bool>> job_paths(const proto::JobSpec& spec) {
-  auto norm = [](const std::string& p) {
-    std::error_code ec;
-    std::filesystem::path a = std::filesystem::absolute(p, ec);
-    std::string s = (ec ? std::filesystem::path(p) : a).lexically_normal().string();
-    while (s.size() > 1 && s.back() == '/') s.pop_back();
-    return s;
-  };
-  if (spec.has_dataset()) return {{norm(spec.dataset().out_dir()), true}};
-  if (spec.has_flow()) return {{norm(spec.flow().dataset_dir()), true}};
-  if (spec.has_training()) {
-    std::vector<std::pair<std::string, bool>> v;
-    if (!spec.training().data().dataset_dir().empty())
-      v.emplace_back(norm(spec.training().data().dataset_dir()), false);
-    if (!spec.training().out_dir().empty()) v.emplace_back(norm(spec.training().out_dir()), true);
-    return v;
-  }
-  if (spec.has_evaluation())
-    return {{norm(spec.evaluation().training().data().dataset_dir()), false},
-            {norm(spec.evaluation().out_dir()), true}};
-  return {};
-}
-
-bool within(const std::string& a, const std::string& b) {  // a == b or a below b
-  return a == b || (a.size() > b.size() && a.compare(0, b.size(), b) == 0 && a[b.size()] == '/');
-}
-
-bool conflict(const proto::JobSpec& x, const proto::JobSpec& y) {
-  for (const auto& [p, w] : job_paths(x))
-    for (const auto& [q, v] : job_paths(y))
-      if ((w || v) && (within(p, q) || within(q, p))) return true;
-  return false;
-}
-
-// Everything a job needs before it is accepted; throws std::invalid_argument with the reason.
-void check_spec(const proto::JobSpec& spec) {
-  if (spec.has_flow()) return check_flow_job(spec.flow());
-  if (spec.has_dataset()) {
-    generate_options(spec.dataset());
-    return;
-  }
-  if (spec.has_evaluation()) {
-    const jobs::TrainingSetup s = jobs::training_setup(jobs::evaluation_training_spec(spec));
-    methods::LatentActionModel probe(s.model);
-    return;
-  }
-  if (!spec.has_training())
-    throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
-  const jobs::TrainingSetup s = jobs::training_setup(spec);
-  methods::LatentActionModel probe(s.model);  // shape errors surface here
-  if (s.distill.steps > 0) {
-    // Stages 2-3 run on the workers from stage 1's checkpoint: both must be where every host
-    // sees them, never in the coordinator's private --state.
-    const std::string& out = spec.training().out_dir();
-    if (out.empty())
-      throw std::invalid_argument(
-          "training.out_dir is required when distill.steps > 0: the workers read stage 1's "
-          "checkpoint there and write stages 2-3 into out_dir/eval (a path every host sees)");
-    if (!std::filesystem::path(out).is_absolute())
-      throw std::invalid_argument("training.out_dir must be an absolute path, got '" + out + "'");
-  }
 }
 
 }  // namespace
@@ -164,72 +67,6 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
 }
 
 Coordinator::~Coordinator() = default;
-
-void Coordinator::recover() {
-  namespace fs = std::filesystem;
-  std::vector<std::pair<int64_t, std::string>> found;
-  for (const auto& e : fs::directory_iterator(opt_.state_dir + "/jobs")) {
-    if (!e.is_directory()) continue;
-    const std::string id = e.path().filename().string();
-    const std::string dir = e.path().string();
-    try {
-      JournalState js = replay_journal_file(dir + "/journal.log");
-      for (const auto& line : js.skipped)
-        spdlog::warn("job {}: journal record skipped: '{}'", id, line.substr(0, 80));
-      auto job = std::make_unique<Job>();
-      job->id = id;
-      job->dir = dir;
-      job->spec_text = read_file(dir + "/spec.textproto");
-      job->spec = jobs::parse_spec(job->spec_text);
-      job->journal_state = js;
-      job->journal = Journal(dir + "/journal.log");
-      job->status.job_id = id;
-      job->status.request_id = js.request_id;
-      job->status.name = job->spec.name();
-      job->status.kind = jobs::job_kind(job->spec);
-      job->status.state = js.state == "running" ? "queued" : js.state;
-      job->status.message = js.message;
-      if (job->spec.has_training()) job->status.total = job->spec.training().steps();
-      job->status.step = js.has_result ? js.result_steps : js.checkpoint_step;
-      if (js.has_result) {
-        job->has_result = true;
-        job->result.job_id = id;
-        job->result.state = "done";
-        job->result.steps = js.result_steps;
-        job->result.final_loss = js.result_loss;
-        job->result.params_sha256 = js.result_sha;
-        job->result.checkpoint = js.result_file != "-"  ? dir + "/" + js.result_file
-                                 : job->spec.has_flow() ? job->spec.flow().dataset_dir()
-                                                        : job->spec.dataset().out_dir();
-        if (job->spec.has_training() && job->spec.training().distill().steps() > 0 &&
-            !job->spec.training().out_dir().empty())  // a pipeline's, in its shared out_dir
-          job->result.checkpoint = job->spec.training().out_dir() + "/" + js.result_file;
-        try {
-          job->result.details_json = read_file(dir + "/result.json");
-        } catch (const std::exception&) {
-        }
-        job->status.loss = js.result_loss;
-      }
-      next_seq_ = std::max(next_seq_, js.seq + 1);
-      if (!js.request_id.empty()) requests_[js.request_id] = id;
-      found.emplace_back(js.seq, id);
-      jobs_[id] = std::move(job);
-    } catch (const std::exception& ex) {
-      spdlog::error("state dir: job {} cannot be recovered: {}", id, ex.what());
-    }
-  }
-  std::sort(found.begin(), found.end());
-  for (const auto& [seq, id] : found) {
-    Job& job = *jobs_[id];
-    if (!terminal(job.status.state)) {
-      queue_.push_back(id);
-      spdlog::info("job {}: resuming ({}; last checkpoint at step {})", id, job.journal_state.state,
-                   job.journal_state.checkpoint_step);
-    }
-    publish(job);
-    if (job.has_result) write_msg(result_writer_, job.result);
-  }
-}
 
 void Coordinator::run(const StopSignals& stop) {
   spdlog::info("coordinator up: domain {}, partition '{}', state '{}'", participant_.domain(),
@@ -296,7 +133,8 @@ void Coordinator::guarded(const char* what, const std::string& job_id,
   spdlog::error("error handling {}: {}", what, error);
   try {
     if (Job* job = active_job(job_id))
-      end_job(*job, "failed", std::string("coordinator error handling ") + what + ": " + error);
+      end_job(*job, JobState::kFailed,
+              std::string("coordinator error handling ") + what + ": " + error);
   } catch (const std::exception& e) {
     spdlog::error("failing job {} after that error: {}", job_id, e.what());
   }
@@ -323,37 +161,49 @@ void Coordinator::on_submit(const SubmitMsg& m) {
     reject(m, spec, reason);
     return;
   }
-  auto job = std::make_unique<Job>();
   const int64_t seq = next_seq_++;
-  job->id = sanitize_name(spec.name()) + "-" + std::to_string(seq);
-  job->dir = opt_.state_dir + "/jobs/" + job->id;
-  job->spec = spec;
-  job->spec_text = jobs::spec_text(spec);
+  const std::string id = sanitize_name(spec.name()) + "-" + std::to_string(seq);
+  const std::string dir = opt_.state_dir + "/jobs/" + id;
+  std::unique_ptr<Job> job;
   try {
-    make_dirs(job->dir);
-    write_file_atomic(job->dir + "/spec.textproto", job->spec_text);
-    job->journal = Journal(job->dir + "/journal.log");
+    const std::string text = jobs::spec_text(spec);
+    make_dirs(dir);
+    write_file_atomic(dir + "/spec.textproto", text);
+    job = new_job(id, dir, spec, text, m.request_id, JobState::kQueued);
     job->journal.append("submitted " + std::to_string(seq) + " " + std::to_string(now_ms()) + " " +
                         m.request_id);
     job->journal.append("state queued");
   } catch (const std::exception& e) {
     std::error_code ec;  // nothing half-written is left for the next start to recover
-    std::filesystem::remove_all(job->dir, ec);
+    std::filesystem::remove_all(dir, ec);
     reject(m, spec, std::string("cannot record the job in the state directory: ") + e.what());
     return;
   }
-  job->status.job_id = job->id;
-  job->status.request_id = m.request_id;
-  job->status.name = spec.name();
-  job->status.kind = jobs::job_kind(spec);
-  job->status.state = "queued";
-  job->status.total = spec.training().steps();
   requests_[m.request_id] = job->id;
-  queue_.push_back(job->id);
-  const std::string id = job->id;
+  queue_.push_back(id);
   jobs_[id] = std::move(job);
   publish(*jobs_[id]);
   job_log(id, SPDLOG_LEVEL_INFO, "accepted from '" + m.client + "', queued");
+}
+
+std::unique_ptr<Coordinator::Job> Coordinator::new_job(const std::string& id,
+                                                       const std::string& dir, proto::JobSpec spec,
+                                                       std::string spec_text,
+                                                       const std::string& request_id,
+                                                       JobState state) {
+  auto job = std::make_unique<Job>();
+  job->id = id;
+  job->dir = dir;
+  job->spec = std::move(spec);
+  job->spec_text = std::move(spec_text);
+  job->journal = Journal(dir + "/journal.log");
+  job->status.job_id = id;
+  job->status.request_id = request_id;
+  job->status.name = job->spec.name();
+  job->status.kind = job_kind(job->spec);
+  job->status.state = state;
+  job->status.total = job->spec.training().steps();  // 0 but for training jobs
+  return job;
 }
 
 void Coordinator::reject(const SubmitMsg& m, const proto::JobSpec& spec,
@@ -362,8 +212,8 @@ void Coordinator::reject(const SubmitMsg& m, const proto::JobSpec& spec,
   st.job_id = "rejected." + m.request_id;
   st.request_id = m.request_id;
   st.name = spec.name();
-  st.kind = jobs::job_kind(spec);
-  st.state = "rejected";
+  st.kind = job_kind(spec);
+  st.state = JobState::kRejected;
   st.message = reason;
   st.updated_ms = now_ms();
   requests_[m.request_id] = st.job_id;
@@ -383,7 +233,7 @@ void Coordinator::on_cancel(const CancelMsg& m) {
   }
   Job& job = *it->second;
   if (terminal(job.status.state)) return;
-  end_job(job, "cancelled", "cancelled by '" + m.client + "'");
+  end_job(job, JobState::kCancelled, "cancelled by '" + m.client + "'");
 }
 
 Coordinator::Job* Coordinator::active_job(const std::string& id) {
@@ -430,8 +280,8 @@ void Coordinator::on_chunk(const ChunkView& c) {
   // redoes the step in flight, so its durable point is the step record below (issue 14: no
   // per-shard fdatasync for training tasks).
   if (!job.driver->stepwise())
-    job.journal.append("task " + job.driver->task_kind() + " " + std::to_string(task) + " " +
-                       c.worker_id);
+    job.journal.append("task " + to_string(job.driver->task_kind()) + " " + std::to_string(task) +
+                       " " + c.worker_id);
   if (!job.sched.idle()) {
     if (!job.driver->stepwise() &&
         Clock::now() - job.last_publish > std::chrono::milliseconds(250)) {
@@ -502,12 +352,12 @@ void Coordinator::start(Job& job) {
     job.driver =
         make_driver(job.spec, job.spec_text, job.id, job.dir, job.journal_state, job.journal);
   } catch (const std::exception& e) {
-    end_job(job, "failed", std::string("cannot start: ") + e.what());
+    end_job(job, JobState::kFailed, std::string("cannot start: ") + e.what());
     return;
   }
   active_.push_back(job.id);
   job.journal.append("state running");
-  job.status.state = "running";
+  job.status.state = JobState::kRunning;
   job.status.stage = job.driver->stage();
   job.status.total = job.driver->total();
   job.status.step = job.driver->progress();
@@ -526,14 +376,12 @@ void Coordinator::advance(Job& job) {
     if (job.driver->finished()) {
       try {
         job.result = job.driver->finish();
+        proto::JobDetails details = job.driver->details();
+        add_ids(details.mutable_drained(), job.drained);  // the workers the job gave up on
+        job.result.details_json = details_json(details);
       } catch (const std::exception& e) {
-        end_job(job, "failed", std::string("cannot write the result: ") + e.what());
+        end_job(job, JobState::kFailed, std::string("cannot write the result: ") + e.what());
         return;
-      }
-      if (!job.drained.empty() && !job.result.details_json.empty() &&
-          job.result.details_json.back() == '}') {  // the workers the job gave up on
-        job.result.details_json.pop_back();
-        job.result.details_json += ",\"drained\":" + json_list(job.drained) + "}";
       }
       job.has_result = true;
       write_file_atomic(job.dir + "/result.json", job.result.details_json);
@@ -548,7 +396,7 @@ void Coordinator::advance(Job& job) {
                                             " steps, params sha256 " + job.result.params_sha256
                                       : "done: " + std::to_string(job.result.steps) + " tasks, " +
                                             job.result.details_json);
-      end_job(job, "done", "");
+      end_job(job, JobState::kDone, "");
       return;
     }
     job.sched.add(job.driver->next_batch());
@@ -594,11 +442,11 @@ void Coordinator::advance(Job& job) {
   }
 }
 
-void Coordinator::end_job(Job& job, const std::string& state, const std::string& message) {
+void Coordinator::end_job(Job& job, JobState state, const std::string& message) {
   try {
-    job.journal.append("state " + state + (message.empty() ? "" : " " + message));
+    job.journal.append("state " + to_string(state) + (message.empty() ? "" : " " + message));
   } catch (const std::exception& e) {  // the job still ends here; a restart would rerun it
-    spdlog::error("job {}: cannot journal its end ({}): {}", job.id, state, e.what());
+    spdlog::error("job {}: cannot journal its end ({}): {}", job.id, to_string(state), e.what());
   }
   job.status.state = state;
   job.status.message = message;
@@ -609,9 +457,9 @@ void Coordinator::end_job(Job& job, const std::string& state, const std::string&
   active_.erase(std::remove(active_.begin(), active_.end(), job.id), active_.end());
   queue_.erase(std::remove(queue_.begin(), queue_.end(), job.id), queue_.end());
   publish(job);
-  if (state != "done")
-    job_log(job.id, state == "failed" ? SPDLOG_LEVEL_ERROR : SPDLOG_LEVEL_INFO,
-            state + (message.empty() ? "" : ": " + message));
+  if (state != JobState::kDone)
+    job_log(job.id, state == JobState::kFailed ? SPDLOG_LEVEL_ERROR : SPDLOG_LEVEL_INFO,
+            to_string(state) + (message.empty() ? "" : ": " + message));
 }
 
 void Coordinator::update_rate(Job& job) {

@@ -4,10 +4,11 @@
 // step * n + s for its n micro-shards, the checks every result chunk must pass (this step,
 // one of its tasks, a known attempt, the expected size and metrics), assembly of the chunked
 // results, and their shard-ordered reduction (ShardReducer: bitwise nn::run_shards).
-// A result tensor is grads | stats; its metrics are the method's n_metrics scalars followed
-// by the parameter transfer time in seconds as the worker measured it on its own clock (from
-// the assignment's arrival to the last parameter chunk's; 0: unknown) and the compute time
-// (ms). Timings that cross hosts are never differences of two hosts' clocks.
+// A result tensor is grads | stats; its metrics are the method's n_metrics scalars; its
+// timing fields (TensorChunk.params_transfer_s and compute_ms) the parameter transfer time
+// in seconds as the worker measured it on its own clock (from the assignment's arrival to the
+// last parameter chunk's; 0: unknown) and the compute time (ms). Timings that cross hosts are
+// never differences of two hosts' clocks.
 #include <chrono>
 #include <cstdint>
 #include <map>
@@ -36,10 +37,9 @@ class ShardedStep {
   // Sends `worker` its tasks of this step: an Assign (kind, spec text, the sizes of the
   // parameter tensor) and the tensor itself (`parts` concatenated, chunked), and records the
   // attempt.
-  void send(Outbox& out, const std::string& job_id, const std::string& worker,
-            const std::string& kind, const std::vector<int64_t>& tasks,
-            const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats,
-            const std::vector<std::pair<const float*, uint64_t>>& parts);
+  void send(Outbox& out, const std::string& job_id, const std::string& worker, TaskKind kind,
+            const std::vector<int64_t>& tasks, const std::string& spec_text, uint64_t param_floats,
+            uint64_t buffer_floats, const std::vector<std::pair<const float*, uint64_t>>& parts);
 
   struct Complete {
     int64_t task = -1;        // -1: nothing completed by this chunk (or a duplicate shard)

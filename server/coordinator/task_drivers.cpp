@@ -7,6 +7,7 @@
 #include "flow/flow_file.h"
 #include "flow/job.h"
 #include "jobs/job_spec.h"
+#include "service/job_details.h"
 #include "service/task_specs.h"
 
 namespace laof::service {
@@ -21,8 +22,8 @@ PhasedDriver::PhasedDriver(std::string job_id, std::string spec_text, std::vecto
   for (const Phase& p : phases_) skipped_ += static_cast<int64_t>(p.done.size());
 }
 
-std::string PhasedDriver::task_kind() const {
-  return current_ < phases_.size() ? phases_[current_].kind : "";
+TaskKind PhasedDriver::task_kind() const {  // after the last phase: the last phase's
+  return phases_[std::min(current_, phases_.size() - 1)].kind;
 }
 std::string PhasedDriver::stage() const {
   return current_ < phases_.size() ? phases_[current_].label : "done";
@@ -89,28 +90,32 @@ int64_t PhasedDriver::on_chunk(const ChunkView& c) {
   return c.task;
 }
 
-std::string PhasedDriver::details_json() const {
-  const std::string workers = json_list(workers_used_);
-  std::string phases;
-  for (const Phase& p : phases_)
-    phases += (phases.empty() ? "" : ",") + std::string("\"") + p.label +
-              "\":" + std::to_string(p.tasks.size());
-  char buf[512];
-  std::snprintf(buf, sizeof buf,
-                "{\"tasks\":%lld,\"skipped\":%lld,\"frames\":%.0f,\"task_seconds\":%.3f,"
-                "\"wall_seconds\":%.3f,",
-                static_cast<long long>(total()), static_cast<long long>(skipped_), frames_,
-                task_seconds_,
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count());
-  return std::string(buf) + phases + ",\"workers\":" + workers + "}";
+proto::JobDetails PhasedDriver::details() const {
+  proto::JobDetails d;
+  d.set_tasks(static_cast<int32_t>(total()));
+  d.set_skipped(static_cast<int32_t>(skipped_));
+  d.set_frames(rounded(frames_, 0));
+  d.set_task_seconds(rounded(task_seconds_, 3));
+  d.set_wall_seconds(rounded(
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count(), 3));
+  // Each phase's task count in the field named by its label.
+  const auto* desc = proto::JobDetails::descriptor();
+  for (const Phase& p : phases_) {
+    const auto* f = desc->FindFieldByName(p.label);
+    if (f == nullptr || f->cpp_type() != google::protobuf::FieldDescriptor::CPPTYPE_INT32 ||
+        f->is_repeated())
+      throw std::logic_error("phase '" + p.label + "' has no task count in JobDetails");
+    d.GetReflection()->SetInt32(&d, f, static_cast<int32_t>(p.tasks.size()));
+  }
+  add_ids(d.mutable_workers(), workers_used_);
+  return d;
 }
 
 JobResultMsg PhasedDriver::finish() {
   JobResultMsg r;
   r.job_id = job_id_;
-  r.state = "done";
+  r.state = JobState::kDone;
   r.steps = progress();
-  r.details_json = details_json();
   return r;
 }
 
@@ -129,14 +134,12 @@ class FlowDriver : public PhasedDriver {
     r.checkpoint = dir_;
     return r;
   }
-
- protected:
-  std::string details_json() const override {
-    std::string d = PhasedDriver::details_json();
-    d.pop_back();
-    return d + ",\"files\":" + std::to_string(files_) +
-           ",\"already_finished\":" + std::to_string(finished_) + ",\"dataset_dir\":\"" + dir_ +
-           "\"}";
+  proto::JobDetails details() const override {
+    proto::JobDetails d = PhasedDriver::details();
+    d.set_files(files_);
+    d.set_already_finished(finished_);
+    d.set_dataset_dir(dir_);
+    return d;
   }
 
  private:
@@ -153,7 +156,8 @@ std::unique_ptr<JobDriver> make_flow_driver(const proto::JobSpec& spec,
   const flow::FlowSettings s = flow_settings(fj);
   const int chunk = flow_chunk(fj);
   const std::vector<std::string> files = flow::dataset_files(fj.dataset_dir());
-  PhasedDriver::Phase parts{"flow_part", "flow", {}, {}}, merges{"flow_merge", "merge", {}, {}};
+  PhasedDriver::Phase parts{TaskKind::kFlowPart, "flow", {}, {}},
+      merges{TaskKind::kFlowMerge, "merge", {}, {}};
   int finished = 0;
   for (size_t f = 0; f < files.size(); ++f) {
     const flow::SourceInfo src = flow::inspect_source(files[f]);  // throws naming the file
@@ -205,15 +209,15 @@ std::unique_ptr<JobDriver> make_dataset_driver(const proto::JobSpec& spec,
                                                const std::string& job_id, const JournalState& j) {
   const proto::DatasetJob& dj = spec.dataset();
   const envs::GenerateOptions o = generate_options(dj);
-  const bool resumed = j.state == "running" || !j.tasks_done.empty();
+  const bool resumed = j.state == JobState::kRunning || !j.tasks_done.empty();
   if (!resumed) {
     if (holds_dataset(o.out_dir) && !o.overwrite)
       throw std::runtime_error(o.out_dir + ": already holds a dataset (set dataset.overwrite)");
     std::error_code ec;
     fs::remove_all(fs::path(o.out_dir) / ".dataset-parts", ec);  // leftovers of another job
   }
-  PhasedDriver::Phase parts{"dataset_episodes", "episodes", {}, {}},
-      merge{"dataset_merge", "merge", {0}, {}};
+  PhasedDriver::Phase parts{TaskKind::kDatasetEpisodes, "episodes", {}, {}},
+      merge{TaskKind::kDatasetMerge, "merge", {0}, {}};
   for (int64_t t = 0; t < dataset_tasks(dj); ++t) {
     parts.tasks.push_back(t);
     const auto [b, e] = dataset_task_episodes(dj, t);

@@ -22,13 +22,14 @@ namespace laof::service {
 class PhasedDriver : public JobDriver {
  public:
   struct Phase {
-    std::string kind, label;
+    TaskKind kind;
+    std::string label;  // also its field of JobDetails (the task count): flow, episodes, ...
     std::vector<int64_t> tasks;
     std::set<int64_t> done;
   };
   PhasedDriver(std::string job_id, std::string spec_text, std::vector<Phase> phases,
                const JournalState& j);
-  std::string task_kind() const override;
+  TaskKind task_kind() const override;
   std::string stage() const override;
   int64_t total() const override;
   int64_t progress() const override;
@@ -38,9 +39,9 @@ class PhasedDriver : public JobDriver {
   int64_t on_chunk(const ChunkView& c) override;
   void batch_done() override {}
   JobResultMsg finish() override;
+  proto::JobDetails details() const override;
 
  protected:
-  virtual std::string details_json() const;
   std::string job_id_, spec_text_;
   std::vector<Phase> phases_;
   size_t current_ = 0;  // phase of the current batch

@@ -20,6 +20,7 @@
 #include "coordinator/sharded_step.h"
 #include "io/run_log.h"
 #include "jobs/job_spec.h"
+#include "nn/checkpoint.h"
 #include "service/journal.h"
 
 namespace laof::service {
@@ -30,7 +31,7 @@ class TrainingDriver : public JobDriver {
   TrainingDriver(const proto::JobSpec& spec, const std::string& spec_text,
                  const std::string& job_id, const std::string& job_dir, const JournalState& j,
                  Journal& journal);
-  std::string task_kind() const override { return "train_shard"; }
+  TaskKind task_kind() const override { return TaskKind::kTrainShard; }
   std::string stage() const override { return "stage1"; }
   int64_t total() const override { return run_->setup.steps; }
   int64_t progress() const override { return run_->trainer.steps_done(); }
@@ -41,13 +42,15 @@ class TrainingDriver : public JobDriver {
   int64_t on_chunk(const ChunkView& c) override;
   void batch_done() override;
   JobResultMsg finish() override;
+  proto::JobDetails details() const override;
   float loss() const override { return last_loss_; }
   double samples_per_unit() const override { return run_->setup.train.batch_size; }
   std::string batch_record() const override;
   int64_t resumed_from() const { return resumed_from_; }
 
  private:
-  std::string details_json() const;
+  // What a checkpoint holds: parameters, buffers, optimizer state and the steps done.
+  nn::TrainingState training_state() const;
 
   std::string job_id_, dir_, spec_text_;
   Journal& journal_;

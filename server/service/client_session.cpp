@@ -1,5 +1,6 @@
 #include "service/client_session.h"
 
+#include <stdexcept>
 #include <thread>
 
 namespace laof::service {
@@ -51,20 +52,20 @@ void ClientSession::poll() {
                              [&](const laof_wire_JobStatus& s, const dds_sample_info_t& i) {
                                if (!i.valid_data) return;
                                JobStatusMsg m = from_wire(s);
-                               if (check_id(m.job_id, "job").empty()) jobs_[m.job_id] = m;
+                               if (validate(m).empty()) jobs_[m.job_id] = m;
                              });
   drain<laof_wire_JobResult>(result_reader_.get(),
                              [&](const laof_wire_JobResult& s, const dds_sample_info_t& i) {
                                if (!i.valid_data) return;
                                JobResultMsg m = from_wire(s);
-                               if (check_id(m.job_id, "job").empty()) results_[m.job_id] = m;
+                               if (validate(m).empty()) results_[m.job_id] = m;
                              });
   drain<laof_wire_WorkerStatus>(worker_reader_.get(), [&](const laof_wire_WorkerStatus& s,
                                                           const dds_sample_info_t& i) {
     if (i.valid_data && i.instance_state == DDS_IST_ALIVE) {
       WorkerStatusMsg m = from_wire(s);
       if (!validate(m).empty()) return;
-      if (m.state == "stopping") {
+      if (m.state == WorkerState::kStopping) {
         workers_.erase(m.worker_id);
         return;
       }
@@ -96,6 +97,20 @@ void ClientSession::poll() {
 
 void ClientSession::submit(const SubmitMsg& m) {
   write_msg(submit_writer_, m);
+}
+JobStatusMsg ClientSession::submit_and_wait_ack(const SubmitMsg& m,
+                                                std::chrono::milliseconds timeout) {
+  submit(m);
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    poll();
+    if (const JobStatusMsg* st = find_request(m.request_id)) return *st;
+    if (std::chrono::steady_clock::now() > end)
+      throw std::runtime_error("the coordinator did not acknowledge the job (request " +
+                               m.request_id + ") within " + std::to_string(timeout.count()) +
+                               " ms");
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
 }
 void ClientSession::cancel(const CancelMsg& m) {
   write_msg(cancel_writer_, m);

@@ -18,8 +18,8 @@ JobStatusMsg from_wire(const laof_wire_JobStatus& s) {
   m.job_id = str(s.job_id);
   m.request_id = str(s.request_id);
   m.name = str(s.name);
-  m.kind = str(s.kind);
-  m.state = str(s.state);
+  m.kind = enum_from_wire<JobKind>(s.kind);
+  m.state = enum_from_wire<JobState>(s.state);
   m.stage = str(s.stage);
   m.step = s.step;
   m.total = s.total;
@@ -32,8 +32,13 @@ JobStatusMsg from_wire(const laof_wire_JobStatus& s) {
   return m;
 }
 JobResultMsg from_wire(const laof_wire_JobResult& s) {
-  return {str(s.job_id),     str(s.state),       s.steps, s.final_loss, str(s.params_sha256),
-          str(s.checkpoint), str(s.details_json)};
+  return {str(s.job_id),
+          enum_from_wire<JobState>(s.state),
+          s.steps,
+          s.final_loss,
+          str(s.params_sha256),
+          str(s.checkpoint),
+          str(s.details_json)};
 }
 WorkerStatusMsg from_wire(const laof_wire_WorkerStatus& s) {
   WorkerStatusMsg m;
@@ -41,7 +46,7 @@ WorkerStatusMsg from_wire(const laof_wire_WorkerStatus& s) {
   m.host = str(s.host);
   m.pid = s.pid;
   m.threads = s.threads;
-  m.state = str(s.state);
+  m.state = enum_from_wire<WorkerState>(s.state);
   m.job_id = str(s.job_id);
   m.tasks_done = s.tasks_done;
   m.updated_ms = s.updated_ms;
@@ -64,7 +69,7 @@ AssignMsg from_wire(const laof_wire_Assign& s) {
   AssignMsg m;
   m.worker_id = str(s.worker_id);
   m.job_id = str(s.job_id);
-  m.kind = str(s.kind);
+  m.kind = enum_from_wire<TaskKind>(s.kind);
   m.step = s.step;
   m.attempt = s.attempt;
   const size_t n = std::min<size_t>(s.tasks._length, kMaxTasksPerAssign + 1);
@@ -87,6 +92,8 @@ ChunkView from_wire(const laof_wire_TensorChunk& s) {
   c.total_floats = s.total_floats;
   const size_t nm = std::min<size_t>(s.metrics._length, kMaxMetrics + 1);
   if (s.metrics._buffer != nullptr) c.metrics.assign(s.metrics._buffer, s.metrics._buffer + nm);
+  c.params_transfer_s = s.params_transfer_s;
+  c.compute_ms = s.compute_ms;
   c.error = str(s.error);
   c.data = s.data._buffer;
   c.n = s.data._buffer != nullptr ? s.data._length : 0;
@@ -109,8 +116,8 @@ void write_msg(const Entity& w, const JobStatusMsg& m) {
   s.job_id = cstr(m.job_id);
   s.request_id = cstr(m.request_id);
   s.name = cstr(m.name);
-  s.kind = cstr(m.kind);
-  s.state = cstr(m.state);
+  enum_to_wire(s.kind, m.kind);
+  enum_to_wire(s.state, m.state);
   s.stage = cstr(m.stage);
   s.step = m.step;
   s.total = m.total;
@@ -123,9 +130,14 @@ void write_msg(const Entity& w, const JobStatusMsg& m) {
   write(w, &s, "job status");
 }
 void write_msg(const Entity& w, const JobResultMsg& m) {
-  laof_wire_JobResult s{cstr(m.job_id),      cstr(m.state),         m.steps,
-                        m.final_loss,        cstr(m.params_sha256), cstr(m.checkpoint),
-                        cstr(m.details_json)};
+  laof_wire_JobResult s{};
+  s.job_id = cstr(m.job_id);
+  enum_to_wire(s.state, m.state);
+  s.steps = m.steps;
+  s.final_loss = m.final_loss;
+  s.params_sha256 = cstr(m.params_sha256);
+  s.checkpoint = cstr(m.checkpoint);
+  s.details_json = cstr(m.details_json);
   write(w, &s, "job result");
 }
 void write_msg(const Entity& w, const WorkerStatusMsg& m) {
@@ -134,7 +146,7 @@ void write_msg(const Entity& w, const WorkerStatusMsg& m) {
   s.host = cstr(m.host);
   s.pid = m.pid;
   s.threads = m.threads;
-  s.state = cstr(m.state);
+  enum_to_wire(s.state, m.state);
   s.job_id = cstr(m.job_id);
   s.tasks_done = m.tasks_done;
   s.updated_ms = m.updated_ms;
@@ -156,7 +168,7 @@ void write_msg(const Entity& w, const AssignMsg& m) {
   laof_wire_Assign s{};
   s.worker_id = cstr(m.worker_id);
   s.job_id = cstr(m.job_id);
-  s.kind = cstr(m.kind);
+  enum_to_wire(s.kind, m.kind);
   s.step = m.step;
   s.attempt = m.attempt;
   s.tasks._length = s.tasks._maximum = static_cast<uint32_t>(m.tasks.size());
@@ -175,7 +187,7 @@ void dispose_worker(const Entity& w, const std::string& worker_id) {
   laof_wire_WorkerStatus s{};
   const std::string empty;
   s.worker_id = cstr(worker_id);
-  s.host = s.state = s.job_id = s.numerics_fingerprint = cstr(empty);
+  s.host = s.job_id = s.numerics_fingerprint = cstr(empty);
   check(dds_dispose(w.get(), &s), "dds_dispose(worker status)");
 }
 void dispose_admission(const Entity& w, const std::string& worker_id) {
@@ -244,9 +256,12 @@ uint32_t write_tensor(const Entity& w, const TensorHeader& h,
     if (c == 0) {
       s.metrics._buffer = const_cast<double*>(h.metrics.data());
       s.metrics._length = s.metrics._maximum = static_cast<uint32_t>(h.metrics.size());
+      s.params_transfer_s = h.params_transfer_s;
+      s.compute_ms = h.compute_ms;
     } else {
       s.metrics._buffer = nullptr;
       s.metrics._length = s.metrics._maximum = 0;
+      s.params_transfer_s = s.compute_ms = 0.0;
     }
     s.metrics._release = false;
     write(w, &s, "tensor chunk");
@@ -277,8 +292,18 @@ std::string validate(const SubmitMsg& m) {
 std::string validate(const CancelMsg& m) {
   return check_id(m.job_id, "job id");
 }
+std::string validate(const JobStatusMsg& m) {
+  if (auto e = check_id(m.job_id, "job id"); !e.empty()) return e;
+  if (auto e = check_enum(m.kind, "job status " + m.job_id + ": kind"); !e.empty()) return e;
+  return check_enum(m.state, "job status " + m.job_id + ": state");
+}
+std::string validate(const JobResultMsg& m) {
+  if (auto e = check_id(m.job_id, "job id"); !e.empty()) return e;
+  return check_enum(m.state, "job result " + m.job_id + ": state");
+}
 std::string validate(const WorkerStatusMsg& m) {
   if (auto e = check_id(m.worker_id, "worker id"); !e.empty()) return e;
+  if (auto e = check_enum(m.state, "worker " + m.worker_id + ": state"); !e.empty()) return e;
   if (m.threads < 1 || m.threads > 1024)
     return "worker " + m.worker_id + " announces " + std::to_string(m.threads) + " threads";
   if (!m.numerics_fingerprint.empty() && !jobs::is_fingerprint(m.numerics_fingerprint))
@@ -290,6 +315,7 @@ std::string validate(const AdmissionMsg& m) {
 }
 std::string validate(const AssignMsg& m) {
   if (auto e = check_id(m.job_id, "job id"); !e.empty()) return e;
+  if (auto e = check_enum(m.kind, "assignment of job " + m.job_id + ": kind"); !e.empty()) return e;
   if (m.tasks.empty() || m.tasks.size() > kMaxTasksPerAssign)
     return "assignment has no or too many tasks";
   if (m.spec_text.size() > kMaxSpecLength) return "assignment spec is larger than 1 MiB";
@@ -325,7 +351,11 @@ TensorAssembly::TensorAssembly(uint64_t total_floats)
 bool TensorAssembly::add(const ChunkView& c) {
   if (c.chunk >= n_chunks_ || have_[c.chunk]) return false;
   if (c.n > 0) std::copy_n(c.data, c.n, data_.data() + c.offset);
-  if (c.chunk == 0) metrics = c.metrics;
+  if (c.chunk == 0) {
+    metrics = c.metrics;
+    params_transfer_s = c.params_transfer_s;
+    compute_ms = c.compute_ms;
+  }
   have_[c.chunk] = true;
   ++received_;
   return true;
