@@ -136,6 +136,18 @@ void Cluster::wait_workers(size_t n, std::chrono::seconds deadline) {
   ADD_FAILURE() << n << " workers did not announce themselves in " << deadline.count() << " s";
 }
 
+void Cluster::wait_log(const std::string& name, const std::string& text,
+                       std::chrono::seconds deadline) const {
+  const auto end = std::chrono::steady_clock::now() + deadline;
+  while (std::chrono::steady_clock::now() < end) {
+    if (log(name).find(text) != std::string::npos) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ADD_FAILURE() << name << " did not log '" << text << "' in " << deadline.count()
+                << " s; its log:\n"
+                << log(name);
+}
+
 std::string Cluster::result_sha(const std::string& job) {
   const CliResult r = cli({"results", job, "--json"});
   EXPECT_EQ(r.rc, 0) << r.out;

@@ -46,6 +46,9 @@ class Cluster {
   // Waits until n workers announce themselves, plus a moment for the coordinator to match
   // their partitions (a job submitted at once would otherwise go to the first one only).
   void wait_workers(size_t n, std::chrono::seconds deadline = std::chrono::seconds(20));
+  // Waits until process `name`'s log contains `text` (a test failure after `deadline`).
+  void wait_log(const std::string& name, const std::string& text,
+                std::chrono::seconds deadline = std::chrono::seconds(20)) const;
   // `laof results JOB --json`'s params_sha256.
   std::string result_sha(const std::string& job);
   ClientSession& session();

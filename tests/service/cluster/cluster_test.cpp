@@ -274,7 +274,10 @@ TEST(Cluster, SigtermExitsCleanly) {
   Cluster c;
   c.start_coordinator();
   c.start_worker("w1");
-  std::this_thread::sleep_for(1500ms);
+  // Both programs install their stop handlers before they log "up" (a fixed sleep was too
+  // short on a loaded machine: SIGTERM arrived before main had run).
+  c.wait_log("coordinator", "coordinator up");
+  c.wait_log("w1", "worker w1 up");
   c.worker("w1").signal(SIGTERM);
   c.coordinator().signal(SIGTERM);
   EXPECT_EQ(c.worker("w1").wait(5s), 0);
