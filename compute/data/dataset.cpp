@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
-#include <sstream>
 #include <stdexcept>
 #include <utility>
 
@@ -18,103 +17,103 @@ namespace laof::data {
 
 namespace fs = std::filesystem;
 
+namespace {
+using io::get_double;
+using io::get_i64;
+using io::get_string;
+using io::member;
+}  // namespace
+
 Json manifest_to_json(const Manifest& m) {
   Json j = Json::object();
-  j.set("format", Json::string("laof-dataset"));
-  j.set("version", Json::number(1));
-  j.set("env", Json::string(m.env));
-  j.set("seed", Json::number(m.seed));
+  j["format"] = "laof-dataset";
+  j["version"] = 1;
+  j["env"] = m.env;
+  j["seed"] = m.seed;
   auto strings = [](const Attributes& a) {
     Json o = Json::object();
-    for (const auto& [k, v] : a) o.set(k, Json::string(v));
+    for (const auto& [k, v] : a) o[k] = v;
     return o;
   };
-  j.set("knobs", strings(m.knobs));
-  j.set("generator", strings(m.generator));
-  if (m.has_return_levels) {
-    Json r = Json::object();
-    r.set("random", Json::number(m.random_return));
-    r.set("expert", Json::number(m.expert_return));
-    r.set("episodes", Json::number(m.return_episodes));
-    j.set("return_levels", r);
-  }
-  if (m.num_actions > 0) j.set("num_actions", Json::number(m.num_actions));
+  j["knobs"] = strings(m.knobs);
+  j["generator"] = strings(m.generator);
+  if (m.has_return_levels)
+    j["return_levels"] = {{"random", io::number(m.random_return)},
+                          {"expert", io::number(m.expert_return)},
+                          {"episodes", m.return_episodes}};
+  if (m.num_actions > 0) j["num_actions"] = m.num_actions;
   Json files = Json::array();
   for (const ManifestFile& f : m.files) {
-    Json fj = Json::object();
-    fj.set("path", Json::string(f.path));
-    fj.set("split", Json::string(f.split));
     Json ts = Json::array();
     for (const TrajectoryRef& t : f.trajectories) {
-      Json tj = Json::object();
-      tj.set("group", Json::string(t.group));
-      tj.set("T", Json::number(t.T));
-      if (std::isfinite(t.ret)) tj.set("return", Json::number(t.ret));
-      if (t.episode >= 0) tj.set("episode", Json::number(t.episode));
-      ts.push(tj);
+      Json tj = {{"group", t.group}, {"T", t.T}};
+      if (std::isfinite(t.ret)) tj["return"] = io::number(t.ret);
+      if (t.episode >= 0) tj["episode"] = t.episode;
+      ts.push_back(std::move(tj));
     }
-    fj.set("trajectories", ts);
-    files.push(fj);
+    files.push_back({{"path", f.path}, {"split", f.split}, {"trajectories", std::move(ts)}});
   }
-  j.set("files", files);
+  j["files"] = std::move(files);
   return j;
 }
 
 Manifest manifest_from_json(const Json& j, const std::string& where) {
   try {
     Manifest m;
-    if (j.at("format", "manifest").as_string("format") != "laof-dataset")
+    if (get_string(member(j, "format", "manifest"), "format") != "laof-dataset")
       throw std::runtime_error("format is not 'laof-dataset'");
-    const int64_t version = j.at("version", "manifest").as_i64("version");
+    const int64_t version = get_i64(member(j, "version", "manifest"), "version");
     if (version != 1) throw std::runtime_error("unsupported version " + std::to_string(version));
-    m.env = j.at("env", "manifest").as_string("env");
-    m.seed = j.at("seed", "manifest").as_u64("seed");
+    m.env = get_string(member(j, "env", "manifest"), "env");
+    m.seed = io::get_u64(member(j, "seed", "manifest"), "seed");
     for (const char* key : {"knobs", "generator"})
-      if (const Json* o = j.find(key)) {
+      if (const Json* o = io::find_member(j, key)) {
         if (!o->is_object()) throw std::runtime_error(std::string(key) + " is not an object");
-        for (const auto& [k, v] : o->members())
+        for (const auto& [k, v] : o->items())
           (std::string(key) == "knobs" ? m.knobs : m.generator)[k] =
-              v.as_string(std::string(key) + "." + k);
+              get_string(v, std::string(key) + "." + k);
       }
-    if (const Json* r = j.find("return_levels")) {
+    if (const Json* r = io::find_member(j, "return_levels")) {
       m.has_return_levels = true;
-      m.random_return = r->at("random", "return_levels").as_double("return_levels.random");
-      m.expert_return = r->at("expert", "return_levels").as_double("return_levels.expert");
-      m.return_episodes =
-          static_cast<int>(r->at("episodes", "return_levels").as_i64("return_levels.episodes"));
+      m.random_return = get_double(member(*r, "random", "return_levels"), "return_levels.random");
+      m.expert_return = get_double(member(*r, "expert", "return_levels"), "return_levels.expert");
+      m.return_episodes = static_cast<int>(
+          get_i64(member(*r, "episodes", "return_levels"), "return_levels.episodes"));
     }
-    if (const Json* n = j.find("num_actions")) {
-      const int64_t k = n->as_i64("num_actions");
+    if (const Json* n = io::find_member(j, "num_actions")) {
+      const int64_t k = get_i64(*n, "num_actions");
       if (k < 1 || k > 1000000) throw std::runtime_error("num_actions must be in 1..1e6");
       m.num_actions = static_cast<int>(k);
     }
-    const Json& files = j.at("files", "manifest");
+    const Json& files = member(j, "files", "manifest");
     if (!files.is_array()) throw std::runtime_error("files is not an array");
     std::set<std::pair<std::string, std::string>> seen;  // (path, group)
     for (size_t i = 0; i < files.size(); ++i) {
       const std::string fw = "files[" + std::to_string(i) + "]";
       const Json& fj = files[i];
       ManifestFile f;
-      f.path = fj.at("path", fw).as_string(fw + ".path");
+      f.path = get_string(member(fj, "path", fw), fw + ".path");
       if (f.path.empty() || f.path.find('/') != std::string::npos || f.path[0] == '.')
         throw std::runtime_error(fw + ".path '" + f.path + "' must be a plain file name");
-      f.split = fj.at("split", fw).as_string(fw + ".split");
+      f.split = get_string(member(fj, "split", fw), fw + ".split");
       if (f.split != "train" && f.split != "test")
         throw std::runtime_error(fw + ".split must be 'train' or 'test'");
-      const Json& ts = fj.at("trajectories", fw);
+      const Json& ts = member(fj, "trajectories", fw);
       if (!ts.is_array()) throw std::runtime_error(fw + ".trajectories is not an array");
       for (size_t k = 0; k < ts.size(); ++k) {
         const std::string tw = fw + ".trajectories[" + std::to_string(k) + "]";
         TrajectoryRef t;
         t.file = i;
-        t.group = ts[k].at("group", tw).as_string(tw + ".group");
-        t.T = ts[k].at("T", tw).as_i64(tw + ".T");
+        t.group = get_string(member(ts[k], "group", tw), tw + ".group");
+        t.T = get_i64(member(ts[k], "T", tw), tw + ".T");
         if (t.T < 1) throw std::runtime_error(tw + ".T must be >= 1");
         if (!seen.emplace(f.path, t.group).second)
           throw std::runtime_error(tw + ": group '" + t.group + "' of '" + f.path +
                                    "' is listed twice (a trajectory belongs to one split)");
-        if (const Json* r = ts[k].find("return")) t.ret = r->as_double(tw + ".return");
-        if (const Json* e = ts[k].find("episode")) t.episode = e->as_i64(tw + ".episode");
+        if (const Json* r = io::find_member(ts[k], "return"))
+          t.ret = get_double(*r, tw + ".return");
+        if (const Json* e = io::find_member(ts[k], "episode"))
+          t.episode = get_i64(*e, tw + ".episode");
         f.trajectories.push_back(std::move(t));
       }
       m.files.push_back(std::move(f));
@@ -140,17 +139,7 @@ void write_manifest(const std::string& dir, const Manifest& m) {
 }
 
 Manifest read_manifest(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error(path + ": cannot open");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  Json j;
-  try {
-    j = Json::parse(ss.str());
-  } catch (const std::runtime_error& e) {
-    throw std::runtime_error(path + ": " + e.what());
-  }
-  return manifest_from_json(j, path);
+  return manifest_from_json(io::read_json_file(path), path);
 }
 
 Manifest scan_files(const std::string& dir, const std::vector<std::string>& names) {

@@ -15,6 +15,9 @@
 //       ...]
 //   }
 //
+// Written with io/json.h, indented by one space; returns that are whole numbers are written as
+// integers (io::number), as the manifests written before it had them.
+//
 // A directory without a manifest (the paper's files) is scanned instead: every *.hdf5 / *.h5
 // file in name order, split "test" when its name contains "test", else "train"; T is read
 // from each group's obs shape; env and num_actions from the first file attributes that have
@@ -28,9 +31,9 @@
 #include <string>
 #include <vector>
 
-#include "data/json.h"
 #include "data/trajectory.h"
 #include "data/trajectory_file.h"
+#include "io/json.h"
 
 namespace laof::data {
 
@@ -62,6 +65,7 @@ struct Manifest {
   bool scanned = false;  // built by scanning a directory without a manifest
 };
 
+using io::Json;
 Json manifest_to_json(const Manifest& m);
 // Throws std::runtime_error naming `where` and the member on a malformed manifest.
 Manifest manifest_from_json(const Json& j, const std::string& where);

@@ -8,7 +8,7 @@
 #include <fstream>
 #include <map>
 
-#include "data/json.h"
+#include "io/json.h"
 #include "io/sha256.h"
 #include "laof/run.pb.h"
 #include "nn/checkpoint.h"
@@ -164,7 +164,7 @@ std::string EvaluationDriver::details_json() const {
                 dist_->params().size(), 1e3 * step_s_ / n,
                 step_s_ > 0 ? aggregate_s_ / step_s_ : 0.0, distill_s_,
                 seconds(Clock::now() - started_));
-  return std::string(buf) + data::Json::string(spec_.evaluation().out_dir()).dump() +
+  return std::string(buf) + io::Json(spec_.evaluation().out_dir()).dump() +
          ",\"workers\":" + workers + "}";
 }
 

@@ -1,47 +1,14 @@
-// The JSON reader / writer and the manifest.
+// The manifest: written and read back (io/json.h); its errors name the file and member.
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <stdexcept>
 
 #include "data/dataset.h"
-#include "data/json.h"
 #include "data_test_util.h"
 
 namespace laof::data {
 namespace {
-
-TEST(Json, RoundTripKeepsOrderAndExactIntegers) {
-  const std::string text =
-      R"({"b": 1, "a": [1, 2.5, -3e2, true, false, null], "s": "x\"y\\z\n\u00e9\ud83d\ude00", "u": 18446744073709551615, "o": {}})";
-  const Json j = Json::parse(text);
-  EXPECT_EQ(j.members()[0].first, "b");
-  EXPECT_EQ(j.at("u").as_u64(), 18446744073709551615ull);
-  EXPECT_DOUBLE_EQ(j.at("a")[2].as_double(), -300);
-  EXPECT_EQ(j.at("s").as_string(), "x\"y\\z\n\xc3\xa9\xf0\x9f\x98\x80");
-  const Json back = Json::parse(j.dump());
-  EXPECT_EQ(back.dump(), j.dump());
-  EXPECT_EQ(Json::parse(j.dump(2)).dump(), j.dump());
-  EXPECT_EQ(Json::number(0.1).as_double(), 0.1);
-  EXPECT_EQ(Json::number(int64_t{-5}).as_i64(), -5);
-}
-
-TEST(Json, ErrorsSayWhere) {
-  for (const char* bad : {"", "{", "[1,]", "{\"a\" 1}", "01", "\"abc", "[1] x", "{\"a\":tru}",
-                          "\"\\ud800\"", "-", "1.", "\"\x01\""}) {
-    try {
-      Json::parse(bad);
-      ADD_FAILURE() << "accepted: " << bad;
-    } catch (const std::runtime_error& e) {
-      EXPECT_NE(std::string(e.what()).find("line"), std::string::npos) << e.what();
-    }
-  }
-  std::string deep(100, '[');
-  EXPECT_THROW(Json::parse(deep), std::runtime_error);
-  const Json j = Json::parse("{\"n\": -1, \"s\": \"x\"}");
-  EXPECT_THROW(j.at("n").as_u64("n"), std::runtime_error);
-  EXPECT_THROW(j.at("s").as_double("s"), std::runtime_error);
-  EXPECT_THROW(j.at("missing"), std::runtime_error);
-}
 
 TEST(Manifest, RoundTrip) {
   test::TempDir tmp;
@@ -74,6 +41,30 @@ TEST(Manifest, RoundTrip) {
   EXPECT_EQ(back.files[0].trajectories[0].group, "demo1");
   EXPECT_EQ(back.files[0].trajectories[0].T, 10);
   EXPECT_EQ(back.files[0].trajectories[0].episode, 4);
+}
+
+// A mis-typed member names the manifest and the member, with the type it should have.
+TEST(Manifest, MisTypedMembersNameTheFileAndMember) {
+  test::TempDir tmp;
+  const std::string head =
+      R"({"format": "laof-dataset", "version": 1, "env": "fish", "seed": 1, "files": [)"
+      R"({"path": "a.hdf5", "split": "train", "trajectories": [)";
+  auto err = [&](const std::string& traj) {
+    std::ofstream(tmp.file("dataset.json")) << head << traj << "]}]}";
+    try {
+      read_manifest(tmp.file("dataset.json"));
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_EQ(err(R"({"group": "demo1", "T": 1.5})"),
+            tmp.file("dataset.json") + ": files[0].trajectories[0].T is not an integer");
+  EXPECT_EQ(err(R"({"group": "demo1", "T": 3, "return": "7"})"),
+            tmp.file("dataset.json") + ": files[0].trajectories[0].return is not a number");
+  EXPECT_EQ(err(R"({"T": 3})"),
+            tmp.file("dataset.json") + ": files[0].trajectories[0] has no member 'group'");
+  EXPECT_EQ(err(R"({"group": "demo1", "T": 3, "episode": 2})"), "");
 }
 
 }  // namespace
