@@ -9,6 +9,8 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
+#include "io/json.h"
+
 namespace laof::cli {
 namespace {
 
@@ -118,19 +120,26 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
 
 Series read_metric(const std::string& jsonl, const std::string& key, const std::string& name,
                    int every) {
-  std::ifstream f(jsonl);
+  std::ifstream f(jsonl, std::ios::binary);
   if (!f) throw std::runtime_error(jsonl + ": cannot read");
   Series s;
   s.name = name;
   std::string line;
-  const std::string k = "\"" + key + "\":";
   double sx = 0, sy = 0;
   int n = 0;
-  while (std::getline(f, line)) {
-    const size_t p = line.find(k), q = line.find("\"step\":");
-    if (p == std::string::npos || q == std::string::npos) continue;
-    sx += std::strtod(line.c_str() + q + 7, nullptr);
-    sy += std::strtod(line.c_str() + p + k.size(), nullptr);
+  for (int64_t no = 1; std::getline(f, line); ++no) {
+    io::Json rec;
+    try {
+      rec = io::parse_json(line, jsonl + ":" + std::to_string(no));
+    } catch (const std::runtime_error&) {
+      if (f.eof()) break;  // the last line of a killed run, cut short before its newline
+      throw;
+    }
+    const io::Json* step = io::find_member(rec, "step");
+    const io::Json* value = io::find_member(rec, key);
+    if (step == nullptr || value == nullptr || !step->is_number() || !value->is_number()) continue;
+    sx += step->get<double>();
+    sy += value->get<double>();
     if (++n == std::max(1, every)) {
       s.x.push_back(sx / n);
       s.y.push_back(sy / n);

@@ -34,7 +34,9 @@ Axis nice_axis(double lo, double hi, int max_ticks = 5);
 void line_plot(const std::string& path, const std::vector<Series>& series, const PlotOptions& o);
 
 // Reads the scalars `key` of a run's metrics.jsonl (io/run_log.h) as (step, value) pairs;
-// `every` > 1 keeps the mean of each block of that many records (smoothing).
+// `every` > 1 keeps the mean of each block of that many records (smoothing). Records without
+// the key or with a null value are skipped, and so is a last line cut short (a killed run);
+// any other line that is not JSON throws std::runtime_error naming the file and line.
 Series read_metric(const std::string& jsonl, const std::string& key, const std::string& name,
                    int every = 1);
 

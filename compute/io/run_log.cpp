@@ -7,19 +7,13 @@
 #include <stdexcept>
 
 #include "io/crc32c.h"
-#include "io/json_text.h"
+#include "io/json.h"
 #include "laof/tensorboard.pb.h"
 
 namespace laof::io {
 namespace {
 double now_seconds() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
-}
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.9g", v);
-  return buf;
 }
 }  // namespace
 
@@ -56,19 +50,15 @@ void RunLog::log(int64_t step, const std::vector<std::pair<std::string, double>>
   tensorflow::Event e;
   e.set_wall_time(now_seconds());
   e.set_step(step);
-  std::string line = "{\"step\":" + std::to_string(step);
+  Json line = {{"step", step}};
   for (const auto& [name, value] : scalars) {
     auto* v = e.mutable_summary()->add_value();
     v->set_tag(name);
     v->set_simple_value(static_cast<float>(value));
-    // Appended piecewise: GCC 12 reports a false -Wrestrict on "," + std::string&&.
-    line += ',';
-    append_json_string(line, name);
-    line += ':';
-    line += json_number(value);
+    line[name] = significant(value, 9);  // non-finite: null
   }
   write_record(e.SerializeAsString());
-  jsonl_ << line << "}\n";
+  jsonl_ << line.dump() << "\n";
   jsonl_.flush();
 }
 

@@ -1,6 +1,7 @@
 #pragma once
 // Run log: scalar metrics of a training run, written to
 //   DIR/metrics.jsonl                  one JSON object per line: {"step":N,"name":value,...}
+//                                      (values to 9 significant digits; non-finite ones null)
 //   DIR/events.out.tfevents.<t>.laof   TensorBoard event file: TFRecord framing
 //       [u64 length][u32 masked_crc32c(length)][Event bytes][u32 masked_crc32c(bytes)]
 //       first record Event{file_version:"brain.Event:2"}, then one Event per log() call with

@@ -1,10 +1,15 @@
-// report_plot.h: round axis ticks on hand-worked ranges, and a plot that is written.
+// report_plot.h: round axis ticks on hand-worked ranges, a plot that is written, and the
+// metrics.jsonl reader (what a RunLog writes, smoothed; a corrupt line named).
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <string>
+#include <vector>
 
+#include "io/run_log.h"
 #include "report_plot.h"
 
 namespace laof::cli {
@@ -46,6 +51,41 @@ TEST(LinePlot, WritesAPngAndNamesAPathItCannotWrite) {
   EXPECT_GT(std::filesystem::file_size(png), 1000u);
   std::filesystem::remove(png);
   EXPECT_THROW(line_plot("/nonexistent-dir/x.png", {{"a", {0, 1}, {0, 1}}}, o), std::runtime_error);
+}
+
+TEST(ReadMetric, ReadsWhatARunLogWroteAndNamesACorruptLine) {
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("laof_metric_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::string jsonl;
+  {
+    io::RunLog log(dir.string());
+    log.log(0, {{"loss", 4.0}, {"lr", 0.1}});
+    log.log(10, {{"lr", 0.1}});  // no loss: skipped
+    log.log(20, {{"loss", 2.0}});
+    log.log(30, {{"loss", std::nan("")}});  // null: skipped
+    log.log(40, {{"loss", 1.0}});
+    jsonl = log.jsonl_path();
+  }
+  const Series s = read_metric(jsonl, "loss", "train", 1);
+  EXPECT_EQ(s.name, "train");
+  EXPECT_EQ(s.x, (std::vector<double>{0, 20, 40}));
+  EXPECT_EQ(s.y, (std::vector<double>{4, 2, 1}));
+  const Series m = read_metric(jsonl, "loss", "smooth", 2);  // the mean of each pair
+  EXPECT_EQ(m.x, (std::vector<double>{10}));
+  EXPECT_EQ(m.y, (std::vector<double>{3}));
+  // A last line cut short (a killed run) is left out; a corrupt line before it is an error.
+  std::ofstream(jsonl, std::ios::app) << "{\"step\":50,\"loss\":0.";
+  EXPECT_EQ(read_metric(jsonl, "loss", "cut").y.size(), 3u);
+  std::ofstream(jsonl, std::ios::app) << "\n{\"step\":60,\"loss\":0.5}\n";
+  try {
+    read_metric(jsonl, "loss", "bad");
+    ADD_FAILURE() << "read a corrupt line";
+  } catch (const std::runtime_error& e) {
+    EXPECT_EQ(std::string(e.what()).rfind(jsonl + ":6: invalid JSON", 0), 0u) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+  EXPECT_THROW(read_metric(jsonl, "loss", "gone"), std::runtime_error);
 }
 
 }  // namespace
