@@ -15,7 +15,7 @@
 #include <system_error>
 
 #include "io/atomic_file.h"
-#include "io/json_text.h"
+#include "io/json.h"
 #include "nn/safetensors_header.h"
 
 namespace laof::nn {
@@ -34,24 +34,18 @@ std::string errno_text(int err) {
 // ---------------------------------------------------------------------------------------------
 // Writing
 
-// Validates f and returns the padded JSON header (its length is a multiple of 8).
+// Validates f and returns the padded JSON header (its length is a multiple of 8): compact, the
+// metadata first (in key order), then the tensors in file order.
 std::string build_header(const SafetensorsFile& f, const std::string& file) {
-  std::string h = "{";
-  bool first = true;
+  io::Json h = io::Json::object();
   if (!f.metadata.empty()) {
-    h += "\"__metadata__\":{";
-    bool first_kv = true;
+    io::Json md = io::Json::object();
     for (const auto& [k, v] : f.metadata) {
       if (!valid_utf8(k)) fail(file, "metadata key " + quote_name(k) + " is not valid UTF-8");
       if (!valid_utf8(v)) fail(file, "metadata value of " + quote_name(k) + " is not valid UTF-8");
-      if (!first_kv) h += ',';
-      first_kv = false;
-      io::append_json_string(h, k);
-      h += ':';
-      io::append_json_string(h, v);
+      md[k] = v;
     }
-    h += '}';
-    first = false;
+    h[kMetadataKey] = std::move(md);
   }
   std::set<std::string_view> names;
   uint64_t offset = 0;
@@ -76,27 +70,14 @@ std::string build_header(const SafetensorsFile& f, const std::string& file) {
                      shape_to_string(t.shape) + " of " + t.dtype + " needs " +
                      (overflow ? std::string("more than 2^64") : std::to_string(need)));
     }
-    if (!first) h += ',';
-    first = false;
-    io::append_json_string(h, t.name);
-    h += ":{\"dtype\":";
-    io::append_json_string(h, t.dtype);
-    h += ",\"shape\":[";
-    for (size_t i = 0; i < t.shape.size(); ++i) {
-      if (i > 0) h += ',';
-      h += std::to_string(t.shape[i]);
-    }
-    h += "],\"data_offsets\":[";
-    h += std::to_string(offset);
-    h += ',';
+    const uint64_t begin = offset;
     offset += t.bytes.size();
-    h += std::to_string(offset);
-    h += "]}";
+    h[t.name] = {{"dtype", t.dtype}, {"shape", t.shape}, {"data_offsets", {begin, offset}}};
   }
-  h += '}';
-  h.append((8 - h.size() % 8) % 8, ' ');
-  if (h.size() > kMaxHeaderBytes) fail(file, "header would exceed the 100 MiB limit");
-  return h;
+  std::string text = h.dump();
+  text.append((8 - text.size() % 8) % 8, ' ');
+  if (text.size() > kMaxHeaderBytes) fail(file, "header would exceed the 100 MiB limit");
+  return text;
 }
 
 std::array<uint8_t, 8> le_u64(uint64_t v) {

@@ -5,8 +5,8 @@
 #include <set>
 #include <stdexcept>
 
-#include "io/json_text.h"
 #include "nn/safetensors.h"  // dtype_size, shape_to_string
+#include "nn/safetensors_string.h"
 
 namespace laof::nn::safetensors_detail {
 
@@ -140,7 +140,7 @@ class HeaderParser {
       syntax(i_ >= s_.size() ? "expected a string (header ends)" : "expected a string");
     const size_t start = i_ + 1;
     std::string out;
-    if (auto e = io::read_json_string(s_, i_, out); !e.empty()) syntax(e);
+    if (auto e = read_json_string(s_, i_, out); !e.empty()) syntax(e);
     if (!valid_utf8(out)) {
       i_ = start;
       syntax("string is not valid UTF-8");

@@ -1,47 +1,12 @@
-#include "io/json_text.h"
+#include "nn/safetensors_string.h"
 
-namespace laof::io {
+#include <cstdint>
 
-void append_json_string(std::string& out, std::string_view s) {
-  static constexpr char kHex[] = "0123456789abcdef";
-  out += '"';
-  for (const char ch : s) {
-    const auto c = static_cast<unsigned char>(ch);
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      case '\b':
-        out += "\\b";
-        break;
-      case '\f':
-        out += "\\f";
-        break;
-      default:
-        if (c < 0x20) {
-          out += "\\u00";
-          out += kHex[c >> 4];
-          out += kHex[c & 0xF];
-        } else {
-          out += ch;
-        }
-    }
-  }
-  out += '"';
-}
+namespace laof::nn::safetensors_detail {
 
+namespace {
+
+// Appends code point cp (<= U+10FFFF) as UTF-8.
 void append_utf8(std::string& out, uint32_t cp) {
   if (cp < 0x80) {
     out += static_cast<char>(cp);
@@ -59,8 +24,6 @@ void append_utf8(std::string& out, uint32_t cp) {
     out += static_cast<char>(0x80 | (cp & 0x3F));
   }
 }
-
-namespace {
 
 // Four hex digits at text[i]; "" or what is wrong.
 std::string hex4(std::string_view text, size_t& i, uint32_t& v) {
@@ -150,4 +113,4 @@ std::string read_json_string(std::string_view text, size_t& i, std::string& out)
   }
 }
 
-}  // namespace laof::io
+}  // namespace laof::nn::safetensors_detail
