@@ -20,6 +20,7 @@
 #include "envs/generate.h"
 #include "envs/policy.h"
 #include "envs/return_levels.h"
+#include "io/json.h"
 
 namespace laof::cli {
 namespace {
@@ -51,13 +52,16 @@ Measure run(envs::Env& env, envs::Policy& policy, double min_seconds) {
 
 void print(const std::string& task, const char* policy, bool gt, int obs, int scale,
            const Measure& m) {
-  std::printf(
-      "{\"figure\":\"env_fps\",\"task\":\"%s\",\"policy\":\"%s\",\"ground_truth\":%s,"
-      "\"obs_size\":%d,\"render_scale\":%d,\"threads\":1,\"frames\":%lld,\"seconds\":%.3f,"
-      "\"frames_per_s\":%.0f}\n",
-      task.c_str(), policy, gt ? "true" : "false", obs, scale, static_cast<long long>(m.frames),
-      m.seconds, static_cast<double>(m.frames) / m.seconds);
-  std::fflush(stdout);
+  io::print_line({{"figure", "env_fps"},
+                  {"task", task},
+                  {"policy", policy},
+                  {"ground_truth", gt},
+                  {"obs_size", obs},
+                  {"render_scale", scale},
+                  {"threads", 1},
+                  {"frames", m.frames},
+                  {"seconds", io::rounded(m.seconds, 3)},
+                  {"frames_per_s", io::whole_number(static_cast<double>(m.frames) / m.seconds)}});
 }
 
 std::vector<std::string> split_list(const std::string& s) {
@@ -123,13 +127,16 @@ int bench_env(const Args& args) {
     for (const std::string& task : tasks) {
       const auto t0 = Clock::now();
       const envs::ReturnLevels l = envs::measure_return_levels(task, {}, levels, 2024, 1);
-      std::printf(
-          "{\"figure\":\"return_levels\",\"task\":\"%s\",\"episodes\":%d,\"seed\":2024,\"random\":%"
-          ".4f,"
-          "\"expert\":%.4f,\"random_success\":%.4f,\"expert_success\":%.4f,\"seconds\":%.2f}\n",
-          task.c_str(), l.episodes, l.random, l.expert, l.random_success, l.expert_success,
-          std::chrono::duration<double>(Clock::now() - t0).count());
-      std::fflush(stdout);
+      io::print_line(
+          {{"figure", "return_levels"},
+           {"task", task},
+           {"episodes", l.episodes},
+           {"seed", 2024},
+           {"random", io::rounded(l.random, 4)},
+           {"expert", io::rounded(l.expert, 4)},
+           {"random_success", io::rounded(l.random_success, 4)},
+           {"expert_success", io::rounded(l.expert_success, 4)},
+           {"seconds", io::rounded(std::chrono::duration<double>(Clock::now() - t0).count(), 2)}});
     }
   return 0;
 }

@@ -52,6 +52,7 @@
 #include "flow/opencv_threads.h"
 #include "flow/pipeline.h"
 #include "flow/synthetic.h"
+#include "io/json.h"
 #include "nn/parallel.h"
 
 namespace laof::cli {
@@ -75,6 +76,11 @@ double thread_cpu() {
 
 double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// "NxN", a square frame size in the bench lines.
+std::string size_text(int n) {
+  return std::to_string(n) + "x" + std::to_string(n);
 }
 
 std::vector<std::string> split_list(const std::string& s) {
@@ -235,14 +241,14 @@ int bench_flow(const Args& args) {
     for (const Row& r : {Row{"read", read_ms, read_mb / read_s}, Row{"mask", mask_ms, 0},
                          Row{"colour", colour_ms, 0}, Row{"colour_diff", resize_ms, 0},
                          Row{"write", write_ms, write_mb / write_s}}) {
-      std::printf(
-          "{\"figure\":\"flow_stage\",\"stage\":\"%s\",\"compute\":\"%dx%d\",\"frames\":%lld,"
-          "\"cpu_ms_per_frame\":%.4f",
-          r.stage, R, R, static_cast<long long>(frames), r.ms);
-      if (r.mb_per_s > 0) std::printf(",\"uncompressed_mb_per_cpu_s\":%.0f", r.mb_per_s);
-      std::printf("}\n");
+      io::Json line = {{"figure", "flow_stage"},
+                       {"stage", r.stage},
+                       {"compute", size_text(R)},
+                       {"frames", frames},
+                       {"cpu_ms_per_frame", io::rounded(r.ms, 4)}};
+      if (r.mb_per_s > 0) line["uncompressed_mb_per_cpu_s"] = io::whole_number(r.mb_per_s);
+      io::print_line(line);
     }
-    std::fflush(stdout);
   }
   const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 
@@ -285,13 +291,17 @@ int bench_flow(const Args& args) {
     if (threads > 1) est_s = alone();
     for (int r = 1; r < rounds; ++r) est_s = std::min(est_s, alone());
     const double est_fps = static_cast<double>(pairs) / est_s;
-    std::printf(
-        "{\"figure\":\"flow_estimator\",\"estimator\":\"%s\",\"data\":\"%s\",\"compute\":\"%dx%d\","
-        "\"stored\":\"%dx%d\",\"threads\":%d,\"rounds\":%d,\"pairs\":%lld,\"seconds\":%.3f,"
-        "\"frames_per_s\":%.1f}\n",
-        n.c_str(), source, R, R, S, S, threads, rounds, static_cast<long long>(pairs), est_s,
-        est_fps);
-    std::fflush(stdout);
+    // The members both lines of this estimator start with.
+    auto line = [&](const char* figure) {
+      return io::Json{{"figure", figure},        {"estimator", n},         {"data", source},
+                      {"compute", size_text(R)}, {"stored", size_text(S)}, {"threads", threads},
+                      {"rounds", rounds}};
+    };
+    io::Json alone_line = line("flow_estimator");
+    alone_line["pairs"] = pairs;
+    alone_line["seconds"] = io::rounded(est_s, 3);
+    alone_line["frames_per_s"] = io::rounded(est_fps, 1);
+    io::print_line(alone_line);
     // 2. the whole job on the same trajectories (hard links: the job renames over them)
     used = std::min(trajs.size(), (used + kPerFile - 1) / kPerFile * kPerFile);  // whole files
     pairs = pairs_of(trajs, used);
@@ -322,16 +332,18 @@ int bench_flow(const Args& args) {
     const double est_cpu_ms = est_ms * std::min(threads, cores);  // CPU per frame
     const double other_ms = read_ms + mask_ms + (n == "diff" ? resize_ms : colour_ms) + write_ms;
     const double best_ms = std::max(est_ms, (est_cpu_ms + other_ms) / cores);
-    std::printf(
-        "{\"figure\":\"flow_pipeline\",\"estimator\":\"%s\",\"data\":\"%s\",\"compute\":\"%dx%d\","
-        "\"stored\":\"%dx%d\",\"threads\":%d,\"rounds\":%d,\"cores\":%d,\"files\":%zu,\"pairs\":%"
-        "lld,"
-        "\"seconds\":%.3f,\"cpu_seconds\":%.3f,\"frames_per_s\":%.1f,\"ratio\":%.3f,"
-        "\"target\":0.9,\"other_stages_ms_per_frame\":%.3f,\"ceiling\":%.3f}\n",
-        n.c_str(), source, R, R, S, S, threads, rounds, cores, (used + kPerFile - 1) / kPerFile,
-        static_cast<long long>(pairs_of(trajs, used)), job_s, job_cpu, job_fps, job_fps / est_fps,
-        other_ms, std::min(1.0, est_ms / best_ms));
-    std::fflush(stdout);
+    io::Json job_line = line("flow_pipeline");
+    job_line["cores"] = cores;
+    job_line["files"] = (used + kPerFile - 1) / kPerFile;
+    job_line["pairs"] = pairs_of(trajs, used);
+    job_line["seconds"] = io::rounded(job_s, 3);
+    job_line["cpu_seconds"] = io::rounded(job_cpu, 3);
+    job_line["frames_per_s"] = io::rounded(job_fps, 1);
+    job_line["ratio"] = io::rounded(job_fps / est_fps, 3);
+    job_line["target"] = 0.9;
+    job_line["other_stages_ms_per_frame"] = io::rounded(other_ms, 3);
+    job_line["ceiling"] = io::rounded(std::min(1.0, est_ms / best_ms), 3);
+    io::print_line(job_line);
   }
   fs::remove_all(root);
   return 0;

@@ -33,6 +33,7 @@
 #include <thread>
 
 #include "commands.h"
+#include "io/json.h"
 #include "jobs/job_spec.h"
 #include "service/allocator.h"
 #include "service/client_session.h"
@@ -58,11 +59,10 @@ std::string find_config() {
   throw std::runtime_error("cannot find deploy/dds/loopback.xml; pass --dds-config FILE");
 }
 
-double field(const std::string& json, const std::string& key) {
-  const std::string k = "\"" + key + "\":";
-  const size_t p = json.find(k);
-  if (p == std::string::npos) return 0.0;
-  return std::atof(json.c_str() + p + k.size());
+// A number of a job's details; 0 when the details do not have it.
+double field(const io::Json& details, const std::string& key) {
+  const io::Json* v = io::find_member(details, key);
+  return v != nullptr && v->is_number() ? v->get<double>() : 0.0;
 }
 
 // Megabytes per second of a ddsperf sub (median of its per-second reports after the first).
@@ -152,7 +152,7 @@ std::map<std::string, service::WorkerStatusMsg> fresh_statuses(service::ClientSe
 
 struct Run {
   int workers = 0;
-  std::string details;
+  io::Json details;                        // the job's details (JSON from the coordinator)
   uint64_t worker_in = 0, worker_out = 0;  // busiest worker, whole job
   std::string busiest;
 };
@@ -266,7 +266,7 @@ int bench_service(const Args& args) {
     const auto after = fresh_statuses(s, static_cast<size_t>(n), last_done_ms, dir);
     Run r;
     r.workers = n;
-    r.details = s.results().at(job).details_json;
+    r.details = io::parse_json(s.results().at(job).details_json, "the details of job " + job);
     for (const auto& [id, w] : after) {
       const auto b = before.find(id);
       const uint64_t in = w.bytes_in - (b == before.end() ? 0 : b->second.bytes_in);
@@ -284,7 +284,7 @@ int bench_service(const Args& args) {
   for (auto& w : workers) w.wait(5s);
   coord.wait(5s);
 
-  const std::string& d0 = runs[0].details;
+  const io::Json& d0 = runs[0].details;
   const auto params = static_cast<uint64_t>(field(d0, "param_floats"));
   const auto buffers = static_cast<uint64_t>(field(d0, "buffer_floats"));
   const auto stats = static_cast<uint64_t>(field(d0, "stats_floats"));
@@ -294,7 +294,7 @@ int bench_service(const Args& args) {
   std::vector<service::CostSample> samples;
   bool resent = false;
   for (const Run& r : runs) {
-    const std::string& d = r.details;
+    const io::Json& d = r.details;
     const double steps_run = std::max(1.0, field(d, "steps") - field(d, "resumed_from"));
     const double cin = field(d, "coordinator_bytes_in") / steps_run,
                  cout = field(d, "coordinator_bytes_out") / steps_run,
@@ -308,26 +308,33 @@ int bench_service(const Args& args) {
         cin == static_cast<double>(star.coord_in) && cout == static_cast<double>(star.coord_out) &&
         win == static_cast<double>(star.worker_in) && wout == static_cast<double>(star.worker_out);
     resent = resent || !exact;
-    std::printf(
-        "{\"figure\":\"service_traffic\",\"model\":\"%s\",\"workers\":%d,\"micro_shards\":%d,"
-        "\"param_floats\":%llu,\"buffer_floats\":%llu,\"stats_floats\":%llu,\"steps\":%d,"
-        "\"step_ms\":%.2f,\"shard_compute_ms\":%.2f,\"coordinator_in_bytes_per_step\":%.0f,"
-        "\"coordinator_out_bytes_per_step\":%.0f,\"coordinator_in_x_params\":%.3f,"
-        "\"coordinator_out_x_params\":%.3f,\"busiest_worker\":\"%s\","
-        "\"busiest_worker_in_bytes_per_step\":%.0f,\"busiest_worker_out_bytes_per_step\":%.0f,"
-        "\"busiest_worker_in_x_params\":%.3f,\"busiest_worker_out_x_params\":%.3f,"
-        "\"star_coordinator_in\":%llu,\"star_coordinator_out\":%llu,\"star_worker_in\":%llu,"
-        "\"star_worker_out\":%llu,\"matches_star\":%s}\n",
-        model.c_str(), r.workers, micro_shards, static_cast<unsigned long long>(params),
-        static_cast<unsigned long long>(buffers), static_cast<unsigned long long>(stats), steps,
-        field(d, "step_ms"), field(d, "shard_compute_ms"), cin, cout,
-        ratio(cin, static_cast<double>(param_bytes)), ratio(cout, static_cast<double>(param_bytes)),
-        r.busiest.c_str(), win, wout, ratio(win, static_cast<double>(param_bytes)),
-        ratio(wout, static_cast<double>(param_bytes)),
-        static_cast<unsigned long long>(star.coord_in),
-        static_cast<unsigned long long>(star.coord_out),
-        static_cast<unsigned long long>(star.worker_in),
-        static_cast<unsigned long long>(star.worker_out), exact ? "true" : "false");
+    const auto x_params = [&](double v) {
+      return io::rounded(ratio(v, static_cast<double>(param_bytes)), 3);
+    };
+    io::print_line({{"figure", "service_traffic"},
+                    {"model", model},
+                    {"workers", r.workers},
+                    {"micro_shards", micro_shards},
+                    {"param_floats", params},
+                    {"buffer_floats", buffers},
+                    {"stats_floats", stats},
+                    {"steps", steps},
+                    {"step_ms", io::rounded(field(d, "step_ms"), 2)},
+                    {"shard_compute_ms", io::rounded(field(d, "shard_compute_ms"), 2)},
+                    {"coordinator_in_bytes_per_step", io::whole_number(cin)},
+                    {"coordinator_out_bytes_per_step", io::whole_number(cout)},
+                    {"coordinator_in_x_params", x_params(cin)},
+                    {"coordinator_out_x_params", x_params(cout)},
+                    {"busiest_worker", r.busiest},
+                    {"busiest_worker_in_bytes_per_step", io::whole_number(win)},
+                    {"busiest_worker_out_bytes_per_step", io::whole_number(wout)},
+                    {"busiest_worker_in_x_params", x_params(win)},
+                    {"busiest_worker_out_x_params", x_params(wout)},
+                    {"star_coordinator_in", star.coord_in},
+                    {"star_coordinator_out", star.coord_out},
+                    {"star_worker_in", star.worker_in},
+                    {"star_worker_out", star.worker_out},
+                    {"matches_star", exact}});
     service::CostSample c;
     c.workers = r.workers;
     c.micro_shards = micro_shards;
@@ -340,15 +347,16 @@ int bench_service(const Args& args) {
     samples.push_back(c);
   }
   for (const Run& r : runs) {
-    const std::string& d = r.details;
-    std::printf(
-        "{\"figure\":\"service_step\",\"workers\":%d,\"steps\":%d,\"step_ms\":%.2f,\"aggregate_"
-        "ms\":%.3f,"
-        "\"aggregate_share\":%.4f,\"aggregate_target\":0.10,\"param_send_ms\":%.2f,\"param_bytes\":"
-        "%llu}\n",
-        r.workers, steps, field(d, "step_ms"), field(d, "aggregate_ms"),
-        field(d, "aggregate_share"), field(d, "param_send_ms"),
-        static_cast<unsigned long long>(bytes));
+    const io::Json& d = r.details;
+    io::print_line({{"figure", "service_step"},
+                    {"workers", r.workers},
+                    {"steps", steps},
+                    {"step_ms", io::rounded(field(d, "step_ms"), 2)},
+                    {"aggregate_ms", io::rounded(field(d, "aggregate_ms"), 3)},
+                    {"aggregate_share", io::rounded(field(d, "aggregate_share"), 4)},
+                    {"aggregate_target", 0.10},
+                    {"param_send_ms", io::rounded(field(d, "param_send_ms"), 2)},
+                    {"param_bytes", bytes}});
   }
   // The model (service/cost_model.h), fitted on this host's loopback runs:
   //   step_ms = waves * shard_ms + aggregate_ms + (coord_in + coord_out) * ms_per_byte
@@ -356,27 +364,31 @@ int bench_service(const Args& args) {
   // predicted for W workers with one micro-shard each (waves = 1; the same per-shard batch),
   // the star's traffic for that W, and the link's nominal rate (10 GbE: 1.25e9 B/s).
   const service::CostModel cm = service::fit_cost_model(samples);
-  std::printf(
-      "{\"figure\":\"service_cost_model\",\"model\":\"%s\",\"formula\":\"step_ms = waves * "
-      "shard_ms + aggregate_ms + (coord_in + coord_out) * ms_per_byte + max(coord_in, "
-      "coord_out) / link\",\"shard_ms\":%.3f,\"aggregate_ms\":%.3f,\"ns_per_byte\":%.4f,"
-      "\"parallel_shards_here\":%d}\n",
-      model.c_str(), cm.shard_ms, cm.aggregate_ms, cm.ms_per_byte * 1e6,
-      samples.empty() ? 0 : samples.back().parallel);
+  io::print_line({{"figure", "service_cost_model"},
+                  {"model", model},
+                  {"formula",
+                   "step_ms = waves * shard_ms + aggregate_ms + (coord_in + coord_out) * "
+                   "ms_per_byte + max(coord_in, coord_out) / link"},
+                  {"shard_ms", io::rounded(cm.shard_ms, 3)},
+                  {"aggregate_ms", io::rounded(cm.aggregate_ms, 3)},
+                  {"ns_per_byte", io::rounded(cm.ms_per_byte * 1e6, 4)},
+                  {"parallel_shards_here", samples.empty() ? 0 : samples.back().parallel}});
   for (const int w : {16, 64, 256}) {
     const service::StepTraffic t = service::star_traffic(w, w, params + buffers, params + stats);
     for (const auto& [link, rate] : {std::pair<const char*, double>{"10GbE", 1.25e9},
                                      std::pair<const char*, double>{"100GbE", 12.5e9}}) {
-      std::printf(
-          "{\"figure\":\"service_step_model\",\"model\":\"%s\",\"workers\":%d,\"micro_shards\":%"
-          "d,\"link\":\"%s\",\"coordinator_in_bytes_per_step\":%llu,"
-          "\"coordinator_out_bytes_per_step\":%llu,\"busiest_worker_bytes_per_step\":%llu,"
-          "\"step_ms\":%.1f,\"link_ms\":%.1f}\n",
-          model.c_str(), w, w, link, static_cast<unsigned long long>(t.coord_in),
-          static_cast<unsigned long long>(t.coord_out),
-          static_cast<unsigned long long>(t.worker_in + t.worker_out),
-          service::predict_step_ms(cm, t, 1, rate),
-          1e3 * static_cast<double>(std::max(t.coord_in, t.coord_out)) / rate);
+      io::print_line(
+          {{"figure", "service_step_model"},
+           {"model", model},
+           {"workers", w},
+           {"micro_shards", w},
+           {"link", link},
+           {"coordinator_in_bytes_per_step", t.coord_in},
+           {"coordinator_out_bytes_per_step", t.coord_out},
+           {"busiest_worker_bytes_per_step", t.worker_in + t.worker_out},
+           {"step_ms", io::rounded(service::predict_step_ms(cm, t, 1, rate), 1)},
+           {"link_ms",
+            io::rounded(1e3 * static_cast<double>(std::max(t.coord_in, t.coord_out)) / rate, 1)}});
     }
   }
   std::fflush(stdout);
@@ -395,17 +407,22 @@ int bench_service(const Args& args) {
   const Reference chunk = ddsperf_reference(config, domain, chunk_bytes, secs, dir);
   const double sync1 = field(d0, "param_sync_median_mb_s"),
                sync2 = runs.size() > 1 ? field(runs[1].details, "param_sync_median_mb_s") : 0.0;
-  std::printf(
-      "{\"figure\":\"param_sync\",\"sample_bytes\":%llu,\"sync_mb_s_%d_worker\":%.1f,"
-      "\"sync_mb_s_%d_workers\":%.1f,\"sync_mean_mb_s_%d_worker\":%.1f,\"ddsperf_mb_s\":%.1f,"
-      "\"ddsperf_kept_alloc_mb_s\":%.1f,\"ratio_1_worker\":%.3f,\"chunk_bytes\":%llu,"
-      "\"ddsperf_chunk_mb_s\":%.1f,\"ddsperf_chunk_kept_alloc_mb_s\":%.1f,"
-      "\"ratio_1_worker_vs_chunk\":%.3f,\"target_ratio\":0.70}\n",
-      static_cast<unsigned long long>(bytes), runs[0].workers, sync1,
-      runs.size() > 1 ? runs[1].workers : 0, sync2, runs[0].workers, field(d0, "param_sync_mb_s"),
-      ddsperf.plain, ddsperf.kept, ratio(sync1, ddsperf.best()),
-      static_cast<unsigned long long>(chunk_bytes), chunk.plain, chunk.kept,
-      ratio(sync1, chunk.best()));
+  const std::string w1 = std::to_string(runs[0].workers),
+                    w2 = std::to_string(runs.size() > 1 ? runs[1].workers : 0);
+  io::print_line(
+      {{"figure", "param_sync"},
+       {"sample_bytes", bytes},
+       {"sync_mb_s_" + w1 + "_worker", io::rounded(sync1, 1)},
+       {"sync_mb_s_" + w2 + "_workers", io::rounded(sync2, 1)},
+       {"sync_mean_mb_s_" + w1 + "_worker", io::rounded(field(d0, "param_sync_mb_s"), 1)},
+       {"ddsperf_mb_s", io::rounded(ddsperf.plain, 1)},
+       {"ddsperf_kept_alloc_mb_s", io::rounded(ddsperf.kept, 1)},
+       {"ratio_1_worker", io::rounded(ratio(sync1, ddsperf.best()), 3)},
+       {"chunk_bytes", chunk_bytes},
+       {"ddsperf_chunk_mb_s", io::rounded(chunk.plain, 1)},
+       {"ddsperf_chunk_kept_alloc_mb_s", io::rounded(chunk.kept, 1)},
+       {"ratio_1_worker_vs_chunk", io::rounded(ratio(sync1, chunk.best()), 3)},
+       {"target_ratio", 0.70}});
   if (!resent) fs::remove_all(dir);
   return 0;
 }

@@ -9,6 +9,7 @@
 #include <thread>
 #include <vector>
 
+#include "io/json.h"
 #include "nn/kernels/conv.h"
 
 namespace laof::bench {
@@ -63,12 +64,13 @@ Rate rate(double flops, Timing t) {
 }
 
 void print_sgemm(std::ostream& out, int n, int threads, Rate r) {
-  char buf[200];
-  std::snprintf(buf, sizeof buf,
-                "{\"figure\":\"sgemm\",\"n\":%d,\"threads\":%d,\"stat\":\"median\","
-                "\"gflops\":%.1f,\"gflops_best\":%.1f}",
-                n, threads, r.median, r.best);
-  out << buf << std::endl;
+  const io::Json line = {{"figure", "sgemm"},
+                         {"n", n},
+                         {"threads", threads},
+                         {"stat", "median"},
+                         {"gflops", io::rounded(r.median, 1)},
+                         {"gflops_best", io::rounded(r.best, 1)}};
+  out << line.dump() << std::endl;
 }
 
 Rate sgemm_gflops(int n, int reps) {
@@ -150,18 +152,24 @@ void bench_shape(std::ostream& out, const Shape& s, int reps, Rate sgemm1) {
   const double gf = flops / tf.median * 1e-9, gb = 2.0 * flops / tb.median * 1e-9;
   const double gfb = 3.0 * flops / (tf.median + tb.median) * 1e-9;
   const double gfb_best = 3.0 * flops / (tf.best + tb.best) * 1e-9;
-  char buf[640];
-  std::snprintf(buf, sizeof buf,
-                "{\"figure\":\"%s\",\"shape\":\"%s\",\"batch\":%d,\"k\":%d,\"stride\":%d,"
-                "\"pad\":%d,\"stat\":\"median\",\"ms_fwd\":%.3f,\"ms_bwd\":%.3f,"
-                "\"gflops_fwd\":%.1f,\"gflops_bwd\":%.1f,\"gflops_fwdbwd\":%.1f,"
-                "\"ratio_to_sgemm\":%.3f,\"gflops_fwdbwd_best\":%.1f,\"ratio_to_sgemm_best\":%.3f,"
-                "\"effective\":%s%s}",
-                s.transpose ? "conv_transpose2x2" : "conv", s.name, s.n, s.transpose ? 2 : s.k,
-                s.transpose ? 2 : s.stride, s.transpose ? 0 : s.pad, tf.median * 1e3,
-                tb.median * 1e3, gf, gb, gfb, gfb / sgemm1.median, gfb_best, gfb_best / sgemm1.best,
-                s.c_img >= 0 ? "true" : "false", s.extra ? ",\"extra\":true" : "");
-  out << buf << std::endl;
+  io::Json line = {{"figure", s.transpose ? "conv_transpose2x2" : "conv"},
+                   {"shape", s.name},
+                   {"batch", s.n},
+                   {"k", s.transpose ? 2 : s.k},
+                   {"stride", s.transpose ? 2 : s.stride},
+                   {"pad", s.transpose ? 0 : s.pad},
+                   {"stat", "median"},
+                   {"ms_fwd", io::rounded(tf.median * 1e3, 3)},
+                   {"ms_bwd", io::rounded(tb.median * 1e3, 3)},
+                   {"gflops_fwd", io::rounded(gf, 1)},
+                   {"gflops_bwd", io::rounded(gb, 1)},
+                   {"gflops_fwdbwd", io::rounded(gfb, 1)},
+                   {"ratio_to_sgemm", io::rounded(gfb / sgemm1.median, 3)},
+                   {"gflops_fwdbwd_best", io::rounded(gfb_best, 1)},
+                   {"ratio_to_sgemm_best", io::rounded(gfb_best / sgemm1.best, 3)},
+                   {"effective", s.c_img >= 0}};
+  if (s.extra) line["extra"] = true;
+  out << line.dump() << std::endl;
 }
 
 }  // namespace
@@ -178,12 +186,11 @@ void run_conv_bench(std::ostream& out, bool quick) {
     if (std::fscanf(f, "%lf %lf %lf", &load[0], &load[1], &load[2]) != 3) load[0] = -1.0;
     std::fclose(f);
   }
-  char info[200];
-  std::snprintf(info, sizeof info,
-                "{\"figure\":\"info\",\"hardware_threads\":%u,\"loadavg_1min\":%.2f,"
-                "\"quick\":%s}",
-                std::thread::hardware_concurrency(), load[0], quick ? "true" : "false");
-  out << info << std::endl;
+  const io::Json info = {{"figure", "info"},
+                         {"hardware_threads", std::thread::hardware_concurrency()},
+                         {"loadavg_1min", io::rounded(load[0], 2)},
+                         {"quick", quick}};
+  out << info.dump() << std::endl;
   const Rate s1 = sgemm_gflops(1024, quick ? 5 : 11);
   print_sgemm(out, 1024, 1, s1);
   print_sgemm(out, 2048, 1, sgemm_gflops(2048, quick ? 2 : 5));

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "bench/conv_bench.h"
+#include "io/json.h"
 #include "methods/trainer.h"
 #include "nn/kernels/flops.h"
 #include "nn/rng.h"
@@ -108,21 +109,28 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
     const double med = times[times.size() / 2];
     const double sps = f.batch / med;
     const double gflops = flops_per_sample * sps * 1e-9;
-    char buf[768];
-    std::snprintf(
-        buf, sizeof buf,
-        "{\"figure\":\"%s\",\"method\":\"%s\",\"width\":%g,\"image\":%d,\"batch\":%d,"
-        "\"micro_shards\":%d,\"threads\":%d,\"params\":%lld,\"steps\":%d,\"stat\":\"median\","
-        "\"s_per_step\":%.4f,\"s_per_1000_steps\":%.1f,\"samples_per_s\":%.2f,"
-        "\"pytorch_reference_samples_per_s\":%.1f,\"ratio_to_pytorch\":%.2f,"
-        "\"gflop_per_sample\":%.3f,\"gflops\":%.1f,\"sgemm_gflops_same_threads\":%.1f,"
-        "\"fraction_of_sgemm\":%.3f,\"peak_rss_mib\":%.0f}",
-        f.regime ? "train_step_regime32" : "train_step", methods::method_name(f.method), f.width,
-        f.image, f.batch, cfg.micro_shards, threads,
-        static_cast<long long>(model.store().params.total()), steps, med, 1000.0 * med, sps,
-        f.pytorch, f.pytorch > 0 ? sps / f.pytorch : 0.0, flops_per_sample * 1e-9, gflops, gemm,
-        gflops / gemm, can_reset ? peak_rss_mib() : -1.0);
-    out << buf << std::endl;
+    const io::Json line = {
+        {"figure", f.regime ? "train_step_regime32" : "train_step"},
+        {"method", methods::method_name(f.method)},
+        {"width", io::significant(f.width, 6)},
+        {"image", f.image},
+        {"batch", f.batch},
+        {"micro_shards", cfg.micro_shards},
+        {"threads", threads},
+        {"params", static_cast<int64_t>(model.store().params.total())},
+        {"steps", steps},
+        {"stat", "median"},
+        {"s_per_step", io::rounded(med, 4)},
+        {"s_per_1000_steps", io::rounded(1000.0 * med, 1)},
+        {"samples_per_s", io::rounded(sps, 2)},
+        {"pytorch_reference_samples_per_s", io::rounded(f.pytorch, 1)},
+        {"ratio_to_pytorch", io::rounded(f.pytorch > 0 ? sps / f.pytorch : 0.0, 2)},
+        {"gflop_per_sample", io::rounded(flops_per_sample * 1e-9, 3)},
+        {"gflops", io::rounded(gflops, 1)},
+        {"sgemm_gflops_same_threads", io::rounded(gemm, 1)},
+        {"fraction_of_sgemm", io::rounded(gflops / gemm, 3)},
+        {"peak_rss_mib", io::whole_number(can_reset ? peak_rss_mib() : -1.0)}};
+    out << line.dump() << std::endl;
   }
 }
 
