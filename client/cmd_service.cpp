@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "commands.h"
+#include "io/json.h"
 #include "jobs/job_spec.h"
 #include "service/client_session.h"
 #include "service/journal.h"
@@ -54,61 +55,38 @@ Opts parse(const std::string& name, Args args) {
   return o;
 }
 
-std::string json_str(const std::string& s) {
-  std::string r = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"':
-        r += "\\\"";
-        break;
-      case '\\':
-        r += "\\\\";
-        break;
-      case '\n':
-        r += "\\n";
-        break;
-      case '\t':
-        r += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char b[8];
-          std::snprintf(b, sizeof b, "\\u%04x", c);
-          r += b;
-        } else {
-          r += c;
-        }
-    }
-  }
-  return r + "\"";
-}
-
 bool terminal(const std::string& s) {
   return s == "done" || s == "failed" || s == "cancelled" || s == "rejected";
 }
 
-std::string status_json(const JobStatusMsg& s) {
-  char num[256];
-  std::snprintf(num, sizeof num,
-                "\"step\":%lld,\"total\":%lld,\"loss\":%.9g,\"samples_per_s\":%.3f,\"eta_s\":%.1f,"
-                "\"updated_ms\":%lld",
-                static_cast<long long>(s.step), static_cast<long long>(s.total),
-                static_cast<double>(s.loss), s.samples_per_s, s.eta_s,
-                static_cast<long long>(s.updated_ms));
-  return "{\"job\":" + json_str(s.job_id) + ",\"name\":" + json_str(s.name) +
-         ",\"kind\":" + json_str(s.kind) + ",\"state\":" + json_str(s.state) +
-         ",\"stage\":" + json_str(s.stage) + "," + num + ",\"message\":" + json_str(s.message) +
-         ",\"waiting_for\":" + json_str(s.waiting_for) + "}";
+// One line of --json output (io/json.h: compact, keys in this order).
+io::Json status_json(const JobStatusMsg& s) {
+  return {{"job", s.job_id},
+          {"name", s.name},
+          {"kind", s.kind},
+          {"state", s.state},
+          {"stage", s.stage},
+          {"step", s.step},
+          {"total", s.total},
+          {"loss", io::significant(s.loss, 9)},
+          {"samples_per_s", io::rounded(s.samples_per_s, 3)},
+          {"eta_s", io::rounded(s.eta_s, 1)},
+          {"updated_ms", s.updated_ms},
+          {"message", s.message},
+          {"waiting_for", s.waiting_for}};
 }
 
-std::string result_json(const JobResultMsg& r) {
-  char num[128];
-  std::snprintf(num, sizeof num, "\"steps\":%lld,\"final_loss\":%.9g",
-                static_cast<long long>(r.steps), static_cast<double>(r.final_loss));
-  return "{\"job\":" + json_str(r.job_id) + ",\"state\":" + json_str(r.state) + "," + num +
-         ",\"params_sha256\":" + json_str(r.params_sha256) +
-         ",\"checkpoint\":" + json_str(r.checkpoint) +
-         ",\"details\":" + (r.details_json.empty() ? "{}" : r.details_json) + "}";
+// The job's details (JSON from the coordinator) are embedded as they are.
+io::Json result_json(const JobResultMsg& r) {
+  return {{"job", r.job_id},
+          {"state", r.state},
+          {"steps", r.steps},
+          {"final_loss", io::significant(r.final_loss, 9)},
+          {"params_sha256", r.params_sha256},
+          {"checkpoint", r.checkpoint},
+          {"details", r.details_json.empty()
+                          ? io::Json::object()
+                          : io::parse_json(r.details_json, "the details of job " + r.job_id)}};
 }
 
 std::string fmt_eta(double s) {
@@ -221,7 +199,7 @@ int submit(const Opts& o) {
   }
   if (st->state == "rejected") {
     if (o.json)
-      std::printf("%s\n", status_json(*st).c_str());
+      io::print_line(status_json(*st));
     else
       std::fprintf(stderr, "rejected: %s\n", st->message.c_str());
     return 1;
@@ -229,7 +207,7 @@ int submit(const Opts& o) {
   const std::string job = st->job_id;
   if (!o.json) std::printf("submitted %s (%s)\n", job.c_str(), st->state.c_str());
   if (!o.wait) {
-    if (o.json) std::printf("%s\n", status_json(*st).c_str());
+    if (o.json) io::print_line(status_json(*st));
     return 0;
   }
   const int rc = watch_job(*s, job, o.json);
@@ -239,7 +217,7 @@ int submit(const Opts& o) {
   }
   if (auto r = s->results().find(job); r != s->results().end()) {
     if (o.json)
-      std::printf("%s\n", result_json(r->second).c_str());
+      io::print_line(result_json(r->second));
     else if (spec.has_training())
       std::printf("result: %lld steps, final loss %.6f, params sha256 %s\n",
                   static_cast<long long>(r->second.steps),
@@ -250,7 +228,7 @@ int submit(const Opts& o) {
                   r->second.details_json.c_str());
   } else if (auto j = s->jobs().find(job); j != s->jobs().end()) {
     if (o.json)
-      std::printf("%s\n", status_json(j->second).c_str());
+      io::print_line(status_json(j->second));
     else
       std::fprintf(stderr, "%s: %s %s\n", job.c_str(), j->second.state.c_str(),
                    j->second.message.c_str());
@@ -272,12 +250,11 @@ int status(const Opts& o) {
     throw std::runtime_error("no job '" + o.positional[0] + "' on this coordinator");
   if (o.json) {
     if (!o.positional.empty()) {
-      std::printf("%s\n", status_json(*shown[0]).c_str());
+      io::print_line(status_json(*shown[0]));
     } else {
-      std::printf("[");
-      for (size_t i = 0; i < shown.size(); ++i)
-        std::printf("%s%s", i ? "," : "", status_json(*shown[i]).c_str());
-      std::printf("]\n");
+      io::Json all = io::Json::array();
+      for (const JobStatusMsg* st : shown) all.push_back(status_json(*st));
+      io::print_line(all);
     }
     return 0;
   }
@@ -303,14 +280,14 @@ int results(const Opts& o) {
     auto j = s->jobs().find(job);
     if (j == s->jobs().end()) throw std::runtime_error("no job '" + job + "' on this coordinator");
     if (o.json)
-      std::printf("%s\n", status_json(j->second).c_str());
+      io::print_line(status_json(j->second));
     else
       std::fprintf(stderr, "%s has no result: %s %s\n", job.c_str(), j->second.state.c_str(),
                    j->second.message.c_str());
     return 1;
   }
   if (o.json) {
-    std::printf("%s\n", result_json(r->second).c_str());
+    io::print_line(result_json(r->second));
   } else {
     std::printf(
         "job            %s\nstate          %s\nsteps          %lld\nfinal loss     %.6f\n"
@@ -333,24 +310,27 @@ int workers(const Opts& o) {
     return it == s->admissions().end() ? nullptr : &it->second;
   };
   if (o.json) {
-    std::printf("[");
-    bool first = true;
+    io::Json all = io::Json::array();
     for (const auto& [id, w] : s->workers()) {
       const AdmissionMsg* a = admission(id);
-      std::printf(
-          "%s{\"worker\":%s,\"host\":%s,\"pid\":%d,\"threads\":%d,\"state\":%s,\"job\":%s,"
-          "\"tasks_done\":%lld,\"shards_per_s\":%.3f,\"mean_shard_ms\":%.3f,\"bytes_in\":%llu,"
-          "\"bytes_out\":%llu,\"bytes_in_per_s\":%.0f,\"bytes_out_per_s\":%.0f,"
-          "\"numerics_fingerprint\":%s,\"admitted\":%s,\"refused\":%s}",
-          first ? "" : ",", json_str(id).c_str(), json_str(w.host).c_str(), w.pid, w.threads,
-          json_str(w.state).c_str(), json_str(w.job_id).c_str(),
-          static_cast<long long>(w.tasks_done), w.shards_per_s, w.mean_shard_ms,
-          static_cast<unsigned long long>(w.bytes_in), static_cast<unsigned long long>(w.bytes_out),
-          w.bytes_in_per_s, w.bytes_out_per_s, json_str(w.numerics_fingerprint).c_str(),
-          a ? (a->admitted ? "true" : "false") : "null", json_str(a ? a->reason : "").c_str());
-      first = false;
+      all.push_back({{"worker", id},
+                     {"host", w.host},
+                     {"pid", w.pid},
+                     {"threads", w.threads},
+                     {"state", w.state},
+                     {"job", w.job_id},
+                     {"tasks_done", w.tasks_done},
+                     {"shards_per_s", io::rounded(w.shards_per_s, 3)},
+                     {"mean_shard_ms", io::rounded(w.mean_shard_ms, 3)},
+                     {"bytes_in", w.bytes_in},
+                     {"bytes_out", w.bytes_out},
+                     {"bytes_in_per_s", io::whole_number(w.bytes_in_per_s)},
+                     {"bytes_out_per_s", io::whole_number(w.bytes_out_per_s)},
+                     {"numerics_fingerprint", w.numerics_fingerprint},
+                     {"admitted", a ? io::Json(a->admitted) : io::Json(nullptr)},
+                     {"refused", a ? a->reason : ""}});
     }
-    std::printf("]\n");
+    io::print_line(all);
     return 0;
   }
   // SHARD/S and MS/SHARD over the last 30 s; IN/OUT MB: tensor payload since the worker started.
