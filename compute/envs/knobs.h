@@ -45,7 +45,10 @@ std::map<std::string, std::string> knobs_to_map(const Knobs& k);
 // The inverse (e.g. from a manifest's "knobs"); unknown names throw std::invalid_argument.
 Knobs knobs_from_map(const std::map<std::string, std::string>& m);
 
-// The same as one line of JSON, e.g. {"obs_size":64,...} (the `knobs` file attribute).
+// The same as one line of JSON, e.g. {"obs_size":64,...} (the `knobs` file attribute). Joined
+// from knobs_to_map's number texts rather than built with io/json.h: a JSON library would
+// print 0.3 where the files have always had 0.29999999999999999, and the attribute's bytes
+// are part of the dataset content hashes (tests/envs/test_sticky.cpp).
 std::string knobs_to_json(const Knobs& k);
 
 }  // namespace laof::envs
