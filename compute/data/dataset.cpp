@@ -126,12 +126,18 @@ Manifest manifest_from_json(const Json& j, const std::string& where) {
 
 void write_manifest(const std::string& dir, const Manifest& m) {
   const fs::path final_path = fs::path(dir) / kManifestName;
+  std::string text;
+  try {
+    text = manifest_to_json(m).dump(1) + "\n";
+  } catch (const Json::type_error& e) {  // a name that is not UTF-8
+    throw std::runtime_error(final_path.string() + ": cannot write the manifest: " + e.what());
+  }
   const fs::path tmp =
       fs::path(dir) / ("." + std::string(kManifestName) + ".tmp." + std::to_string(::getpid()));
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw std::runtime_error(tmp.string() + ": cannot create");
-    out << manifest_to_json(m).dump(1) << "\n";
+    out << text;
     out.flush();
     if (!out) throw std::runtime_error(tmp.string() + ": write failed");
   }

@@ -83,7 +83,8 @@ Json number(double v) {
 }
 
 void print_line(const Json& j) {
-  const std::string text = j.dump() + "\n";
+  // Bytes that are not UTF-8 (a host or job name) print as U+FFFD rather than failing.
+  const std::string text = j.dump(-1, ' ', false, Json::error_handler_t::replace) + "\n";
   std::fwrite(text.data(), 1, text.size(), stdout);
   std::fflush(stdout);
 }

@@ -41,6 +41,16 @@ TEST(Manifest, RoundTrip) {
   EXPECT_EQ(back.files[0].trajectories[0].group, "demo1");
   EXPECT_EQ(back.files[0].trajectories[0].T, 10);
   EXPECT_EQ(back.files[0].trajectories[0].episode, 4);
+  // A name that is not UTF-8 cannot go into JSON: the error names the manifest.
+  m.files[0].path = "train-\xff.hdf5";
+  try {
+    write_manifest(tmp.path().string(), m);
+    ADD_FAILURE() << "wrote a manifest with a non-UTF-8 name";
+  } catch (const std::runtime_error& e) {
+    EXPECT_EQ(std::string(e.what()).rfind(tmp.file("dataset.json") + ": cannot write", 0), 0u)
+        << e.what();
+  }
+  EXPECT_EQ(tmp.listing(), std::vector<std::string>{"dataset.json"});  // nothing left behind
 }
 
 // A mis-typed member names the manifest and the member, with the type it should have.
