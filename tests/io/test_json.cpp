@@ -63,6 +63,8 @@ TEST(Json, GettersAreStrictAndNameTheMember) {
   EXPECT_EQ(message([&] { member(j, "missing", "j"); }), "j has no member 'missing'");
   EXPECT_EQ(message([&] { member(j["s"], "x", "j.s"); }), "j.s is not an object");
   EXPECT_EQ(get_i64(member(j, "n", "j"), "n"), -1);
+  EXPECT_TRUE(get_bool(parse_json("true", "b"), "b"));
+  EXPECT_EQ(message([&] { get_bool(member(j, "n", "j"), "j.n"); }), "j.n is not a boolean");
   EXPECT_EQ(find_member(j, "missing"), nullptr);
   EXPECT_EQ(find_member(j["s"], "x"), nullptr);
 }
