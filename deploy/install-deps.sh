@@ -17,6 +17,8 @@ PACKAGES=(
   libspdlog-dev libfmt-dev
   libhdf5-dev
   nlohmann-json3-dev
+  # command-line options (client, coordinator, worker)
+  libcli11-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   python3
