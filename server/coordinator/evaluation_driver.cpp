@@ -7,6 +7,7 @@
 #include <fstream>
 #include <map>
 
+#include "io/json.h"
 #include "io/sha256.h"
 #include "laof/run.pb.h"
 #include "nn/checkpoint.h"
@@ -24,15 +25,28 @@ double seconds(Clock::duration d) {
 
 // distill/loss of each step in a metrics.jsonl written by RunLog (the last line of a step wins:
 // a step replayed after a restart appears twice). Values were printed with %.9g from floats,
-// so they read back exactly.
+// so they read back exactly. A last line cut short (a killed run) is skipped; any other line
+// that is not JSON throws, naming the file and line.
 std::map<int64_t, float> logged_losses(const std::string& path) {
   std::map<int64_t, float> out;
   std::ifstream f(path);
-  const std::string key = "\"distill/loss\":";
+  int line_no = 0;
   for (std::string line; std::getline(f, line);) {
-    const size_t k = line.find(key);
-    if (line.rfind("{\"step\":", 0) != 0 || k == std::string::npos) continue;
-    out[std::atoll(line.c_str() + 8)] = std::strtof(line.c_str() + k + key.size(), nullptr);
+    ++line_no;
+    if (line.empty()) continue;
+    const std::string where = path + ":" + std::to_string(line_no);
+    io::Json rec;
+    try {
+      rec = io::parse_json(line, where);
+    } catch (const std::exception&) {
+      if (f.peek() == std::char_traits<char>::eof()) break;  // the cut-short last line
+      throw;
+    }
+    const io::Json* step = io::find_member(rec, "step");
+    const io::Json* loss = io::find_member(rec, "distill/loss");
+    if (step == nullptr || loss == nullptr || loss->is_null()) continue;
+    out[io::get_i64(*step, where + ": step")] =
+        static_cast<float>(io::get_double(*loss, where + ": distill/loss"));
   }
   return out;
 }
