@@ -55,6 +55,7 @@
 #include "io/json.h"
 #include "nn/parallel.h"
 #include "options.h"
+#include "sys/allocator.h"
 
 namespace laof::cli {
 namespace {
@@ -121,7 +122,7 @@ int bench_flow(const FlowBenchOptions& opts) {
   double budget = opts.budget;
   if (budget <= 0) budget = quick ? 1.5 : 4.0;
   flow::single_threaded_opencv();
-  flow::keep_freed_memory();  // before both measurements: the estimator alone gets it too
+  sys::keep_large_allocations();  // before both measurements: the estimator alone gets it too
   const int steps = quick ? 24 : 48, episodes = quick ? 8 : 16;
   const char* source = "";
   const std::vector<data::Trajectory> trajs = make_data(episodes, steps, scale, &source);

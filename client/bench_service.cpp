@@ -4,8 +4,8 @@
 //     it writes the parameters and reads the shard results) and of the busiest worker (the
 //     workers' own counters, worker status bytes_in/bytes_out, the job's difference), each
 //     also as a multiple of the parameter bytes (4 * param_floats); next to the exact traffic
-//     of today's star topology (service/cost_model.h: star_traffic);
-//   - a per-byte cost model fitted from those runs (service/cost_model.h: fit_cost_model) and
+//     of today's star topology (coordinator/cost_model.h: star_traffic);
+//   - a per-byte cost model fitted from those runs (coordinator/cost_model.h: fit_cost_model) and
 //     its step time at 16 / 64 / 256 workers (one micro-shard each) on 10 and 100 GbE;
 //   - the share of step time the coordinator spends aggregating (shard-ordered reduction +
 //     optimizer step; target <= 10 %);
@@ -14,7 +14,7 @@
 //     figure means the same across hosts; the median over the steps, and the mean)
 //     next to ddsperf pub/sub on the same configuration, with samples of the whole tensor's
 //     size and of the chunk size the service sends (1 MiB), each with glibc's default
-//     allocator settings and with the service's (service/allocator.h); ratios use the faster.
+//     allocator settings and with the service's (sys/allocator.h); ratios use the faster.
 // One JSON line per figure. Options: --quick, --steps N, --workers LIST (ascending, e.g.
 // 1,2,4,8), --model small|19m (small: 0.77 M parameters at 32 px; 19m: the default laof model,
 // 19.3 M parameters at 64 px), --micro-shards N (default 8), --no-ddsperf, --dds-config FILE,
@@ -33,15 +33,16 @@
 #include <stdexcept>
 #include <thread>
 
+#include "coordinator/cost_model.h"
+#include "coordinator/journal.h"
+#include "io/files.h"
 #include "io/json.h"
 #include "jobs/job_spec.h"
 #include "options.h"
-#include "service/allocator.h"
-#include "service/client_session.h"
-#include "service/cost_model.h"
-#include "service/journal.h"
-#include "service/process.h"
-#include "service/wire.h"
+#include "sys/allocator.h"
+#include "sys/process.h"
+#include "transport/client_session.h"
+#include "transport/wire.h"
 
 namespace laof::cli {
 namespace {
@@ -68,31 +69,31 @@ double field(const io::Json& details, const std::string& key) {
 
 // Megabytes per second of a ddsperf sub (median of its per-second reports after the first).
 // `kept` runs both ddsperf processes with the allocator settings the coordinator and workers
-// use (service/allocator.h), through glibc's tunables.
+// use (sys/allocator.h), through glibc's tunables.
 double ddsperf_mb_s(const std::string& config, int domain, uint64_t bytes, int seconds,
                     const std::string& dir, bool kept) {
   const std::string uri = "file://" + config;
   setenv("CYCLONEDDS_URI", uri.c_str(), 1);
   if (kept) {
     const std::string t =
-        "glibc.malloc.mmap_threshold=" + std::to_string(service::kMmapThresholdBytes) +
-        ":glibc.malloc.trim_threshold=" + std::to_string(service::kTrimBytes);
+        "glibc.malloc.mmap_threshold=" + std::to_string(sys::kMmapThresholdBytes) +
+        ":glibc.malloc.trim_threshold=" + std::to_string(sys::kTrimBytes);
     setenv("GLIBC_TUNABLES", t.c_str(), 1);
   }
   const std::string d = std::to_string(domain), dur = std::to_string(seconds + 1);
-  // One log per run (Child appends), and only that size's lines are read.
+  // One log per run (sys::Child appends), and only that size's lines are read.
   const std::string tag = std::to_string(bytes) + (kept ? "-kept" : "");
   const std::string log = dir + "/ddsperf-sub-" + tag + ".log";
-  service::Child sub = service::Child::spawn({"ddsperf", "-i", d, "-D", dur, "sub"}, log);
+  sys::Child sub = sys::Child::spawn({"ddsperf", "-i", d, "-D", dur, "sub"}, log);
   std::this_thread::sleep_for(300ms);
-  service::Child pub = service::Child::spawn(
+  sys::Child pub = sys::Child::spawn(
       {"ddsperf", "-i", d, "-D", std::to_string(seconds), "pub", "size", std::to_string(bytes)},
       dir + "/ddsperf-pub-" + tag + ".log");
   pub.wait(std::chrono::seconds(seconds + 10));
   sub.wait(std::chrono::seconds(seconds + 10));
   unsetenv("CYCLONEDDS_URI");
   unsetenv("GLIBC_TUNABLES");
-  std::istringstream in(service::read_file(log));
+  std::istringstream in(io::read_file(log));
   const std::string size = " size " + std::to_string(bytes) + " ";
   std::vector<double> mbits;
   for (std::string line; std::getline(in, line);) {
@@ -177,7 +178,7 @@ int bench_service(ServiceBenchOptions opts) {
   if (config.empty()) config = find_config();
   const std::string dir =
       (fs::temp_directory_path() / ("laof-bench-" + std::to_string(getpid()))).string();
-  service::make_dirs(dir);
+  io::make_dirs(dir);
   service::ServiceArgs sa;
   sa.dds.config_file = config;
   sa.dds.domain = domain;
@@ -188,10 +189,10 @@ int bench_service(ServiceBenchOptions opts) {
     v.insert(v.end(), dds.begin(), dds.end());
     return v;
   };
-  service::Child coord = service::Child::spawn(
-      argv({service::find_program("laof-coordinator"), "--state", dir + "/state"}),
-      dir + "/coordinator.log");
-  std::vector<service::Child> workers;
+  sys::Child coord =
+      sys::Child::spawn(argv({sys::find_program("laof-coordinator"), "--state", dir + "/state"}),
+                        dir + "/coordinator.log");
+  std::vector<sys::Child> workers;
   service::ClientSession s(sa);
   if (!s.wait_coordinator(15s))
     throw std::runtime_error("bench: the coordinator did not come up (logs in " + dir + ")");
@@ -207,9 +208,9 @@ int bench_service(ServiceBenchOptions opts) {
   for (const int n : counts) {
     while (static_cast<int>(workers.size()) < n) {
       const std::string name = "bench-w" + std::to_string(workers.size() + 1);
-      workers.push_back(service::Child::spawn(argv({service::find_program("laof-worker"), "--name",
-                                                    name, "--threads", std::to_string(threads)}),
-                                              dir + "/" + name + ".log"));
+      workers.push_back(sys::Child::spawn(argv({sys::find_program("laof-worker"), "--name", name,
+                                                "--threads", std::to_string(threads)}),
+                                          dir + "/" + name + ".log"));
     }
     const auto wend = std::chrono::steady_clock::now() + 30s;
     while (std::chrono::steady_clock::now() < wend) {
@@ -331,7 +332,7 @@ int bench_service(ServiceBenchOptions opts) {
                     {"param_send_ms", io::rounded(field(d, "param_send_ms"), 2)},
                     {"param_bytes", bytes}});
   }
-  // The model (service/cost_model.h), fitted on this host's loopback runs:
+  // The model (coordinator/cost_model.h), fitted on this host's loopback runs:
   //   step_ms = waves * shard_ms + aggregate_ms + (coord_in + coord_out) * ms_per_byte
   //             + max(coord_in, coord_out) / link,
   // predicted for W workers with one micro-shard each (waves = 1; the same per-shard batch),

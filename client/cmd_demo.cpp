@@ -27,17 +27,18 @@
 #include <memory>
 #include <stdexcept>
 
+#include "coordinator/journal.h"
 #include "data/trajectory_file.h"
 #include "demo_cluster.h"
 #include "envs/generate.h"
 #include "envs/tasks.h"
 #include "flow/job.h"
+#include "io/files.h"
 #include "jobs/dataset_batches.h"
 #include "jobs/job_spec.h"
 #include "jobs/run.h"
 #include "options.h"
 #include "report_plot.h"
-#include "service/journal.h"
 
 namespace laof::cli {
 namespace {
@@ -222,7 +223,7 @@ int demo(DemoOptions opts) {
     r.key = m;
     r.label = kLabels.count(m) ? kLabels.at(m) : m;
     const std::string file = src + "/deploy/jobs/" + task + "32.textproto";
-    r.spec = jobs::parse_spec(service::read_file(file), file);
+    r.spec = jobs::parse_spec(io::read_file(file), file);
     std::vector<std::string> ov = {"data.dataset_dir=" + fs::absolute(data_dir).string(),
                                    "name=demo-" + m, "model.method=" + m};
     if (m == "supervised") ov.push_back("action_ratio=1");
@@ -296,8 +297,7 @@ int demo(DemoOptions opts) {
         throw std::runtime_error(runs[i].key + ": evaluation " + res[i].state + ": " +
                                  res[i].message);
       const std::string path = res[i].result.checkpoint + "/summary.textproto";
-      if (!google::protobuf::TextFormat::ParseFromString(service::read_file(path),
-                                                         &runs[i].summary))
+      if (!google::protobuf::TextFormat::ParseFromString(io::read_file(path), &runs[i].summary))
         throw std::runtime_error(path + ": not a RunSummary");
     }
   } else {

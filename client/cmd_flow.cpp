@@ -24,6 +24,7 @@
 #include "flow/strip.h"
 #include "flow/synthetic.h"
 #include "options.h"
+#include "sys/allocator.h"
 
 namespace laof::cli {
 namespace {
@@ -97,7 +98,7 @@ int flow_extract(ExtractOptions e) {
   o.log = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
   std::fprintf(stderr, "laof flow extract %s: %s, %d thread(s)\n", dir.c_str(),
                o.settings.describe().c_str(), o.threads);
-  flow::keep_freed_memory();
+  sys::keep_large_allocations();
   const flow::JobReport r = flow::run_flow_job(dir, o);
   std::printf(
       "files %d: written %d, already finished %d, failed %zu; trajectories computed %lld "

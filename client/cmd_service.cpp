@@ -11,12 +11,13 @@
 #include <thread>
 #include <vector>
 
+#include "coordinator/journal.h"
+#include "io/files.h"
 #include "io/json.h"
 #include "jobs/job_spec.h"
 #include "options.h"
-#include "service/client_session.h"
-#include "service/journal.h"
-#include "service/service_options.h"
+#include "transport/client_session.h"
+#include "transport/service_options.h"
 
 namespace laof::cli {
 namespace {
@@ -150,7 +151,7 @@ int watch_job(ClientSession& s, const std::string& job, bool quiet_json) {
 int submit(const Opts& o) {
   if (o.positional.empty())
     throw std::invalid_argument("usage: laof submit JOB.textproto [key=value ...] [--wait]");
-  proto::JobSpec spec = jobs::parse_spec(service::read_file(o.positional[0]));
+  proto::JobSpec spec = jobs::parse_spec(io::read_file(o.positional[0]));
   jobs::apply_overrides(spec,
                         std::vector<std::string>(o.positional.begin() + 1, o.positional.end()));
   jobs::make_paths_absolute(spec);

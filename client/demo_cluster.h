@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "laof/job.pb.h"
-#include "service/client_session.h"
+#include "transport/client_session.h"
 
 namespace laof::cli {
 

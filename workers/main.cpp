@@ -11,8 +11,8 @@
 #include <thread>
 
 #include "jobs/numerics_fingerprint.h"
-#include "service/service_options.h"
-#include "service/wire.h"
+#include "transport/service_options.h"
+#include "transport/wire.h"
 #include "worker.h"
 
 int main(int argc, char** argv) {
@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
     }
     if (auto e = check_id(opt.id, "--name"); !e.empty()) throw std::invalid_argument(e);
     Worker worker(sargs, opt);
-    StopSignals stop([&worker] { worker.waitset().wake(); });
+    laof::sys::StopSignals stop([&worker] { worker.waitset().wake(); });
     worker.run(stop);
   });
 }

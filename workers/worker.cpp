@@ -12,8 +12,8 @@
 #include "flow/part.h"
 #include "jobs/numerics_fingerprint.h"
 #include "jobs/run.h"
-#include "service/task_ids.h"
-#include "service/task_specs.h"
+#include "jobs/task_specs.h"
+#include "transport/task_ids.h"
 
 namespace laof::service {
 namespace {
@@ -178,7 +178,7 @@ void Worker::on_params(const ChunkView& c) {
     it->second.complete_ns = steady_ns();
 }
 
-void Worker::run(const StopSignals& stop) {
+void Worker::run(const sys::StopSignals& stop) {
   spdlog::info("worker {} up: {} threads, domain {}, partition '{}'", opt_.id, opt_.threads,
                participant_.domain(), args_.ns);
   while (!stop.stopping()) {
@@ -337,8 +337,8 @@ void Worker::execute_tasks(const AssignMsg& a) {
     case TaskKind::kFlowPart: {
       require(spec.has_flow(), "flow");
       flow::single_threaded_opencv();
-      run_one = [&spec, s = flow_settings(spec.flow())](int64_t t) {
-        const FlowPartTask p = flow_part_task(spec.flow(), t);
+      run_one = [&spec, s = jobs::flow_settings(spec.flow())](int64_t t) {
+        const jobs::FlowPartTask p = jobs::flow_part_task(spec.flow(), t);
         const flow::FlowPart part = flow::process_trajectories(p.file, p.begin, p.end, s);
         flow::write_part_file(flow::part_file_path(p.file, p.begin, p.end), part);
         double frames = 0;
@@ -350,13 +350,13 @@ void Worker::execute_tasks(const AssignMsg& a) {
     case TaskKind::kFlowMerge: {
       require(spec.has_flow(), "flow");
       flow::single_threaded_opencv();
-      run_one = [&spec, s = flow_settings(spec.flow())](int64_t t) {
+      run_one = [&spec, s = jobs::flow_settings(spec.flow())](int64_t t) {
         flow::JobOptions o;
         o.settings = s;
         o.threads = 1;
         o.colour_threads = 0;
-        o.chunk = flow_chunk(spec.flow());
-        const flow::JobReport r = flow::run_flow_job(flow_merge_file(spec.flow(), t), o);
+        o.chunk = jobs::flow_chunk(spec.flow());
+        const flow::JobReport r = flow::run_flow_job(jobs::flow_merge_file(spec.flow(), t), o);
         if (!r.failed.empty())
           throw std::runtime_error(r.failed[0].first + ": " + r.failed[0].second);
         return static_cast<double>(r.frames);  // frames computed here (0 when all parts were in)
@@ -365,9 +365,9 @@ void Worker::execute_tasks(const AssignMsg& a) {
     }
     case TaskKind::kDatasetEpisodes: {
       require(spec.has_dataset(), "dataset");
-      run_one = [&spec, o = generate_options(spec.dataset())](int64_t t) {
-        const auto [b, e] = dataset_task_episodes(spec.dataset(), t);
-        return static_cast<double>(record_dataset_part(o, b, e));
+      run_one = [&spec, o = jobs::generate_options(spec.dataset())](int64_t t) {
+        const auto [b, e] = jobs::dataset_task_episodes(spec.dataset(), t);
+        return static_cast<double>(jobs::record_dataset_part(o, b, e));
       };
       break;
     }
@@ -375,7 +375,7 @@ void Worker::execute_tasks(const AssignMsg& a) {
       require(spec.has_dataset(), "dataset");
       per_task_threads = opt_.threads;
       run_one = [&spec, this](int64_t) {
-        return static_cast<double>(merge_dataset(spec.dataset(), opt_.threads).frames);
+        return static_cast<double>(jobs::merge_dataset(spec.dataset(), opt_.threads).frames);
       };
       break;
     case TaskKind::kEvaluate: {

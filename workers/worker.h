@@ -8,12 +8,12 @@
 // to `threads` tasks side by side, one thread each -- and returns each task's result in chunks.
 // Stateless apart from a cache of built models, so workers can join and leave between steps.
 //
-// Task kinds (TaskKind, service/wire_enums.h): train_shard (Trainer::shard_gradient of (step,
+// Task kinds (TaskKind, transport/wire_enums.h): train_shard (Trainer::shard_gradient of (step,
 // shard), after the parameters of the step have arrived); distill_shard
 // (jobs::Distiller::shard_gradient of an evaluation job's stage 2, after the policy's parameters
 // have arrived; the frozen IDM is read from the job's stage-1 checkpoint once); evaluate (the rest
 // of an evaluation job, on every thread); flow_part, flow_merge, dataset_episodes, dataset_merge
-// (service/task_specs.h: outputs written to the shared dataset directory, no parameters).
+// (jobs/task_specs.h: outputs written to the shared dataset directory, no parameters).
 // Assignments run one at a time in arrival order, whatever job they belong to.
 #include <atomic>
 #include <chrono>
@@ -25,12 +25,12 @@
 #include <string>
 #include <thread>
 
+#include "io/rate_window.h"
 #include "jobs/job_spec.h"
 #include "jobs/latent_policy.h"
-#include "service/rate_window.h"
-#include "service/signals.h"
-#include "service/topics.h"
-#include "service/wire.h"
+#include "sys/signals.h"
+#include "transport/topics.h"
+#include "transport/wire.h"
 
 namespace laof::service {
 
@@ -55,7 +55,7 @@ class Worker {
  public:
   Worker(const ServiceArgs& args, WorkerOptions opt);
   ~Worker();
-  void run(const StopSignals& stop);
+  void run(const sys::StopSignals& stop);
   Waitset& waitset() { return ws_; }
 
  private:
@@ -118,7 +118,7 @@ class Worker {
   WorkerStatusMsg status_;
   // Throughput announced with every status (rate_window.h), under status_mu_: shard tasks
   // finished (amount 1, duration their compute ms), tensor payload bytes received and sent.
-  RateWindow shards_meter_, in_meter_, out_meter_;
+  io::RateWindow shards_meter_, in_meter_, out_meter_;
   void count_shard(double compute_ms, uint64_t bytes_sent);
   void count_bytes_in(uint64_t bytes);
   // Writes the meters' current values into status_ (status_mu_ held).

@@ -1,7 +1,5 @@
 #include "flow/job.h"
 
-#include <malloc.h>
-
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -108,11 +106,6 @@ FlowPart process_trajectories(const std::string& file, int begin, int end, const
     pipeline = own.get();
   }
   return compute_part(src, begin, end, s, *pipeline);
-}
-
-void keep_freed_memory() {
-  mallopt(M_MMAP_THRESHOLD, 64 << 20);
-  mallopt(M_TRIM_THRESHOLD, 512 << 20);
 }
 
 JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o) {

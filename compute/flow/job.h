@@ -76,14 +76,6 @@ FlowPart process_trajectories(const std::string& file, int begin, int end, const
 
 JobReport run_flow_job(const std::string& dir_or_file, const JobOptions& o);
 
-// Makes glibc's malloc keep freed memory for reuse (M_MMAP_THRESHOLD 64 MiB, M_TRIM_THRESHOLD
-// 512 MiB). A flow job allocates and frees buffers of 0.1-10 MB for every step and trajectory
-// (the estimators' pyramids, flows, renders, outputs); by default glibc hands many of them back
-// to the kernel and the next one is faulted in page by page (about a third fewer page faults
-// and 10-15 % less CPU time with it on the bench's job). Process-wide and idempotent; for
-// processes that run flow jobs (`laof flow extract`, `laof bench flow`; the worker later).
-void keep_freed_memory();
-
 // For distributed runs (issue 6): a worker computes process_trajectories(F, i, j) for one of
 // chunk_ranges(trajectories in F, chunk) and stores it with
 // write_part_file(part_file_path(F, i, j), part) (or sends encode_part(part) to whoever does);

@@ -20,7 +20,7 @@
 #   worker       publishes worker_status, shard_result, log; subscribes assign, params
 #   client       publishes submit, cancel; subscribes job_status, job_result, worker_status,
 #                worker_admission, log
-# Every participant also creates the topics it does not use (server/service/topics.cpp creates
+# Every participant also creates the topics it does not use (server/transport/topics.cpp creates
 # all ten): each grant has a second rule naming every topic in a partition no program uses.
 #
 # Usage: make-pki.sh [--out DIR] [--base FILE] [--domain N] [--days N] [--sign-only]
@@ -166,7 +166,7 @@ $(topics_xml subscribe $all_topics | sed "s#<partition>\*</partition>#<partition
 EOF
 }
 
-# Every program creates all ten topics (server/service/topics.cpp), and Cyclone allows a
+# Every program creates all ten topics (server/transport/topics.cpp), and Cyclone allows a
 # topic only to a participant whose grant names it. The second allow rule of each grant names
 # every topic for a partition no laof program uses (its characters are outside the partition
 # alphabet laof accepts), so topics can be created while readers and writers stay limited to

@@ -7,12 +7,14 @@
 #include <filesystem>
 #include <string_view>
 
+#include "coordinator/admission.h"
 #include "coordinator/job_setup.h"
 #include "coordinator/strings.h"
+#include "io/atomic_file.h"
+#include "io/files.h"
 #include "jobs/job_spec.h"
 #include "jobs/numerics_fingerprint.h"
-#include "service/admission.h"
-#include "service/job_details.h"
+#include "transport/job_details.h"
 
 namespace laof::service {
 namespace {
@@ -57,7 +59,7 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
                  expected_fingerprint_);
   }
   opt_.state_dir = std::filesystem::absolute(opt_.state_dir).lexically_normal().string();
-  make_dirs(opt_.state_dir + "/jobs");
+  io::make_dirs(opt_.state_dir + "/jobs");
   ws_.attach_reader(submit_reader_.get());
   ws_.attach_reader(cancel_reader_.get());
   ws_.attach_reader(worker_reader_.get());
@@ -68,7 +70,7 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
 
 Coordinator::~Coordinator() = default;
 
-void Coordinator::run(const StopSignals& stop) {
+void Coordinator::run(const sys::StopSignals& stop) {
   spdlog::info("coordinator up: domain {}, partition '{}', state '{}'", participant_.domain(),
                args_.ns, opt_.state_dir);
   auto next_tick = Clock::now();
@@ -167,8 +169,8 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   std::unique_ptr<Job> job;
   try {
     const std::string text = jobs::spec_text(spec);
-    make_dirs(dir);
-    write_file_atomic(dir + "/spec.textproto", text);
+    io::make_dirs(dir);
+    io::write_file_atomic(dir + "/spec.textproto", text);
     job = new_job(id, dir, spec, text, m.request_id, JobState::kQueued);
     job->journal.append("submitted " + std::to_string(seq) + " " + std::to_string(now_ms()) + " " +
                         m.request_id);
@@ -361,7 +363,7 @@ void Coordinator::start(Job& job) {
   job.status.stage = job.driver->stage();
   job.status.total = job.driver->total();
   job.status.step = job.driver->progress();
-  job.rate = RateWindow(steady_ms());
+  job.rate = io::RateWindow(steady_ms());
   job.rate_progress = job.status.step;
   job.sched.clear();
   publish(job);
@@ -384,7 +386,7 @@ void Coordinator::advance(Job& job) {
         return;
       }
       job.has_result = true;
-      write_file_atomic(job.dir + "/result.json", job.result.details_json);
+      io::write_file_atomic(job.dir + "/result.json", job.result.details_json);
       char loss[32];
       std::snprintf(loss, sizeof loss, "%.9g", static_cast<double>(job.result.final_loss));
       job.journal.append("result " + std::to_string(job.result.steps) + " " + loss + " " +

@@ -18,7 +18,7 @@
 // worker that fails max_task_errors tasks of a job is drained for it; the job fails when no
 // undrained worker is left or after max_job_errors errors.
 //
-// Admission (pool.cpp, service/admission.h): a worker whose numerics fingerprint is not the
+// Admission (pool.cpp, coordinator/admission.h): a worker whose numerics fingerprint is not the
 // reference (CoordinatorOptions::numerics_fingerprint) is refused: it gets no tasks, is
 // logged once with both fingerprints and announced on laof_worker_admission; a job with no
 // admitted worker waits like any job without workers, its status saying why.
@@ -31,12 +31,12 @@
 #include <string>
 
 #include "coordinator/job_driver.h"
+#include "coordinator/journal.h"
+#include "coordinator/scheduler.h"
+#include "io/rate_window.h"
 #include "laof/job.pb.h"
-#include "service/journal.h"
-#include "service/rate_window.h"
-#include "service/scheduler.h"
-#include "service/signals.h"
-#include "service/topics.h"
+#include "sys/signals.h"
+#include "transport/topics.h"
 
 namespace laof::service {
 
@@ -63,7 +63,7 @@ class Coordinator : public Outbox {
  public:
   Coordinator(const ServiceArgs& args, CoordinatorOptions opt);
   ~Coordinator() override;
-  void run(const StopSignals& stop);
+  void run(const sys::StopSignals& stop);
   Waitset& waitset() { return ws_; }
 
   void send_assign(const std::string& worker, const AssignMsg& a) override;
@@ -90,7 +90,7 @@ class Coordinator : public Outbox {
     Clock::time_point batch_started, last_late_report;
     // Progress units (steps or tasks) finished per second over the last kRateWindowMs, from
     // the job's start in this process: the status's current samples per second and ETA.
-    RateWindow rate;
+    io::RateWindow rate;
     int64_t rate_progress = 0;  // progress already counted in `rate`
     Clock::time_point last_publish;
     int errors = 0;

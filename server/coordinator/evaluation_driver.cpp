@@ -7,11 +7,13 @@
 #include <fstream>
 #include <map>
 
+#include "io/atomic_file.h"
+#include "io/files.h"
 #include "io/json.h"
 #include "io/sha256.h"
 #include "laof/run.pb.h"
 #include "nn/checkpoint.h"
-#include "service/job_details.h"
+#include "transport/job_details.h"
 
 namespace laof::service {
 namespace {
@@ -185,7 +187,7 @@ JobResultMsg EvaluationDriver::finish() {
   const std::string out = spec_.evaluation().out_dir();
   const std::string path = out + "/summary.textproto";
   proto::RunSummary sum;
-  if (!google::protobuf::TextFormat::ParseFromString(read_file(path), &sum))
+  if (!google::protobuf::TextFormat::ParseFromString(io::read_file(path), &sum))
     throw std::runtime_error(path + ": not a RunSummary");
   if (steps_ > 0) {
     if (sum.policy_sha256() != io::sha256_floats(dist_->params()))
@@ -194,7 +196,7 @@ JobResultMsg EvaluationDriver::finish() {
     sum.set_distill_seconds(distill_s_);
     std::string text;
     google::protobuf::TextFormat::PrintToString(sum, &text);
-    write_file_atomic(path, text);
+    io::write_file_atomic(path, text);
   }
   JobResultMsg r;
   r.job_id = job_id_;

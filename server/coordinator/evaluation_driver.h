@@ -21,13 +21,13 @@
 #include <string>
 
 #include "coordinator/job_driver.h"
+#include "coordinator/journal.h"
 #include "coordinator/sharded_step.h"
 #include "coordinator/task_drivers.h"
 #include "io/run_log.h"
 #include "jobs/job_spec.h"
 #include "jobs/latent_policy.h"
 #include "jobs/tail_mean.h"
-#include "service/journal.h"
 
 namespace laof::service {
 

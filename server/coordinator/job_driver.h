@@ -3,7 +3,7 @@
 // (task = (job, kind, index)); the coordinator's Scheduler spreads each batch over the live
 // workers, the driver sends payloads, assembles results and acts when a batch is complete.
 //   training    one batch per optimizer step, task index = step * micro_shards + shard
-//               (service/task_ids.h)
+//               (transport/task_ids.h)
 //   evaluation  one batch per distillation step (likewise), then one evaluation task
 //   dataset / flow  phases of independent tasks (task_drivers.h)
 #include <cstdint>
@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "laof/job_details.pb.h"
-#include "service/wire.h"
+#include "transport/wire.h"
 
 namespace laof::service {
 

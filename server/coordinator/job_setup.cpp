@@ -10,8 +10,8 @@
 #include "coordinator/task_drivers.h"
 #include "coordinator/training_driver.h"
 #include "jobs/job_spec.h"
+#include "jobs/task_specs.h"
 #include "methods/latent_action_model.h"
-#include "service/task_specs.h"
 
 namespace laof::service {
 namespace {
@@ -94,9 +94,9 @@ bool conflict(const proto::JobSpec& x, const proto::JobSpec& y) {
 }
 
 void check_spec(const proto::JobSpec& spec) {
-  if (spec.has_flow()) return check_flow_job(spec.flow());
+  if (spec.has_flow()) return jobs::check_flow_job(spec.flow());
   if (spec.has_dataset()) {
-    generate_options(spec.dataset());
+    jobs::generate_options(spec.dataset());
     return;
   }
   if (spec.has_evaluation()) {

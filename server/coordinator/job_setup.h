@@ -6,8 +6,8 @@
 #include <string>
 
 #include "coordinator/job_driver.h"
+#include "coordinator/journal.h"
 #include "laof/job.pb.h"
-#include "service/journal.h"
 
 namespace laof::service {
 

@@ -8,9 +8,9 @@
 #include <limits>
 #include <string>
 
+#include "coordinator/admission.h"
 #include "coordinator/coordinator.h"
-#include "service/admission.h"
-#include "service/service_options.h"
+#include "transport/service_options.h"
 
 int main(int argc, char** argv) {
   using namespace laof::service;
@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
     opt.step_timeout = std::chrono::milliseconds(static_cast<int64_t>(step_timeout_s * 1e3));
     opt.worker_timeout = std::chrono::milliseconds(static_cast<int64_t>(worker_timeout_s * 1e3));
     Coordinator coord(sargs, opt);
-    StopSignals stop([&coord] { coord.waitset().wake(); });
+    laof::sys::StopSignals stop([&coord] { coord.waitset().wake(); });
     coord.run(stop);  // the coordinator (and its participant) is deleted before returning
   });
 }

@@ -2,7 +2,9 @@
 
 #include <google/protobuf/text_format.h>
 
-#include "service/journal.h"
+#include "coordinator/journal.h"
+#include "io/atomic_file.h"
+#include "io/files.h"
 
 namespace laof::service {
 
@@ -39,9 +41,9 @@ std::vector<int64_t> PipelineDriver::next_batch() {
     // What the workers read and write goes to the job's shared out_dir, not the state dir.
     const std::string out = spec_.training().out_dir();
     if (out.empty()) throw std::invalid_argument("training.out_dir is empty (distill.steps > 0)");
-    make_dirs(out);
+    io::make_dirs(out);
     const std::string shared = out + "/final.safetensors";
-    write_file_atomic(shared, read_file(stage1_result_.checkpoint));
+    io::write_file_atomic(shared, io::read_file(stage1_result_.checkpoint));
     stage1_result_.checkpoint = shared;
     proto::JobSpec e;
     e.set_name(spec_.name());

@@ -2,9 +2,9 @@
 // and what happens when one fails them (lost, late, dropped an assignment, task errors).
 #include <spdlog/spdlog.h>
 
+#include "coordinator/admission.h"
 #include "coordinator/coordinator.h"
 #include "coordinator/strings.h"
-#include "service/admission.h"
 
 namespace laof::service {
 

@@ -1,4 +1,4 @@
-// Recovery at start: every job of the state directory (server/service/journal.h) is read
+// Recovery at start: every job of the state directory (server/coordinator/journal.h) is read
 // back from its spec and journal replay; unfinished ones are queued again in submission order
 // and resume from their last checkpoint (or their recorded tasks), finished ones publish
 // their status and result again.
@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "coordinator/coordinator.h"
+#include "io/files.h"
 #include "jobs/job_spec.h"
 
 namespace laof::service {
@@ -23,7 +24,7 @@ void Coordinator::recover() {
       JournalState js = replay_journal_file(dir + "/journal.log");
       for (const auto& line : js.skipped)
         spdlog::warn("job {}: journal record skipped: '{}'", id, line.substr(0, 80));
-      const std::string text = read_file(dir + "/spec.textproto");
+      const std::string text = io::read_file(dir + "/spec.textproto");
       // A job that was running is queued again (it resumes from its last checkpoint).
       auto job = new_job(id, dir, jobs::parse_spec(text), text, js.request_id,
                          js.state == JobState::kRunning ? JobState::kQueued : js.state);
@@ -44,7 +45,7 @@ void Coordinator::recover() {
             !job->spec.training().out_dir().empty())  // a pipeline's, in its shared out_dir
           job->result.checkpoint = job->spec.training().out_dir() + "/" + js.result_file;
         try {
-          job->result.details_json = read_file(dir + "/result.json");
+          job->result.details_json = io::read_file(dir + "/result.json");
         } catch (const std::exception&) {
         }
         job->status.loss = js.result_loss;

@@ -4,7 +4,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "service/task_ids.h"
+#include "transport/task_ids.h"
 
 namespace laof::service {
 

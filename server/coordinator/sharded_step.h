@@ -18,8 +18,8 @@
 #include <vector>
 
 #include "coordinator/job_driver.h"
-#include "service/reducer.h"
-#include "service/wire.h"
+#include "coordinator/reducer.h"
+#include "transport/wire.h"
 
 namespace laof::service {
 

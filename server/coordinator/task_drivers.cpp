@@ -7,8 +7,8 @@
 #include "flow/flow_file.h"
 #include "flow/job.h"
 #include "jobs/job_spec.h"
-#include "service/job_details.h"
-#include "service/task_specs.h"
+#include "jobs/task_specs.h"
+#include "transport/job_details.h"
 
 namespace laof::service {
 namespace fs = std::filesystem;
@@ -153,8 +153,8 @@ std::unique_ptr<JobDriver> make_flow_driver(const proto::JobSpec& spec,
                                             const std::string& spec_text, const std::string& job_id,
                                             const JournalState& j) {
   const proto::FlowJob& fj = spec.flow();
-  const flow::FlowSettings s = flow_settings(fj);
-  const int chunk = flow_chunk(fj);
+  const flow::FlowSettings s = jobs::flow_settings(fj);
+  const int chunk = jobs::flow_chunk(fj);
   const std::vector<std::string> files = flow::dataset_files(fj.dataset_dir());
   PhasedDriver::Phase parts{TaskKind::kFlowPart, "flow", {}, {}},
       merges{TaskKind::kFlowMerge, "merge", {}, {}};
@@ -166,11 +166,11 @@ std::unique_ptr<JobDriver> make_flow_driver(const proto::JobSpec& spec,
       continue;
     }
     const auto ranges = flow::chunk_ranges(static_cast<int>(src.groups.size()), chunk);
-    if (static_cast<int64_t>(ranges.size()) >= kFlowFileStride)
+    if (static_cast<int64_t>(ranges.size()) >= jobs::kFlowFileStride)
       throw std::invalid_argument(files[f] + ": too many chunks; raise flow.chunk");
     std::error_code ec;
     for (size_t c = 0; c < ranges.size(); ++c) {
-      const int64_t t = static_cast<int64_t>(f) * kFlowFileStride + static_cast<int64_t>(c);
+      const int64_t t = static_cast<int64_t>(f) * jobs::kFlowFileStride + static_cast<int64_t>(c);
       parts.tasks.push_back(t);
       // A part on disk (this job before a restart, or a killed `laof flow extract`) is not
       // recomputed here; run_flow_job in the merge checks it and recomputes it if stale.
@@ -208,21 +208,21 @@ std::unique_ptr<JobDriver> make_dataset_driver(const proto::JobSpec& spec,
                                                const std::string& spec_text,
                                                const std::string& job_id, const JournalState& j) {
   const proto::DatasetJob& dj = spec.dataset();
-  const envs::GenerateOptions o = generate_options(dj);
+  const envs::GenerateOptions o = jobs::generate_options(dj);
   const bool resumed = j.state == JobState::kRunning || !j.tasks_done.empty();
   if (!resumed) {
-    if (holds_dataset(o.out_dir) && !o.overwrite)
+    if (jobs::holds_dataset(o.out_dir) && !o.overwrite)
       throw std::runtime_error(o.out_dir + ": already holds a dataset (set dataset.overwrite)");
     std::error_code ec;
     fs::remove_all(fs::path(o.out_dir) / ".dataset-parts", ec);  // leftovers of another job
   }
   PhasedDriver::Phase parts{TaskKind::kDatasetEpisodes, "episodes", {}, {}},
       merge{TaskKind::kDatasetMerge, "merge", {0}, {}};
-  for (int64_t t = 0; t < dataset_tasks(dj); ++t) {
+  for (int64_t t = 0; t < jobs::dataset_tasks(dj); ++t) {
     parts.tasks.push_back(t);
-    const auto [b, e] = dataset_task_episodes(dj, t);
+    const auto [b, e] = jobs::dataset_task_episodes(dj, t);
     std::error_code ec;
-    if (resumed && fs::exists(dataset_part_path(o.out_dir, b, e), ec)) parts.done.insert(t);
+    if (resumed && fs::exists(jobs::dataset_part_path(o.out_dir, b, e), ec)) parts.done.insert(t);
   }
   auto d = std::make_unique<DatasetDriver>(
       job_id, spec_text, std::vector<PhasedDriver::Phase>{parts, merge}, j, o.out_dir);

@@ -1,5 +1,5 @@
 #pragma once
-// Flow-extraction and dataset-generation jobs (service/task_specs.h has the task kinds).
+// Flow-extraction and dataset-generation jobs (jobs/task_specs.h has the task kinds).
 // Both run as phases of independent tasks: the parts (flow chunks / episode shards, spread
 // over the workers), then the merges (one per dataset file / one for the dataset). A task
 // whose completion is in the journal, or whose part file is on disk, is not run again after
@@ -14,8 +14,8 @@
 #include <vector>
 
 #include "coordinator/job_driver.h"
+#include "coordinator/journal.h"
 #include "laof/job.pb.h"
-#include "service/journal.h"
 
 namespace laof::service {
 

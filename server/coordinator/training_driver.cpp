@@ -6,7 +6,7 @@
 
 #include "io/sha256.h"
 #include "nn/checkpoint.h"
-#include "service/job_details.h"
+#include "transport/job_details.h"
 
 namespace laof::service {
 namespace {

@@ -17,11 +17,11 @@
 #include <string>
 
 #include "coordinator/job_driver.h"
+#include "coordinator/journal.h"
 #include "coordinator/sharded_step.h"
 #include "io/run_log.h"
 #include "jobs/job_spec.h"
 #include "nn/checkpoint.h"
-#include "service/journal.h"
 
 namespace laof::service {
 

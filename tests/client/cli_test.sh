@@ -1,6 +1,6 @@
 #!/bin/sh
 # The command lines of laof, laof-coordinator and laof-worker (client/options.h,
-# server/service/service_options.h).
+# server/transport/service_options.h).
 #   cli_test.sh help LAOF COORDINATOR WORKER   every command's --help exits 0 and lists its
 #                                              options (one the command is known by, each)
 #   cli_test.sh errors LAOF COORDINATOR WORKER unknown options and bad values exit non-zero with

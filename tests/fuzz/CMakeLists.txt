@@ -11,7 +11,7 @@
 file(GLOB LAOF_FUZZ_TARGET_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/targets/*.cpp)
 add_executable(laof_fuzz_regression_tests regression_test.cpp ${LAOF_FUZZ_TARGET_SOURCES})
 target_include_directories(laof_fuzz_regression_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(laof_fuzz_regression_tests PRIVATE laof_service GTest::gtest
+target_link_libraries(laof_fuzz_regression_tests PRIVATE laof_coordinator GTest::gtest
                                                          GTest::gtest_main)
 target_compile_definitions(laof_fuzz_regression_tests PRIVATE
                            LAOF_FUZZ_CORPUS="${CMAKE_CURRENT_SOURCE_DIR}/corpus" H5_USE_110_API)
@@ -60,7 +60,7 @@ message(STATUS "libFuzzer targets: ${LAOF_FUZZ_TARGETS} (with ${LAOF_FUZZ_CLANGX
 # What the clang project needs from this build: our static libraries and generated headers.
 set(libs)
 set(lib_targets)
-foreach(lib laof_service laof_jobs laof_flow laof_data laof_envs laof_compute laof_proto
+foreach(lib laof_coordinator laof_transport laof_jobs laof_flow laof_data laof_envs laof_compute laof_proto
             laof_wire)
   if(TARGET ${lib})
     list(APPEND libs "$<TARGET_FILE:${lib}>")

@@ -2,10 +2,10 @@
 # (deploy/dds/loopback.xml), secured with the identities of deploy/security/make-pki.sh, each
 # test on its own domain (20-99) and partition; laof_rogue plays the intruder.
 add_executable(laof_rogue rogue.cpp)
-target_link_libraries(laof_rogue PRIVATE laof_service)
+target_link_libraries(laof_rogue PRIVATE laof_transport)
 
 add_executable(laof_security_tests pool.cpp security_test.cpp flood_test.cpp)
-target_link_libraries(laof_security_tests PRIVATE laof_service GTest::gtest GTest::gtest_main)
+target_link_libraries(laof_security_tests PRIVATE laof_transport GTest::gtest GTest::gtest_main)
 target_compile_definitions(laof_security_tests PRIVATE
   LAOF_COORDINATOR_BIN="$<TARGET_FILE:laof-coordinator>"
   LAOF_WORKER_BIN="$<TARGET_FILE:laof-worker>"

@@ -20,7 +20,7 @@ TEST(Limits, CoordinatorSurvivesAFloodOfMalformedSamplesAndCompletesTheJob) {
   p.start_worker("w1");
   p.start_worker("w2");
   ASSERT_TRUE(p.wait_workers(2, 30s)) << p.log("coordinator");
-  service::Child flood = p.rogue("flood", 10, "tiny-1", "plain", "flood");
+  sys::Child flood = p.rogue("flood", 10, "tiny-1", "plain", "flood");
   std::this_thread::sleep_for(1s);
   const std::string job = p.submit("tiny.textproto", ov);
   ASSERT_EQ(job, "tiny-1");  // no malformed submission became a job

@@ -9,14 +9,15 @@
 #include <mutex>
 #include <thread>
 
+#include "coordinator/journal.h"
+#include "io/files.h"
 #include "io/sha256.h"
 #include "jobs/job_spec.h"
-#include "service/journal.h"
 
 namespace laof::security_testing {
 
-using service::Child;
 using service::JobState;
+using sys::Child;
 
 namespace {
 
@@ -31,7 +32,7 @@ std::string pki_dir() {
                             " --extra-ca rogue --base " + LAOF_DDS_CONFIG + " > " + dir +
                             ".log 2>&1";
     if (std::system(cmd.c_str()) != 0) {
-      std::printf("make-pki.sh failed:\n%s\n", service::read_file(dir + ".log").c_str());
+      std::printf("make-pki.sh failed:\n%s\n", io::read_file(dir + ".log").c_str());
       std::abort();
     }
     std::atexit([] { std::filesystem::remove_all(dir); });
@@ -55,7 +56,7 @@ Pool::Pool(bool secure) : secure_(secure) {
   if (ns_.size() > 60) ns_.resize(60);
   dir_ = (std::filesystem::temp_directory_path() / ("laof-" + ns_)).string();
   std::filesystem::remove_all(dir_);
-  service::make_dirs(dir_);
+  io::make_dirs(dir_);
   if (secure_) pki_dir();
 }
 
@@ -64,7 +65,7 @@ Pool::~Pool() {
   for (auto& [n, w] : workers_) w.signal(SIGKILL);
   coordinator_.signal(SIGKILL);
   workers_.clear();
-  coordinator_ = Child();
+  coordinator_ = sys::Child();
   if (!::testing::Test::HasFailure())
     std::filesystem::remove_all(dir_);
   else
@@ -80,7 +81,7 @@ std::vector<std::string> Pool::dds_args(const std::string& role) const {
 void Pool::start_coordinator() {
   std::vector<std::string> argv = {LAOF_COORDINATOR_BIN, "--state", dir_ + "/state"};
   for (const auto& a : dds_args("coordinator")) argv.push_back(a);
-  coordinator_ = Child::spawn(argv, dir_ + "/coordinator.log");
+  coordinator_ = sys::Child::spawn(argv, dir_ + "/coordinator.log");
 }
 
 void Pool::restart_coordinator() {
@@ -92,7 +93,7 @@ void Pool::restart_coordinator() {
 void Pool::start_worker(const std::string& name, const std::string& role) {
   std::vector<std::string> argv = {LAOF_WORKER_BIN, "--name", name, "--threads", "2"};
   for (const auto& a : dds_args(role.empty() ? "worker" : role)) argv.push_back(a);
-  workers_[name] = Child::spawn(argv, dir_ + "/" + name + ".log");
+  workers_[name] = sys::Child::spawn(argv, dir_ + "/" + name + ".log");
 }
 
 CliRun Pool::cli(const std::vector<std::string>& args, const std::string& role,
@@ -101,18 +102,18 @@ CliRun Pool::cli(const std::vector<std::string>& args, const std::string& role,
   std::vector<std::string> argv = {LAOF_CLIENT_BIN};
   for (const auto& a : args) argv.push_back(a);
   for (const auto& a : dds_args(role.empty() ? "client" : role)) argv.push_back(a);
-  Child c = Child::spawn(argv, out);
+  sys::Child c = sys::Child::spawn(argv, out);
   CliRun r;
   r.rc = c.wait(timeout);
-  r.out = service::read_file(out);
+  r.out = io::read_file(out);
   return r;
 }
 
-Child Pool::rogue(const std::string& mode, double seconds, const std::string& job,
-                  const std::string& role, const std::string& log_name) {
+sys::Child Pool::rogue(const std::string& mode, double seconds, const std::string& job,
+                       const std::string& role, const std::string& log_name) {
   std::vector<std::string> argv = {LAOF_ROGUE_BIN, mode, std::to_string(seconds), job};
   for (const auto& a : dds_args(role)) argv.push_back(a);
-  return Child::spawn(argv, dir_ + "/" + log_name + ".log");
+  return sys::Child::spawn(argv, dir_ + "/" + log_name + ".log");
 }
 
 std::string Pool::submit(const std::string& file, const std::vector<std::string>& overrides) {
@@ -174,15 +175,14 @@ bool Pool::wait_workers(size_t n, std::chrono::seconds deadline) {
 
 std::string Pool::log(const std::string& name) const {
   try {
-    return service::read_file(dir_ + "/" + name + ".log");
+    return io::read_file(dir_ + "/" + name + ".log");
   } catch (const std::exception&) {
     return "";
   }
 }
 
 std::string reference_sha(const std::string& file, const std::vector<std::string>& overrides) {
-  proto::JobSpec spec =
-      jobs::parse_spec(service::read_file(std::string(LAOF_TEST_JOBS) + "/" + file));
+  proto::JobSpec spec = jobs::parse_spec(io::read_file(std::string(LAOF_TEST_JOBS) + "/" + file));
   jobs::apply_overrides(spec, overrides);
   jobs::TrainingRun run(jobs::training_setup(spec), 2);
   while (run.trainer.steps_done() < run.setup.steps) run.trainer.step();

@@ -10,8 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "service/client_session.h"
-#include "service/process.h"
+#include "sys/process.h"
+#include "transport/client_session.h"
 
 namespace laof::security_testing {
 
@@ -33,15 +33,15 @@ class Pool {
   std::vector<std::string> dds_args(const std::string& role) const;
   void start_coordinator();
   void start_worker(const std::string& name, const std::string& role = "");
-  service::Child& worker(const std::string& name) { return workers_.at(name); }
-  service::Child& coordinator() { return coordinator_; }
+  sys::Child& worker(const std::string& name) { return workers_.at(name); }
+  sys::Child& coordinator() { return coordinator_; }
   void restart_coordinator();
   // `laof <args>` with the role's configuration (default: the pool's client).
   CliRun cli(const std::vector<std::string>& args, const std::string& role = "",
              std::chrono::seconds timeout = std::chrono::seconds(60));
   // laof_rogue MODE SECONDS JOB with the role's configuration; started in the background.
-  service::Child rogue(const std::string& mode, double seconds, const std::string& job,
-                       const std::string& role, const std::string& log_name);
+  sys::Child rogue(const std::string& mode, double seconds, const std::string& job,
+                   const std::string& role, const std::string& log_name);
   // Submits tests/service/jobs/<file> with overrides as the pool's client; returns the job.
   std::string submit(const std::string& file, const std::vector<std::string>& overrides);
   service::JobStatusMsg wait_done(const std::string& job,
@@ -57,8 +57,8 @@ class Pool {
   bool secure_;
   int domain_;
   std::string ns_, dir_;
-  service::Child coordinator_;
-  std::map<std::string, service::Child> workers_;
+  sys::Child coordinator_;
+  std::map<std::string, sys::Child> workers_;
   std::unique_ptr<service::ClientSession> session_;
   int runs_ = 0;
 };

@@ -21,9 +21,9 @@
 #include <vector>
 
 #include "laof_service.h"
-#include "service/service_options.h"
-#include "service/topics.h"
-#include "service/wire.h"
+#include "transport/service_options.h"
+#include "transport/topics.h"
+#include "transport/wire.h"
 
 using namespace laof::service;
 using Clock = std::chrono::steady_clock;

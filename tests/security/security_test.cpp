@@ -79,7 +79,7 @@ TEST(SecureService, RogueCannotReadPayloadsNorForgeStatus) {
   ASSERT_TRUE(p.wait_workers(1, 30s)) << p.log("coordinator");
   // The job id is predictable (name-sequence): forge it before the job even exists.
   const std::string job_id = "tiny-1";
-  std::vector<std::pair<std::string, service::Child>> rogues;
+  std::vector<std::pair<std::string, sys::Child>> rogues;
   for (const char* role : {"plain", "rogue", "client"}) {
     rogues.emplace_back(std::string("listen-") + role,
                         p.rogue("listen", 12, job_id, role, std::string("listen-") + role));

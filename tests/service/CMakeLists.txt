@@ -3,17 +3,14 @@
 # (deploy/dds/loopback.xml), each test on its own domain and partition, processes started by
 # the test and always killed at its end.
 file(GLOB LAOF_SERVICE_UNIT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
-# (ShardedStep and the phased drivers are the coordinator's; their sources are compiled into
-# the unit tests too.)
-add_executable(laof_service_unit_tests ${LAOF_SERVICE_UNIT_SOURCES}
-                                       ${CMAKE_SOURCE_DIR}/server/coordinator/sharded_step.cpp
-                                       ${CMAKE_SOURCE_DIR}/server/coordinator/task_drivers.cpp)
-target_link_libraries(laof_service_unit_tests PRIVATE laof_service GTest::gtest GTest::gtest_main)
+add_executable(laof_service_unit_tests ${LAOF_SERVICE_UNIT_SOURCES})
+target_link_libraries(laof_service_unit_tests PRIVATE laof_coordinator GTest::gtest
+                                                      GTest::gtest_main)
 gtest_discover_tests(laof_service_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
 file(GLOB LAOF_SERVICE_CLUSTER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cluster/*.cpp)
 add_executable(laof_service_cluster_tests ${LAOF_SERVICE_CLUSTER_SOURCES})
-target_link_libraries(laof_service_cluster_tests PRIVATE laof_service GTest::gtest
+target_link_libraries(laof_service_cluster_tests PRIVATE laof_coordinator GTest::gtest
                                                          GTest::gtest_main)
 # A library whose constructor starts a thread with SIGTERM unblocked before main (as OpenBLAS's
 # pthread build does), LD_PRELOAD'ed into the service's programs by a cluster test.

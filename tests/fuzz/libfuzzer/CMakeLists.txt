@@ -35,7 +35,7 @@ set(under_test_job_spec ${src}/compute/jobs/job_spec.cpp)
 set(under_test_trajectory ${src}/compute/data/trajectory_read.cpp ${src}/compute/data/h5.cpp)
 set(under_test_trajectory_raw ${under_test_trajectory})
 set(under_test_checkpoint ${src}/compute/nn/safetensors.cpp ${src}/compute/nn/checkpoint.cpp)
-set(under_test_wire ${src}/server/service/wire.cpp)
+set(under_test_wire ${src}/server/transport/wire.cpp)
 
 # The target functions, compiled once; every binary has all of them (they share helpers) and
 # its entry.cpp picks one.

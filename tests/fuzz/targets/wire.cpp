@@ -3,7 +3,7 @@
 // arbitrary strings, counts and sizes, converted and validated as the coordinator, the
 // workers and the client do, and tensor chunks that pass validation assembled as both ends
 // assemble them.
-#include "service/wire.h"
+#include "transport/wire.h"
 
 #include <map>
 #include <stdexcept>

@@ -7,9 +7,10 @@
 #include <functional>
 #include <thread>
 
+#include "coordinator/journal.h"
+#include "io/files.h"
 #include "io/sha256.h"
 #include "jobs/job_spec.h"
-#include "service/journal.h"
 
 namespace laof::service::testing {
 
@@ -21,7 +22,7 @@ Cluster::Cluster() {
   if (ns_.size() > 60) ns_.resize(60);
   dir_ = (std::filesystem::temp_directory_path() / ("laof-" + ns_)).string();
   std::filesystem::remove_all(dir_);
-  make_dirs(dir_);
+  io::make_dirs(dir_);
 }
 
 Cluster::~Cluster() {
@@ -29,7 +30,7 @@ Cluster::~Cluster() {
   for (auto& [n, w] : workers_) w.signal(SIGKILL);
   coordinator_.signal(SIGKILL);
   workers_.clear();
-  coordinator_ = Child();
+  coordinator_ = sys::Child();
   if (!::testing::Test::HasFailure())
     std::filesystem::remove_all(dir_);
   else
@@ -46,7 +47,7 @@ void Cluster::start_coordinator(const std::vector<std::string>& extra,
   for (const auto& a : dds_args()) argv.push_back(a);
   for (const auto& a : extra) argv.push_back(a);
   ++coordinator_starts_;
-  coordinator_ = Child::spawn(argv, dir_ + "/coordinator.log", env);
+  coordinator_ = sys::Child::spawn(argv, dir_ + "/coordinator.log", env);
 }
 
 void Cluster::start_worker(const std::string& name, int threads,
@@ -56,7 +57,7 @@ void Cluster::start_worker(const std::string& name, int threads,
                                    std::to_string(threads)};
   for (const auto& a : dds_args()) argv.push_back(a);
   for (const auto& a : extra) argv.push_back(a);
-  workers_[name] = Child::spawn(argv, dir_ + "/" + name + ".log", env);
+  workers_[name] = sys::Child::spawn(argv, dir_ + "/" + name + ".log", env);
 }
 
 CliResult Cluster::cli(const std::vector<std::string>& args, std::chrono::seconds timeout) {
@@ -65,10 +66,10 @@ CliResult Cluster::cli(const std::vector<std::string>& args, std::chrono::second
   std::vector<std::string> argv = {LAOF_CLIENT_BIN};
   for (const auto& a : args) argv.push_back(a);
   for (const auto& a : dds_args()) argv.push_back(a);
-  Child c = Child::spawn(argv, out);
+  sys::Child c = sys::Child::spawn(argv, out);
   CliResult r;
   r.rc = c.wait(timeout);
-  r.out = read_file(out);
+  r.out = io::read_file(out);
   return r;
 }
 
@@ -156,14 +157,14 @@ std::string Cluster::result_sha(const std::string& job) {
 
 std::string Cluster::log(const std::string& name) const {
   try {
-    return read_file(dir_ + "/" + name + ".log");
+    return io::read_file(dir_ + "/" + name + ".log");
   } catch (const std::exception&) {
     return "";
   }
 }
 
 std::string reference_sha(const std::string& file, const std::vector<std::string>& overrides) {
-  proto::JobSpec spec = jobs::parse_spec(read_file(std::string(LAOF_TEST_JOBS) + "/" + file));
+  proto::JobSpec spec = jobs::parse_spec(io::read_file(std::string(LAOF_TEST_JOBS) + "/" + file));
   jobs::apply_overrides(spec, overrides);
   jobs::TrainingRun run(jobs::training_setup(spec), 2);
   while (run.trainer.steps_done() < run.setup.steps) run.trainer.step();

@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "service/client_session.h"
-#include "service/process.h"
+#include "sys/process.h"
+#include "transport/client_session.h"
 
 namespace laof::service::testing {
 
@@ -30,8 +30,8 @@ class Cluster {
   void start_worker(const std::string& name, int threads = 2,
                     const std::vector<std::string>& env = {},
                     const std::vector<std::string>& extra = {});
-  Child& coordinator() { return coordinator_; }
-  Child& worker(const std::string& name) { return workers_.at(name); }
+  sys::Child& coordinator() { return coordinator_; }
+  sys::Child& worker(const std::string& name) { return workers_.at(name); }
   // Runs `laof <args> <dds args>`; stdout+stderr in out.
   CliResult cli(const std::vector<std::string>& args,
                 std::chrono::seconds timeout = std::chrono::seconds(60));
@@ -58,9 +58,9 @@ class Cluster {
  private:
   int domain_;
   std::string ns_, dir_;
-  Child coordinator_;
+  sys::Child coordinator_;
   int coordinator_starts_ = 0;
-  std::map<std::string, Child> workers_;
+  std::map<std::string, sys::Child> workers_;
   std::unique_ptr<ClientSession> session_;
 };
 

@@ -5,10 +5,11 @@
 
 #include <thread>
 
+#include "coordinator/journal.h"
+#include "io/files.h"
 #include "laof_service.h"
-#include "service/journal.h"
-#include "service/topics.h"
-#include "service/wire.h"
+#include "transport/topics.h"
+#include "transport/wire.h"
 
 namespace laof::service::testing {
 namespace {
@@ -157,7 +158,7 @@ TEST(Cluster, CoordinatorKilledAndRestartedResumesFromCheckpoint) {
   const JournalState js = replay_journal_file(path);
   EXPECT_TRUE(js.tasks_done.empty()) << path;
   EXPECT_GE(js.checkpoint_step, 10) << path;
-  const std::string text = read_file(path);
+  const std::string text = io::read_file(path);
   EXPECT_EQ(text.find("\ntask "), std::string::npos) << text.substr(0, 2000);
   EXPECT_NE(text.find("\nstep 150 "), std::string::npos) << text.substr(0, 2000);
 }

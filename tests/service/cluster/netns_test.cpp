@@ -9,8 +9,9 @@
 #include <thread>
 
 #include "cluster.h"
-#include "service/journal.h"
-#include "service/process.h"
+#include "coordinator/journal.h"
+#include "io/files.h"
+#include "sys/process.h"
 
 namespace laof::service::testing {
 namespace {
@@ -54,7 +55,7 @@ TEST(ClusterNetns, TwoWorkersInSeparateNamespacesTrainOneJob) {
   const std::string dir =
       (std::filesystem::temp_directory_path() / ("laof-netns-" + std::to_string(getpid())))
           .string();
-  make_dirs(dir);
+  io::make_dirs(dir);
   const std::string cfg = std::string(LAOF_DDS_CONFIG);
   const std::string multi = cfg.substr(0, cfg.rfind('/')) + "/multihost-peers.xml";
   auto in = [&](const std::string& netns, const std::string& dev, std::vector<std::string> cmd) {
@@ -71,27 +72,27 @@ TEST(ClusterNetns, TwoWorkersInSeparateNamespacesTrainOneJob) {
       v.push_back(a);
     return v;
   };
-  Child coord = Child::spawn(in(ns.a, ns.va, {LAOF_COORDINATOR_BIN, "--state", dir + "/state"}),
-                             dir + "/coordinator.log");
-  Child w1 = Child::spawn(in(ns.a, ns.va, {LAOF_WORKER_BIN, "--name", "wa", "--threads", "1"}),
-                          dir + "/wa.log");
-  Child w2 = Child::spawn(in(ns.b, ns.vb, {LAOF_WORKER_BIN, "--name", "wb", "--threads", "1"}),
-                          dir + "/wb.log");
+  sys::Child coord = sys::Child::spawn(
+      in(ns.a, ns.va, {LAOF_COORDINATOR_BIN, "--state", dir + "/state"}), dir + "/coordinator.log");
+  sys::Child w1 = sys::Child::spawn(
+      in(ns.a, ns.va, {LAOF_WORKER_BIN, "--name", "wa", "--threads", "1"}), dir + "/wa.log");
+  sys::Child w2 = sys::Child::spawn(
+      in(ns.b, ns.vb, {LAOF_WORKER_BIN, "--name", "wb", "--threads", "1"}), dir + "/wb.log");
   std::this_thread::sleep_for(2s);
   const std::vector<std::string> ov = {"steps=8"};
-  Child submit =
-      Child::spawn(in(ns.a, ns.va,
-                      {LAOF_CLIENT_BIN, "submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto",
-                       "steps=8", "--wait", "--json", "--timeout", "20"}),
-                   dir + "/submit.log");
+  sys::Child submit = sys::Child::spawn(
+      in(ns.a, ns.va,
+         {LAOF_CLIENT_BIN, "submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto", "steps=8",
+          "--wait", "--json", "--timeout", "20"}),
+      dir + "/submit.log");
   const int rc = submit.wait(120s);
-  const std::string out = read_file(dir + "/submit.log");
-  EXPECT_EQ(rc, 0) << out << read_file(dir + "/coordinator.log");
+  const std::string out = io::read_file(dir + "/submit.log");
+  EXPECT_EQ(rc, 0) << out << io::read_file(dir + "/coordinator.log");
   EXPECT_EQ(json_field(out, "params_sha256"), reference_sha("tiny.textproto", ov)) << out;
   EXPECT_NE(out.find("\"wa\""), std::string::npos) << out;
   EXPECT_NE(out.find("\"wb\""), std::string::npos) << out;
-  for (Child* c : {&w1, &w2, &coord}) c->signal(SIGTERM);
-  for (Child* c : {&w1, &w2, &coord}) EXPECT_EQ(c->wait(10s), 0);
+  for (sys::Child* c : {&w1, &w2, &coord}) c->signal(SIGTERM);
+  for (sys::Child* c : {&w1, &w2, &coord}) EXPECT_EQ(c->wait(10s), 0);
   if (!::testing::Test::HasFailure()) std::filesystem::remove_all(dir);
 }
 

@@ -5,7 +5,7 @@
 #include <thread>
 
 #include "cluster.h"
-#include "service/journal.h"
+#include "coordinator/journal.h"
 
 namespace laof::service::testing {
 namespace {

@@ -10,15 +10,16 @@
 #include <thread>
 
 #include "cluster.h"
+#include "coordinator/journal.h"
 #include "data/dataset.h"
 #include "data/trajectory_file.h"
 #include "envs/generate.h"
 #include "flow/job.h"
 #include "flow/part.h"
+#include "io/files.h"
 #include "jobs/job_spec.h"
 #include "jobs/run.h"
-#include "service/journal.h"
-#include "service/task_specs.h"
+#include "jobs/task_specs.h"
 
 namespace laof::service::testing {
 namespace {
@@ -31,7 +32,7 @@ std::string jobs_file(const std::string& f) {
 }
 
 proto::JobSpec load(const std::string& file, const std::vector<std::string>& ov) {
-  proto::JobSpec spec = jobs::parse_spec(read_file(jobs_file(file)));
+  proto::JobSpec spec = jobs::parse_spec(io::read_file(jobs_file(file)));
   jobs::apply_overrides(spec, ov);
   return spec;
 }
@@ -83,7 +84,7 @@ void expect_same_dataset(const std::string& a, const std::string& b) {
 
 // What `laof dataset generate` writes for the spec (one process).
 void generate_locally(const proto::JobSpec& spec, const std::string& out) {
-  envs::GenerateOptions o = generate_options(spec.dataset());
+  envs::GenerateOptions o = jobs::generate_options(spec.dataset());
   o.out_dir = out;
   envs::generate_dataset(o);
 }
@@ -91,7 +92,7 @@ void generate_locally(const proto::JobSpec& spec, const std::string& out) {
 // What `laof flow extract DIR` (the task's defaults) writes.
 void extract_locally(const std::string& dir, const proto::JobSpec& flow_spec) {
   flow::JobOptions o;
-  o.settings = flow_settings(flow_spec.flow());
+  o.settings = jobs::flow_settings(flow_spec.flow());
   o.threads = 2;
   flow::run_flow_job(dir, o);
 }
@@ -161,7 +162,7 @@ TEST(ClusterTasks, FlowJobEqualsLocalExtractAndReusesParts) {
   extract_locally(ref, fspec);
   // One part computed beforehand (as by an earlier, killed run): the job must not redo it.
   const std::string first = flow::dataset_files(svc)[0];
-  const flow::FlowSettings s = flow_settings(fspec.flow());
+  const flow::FlowSettings s = jobs::flow_settings(fspec.flow());
   flow::write_part_file(flow::part_file_path(first, 0, 2),
                         flow::process_trajectories(first, 0, 2, s));
   c.start_coordinator();
@@ -253,12 +254,12 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   const auto summary = [&](const std::string& out) {
     proto::RunSummary s;
     EXPECT_TRUE(google::protobuf::TextFormat::ParseFromString(
-        read_file(c.dir() + "/" + out + "/summary.textproto"), &s));
+        io::read_file(c.dir() + "/" + out + "/summary.textproto"), &s));
     return s;
   };
   const proto::RunSummary remote = summary("eval");
   proto::JobSpec espec =
-      jobs::parse_spec(read_file(std::string(LAOF_TEST_JOBS) + "/fish16-eval.textproto"));
+      jobs::parse_spec(io::read_file(std::string(LAOF_TEST_JOBS) + "/fish16-eval.textproto"));
   jobs::apply_overrides(espec, eval_overrides("eval-local"));
   jobs::RunOptions o;
   o.out_dir = c.dir() + "/eval-local";
@@ -277,7 +278,7 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   EXPECT_EQ(remote.rollout().mean_return(), local.rollout().mean_return());
   EXPECT_EQ(remote.rollout().episodes(), 2);
   // The workers distilled the policy, not the evaluation task.
-  EXPECT_EQ(read_file(c.dir() + "/eval/metrics.jsonl").find("distill/loss"), std::string::npos);
+  EXPECT_EQ(io::read_file(c.dir() + "/eval/metrics.jsonl").find("distill/loss"), std::string::npos);
   // A training job with all three stages: stage 1, then the same stages 2-3 in <job>/eval.
   std::vector<std::string> all = tov;
   // Without a shared out_dir it is refused, with the reason.
@@ -302,7 +303,7 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   const std::string job_dir = fs::path(json_field(fr.out, "checkpoint")).parent_path().string();
   proto::RunSummary full_sum;
   ASSERT_TRUE(google::protobuf::TextFormat::ParseFromString(
-      read_file(job_dir + "/eval/summary.textproto"), &full_sum));
+      io::read_file(job_dir + "/eval/summary.textproto"), &full_sum));
   EXPECT_EQ(full_sum.policy_sha256(), local.policy_sha256());
   EXPECT_EQ(full_sum.distill_loss(), local.distill_loss());
   EXPECT_EQ(full_sum.rollout().mean_return(), local.rollout().mean_return());
@@ -354,7 +355,7 @@ TEST(ClusterTasks, EvaluationJobSurvivesWorkerAndCoordinatorKills) {
   }
   proto::RunSummary remote;
   ASSERT_TRUE(google::protobuf::TextFormat::ParseFromString(
-      read_file(c.dir() + "/eval/summary.textproto"), &remote));
+      io::read_file(c.dir() + "/eval/summary.textproto"), &remote));
   jobs::RunOptions o;
   o.out_dir = c.dir() + "/eval-local";
   o.stage1_checkpoint = ckpt;

@@ -1,9 +1,9 @@
 // Worker admission by numerics fingerprint (issue 14 defect 5): who is refused, and why.
-#include "service/admission.h"
+#include "coordinator/admission.h"
 
 #include <gtest/gtest.h>
 
-#include "service/wire.h"
+#include "transport/wire.h"
 
 namespace laof::service {
 namespace {

@@ -1,4 +1,4 @@
-#include "service/cost_model.h"
+#include "coordinator/cost_model.h"
 
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
-// A finished job's details as JSON (service/job_details.h, proto/laof/job_details.proto):
+// A finished job's details as JSON (transport/job_details.h, proto/laof/job_details.proto):
 // nothing is truncated or left unescaped, and the keys readers use keep their names and types.
-#include "service/job_details.h"
+#include "transport/job_details.h"
 
 #include <gtest/gtest.h>
 

@@ -1,9 +1,12 @@
-#include "service/journal.h"
+#include "coordinator/journal.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
+
+#include "io/atomic_file.h"
+#include "io/files.h"
 
 namespace laof::service {
 namespace {
@@ -52,7 +55,7 @@ TEST(Journal, AppendsSurviveReopenAndAtomicWritesReplace) {
   const std::string dir =
       (std::filesystem::temp_directory_path() / ("laof-journal-" + std::to_string(getpid())))
           .string();
-  make_dirs(dir);
+  io::make_dirs(dir);
   {
     Journal j(dir + "/journal.log");
     j.append("submitted 1 2 r");
@@ -65,9 +68,9 @@ TEST(Journal, AppendsSurviveReopenAndAtomicWritesReplace) {
   const JournalState st = replay_journal_file(dir + "/journal.log");
   EXPECT_EQ(st.state, JobState::kRunning);
   EXPECT_EQ(st.checkpoint_step, 4);
-  write_file_atomic(dir + "/x.txt", "one");
-  write_file_atomic(dir + "/x.txt", "two");
-  EXPECT_EQ(read_file(dir + "/x.txt"), "two");
+  io::write_file_atomic(dir + "/x.txt", "one");
+  io::write_file_atomic(dir + "/x.txt", "two");
+  EXPECT_EQ(io::read_file(dir + "/x.txt"), "two");
   EXPECT_FALSE(std::filesystem::exists(dir + "/x.txt.tmp"));
   std::filesystem::remove_all(dir);
 }
@@ -91,7 +94,7 @@ TEST(Journal, RecordsWithNewlinesControlCharactersAndAnyBytesRoundTrip) {
   const std::string dir =
       (std::filesystem::temp_directory_path() / ("laof-journal-bytes-" + std::to_string(getpid())))
           .string();
-  make_dirs(dir);
+  io::make_dirs(dir);
   for (const std::string& m : messages) {
     std::filesystem::remove(dir + "/journal.log");
     {
@@ -100,7 +103,7 @@ TEST(Journal, RecordsWithNewlinesControlCharactersAndAnyBytesRoundTrip) {
       j.append("state failed " + m);
       j.append("checkpoint 4 ckpt-4.safetensors");
     }
-    const std::string text = read_file(dir + "/journal.log");
+    const std::string text = io::read_file(dir + "/journal.log");
     size_t lines = 0;
     for (char ch : text) lines += ch == '\n';
     EXPECT_EQ(lines, 3u) << "one line per record";

@@ -1,4 +1,4 @@
-#include "service/reducer.h"
+#include "coordinator/reducer.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "service/scheduler.h"
+#include "coordinator/scheduler.h"
 
 #include <gtest/gtest.h>
 

@@ -1,5 +1,5 @@
-// The (step, shard) <-> task id mapping of data-parallel steps (service/task_ids.h).
-#include "service/task_ids.h"
+// The (step, shard) <-> task id mapping of data-parallel steps (transport/task_ids.h).
+#include "transport/task_ids.h"
 
 #include <gtest/gtest.h>
 

@@ -4,7 +4,7 @@
 #include <limits>
 
 #include "jobs/job_spec.h"
-#include "service/wire.h"
+#include "transport/wire.h"
 
 namespace laof::service {
 namespace {

@@ -1,12 +1,12 @@
-// The wire's enums (service/wire_enums.h): every value's text round-trips, unknown texts and
+// The wire's enums (transport/wire_enums.h): every value's text round-trips, unknown texts and
 // out-of-range values are refused with a message naming the field, and a received sample
 // carrying an out-of-range value is rejected by validation.
 #include <gtest/gtest.h>
 
 #include <sstream>
 
-#include "service/journal.h"
-#include "service/wire.h"
+#include "coordinator/journal.h"
+#include "transport/wire.h"
 
 namespace laof::service {
 namespace {

@@ -1,0 +1,45 @@
+#pragma once
+// The task ids of data-parallel steps: step `step` of a job with `n_shards` micro-shards is
+// the tasks step * n_shards + shard, shard in [0, n_shards). The one mapping shared by the
+// coordinator (ShardedStep: the tasks it assigns and the results it accepts), the workers
+// (which shard of which step to compute) and the journal's readers; ids of other task kinds
+// are their own (jobs/task_specs.h). Throws std::invalid_argument for n_shards < 1 or a
+// negative task.
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+
+namespace laof::service {
+
+struct ShardTask {
+  int64_t step = 0;
+  int shard = 0;
+};
+
+inline void check_shards(int n_shards) {
+  if (n_shards < 1)
+    throw std::invalid_argument("micro_shards is " + std::to_string(n_shards) + ", must be >= 1");
+}
+
+// The task of (step, shard).
+inline int64_t shard_task_id(int64_t step, int shard, int n_shards) {
+  check_shards(n_shards);
+  if (shard < 0 || shard >= n_shards)
+    throw std::invalid_argument("shard " + std::to_string(shard) + " outside [0, " +
+                                std::to_string(n_shards) + ")");
+  return step * n_shards + shard;
+}
+
+// The (step, shard) of a task.
+inline ShardTask shard_task(int64_t task, int n_shards) {
+  check_shards(n_shards);
+  if (task < 0) throw std::invalid_argument("task " + std::to_string(task) + " is negative");
+  return {task / n_shards, static_cast<int>(task % n_shards)};
+}
+
+// The tasks of step `step`: [first, first + n_shards).
+inline int64_t first_task_of_step(int64_t step, int n_shards) {
+  return shard_task_id(step, 0, n_shards);
+}
+
+}  // namespace laof::service
