@@ -23,6 +23,20 @@ target_link_libraries(laof_fuzz_regression_tests PRIVATE ${HDF5_C_LIBRARIES})
 gtest_discover_tests(laof_fuzz_regression_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120
   ENVIRONMENT "ASAN_OPTIONS=allocator_may_return_null=1;LSAN_OPTIONS=suppressions=${CMAKE_CURRENT_SOURCE_DIR}/lsan.supp")
 
+# The seed writer (a tool, run by hand after a format change) and the check that the checked-in
+# seeds are what it writes now: byte for byte where the writer is deterministic (job specs,
+# structured trajectory and wire inputs); by name for the checkpoint and HDF5 files, whose
+# bytes carry times.
+add_executable(laof_fuzz_seeds write_seeds.cpp ${LAOF_FUZZ_TARGET_SOURCES})
+target_include_directories(laof_fuzz_seeds PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(laof_fuzz_seeds SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(laof_fuzz_seeds PRIVATE
+                           LAOF_FUZZ_CORPUS="${CMAKE_CURRENT_SOURCE_DIR}/corpus" H5_USE_110_API)
+target_link_libraries(laof_fuzz_seeds PRIVATE laof_coordinator ${HDF5_C_LIBRARIES})
+add_test(NAME fuzz.seeds_are_current
+         COMMAND sh -c "d='${CMAKE_CURRENT_BINARY_DIR}/seeds-now' && rm -rf \"$d\" && '$<TARGET_FILE:laof_fuzz_seeds>' \"$d\" >/dev/null && c='${CMAKE_CURRENT_SOURCE_DIR}/corpus' && n=0 && for f in \"$d\"/*/seed-*; do t=\${f#$d/}; n=$((n+1)); test -f \"$c/$t\" || { echo \"missing in the corpus: $t (run laof_fuzz_seeds)\"; exit 1; }; case $t in checkpoint/*|trajectory_raw/*) ;; *) cmp -s \"$f\" \"$c/$t\" || { echo \"stale seed: $t (run laof_fuzz_seeds)\"; exit 1; } ;; esac; done && test $n -ge 16 && echo \"$n seeds current\"")
+set_tests_properties(fuzz.seeds_are_current PROPERTIES TIMEOUT 60)
+
 set(LAOF_FUZZ_SECONDS 20 CACHE STRING "Seconds each fuzz.<target> ctest test fuzzes")
 # Run by ctest; trajectory_raw is built too, for longer runs by hand (README).
 set(LAOF_FUZZ_TARGETS job_spec trajectory checkpoint wire)
