@@ -13,6 +13,7 @@
 #include "jobs/numerics_fingerprint.h"
 #include "jobs/run.h"
 #include "jobs/task_specs.h"
+#include "nn/parallel.h"
 #include "transport/task_ids.h"
 
 namespace laof::service {
@@ -399,37 +400,34 @@ void Worker::execute_tasks(const AssignMsg& a) {
       break;
   }
   if (!run_one) throw std::invalid_argument("task kind " + to_string(a.kind) + " is not a task");
-  std::atomic<size_t> next{0};
+  run_tasks(a, std::max(1, opt_.threads / per_task_threads), [&](TensorHeader& h) {
+    const auto t0 = Clock::now();
+    const double frames = run_one(h.task);
+    h.metrics = {frames, std::chrono::duration<double>(Clock::now() - t0).count()};
+    write_tensor(result_writer_, h, {});
+  });
+}
+
+void Worker::run_tasks(const AssignMsg& a, int threads,
+                       const std::function<void(TensorHeader&)>& task) {
   std::mutex err_mu;
   std::string first_error;
-  auto loop = [&] {
-    for (size_t i = next++; i < a.tasks.size(); i = next++) {
-      const int64_t t = a.tasks[i];
-      TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, t, {}, ""};
+  nn::parallel_for(static_cast<int>(a.tasks.size()), threads, [&](int i) {
+    TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, a.tasks[static_cast<size_t>(i)], {}, ""};
+    try {
+      task(h);
+    } catch (const std::exception& e) {
+      h.error = e.what();
       try {
-        const auto t0 = Clock::now();
-        const double frames = run_one(t);
-        h.metrics = {frames, std::chrono::duration<double>(Clock::now() - t0).count()};
-        write_tensor(result_writer_, h, {});
-      } catch (const std::exception& e) {
-        h.error = e.what();
-        try {
-          write_tensor(result_writer_, h, {});
-        } catch (const std::exception&) {
-        }
-        std::lock_guard<std::mutex> lock(err_mu);
-        if (first_error.empty()) first_error = e.what();
+        write_tensor(result_writer_, h, {});  // the coordinator learns the task failed, and why
+      } catch (const std::exception&) {
       }
-      std::lock_guard<std::mutex> lock(status_mu_);
-      ++status_.tasks_done;
+      std::lock_guard<std::mutex> lock(err_mu);
+      if (first_error.empty()) first_error = e.what();
     }
-  };
-  const int n_threads =
-      std::max(1, std::min<int>(opt_.threads / per_task_threads, static_cast<int>(a.tasks.size())));
-  std::vector<std::thread> pool;
-  for (int i = 1; i < n_threads; ++i) pool.emplace_back(loop);
-  loop();
-  for (auto& th : pool) th.join();
+    std::lock_guard<std::mutex> lock(status_mu_);
+    ++status_.tasks_done;
+  });
   if (!first_error.empty()) log(a.job_id, SPDLOG_LEVEL_ERROR, "task failed: " + first_error);
 }
 
@@ -468,51 +466,25 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
   if (distill) n_metrics = jobs::Distiller::kMetrics;
   if (local) n_metrics = methods::kNumRoundMetrics;
   // Up to `threads` tasks at once, one thread each; each result is sent as soon as it is in.
-  std::atomic<size_t> next{0};
-  std::mutex err_mu;
-  std::string first_error;
-  auto loop = [&] {
+  run_tasks(a, opt_.threads, [&](TensorHeader& h) {
+    const int shard = shard_task(h.task, n_shards).shard;
+    const auto t0 = Clock::now();
     nn::ShardBuffers out;
-    for (size_t i = next++; i < a.tasks.size(); i = next++) {
-      const int64_t t = a.tasks[i];
-      const int shard = shard_task(t, n_shards).shard;
-      TensorHeader h{a.job_id, opt_.id, a.step, a.attempt, t, {}, ""};
-      try {
-        const auto t0 = Clock::now();
-        out.reset(store, n_metrics);
-        if (distill)
-          c.dist->shard_gradient(a.step, shard, out);
-        else if (local)
-          c.run->trainer.replica_round(a.step, shard, tensor.data(), out);
-        else
-          c.run->trainer.shard_gradient(a.step, shard, out);
-        h.metrics = out.metrics;
-        h.params_transfer_s = params_transfer_s;
-        h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-        const double compute_ms = h.compute_ms;
-        const size_t n_stats = local ? 0 : out.stats.size();
-        write_tensor(result_writer_, h,
-                     {{out.grads.data(), out.grads.size()}, {out.stats.data(), n_stats}});
-        count_shard(compute_ms, (out.grads.size() + n_stats) * sizeof(float));
-      } catch (const std::exception& e) {
-        h.error = e.what();
-        try {
-          write_tensor(result_writer_, h, {});
-        } catch (const std::exception&) {
-        }
-        std::lock_guard<std::mutex> lock(err_mu);
-        if (first_error.empty()) first_error = e.what();
-      }
-    }
-  };
-  const int n_threads = std::max(1, std::min<int>(opt_.threads, static_cast<int>(a.tasks.size())));
-  std::vector<std::thread> pool;
-  for (int i = 1; i < n_threads; ++i) pool.emplace_back(loop);
-  loop();
-  for (auto& th : pool) th.join();
-  if (!first_error.empty()) log(a.job_id, SPDLOG_LEVEL_ERROR, "task failed: " + first_error);
-  std::lock_guard<std::mutex> lock(status_mu_);
-  status_.tasks_done += static_cast<int64_t>(a.tasks.size());
+    out.reset(store, n_metrics);
+    if (distill)
+      c.dist->shard_gradient(a.step, shard, out);
+    else if (local)
+      c.run->trainer.replica_round(a.step, shard, tensor.data(), out);
+    else
+      c.run->trainer.shard_gradient(a.step, shard, out);
+    h.metrics = out.metrics;
+    h.params_transfer_s = params_transfer_s;
+    h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    const size_t n_stats = local ? 0 : out.stats.size();
+    write_tensor(result_writer_, h,
+                 {{out.grads.data(), out.grads.size()}, {out.stats.data(), n_stats}});
+    count_shard(h.compute_ms, (out.grads.size() + n_stats) * sizeof(float));
+  });
 }
 
 }  // namespace laof::service

@@ -19,6 +19,7 @@
 #include <chrono>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -75,6 +76,10 @@ class Worker {
   // train_shard / distill_shard: the shard gradients of the assignment's tasks.
   void execute_shards(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s);
   void execute_tasks(const AssignMsg& a);
+  // task(h) for every task of `a` on up to `threads` threads (nn::parallel_for), h the task's
+  // result header; it sends the result. A task that throws is answered with an error result
+  // (its text; no data) and the first error is logged. Counts every task in tasks_done.
+  void run_tasks(const AssignMsg& a, int threads, const std::function<void(TensorHeader&)>& task);
   struct CachedRun;
   CachedRun& cached_run(const AssignMsg& a);
   void log(const std::string& job, int level, const std::string& text);

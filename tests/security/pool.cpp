@@ -181,28 +181,6 @@ std::string Pool::log(const std::string& name) const {
   }
 }
 
-std::string reference_sha(const std::string& file, const std::vector<std::string>& overrides) {
-  proto::JobSpec spec = jobs::parse_spec(io::read_file(std::string(LAOF_TEST_JOBS) + "/" + file));
-  jobs::apply_overrides(spec, overrides);
-  jobs::TrainingRun run(jobs::training_setup(spec), 2);
-  while (run.trainer.steps_done() < run.setup.steps) run.trainer.step();
-  return io::sha256_floats(run.trainer.params());
-}
-
-std::string json_field(const std::string& json, const std::string& key) {
-  const std::string k = "\"" + key + "\":";
-  const size_t p = json.find(k);
-  if (p == std::string::npos) return "";
-  size_t v = p + k.size();
-  if (v < json.size() && json[v] == '"') {
-    const size_t e = json.find('"', v + 1);
-    return e == std::string::npos ? "" : json.substr(v + 1, e - v - 1);
-  }
-  size_t e = v;
-  while (e < json.size() && json[e] != ',' && json[e] != '}') ++e;
-  return json.substr(v, e - v);
-}
-
 bool contains(const std::string& text, const std::string& what) {
   return text.find(what) != std::string::npos;
 }

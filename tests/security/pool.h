@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "common/service_checks.h"
 #include "sys/process.h"
 #include "transport/client_session.h"
 
@@ -63,8 +64,8 @@ class Pool {
   int runs_ = 0;
 };
 
-std::string reference_sha(const std::string& file, const std::vector<std::string>& overrides);
-std::string json_field(const std::string& json, const std::string& key);
+using laof::testutil::json_field;  // tests/common/service_checks.h
+using laof::testutil::reference_sha;
 bool contains(const std::string& text, const std::string& what);
 
 }  // namespace laof::security_testing

@@ -9,7 +9,8 @@ target_link_libraries(laof_service_unit_tests PRIVATE laof_coordinator GTest::gt
 gtest_discover_tests(laof_service_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 
 file(GLOB LAOF_SERVICE_CLUSTER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cluster/*.cpp)
-add_executable(laof_service_cluster_tests ${LAOF_SERVICE_CLUSTER_SOURCES})
+add_executable(laof_service_cluster_tests ${LAOF_SERVICE_CLUSTER_SOURCES}
+                                          ${CMAKE_SOURCE_DIR}/tests/common/service_checks.cpp)
 target_link_libraries(laof_service_cluster_tests PRIVATE laof_coordinator GTest::gtest
                                                          GTest::gtest_main)
 # A library whose constructor starts a thread with SIGTERM unblocked before main (as OpenBLAS's

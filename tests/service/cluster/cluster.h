@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "common/service_checks.h"
 #include "sys/process.h"
 #include "transport/client_session.h"
 
@@ -64,9 +65,7 @@ class Cluster {
   std::unique_ptr<ClientSession> session_;
 };
 
-// SHA-256 of the final parameters of the same spec trained by one in-process Trainer.
-std::string reference_sha(const std::string& file, const std::vector<std::string>& overrides);
-// A field of a flat JSON object ("key":"value" or "key":number), "" if absent.
-std::string json_field(const std::string& json, const std::string& key);
+using laof::testutil::json_field;  // tests/common/service_checks.h
+using laof::testutil::reference_sha;
 
 }  // namespace laof::service::testing
