@@ -1,10 +1,10 @@
 // RateWindow (issue 14 "monitoring a pool"): current rates from explicit timestamps, so every
 // case is counted by hand and nothing depends on the machine's speed.
-#include "io/rate_window.h"
-
 #include <gtest/gtest.h>
 
 #include <stdexcept>
+
+#include "io/rate_window.h"
 
 namespace laof::io {
 namespace {

@@ -8,20 +8,10 @@
 #include <string>
 
 #include "coordinator/task_drivers.h"
+#include "null_outbox.h"
 
 namespace laof::service {
 namespace {
-
-class RecordingOutbox : public Outbox {
- public:
-  void send_assign(const std::string&, const AssignMsg&) override {}
-  void send_tensor(const std::string&, const TensorHeader&,
-                   const std::vector<std::pair<const float*, uint64_t>>&) override {}
-  int64_t next_attempt() override { return ++attempt_; }
-
- private:
-  int64_t attempt_ = 0;
-};
 
 // The training driver once wrote its details into a 1,024-byte buffer (a long worker list was
 // cut off, leaving invalid JSON) and the flow driver wrote the dataset path unescaped.
@@ -62,7 +52,7 @@ TEST(JobDetails, APhasedJobNamesItsWorkersAndPhases) {
       "job-1", "spec",
       {{TaskKind::kFlowPart, "flow", {0, 1, 2}, {}}, {TaskKind::kFlowMerge, "merge", {0}, {}}},
       JournalState{});
-  RecordingOutbox out;
+  NullOutbox out;
   drv.next_batch();
   drv.dispatch(long_id, {0, 1}, out);
   drv.dispatch("w-2", {2}, out);

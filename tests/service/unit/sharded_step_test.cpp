@@ -5,19 +5,10 @@
 
 #include <vector>
 
+#include "null_outbox.h"
+
 namespace laof::service {
 namespace {
-
-class NullOutbox : public Outbox {
- public:
-  void send_assign(const std::string&, const AssignMsg&) override {}
-  void send_tensor(const std::string&, const TensorHeader&,
-                   const std::vector<std::pair<const float*, uint64_t>>&) override {}
-  int64_t next_attempt() override { return ++attempt_; }
-
- private:
-  int64_t attempt_ = 0;
-};
 
 ChunkView result(int64_t task, const std::vector<float>& grads, std::vector<double> metrics,
                  double transfer_s, double compute_ms) {
