@@ -469,7 +469,9 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
   run_tasks(a, opt_.threads, [&](TensorHeader& h) {
     const int shard = shard_task(h.task, n_shards).shard;
     const auto t0 = Clock::now();
-    nn::ShardBuffers out;
+    // One set of gradient / statistics buffers per thread, reused by its tasks (they are as
+    // large as the parameters); reset() zeroes and sizes them for this store.
+    thread_local nn::ShardBuffers out;
     out.reset(store, n_metrics);
     if (distill)
       c.dist->shard_gradient(a.step, shard, out);
