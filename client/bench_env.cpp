@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "clock.h"
 #include "envs/env.h"
 #include "envs/generate.h"
 #include "envs/policy.h"
@@ -23,8 +24,6 @@
 
 namespace laof::cli {
 namespace {
-
-using Clock = std::chrono::steady_clock;
 
 struct Measure {
   int64_t frames = 0;

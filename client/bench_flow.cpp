@@ -42,6 +42,7 @@
 #include <thread>
 #include <vector>
 
+#include "clock.h"
 #include "data/trajectory_file.h"
 #include "envs/generate.h"
 #include "flow/estimator.h"
@@ -60,7 +61,6 @@
 namespace laof::cli {
 namespace {
 
-using Clock = std::chrono::steady_clock;
 namespace fs = std::filesystem;
 
 double cpu_seconds() {
@@ -74,10 +74,6 @@ double thread_cpu() {
   timespec ts{};
   ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
-}
-
-double since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
 // "NxN", a square frame size in the bench lines.

@@ -27,6 +27,7 @@
 #include <memory>
 #include <stdexcept>
 
+#include "clock.h"
 #include "coordinator/journal.h"
 #include "data/trajectory_file.h"
 #include "demo_cluster.h"
@@ -44,11 +45,6 @@ namespace laof::cli {
 namespace {
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
-
-double since(Clock::time_point t) {
-  return std::chrono::duration<double>(Clock::now() - t).count();
-}
 
 void say(const std::string& s) {
   std::printf("%s\n", s.c_str());

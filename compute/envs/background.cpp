@@ -6,8 +6,6 @@
 namespace laof::envs {
 namespace {
 
-constexpr double kTwoPi = 6.283185307179586;
-
 // Fills a tile with a + (b - a) * w(x, y), w in [0, 1].
 template <class W>
 cv::Mat fill(int R, Rgb a, Rgb b, W&& w) {

@@ -17,7 +17,7 @@
 #include "envs/task_classes.h"
 
 namespace laof::envs {
-namespace {
+namespace chase_task {
 
 constexpr int kTiles = 13;
 constexpr double kTile = 4.6, kOrigin = 2.1, kHalf = 1.75, kSpeed = 1.0, kAssist = 1.8;
@@ -229,10 +229,10 @@ class Chase final : public Env {
   std::vector<Enemy> enemies_;
 };
 
-}  // namespace
+}  // namespace chase_task
 
 std::unique_ptr<Env> make_chase(const TaskInfo& info, const Knobs& k) {
-  return std::make_unique<Chase>(info, k);
+  return std::make_unique<chase_task::Chase>(info, k);
 }
 
 }  // namespace laof::envs

@@ -14,7 +14,6 @@ constexpr uint64_t kLayoutStream = 0x4c41594f5554ull;    // "LAYOUT"
 constexpr uint64_t kDynamicsStream = 0x44594e414d53ull;  // "DYNAMS"
 constexpr uint64_t kDistractStream = 0x44495354524eull;  // "DISTRN"
 constexpr uint64_t kVisualStream = 0x56495355414cull;    // "VISUAL"
-constexpr double kTwoPi = 6.283185307179586;
 
 }  // namespace
 

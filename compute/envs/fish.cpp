@@ -17,7 +17,7 @@
 #include "envs/task_classes.h"
 
 namespace laof::envs {
-namespace {
+namespace fish_task {
 
 constexpr double kAgentSpeed = 1.5;
 constexpr double kStartSize = 2.5, kGrowth = 0.25, kWinSize = 6.5;
@@ -189,10 +189,10 @@ class Fish final : public Env {
   std::vector<Ghost> ghosts_;
 };
 
-}  // namespace
+}  // namespace fish_task
 
 std::unique_ptr<Env> make_fish(const TaskInfo& info, const Knobs& k) {
-  return std::make_unique<Fish>(info, k);
+  return std::make_unique<fish_task::Fish>(info, k);
 }
 
 }  // namespace laof::envs

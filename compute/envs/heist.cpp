@@ -19,7 +19,7 @@
 #include "envs/task_classes.h"
 
 namespace laof::envs {
-namespace {
+namespace heist_task {
 
 constexpr int kTiles = 13;
 constexpr double kTile = 4.6, kOrigin = 2.1, kHalf = 1.75, kSpeed = 1.0, kAssist = 1.8;
@@ -243,10 +243,10 @@ class Heist final : public Env {
   Floaters floaters_;
 };
 
-}  // namespace
+}  // namespace heist_task
 
 std::unique_ptr<Env> make_heist(const TaskInfo& info, const Knobs& k) {
-  return std::make_unique<Heist>(info, k);
+  return std::make_unique<heist_task::Heist>(info, k);
 }
 
 }  // namespace laof::envs

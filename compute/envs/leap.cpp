@@ -19,7 +19,7 @@
 #include "envs/task_classes.h"
 
 namespace laof::envs {
-namespace {
+namespace leap_task {
 
 constexpr double kRow = 6.4, kSide = 1.6, kHalf = 2.2;
 constexpr double kLoop = 112, kLoopStart = -24;  // object left edges live in [-24, 88)
@@ -238,10 +238,10 @@ class Leap final : public Env {
   std::vector<Ghost> ghosts_;
 };
 
-}  // namespace
+}  // namespace leap_task
 
 std::unique_ptr<Env> make_leap(const TaskInfo& info, const Knobs& k) {
-  return std::make_unique<Leap>(info, k);
+  return std::make_unique<leap_task::Leap>(info, k);
 }
 
 }  // namespace laof::envs

@@ -23,7 +23,7 @@
 #include "envs/task_classes.h"
 
 namespace laof::envs {
-namespace {
+namespace reach_task {
 
 constexpr double kBaseX = 32, kBaseY = 58, kRate = 0.06, kLinkW = 1.7, kGrip = 2.6, kObjR = 3;
 constexpr double kPi = 3.141592653589793;
@@ -283,10 +283,10 @@ class Reach final : public Env {
   Floaters floaters_;
 };
 
-}  // namespace
+}  // namespace reach_task
 
 std::unique_ptr<Env> make_reach(const TaskInfo& info, const Knobs& k) {
-  return std::make_unique<Reach>(info, k);
+  return std::make_unique<reach_task::Reach>(info, k);
 }
 
 }  // namespace laof::envs

@@ -44,6 +44,8 @@
 
 namespace laof::envs {
 
+inline constexpr double kTwoPi = 6.283185307179586;  // angles and phases, radians
+
 struct Rgb {
   uint8_t r = 0, g = 0, b = 0;
 };

@@ -217,7 +217,7 @@ SourceInfo inspect_source(const std::string& path) {
   return s;
 }
 
-namespace {
+namespace detail {  // named: a member of FlowSourceReader::Impl has this type
 
 // Inflates one zlib stream (HDF5's deflate filter writes zlib format) into exactly `n` bytes;
 // false when the stream is corrupt or does not hold exactly n bytes.
@@ -248,7 +248,7 @@ class Inflater {
 #endif
 };
 
-}  // namespace
+}  // namespace detail
 
 struct FlowSourceReader::Impl {
   data::TrajectoryFileReader reader;
@@ -256,7 +256,7 @@ struct FlowSourceReader::Impl {
   unsigned fields = data::kObs;
   bool want_render = false;
   hid_t file = -1;  // a second read-only handle for the direct chunk reads
-  Inflater inflate;
+  detail::Inflater inflate;
   std::vector<uint8_t> raw;
   explicit Impl(const std::string& p) : reader(p), path(p) {}
   ~Impl() {

@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "jobs/dataset_batches.h"
+#include "jobs/require.h"
 #include "methods/synthetic.h"
 #include "nn/checkpoint.h"
 #include "nn/rng.h"
@@ -200,9 +201,6 @@ const char* job_kind(const proto::JobSpec& spec) {
 }
 
 namespace {
-void require(bool ok, const std::string& what) {
-  if (!ok) throw std::invalid_argument(what);
-}
 
 // Every float / double field set anywhere in `m` must be finite (NaN passes most range checks).
 void require_finite(const pb::Message& m, const std::string& prefix) {

@@ -13,6 +13,7 @@
 #include "envs/tasks.h"
 #include "flow/flow_file.h"
 #include "flow/job.h"
+#include "jobs/require.h"
 
 namespace laof::jobs {
 namespace fs = std::filesystem;
@@ -24,10 +25,6 @@ double exact_decimal(float f) {
   char buf[64];
   const auto r = std::to_chars(buf, buf + sizeof buf, f);
   return std::stod(std::string(buf, r.ptr));
-}
-
-void require(bool ok, const std::string& why) {
-  if (!ok) throw std::invalid_argument(why);
 }
 
 std::string manifest_env(const std::string& dir) {
