@@ -16,6 +16,11 @@ option(LAOF_NATIVE "Compile for the host CPU (-march=native)" ON)
 set(LAOF_MARCH "" CACHE STRING "-march value when LAOF_NATIVE is OFF (e.g. x86-64-v3)")
 option(LAOF_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(LAOF_WERROR "Treat warnings as errors" ON)
+# Unity build of the programs' libraries (not the tests): CMake compiles up to 8 source files
+# of a target as one translation unit, so the headers they share (Eigen, OpenCV, protobuf,
+# CLI11, spdlog) are compiled once per batch; the first build of the demo takes about half the
+# CPU. File-local names must therefore be distinct within a target (DEVELOPERS.md).
+option(LAOF_UNITY "Compile the programs' sources in batches (unity build)" ON)
 
 set(LAOF_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast
     -Wcast-align -Woverloaded-virtual -Wnull-dereference -Wformat=2)
@@ -57,6 +62,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)
 find_package(Protobuf REQUIRED)
 
+set(CMAKE_UNITY_BUILD ${LAOF_UNITY})
 add_subdirectory(proto)
 add_subdirectory(compute)
 # The service (issue 6): wire types, coordinator and worker.
@@ -64,6 +70,7 @@ add_subdirectory(idl)
 add_subdirectory(server)
 add_subdirectory(workers)
 add_subdirectory(client)
+set(CMAKE_UNITY_BUILD OFF)  # the tests: one translation unit per file, quick to rebuild
 
 include(CTest)
 if(BUILD_TESTING)

@@ -5,3 +5,5 @@ protobuf_generate(TARGET laof_proto LANGUAGES cpp IMPORT_DIRS ${CMAKE_CURRENT_SO
                   PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
 target_include_directories(laof_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(laof_proto PUBLIC protobuf::libprotobuf)
+# protoc's .pb.cc files each define the same file-local tables: never batch them (unity build).
+set_target_properties(laof_proto PROPERTIES UNITY_BUILD OFF)

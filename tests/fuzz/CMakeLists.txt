@@ -81,9 +81,28 @@ foreach(lib laof_coordinator laof_transport laof_jobs laof_flow laof_data laof_e
     list(APPEND lib_targets ${lib})
   endif()
 endforeach()
+# The fuzzed readers (libfuzzer/CMakeLists.txt: under_test_*) are compiled again there,
+# instrumented, and replace their objects in our libraries: those objects must hold only that
+# file, so the unity build leaves these files out of its batches.
+foreach(pair laof_jobs:compute/jobs/job_spec.cpp laof_data:compute/data/trajectory_read.cpp
+             laof_data:compute/data/h5.cpp laof_compute:compute/nn/safetensors.cpp
+             laof_compute:compute/nn/checkpoint.cpp laof_transport:server/transport/wire.cpp)
+  string(REPLACE ":" ";" pair "${pair}")
+  list(GET pair 0 lib)
+  list(GET pair 1 file)
+  set_source_files_properties(${CMAKE_SOURCE_DIR}/${file} TARGET_DIRECTORY ${lib}
+                              PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
+endforeach()
+# The flow library's inflater (compute/flow/CMakeLists.txt): libdeflate, else zlib.
+if(LAOF_LIBDEFLATE_INCLUDE AND LAOF_LIBDEFLATE_LIBRARY)
+  set(inflate_lib ${LAOF_LIBDEFLATE_LIBRARY})
+else()
+  set(inflate_lib z)
+endif()
 file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/parent.cmake CONTENT
 "set(LAOF_SOURCE_DIR \"${CMAKE_SOURCE_DIR}\")
 set(LAOF_PARENT_LIBS \"${libs}\")
+set(LAOF_PARENT_SYSTEM_LIBS \"${inflate_lib}\")
 set(LAOF_PARENT_INCLUDES \"${CMAKE_BINARY_DIR}/proto;${CMAKE_BINARY_DIR}/idl\")
 set(LAOF_NATIVE ${LAOF_NATIVE})
 set(LAOF_MARCH \"${LAOF_MARCH}\")

@@ -31,6 +31,7 @@ endif()
 # areas' code, whose clang-only warnings must not break this build.
 set(warn -Wall -Wextra -Wpedantic -Wshadow -Werror)
 
+# Each of these files is kept out of the parent's unity batches (tests/fuzz/CMakeLists.txt).
 set(under_test_job_spec ${src}/compute/jobs/job_spec.cpp)
 set(under_test_trajectory ${src}/compute/data/trajectory_read.cpp ${src}/compute/data/h5.cpp)
 set(under_test_trajectory_raw ${under_test_trajectory})
@@ -63,5 +64,6 @@ foreach(t fuzz_targets ${all_fuzz_targets})
   target_link_libraries(${tgt} PRIVATE -Wl,--start-group ${LAOF_PARENT_LIBS}
                                           -Wl,--end-group Eigen3::Eigen spdlog::spdlog
                                           protobuf::libprotobuf ${HDF5_C_LIBRARIES}
-                                          ${OpenCV_LIBS} CycloneDDS::ddsc Threads::Threads)
+                                          ${OpenCV_LIBS} CycloneDDS::ddsc Threads::Threads
+                                          ${LAOF_PARENT_SYSTEM_LIBS})
 endforeach()
