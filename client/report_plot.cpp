@@ -17,16 +17,21 @@ namespace {
 const cv::Scalar kColours[] = {{31, 119, 180},  {214, 39, 40}, {44, 160, 44},   {255, 127, 14},
                                {148, 103, 189}, {140, 86, 75}, {227, 119, 194}, {127, 127, 127}};
 
-std::string tick(double v) {
+}  // namespace
+
+std::string tick_label(double v) {
   char b[32];
-  if (std::fabs(v) >= 1000 || (std::fabs(v) < 0.01 && v != 0))
+  const double a = std::fabs(v);
+  if (a < 1e-12)
+    return "0";
+  else if (a < 1e6 && std::fabs(v - std::round(v)) < 1e-9 * std::max(1.0, a))
+    std::snprintf(b, sizeof b, "%.0f", v);
+  else if (a >= 1e6 || a < 0.01)
     std::snprintf(b, sizeof b, "%.1e", v);
   else
     std::snprintf(b, sizeof b, "%.3g", v);
   return b;
 }
-
-}  // namespace
 
 Axis nice_axis(double lo, double hi, int max_ticks) {
   if (!(hi > lo)) lo -= 0.5, hi = lo + 1.0;
@@ -65,38 +70,46 @@ void line_plot(const std::string& path, const std::vector<Series>& series, const
   const Axis ax = nice_axis(x0, x1, 5), ay = nice_axis(y0, y1, 5);
   x0 = ax.from, x1 = ax.to, y0 = ay.from, y1 = ay.to;
   cv::Mat img(o.height, o.width, CV_8UC3, cv::Scalar(255, 255, 255));
-  const int L = 70, R = 170, T = 36, B = 50;
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  // The legend's column is as wide as its longest label (a sample line, a gap, the text), up
+  // to half the image.
+  int legend_w =
+      o.has_reference ? cv::getTextSize(o.reference_label, font, 0.42, 1, nullptr).width : 0;
+  for (const Series& s : series)
+    legend_w = std::max(legend_w, cv::getTextSize(s.name, font, 0.42, 1, nullptr).width);
+  const int L = 70, R = std::clamp(legend_w + 46, 120, o.width / 2), T = 36, B = 50;
   const int W = o.width - L - R, H = o.height - T - B;
   auto px = [&](double x) { return L + static_cast<int>(std::lround((x - x0) / (x1 - x0) * W)); };
   auto py = [&](double y) {
     return T + H - static_cast<int>(std::lround((ty(y) - y0) / (y1 - y0) * H));
   };
   const cv::Scalar black(0, 0, 0), grey(200, 200, 200);
-  const int font = cv::FONT_HERSHEY_SIMPLEX;
   const int nx = static_cast<int>(std::lround((x1 - x0) / ax.step));
   const int ny = static_cast<int>(std::lround((y1 - y0) / ay.step));
   for (int k = 0; k <= nx; ++k) {
     const double xv = x0 + ax.step * k;
     const int gx = px(xv);
     cv::line(img, {gx, T}, {gx, T + H}, grey, 1);
-    cv::putText(img, tick(xv), {gx - 15, T + H + 18}, font, 0.4, black, 1, cv::LINE_AA);
+    cv::putText(img, tick_label(xv), {gx - 15, T + H + 18}, font, 0.4, black, 1, cv::LINE_AA);
   }
   for (int k = 0; k <= ny; ++k) {
     const double yv = y0 + ay.step * k;  // on the log axis: an exponent
     const int gy = T + H - static_cast<int>(std::lround((yv - y0) / (y1 - y0) * H));
     cv::line(img, {L, gy}, {L + W, gy}, grey, 1);
-    cv::putText(img, tick(o.log_y ? std::pow(10.0, yv) : yv), {4, gy + 4}, font, 0.4, black, 1,
-                cv::LINE_AA);
+    cv::putText(img, tick_label(o.log_y ? std::pow(10.0, yv) : yv), {4, gy + 4}, font, 0.4, black,
+                1, cv::LINE_AA);
   }
   cv::rectangle(img, {L, T}, {L + W, T + H}, black, 1);
   cv::putText(img, o.title, {L, 16}, font, 0.55, black, 1, cv::LINE_AA);
   cv::putText(img, o.xlabel, {L + W / 2 - 30, o.height - 12}, font, 0.45, black, 1, cv::LINE_AA);
-  cv::putText(img, o.ylabel, {4, T - 5}, font, 0.4, black, 1, cv::LINE_AA);
+  cv::putText(img, o.ylabel, {4, T - 14}, font, 0.4, black, 1, cv::LINE_AA);
   int legend_y = T + 14;
   if (o.has_reference) {
     const int ry = py(o.reference);
     for (int x = L; x < L + W; x += 10) cv::line(img, {x, ry}, {x + 5, ry}, black, 1);
-    cv::putText(img, o.reference_label, {L + W + 10, legend_y}, font, 0.42, black, 1, cv::LINE_AA);
+    for (int x = L + W + 10; x < L + W + 30; x += 10)
+      cv::line(img, {x, legend_y - 4}, {x + 5, legend_y - 4}, black, 1);
+    cv::putText(img, o.reference_label, {L + W + 34, legend_y}, font, 0.42, black, 1, cv::LINE_AA);
     legend_y += 18;
   }
   for (size_t si = 0; si < series.size(); ++si) {

@@ -30,6 +30,11 @@ struct Axis {
 };
 Axis nice_axis(double lo, double hi, int max_ticks = 5);
 
+// A tick's text: whole numbers below 10^6 without a fraction or exponent ("3000", "-25"),
+// others with 3 significant digits ("0.25", "2.5"), an exponent below 0.01 and from 10^6 on
+// ("5.0e-03", "1.2e+06"); zero is "0".
+std::string tick_label(double v);
+
 // Throws std::runtime_error naming the path when the PNG cannot be written.
 void line_plot(const std::string& path, const std::vector<Series>& series, const PlotOptions& o);
 

@@ -41,6 +41,19 @@ TEST(NiceAxis, NeverMoreThanTheTicksAsked) {
   }
 }
 
+TEST(TickLabel, WholeNumbersWithoutExponentsOthersWithThreeDigits) {
+  EXPECT_EQ(tick_label(0), "0");
+  EXPECT_EQ(tick_label(1e-17), "0");    // 0.1 + 0.2 - 0.3: a tick meant to be 0
+  EXPECT_EQ(tick_label(1000), "1000");  // was "1.0e+03"
+  EXPECT_EQ(tick_label(25000), "25000");
+  EXPECT_EQ(tick_label(-3), "-3");
+  EXPECT_EQ(tick_label(0.6000000000000001), "0.6");  // 3 x 0.2
+  EXPECT_EQ(tick_label(2.5), "2.5");
+  EXPECT_EQ(tick_label(0.25), "0.25");
+  EXPECT_EQ(tick_label(0.005), "5.0e-03");
+  EXPECT_EQ(tick_label(2e6), "2.0e+06");
+}
+
 TEST(LinePlot, WritesAPngAndNamesAPathItCannotWrite) {
   const std::string png = (std::filesystem::temp_directory_path() /
                            ("laof_plot_" + std::to_string(::getpid()) + ".png"))
