@@ -95,27 +95,38 @@ struct GemmScratch {
 };
 thread_local GemmScratch t_gemm;
 
-// Number of images batched into one GEMM: enough columns for an efficient GEMM, but a bounded
-// im2col buffer.
-int gemm_batch(const Conv2dGeom& g, long P, long K) {
-  long nb = (512 + P - 1) / P;
-  const long cap = std::max<long>(1, (1L << 21) / std::max<long>(1, K * P));  // 8 MiB of col
-  nb = std::min<long>({nb, cap, static_cast<long>(g.n)});
-  return static_cast<int>(std::max<long>(1, nb));
+// One convolution as batched GEMMs: the output size, the im2col columns of one image (P) and
+// their rows (K), the strides between images of x and y, the images one GEMM takes (nb: enough
+// columns for an efficient GEMM, but at most 8 MiB of im2col buffer), and this thread's scratch
+// for them (tmp: c_out x nb*P, only when nb > 1).
+struct GemmPlan {
+  int OH, OW;
+  long P, K, xs, ys;
+  int nb;
+  float* col;
+  float* tmp;
+};
+
+GemmPlan gemm_plan(const Conv2dGeom& g) {
+  GemmPlan q;
+  q.OH = g.out_h(), q.OW = g.out_w();
+  q.P = static_cast<long>(q.OH) * q.OW;
+  q.K = static_cast<long>(g.c_in) * g.k * g.k;
+  q.xs = static_cast<long>(g.c_in) * g.h * g.w;
+  q.ys = g.c_out * q.P;
+  long nb = (512 + q.P - 1) / q.P;
+  const long cap = std::max<long>(1, (1L << 21) / std::max<long>(1, q.K * q.P));
+  q.nb = static_cast<int>(std::max<long>(1, std::min<long>({nb, cap, static_cast<long>(g.n)})));
+  q.col = t_gemm.col.get(static_cast<std::size_t>(q.K * q.P * q.nb));
+  q.tmp = q.nb > 1 ? t_gemm.tmp.get(static_cast<std::size_t>(g.c_out * q.P * q.nb)) : nullptr;
+  return q;
 }
 
 }  // namespace
 
 void gemm_forward(const Conv2dGeom& g, const float* x, WeightView w, const float* b, float* y,
                   bool accumulate) {
-  const int OH = g.out_h(), OW = g.out_w();
-  const long P = static_cast<long>(OH) * OW;
-  const long K = static_cast<long>(g.c_in) * g.k * g.k;
-  const long xs = static_cast<long>(g.c_in) * g.h * g.w;
-  const long ys = g.c_out * P;
-  const int nb = gemm_batch(g, P, K);
-  float* col = t_gemm.col.get(static_cast<std::size_t>(K * P * nb));
-  float* tmp = nb > 1 ? t_gemm.tmp.get(static_cast<std::size_t>(g.c_out * P * nb)) : nullptr;
+  const auto [OH, OW, P, K, xs, ys, nb, col, tmp] = gemm_plan(g);
   ConstStridedMap wm(w.w, g.c_out, K, Eigen::OuterStride<>(w.os));
   for (int i0 = 0; i0 < g.n; i0 += nb) {
     const int cnt = std::min(nb, g.n - i0);
@@ -159,14 +170,7 @@ void gemm_forward(const Conv2dGeom& g, const float* x, WeightView w, const float
 void gemm_backward(const Conv2dGeom& g, const float* x, WeightView w, const float* dy, float* dx,
                    float* dw, long dw_os) {
   if (dx == nullptr && dw == nullptr) return;
-  const int OH = g.out_h(), OW = g.out_w();
-  const long P = static_cast<long>(OH) * OW;
-  const long K = static_cast<long>(g.c_in) * g.k * g.k;
-  const long xs = static_cast<long>(g.c_in) * g.h * g.w;
-  const long ys = g.c_out * P;
-  const int nb = gemm_batch(g, P, K);
-  float* col = t_gemm.col.get(static_cast<std::size_t>(K * P * nb));
-  float* tmp = nb > 1 ? t_gemm.tmp.get(static_cast<std::size_t>(g.c_out * P * nb)) : nullptr;
+  const auto [OH, OW, P, K, xs, ys, nb, col, tmp] = gemm_plan(g);
   for (int i0 = 0; i0 < g.n; i0 += nb) {
     const int cnt = std::min(nb, g.n - i0);
     const long N = cnt * P;
