@@ -44,7 +44,52 @@ bool within(const std::string& a, const std::string& b) {  // a == b or a below 
   return a == b || (a.size() > b.size() && a.compare(0, b.size(), b) == 0 && a[b.size()] == '/');
 }
 
+std::string no_trailing_slash(std::string s) {
+  while (s.size() > 1 && s.back() == '/') s.pop_back();
+  return s;
+}
+
 }  // namespace
+
+std::vector<std::pair<std::string, std::string>> output_dirs(const proto::JobSpec& spec) {
+  std::vector<std::pair<std::string, std::string>> v;
+  if (spec.has_dataset()) v.emplace_back("dataset.out_dir", spec.dataset().out_dir());
+  if (spec.has_flow()) v.emplace_back("flow.dataset_dir", spec.flow().dataset_dir());
+  if (spec.has_training() && !spec.training().out_dir().empty())
+    v.emplace_back("training.out_dir", spec.training().out_dir());
+  if (spec.has_evaluation()) v.emplace_back("evaluation.out_dir", spec.evaluation().out_dir());
+  return v;
+}
+
+void check_out_roots(const proto::JobSpec& spec, const std::vector<std::string>& roots) {
+  if (roots.empty()) return;
+  namespace fs = std::filesystem;
+  std::string listed;
+  for (const auto& r : roots) listed += (listed.empty() ? "'" : ", '") + r + "'";
+  for (const auto& [field, dir] : output_dirs(spec)) {
+    const auto refuse = [&](const std::string& why) {
+      throw std::invalid_argument(field + " '" + dir + "' " + why + " (--out-root allows only " +
+                                  listed + ")");
+    };
+    if (dir.empty() || !fs::path(dir).is_absolute()) refuse("is not an absolute path");
+    const std::string lexical = no_trailing_slash(fs::path(dir).lexically_normal().string());
+    std::error_code ec;
+    const std::string resolved = no_trailing_slash(fs::weakly_canonical(lexical, ec).string());
+    if (ec) refuse("cannot be resolved: " + ec.message());
+    bool in_lexical = false, in_resolved = false;
+    for (const auto& r : roots) {
+      const std::string root = no_trailing_slash(fs::path(r).lexically_normal().string());
+      std::error_code rec;
+      const std::string real_root = no_trailing_slash(fs::weakly_canonical(root, rec).string());
+      in_lexical = in_lexical || within(lexical, root);
+      in_resolved = in_resolved || (!rec && within(resolved, real_root));
+    }
+    if (!in_lexical) refuse("is not under an allowed output root");
+    if (!in_resolved)
+      refuse("resolves through a symlink to '" + resolved + "', which is not under an allowed " +
+             "output root");
+  }
+}
 
 std::string sanitize_name(const std::string& name) {
   std::string out;

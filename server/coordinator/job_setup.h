@@ -4,6 +4,7 @@
 // the driver that runs it (job_driver.h).
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "coordinator/job_driver.h"
 #include "coordinator/journal.h"
@@ -16,6 +17,18 @@ std::string sanitize_name(const std::string& name);
 JobKind job_kind(const proto::JobSpec& spec);
 // Everything a job needs before it is accepted; throws std::invalid_argument with the reason.
 void check_spec(const proto::JobSpec& spec);
+// The output directories a job writes, by field ("training.out_dir", "dataset.out_dir",
+// "flow.dataset_dir", "evaluation.out_dir"), as given in the spec; empty ones are left out
+// (a training job without out_dir writes only into the coordinator's state directory).
+std::vector<std::pair<std::string, std::string>> output_dirs(const proto::JobSpec& spec);
+// The coordinator's --out-root allow-list: with roots given (none: any output directory is
+// accepted, as before), every output directory of the job must be an absolute path that,
+// lexically normalised (so "a/../.." cannot escape), lies at or below one of the roots; and,
+// as far as it exists at submission, the same must hold with symlinks resolved (a symlink
+// inside a root that points outside it is refused). A symlink created after submission is
+// not caught: the roots should be directories that submitters cannot write links into.
+// Throws std::invalid_argument naming the field, the path and the roots.
+void check_out_roots(const proto::JobSpec& spec, const std::vector<std::string>& roots);
 // The two jobs use a directory that one of them writes (the same one, or one inside the
 // other): they may not run side by side.
 bool conflict(const proto::JobSpec& x, const proto::JobSpec& y);
