@@ -5,6 +5,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <memory>
 #include <stdexcept>
@@ -33,8 +34,23 @@ struct Opts {
   std::chrono::milliseconds timeout{10000};
   bool json = false, wait = false;
   std::string worker;
+  std::string client;  // --client ID ("" : client_id's default)
   std::vector<std::string> positional;
 };
+
+// The client id submissions and cancels carry: --client, else $LAOF_CLIENT, else
+// "<user>@<host>". The coordinator makes the submitter the job's owner, who alone (with its
+// --admin ids) may cancel it. Without DDS Security the id is only a claim; with per-client
+// identities (deploy/security/make-pki.sh --clients) it must match the identity's partition.
+std::string client_id(const Opts& o) {
+  if (!o.client.empty()) return o.client;
+  if (const char* c = std::getenv("LAOF_CLIENT"); c != nullptr && *c != 0) return c;
+  const char* user = std::getenv("USER");
+  char host[64] = {0};
+  gethostname(host, sizeof host - 1);
+  return std::string(user != nullptr && *user != 0 ? user : "uid" + std::to_string(getuid())) +
+         "@" + host;
+}
 
 // One line of --json output (io/json.h: compact, keys in this order).
 io::Json status_json(const JobStatusMsg& s) {
@@ -50,7 +66,8 @@ io::Json status_json(const JobStatusMsg& s) {
           {"eta_s", io::rounded(s.eta_s, 1)},
           {"updated_ms", s.updated_ms},
           {"message", s.message},
-          {"waiting_for", s.waiting_for}};
+          {"waiting_for", s.waiting_for},
+          {"owner", s.owner}};
 }
 
 // The job's details (JSON from the coordinator) are embedded as they are.
@@ -163,7 +180,7 @@ int submit(const Opts& o) {
     if (std::isalnum(static_cast<unsigned char>(c)) || c == '-') h += c;
   service::SubmitMsg m;
   m.request_id = h + "-" + std::to_string(getpid()) + "-" + std::to_string(service::now_ms());
-  m.client = std::string(host) + ":" + std::to_string(getpid());
+  m.client = client_id(o);
   m.spec_text = jobs::spec_text(spec);
   const JobStatusMsg st = s->submit_and_wait_ack(m, o.timeout);
   if (st.state == service::JobState::kRejected) {
@@ -329,10 +346,20 @@ int cancel(const Opts& o) {
   const std::string& job = o.positional[0];
   if (!await_state(*s, [&] { return s->jobs().count(job) > 0; }))
     throw std::runtime_error("no job '" + job + "' on this coordinator");
-  s->cancel({job, "laof-cli:" + std::to_string(getpid())});
+  const std::string me = client_id(o);
+  const size_t seen_logs = s->logs().size();  // a refusal is a new log line of the job
+  s->cancel({job, me});
   const auto end = std::chrono::steady_clock::now() + o.timeout;
   while (std::chrono::steady_clock::now() < end) {
     s->poll();
+    for (size_t i = seen_logs; i < s->logs().size(); ++i) {
+      const service::LogMsg& l = s->logs()[i];
+      if (l.job_id == job && l.source == "coordinator" &&
+          l.text.starts_with("cancel from '" + me + "' refused")) {
+        std::fprintf(stderr, "%s: %s\n", job.c_str(), l.text.c_str());
+        return 1;
+      }
+    }
     const auto& st = s->jobs().at(job);
     if (service::terminal(st.state)) {
       std::printf("%s: %s%s%s\n", job.c_str(), to_string(st.state).c_str(),
@@ -415,6 +442,11 @@ void add_service_commands(CLI::App& laof, Command& run) {
     if (c.json) sub.add_flag("--json", o->json, "JSON output");
     if (c.wait)
       sub.add_flag("--wait", o->wait, "follow the job until it ends, then print its result");
+    if (std::string(c.name) == "submit" || std::string(c.name) == "cancel")
+      sub.add_option("--client", o->client,
+                     "the client id to act as (default: $LAOF_CLIENT, else user@host); the "
+                     "submitter owns the job and only it or a coordinator --admin may cancel it")
+          ->type_name("ID");
     if (c.worker)
       sub.add_option("--worker", o->worker, "only this worker's lines")->type_name("ID");
     if (*c.positional != 0) {

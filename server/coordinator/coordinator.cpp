@@ -44,6 +44,12 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
       result_reader_(make_reader(coord_sub_.get(), topics_.shard_result, Profile::kBulk)),
       ws_(participant_) {
   if (opt_.state_dir.empty()) throw std::invalid_argument("--state DIR is required");
+  for (auto& r : opt_.out_roots) {
+    if (r.empty()) throw std::invalid_argument("--out-root: an empty directory name");
+    r = std::filesystem::absolute(r).lexically_normal().string();
+  }
+  if (!opt_.out_roots.empty())
+    spdlog::info("job outputs allowed only under: {}", join(opt_.out_roots, ", "));
   admission_writer_ = make_writer(pub_.get(), topics_.admission, Profile::kState);
   if (opt_.numerics_fingerprint.empty()) {
     const auto t0 = Clock::now();
@@ -156,6 +162,7 @@ void Coordinator::on_submit(const SubmitMsg& m) {
   try {
     spec = jobs::parse_spec(m.spec_text);
     check_spec(spec);
+    check_out_roots(spec, opt_.out_roots);
   } catch (const std::exception& e) {
     reason = e.what();
   }
@@ -172,8 +179,10 @@ void Coordinator::on_submit(const SubmitMsg& m) {
     io::make_dirs(dir);
     io::write_file_atomic(dir + "/spec.textproto", text);
     job = new_job(id, dir, spec, text, m.request_id, JobState::kQueued);
+    job->status.owner = m.client;
     job->journal.append("submitted " + std::to_string(seq) + " " + std::to_string(now_ms()) + " " +
                         m.request_id);
+    if (!m.client.empty()) job->journal.append("owner " + m.client);
     job->journal.append("state queued");
   } catch (const std::exception& e) {
     std::error_code ec;  // nothing half-written is left for the next start to recover
@@ -235,7 +244,20 @@ void Coordinator::on_cancel(const CancelMsg& m) {
   }
   Job& job = *it->second;
   if (terminal(job.status.state)) return;
-  end_job(job, JobState::kCancelled, "cancelled by '" + m.client + "'");
+  // The owner (or an admin) cancels; a job whose owner is unknown (journalled before owners
+  // were recorded, or submitted without a client id) may be cancelled by anyone, as before.
+  const std::string& owner = job.status.owner;
+  const bool admin =
+      std::find(opt_.admins.begin(), opt_.admins.end(), m.client) != opt_.admins.end();
+  if (!owner.empty() && m.client != owner && !admin) {
+    // The job's log carries the refusal, so the canceller (laof cancel) sees it.
+    job_log(job.id, SPDLOG_LEVEL_WARN,
+            "cancel from '" + m.client + "' refused: the job belongs to '" + owner +
+                "' (only its owner or an --admin id may cancel it)");
+    return;
+  }
+  end_job(job, JobState::kCancelled,
+          "cancelled by '" + m.client + "'" + (admin && m.client != owner ? " (admin)" : ""));
 }
 
 Coordinator::Job* Coordinator::active_job(const std::string& id) {

@@ -29,6 +29,7 @@
 #include <memory>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "coordinator/job_driver.h"
 #include "coordinator/journal.h"
@@ -57,6 +58,14 @@ struct CoordinatorOptions {
   // own at start (jobs::numerics_fingerprint(): the coordinator runs the same build as its
   // workers), "any" admits every worker, else 64 hex digits (see parse_fingerprint_option).
   std::string numerics_fingerprint;
+  // --out-root: the directories job outputs must lie in (job_setup.h check_out_roots); empty:
+  // any output directory is accepted (the behaviour before the option). Made absolute at start.
+  std::vector<std::string> out_roots;
+  // --admin: client ids that may cancel any job; every other client cancels only the jobs it
+  // submitted (SubmitMsg.client is the job's owner). Without DDS Security a client id is only a
+  // claim any participant can make; with per-client identities (deploy/security/make-pki.sh
+  // --clients) the coordinator checks it against the writer's partition.
+  std::vector<std::string> admins;
 };
 
 class Coordinator : public Outbox {

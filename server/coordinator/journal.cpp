@@ -155,6 +155,10 @@ JournalState replay_journal(const std::string& text) {
       const auto g = fields(line, 3);
       ok = g.size() == 4 && to_i64(g[1], st.seq) && to_i64(g[2], st.submitted_ms);
       if (ok) st.request_id = g[3];
+    } else if (rec == "owner") {
+      const auto g = fields(line, 1);
+      ok = g.size() == 2 && !g[1].empty();
+      if (ok) st.owner = g[1];
     } else if (rec == "state") {
       const auto g = fields(line, 2);
       const auto state = g.size() >= 2 ? parse_enum<JobState>(g[1]) : std::nullopt;

@@ -6,6 +6,8 @@
 //   DIR/jobs/<job>/result.json         the final result (written atomically)
 // Journal records (space separated, the last field may contain spaces):
 //   submitted <seq> <unix_ms> <request_id>
+//   owner <client id>                    the submitting client (journals written before this
+//                                         record have none: owner unknown, see coordinator.h)
 //   state <queued|running|done|failed|cancelled> [message]   (JobState texts, wire_enums.h)
 //   task <kind> <index> <worker>          a task's result is in (and, for outputs, on disk);
 //                                         kind: a TaskKind's text (wire_enums.h)
@@ -36,6 +38,7 @@ struct JournalState {
   int64_t seq = -1;
   int64_t submitted_ms = 0;
   std::string request_id;
+  std::string owner;                   // "" when the journal has no owner record
   JobState state = JobState::kQueued;  // never kRejected (a rejected job has no journal)
   std::string message;
   std::set<std::pair<TaskKind, int64_t>> tasks_done;

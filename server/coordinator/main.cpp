@@ -1,6 +1,7 @@
 // laof-coordinator --state DIR [--dds-config FILE] [--domain N] [--partition NS]
 //                  [--step-timeout S] [--worker-timeout S] [--max-jobs N] [--log-level LEVEL]
 //                  [--max-task-errors N] [--max-job-errors N] [--numerics-fingerprint HEX|any]
+//                  [--out-root DIR]... [--admin ID]...
 // `laof-coordinator --help` lists every option with its default.
 
 #include <CLI/CLI.hpp>
@@ -50,6 +51,17 @@ int main(int argc, char** argv) {
          "the fingerprint workers must announce to get tasks (default: this "
          "coordinator's own, computed at start; 'any' admits all)")
       ->type_name("HEX|any");
+  app.add_option("--out-root", opt.out_roots,
+                 "a directory job outputs (training/evaluation out_dir, dataset out_dir, flow "
+                 "dataset_dir) must lie in, repeatable; a job writing elsewhere is rejected at "
+                 "submission (default: none, any output directory is accepted)")
+      ->type_name("DIR")
+      ->allow_extra_args(false);
+  app.add_option("--admin", opt.admins,
+                 "a client id that may cancel any job, repeatable (others cancel only the jobs "
+                 "they submitted; without DDS Security a client id is only a claim)")
+      ->type_name("ID")
+      ->allow_extra_args(false);
   add_log_level_option(app);
   return service_main(app, argc, argv, [&] {
     opt.step_timeout = std::chrono::milliseconds(static_cast<int64_t>(step_timeout_s * 1e3));

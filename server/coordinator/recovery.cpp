@@ -29,6 +29,7 @@ void Coordinator::recover() {
       auto job = new_job(id, dir, jobs::parse_spec(text), text, js.request_id,
                          js.state == JobState::kRunning ? JobState::kQueued : js.state);
       job->journal_state = js;
+      job->status.owner = js.owner;
       job->status.message = js.message;
       job->status.step = js.has_result ? js.result_steps : js.checkpoint_step;
       if (js.has_result) {

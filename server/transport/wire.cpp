@@ -29,6 +29,7 @@ JobStatusMsg from_wire(const laof_wire_JobStatus& s) {
   m.message = str(s.message);
   m.waiting_for = str(s.waiting_for);
   m.updated_ms = s.updated_ms;
+  m.owner = str(s.owner);
   return m;
 }
 JobResultMsg from_wire(const laof_wire_JobResult& s) {
@@ -127,6 +128,7 @@ void write_msg(const Entity& w, const JobStatusMsg& m) {
   s.message = cstr(m.message);
   s.waiting_for = cstr(m.waiting_for);
   s.updated_ms = m.updated_ms;
+  s.owner = cstr(m.owner);
   write(w, &s, "job status");
 }
 void write_msg(const Entity& w, const JobResultMsg& m) {
@@ -290,7 +292,9 @@ std::string validate(const SubmitMsg& m) {
   return "";
 }
 std::string validate(const CancelMsg& m) {
-  return check_id(m.job_id, "job id");
+  if (auto e = check_id(m.job_id, "job id"); !e.empty()) return e;
+  if (m.client.size() > 1024) return "client name is too long";
+  return "";
 }
 std::string validate(const JobStatusMsg& m) {
   if (auto e = check_id(m.job_id, "job id"); !e.empty()) return e;

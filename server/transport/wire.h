@@ -36,6 +36,7 @@ struct JobStatusMsg {
   double samples_per_s = 0.0, eta_s = 0.0;
   std::string message, waiting_for;
   int64_t updated_ms = 0;
+  std::string owner;  // the client id that submitted the job ("" for jobs journalled before)
 };
 struct JobResultMsg {
   std::string job_id;

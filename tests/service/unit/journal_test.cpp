@@ -141,5 +141,18 @@ TEST(Journal, StepRecordsAreKnownRecords) {
   EXPECT_EQ(st.skipped[0], "step x 1");
 }
 
+// The job's owner (the submitting client) is a record of its own; a journal written before
+// owners were recorded replays with the owner unknown ("": anyone may cancel the job).
+TEST(Journal, OwnerIsRecordedAndOldJournalsHaveNone) {
+  const JournalState st = replay_journal("submitted 1 5 r\nowner alice@host one\nstate queued\n");
+  EXPECT_TRUE(st.skipped.empty());
+  EXPECT_EQ(st.owner, "alice@host one");
+  const JournalState old = replay_journal("submitted 1 5 r\nstate queued\nstate running\n");
+  EXPECT_TRUE(old.skipped.empty());
+  EXPECT_EQ(old.owner, "");
+  EXPECT_EQ(old.state, JobState::kRunning);
+  ASSERT_EQ(replay_journal("owner\n").skipped.size(), 1u);  // an owner record names one
+}
+
 }  // namespace
 }  // namespace laof::service
