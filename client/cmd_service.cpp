@@ -95,7 +95,7 @@ std::string fmt_eta(double s) {
 }
 
 std::unique_ptr<ClientSession> connect(const Opts& o, bool need_coordinator) {
-  auto s = std::make_unique<ClientSession>(o.svc);
+  auto s = std::make_unique<ClientSession>(o.svc, client_id(o));
   if (!s->wait_coordinator(o.timeout) && need_coordinator)
     throw std::runtime_error("no coordinator answered on domain " +
                              std::to_string(o.svc.dds.domain) + ", partition '" + o.svc.ns +
@@ -442,11 +442,11 @@ void add_service_commands(CLI::App& laof, Command& run) {
     if (c.json) sub.add_flag("--json", o->json, "JSON output");
     if (c.wait)
       sub.add_flag("--wait", o->wait, "follow the job until it ends, then print its result");
-    if (std::string(c.name) == "submit" || std::string(c.name) == "cancel")
-      sub.add_option("--client", o->client,
-                     "the client id to act as (default: $LAOF_CLIENT, else user@host); the "
-                     "submitter owns the job and only it or a coordinator --admin may cancel it")
-          ->type_name("ID");
+    sub.add_option("--client", o->client,
+                   "the client id to act as (default: $LAOF_CLIENT, else user@host): the "
+                   "submitter owns the job and only it or a coordinator --admin may cancel it; "
+                   "with a per-client DDS Security identity it must be that identity's id")
+        ->type_name("ID");
     if (c.worker)
       sub.add_option("--worker", o->worker, "only this worker's lines")->type_name("ID");
     if (*c.positional != 0) {

@@ -14,6 +14,7 @@
 #include "jobs/run.h"
 #include "jobs/task_specs.h"
 #include "nn/parallel.h"
+#include "transport/origin.h"
 #include "transport/task_ids.h"
 
 namespace laof::service {
@@ -50,8 +51,12 @@ Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
       opt_(std::move(opt)),
       participant_(args.dds),
       topics_(participant_),
-      pub_(make_status_publisher(participant_, args)),
-      coord_pub_(make_publisher(participant_, coord_partition(args.ns))),
+      // Status, log lines and results only in partitions of the worker's own (transport/origin.h).
+      pub_(make_publisher(participant_,
+                          args.public_status
+                              ? std::vector<std::string>{from_partition(args.ns, opt_.id), ""}
+                              : std::vector<std::string>{from_partition(args.ns, opt_.id)})),
+      coord_pub_(make_publisher(participant_, coord_partition(args.ns, opt_.id))),
       own_sub_(make_subscriber(participant_, worker_partition(args.ns, opt_.id))),
       status_writer_(make_writer(pub_.get(), topics_.worker_status, Profile::kState)),
       result_writer_(make_writer(coord_pub_.get(), topics_.shard_result, Profile::kBulk)),

@@ -23,7 +23,21 @@
 # Every participant also creates the topics it does not use (server/transport/topics.cpp creates
 # all ten): each grant has a second rule naming every topic in a partition no program uses.
 #
+# Per-id identities (issue 14), with --workers ID,... and --clients ID,...: one certificate per
+# id (subject CN=<id>, OU=worker or OU=client), OUT/worker-<id>/ and OUT/client-<id>/ with
+# their configurations OUT/worker-<id>.xml and OUT/client-<id>.xml, each granted only its own
+# partitions (server/transport/origin.h; NS is --partition, default any):
+#   worker w     publishes worker_status, log in "NS.from.w" and shard_result in "NS.coord.w";
+#                subscribes assign, params in "NS.w.w" (so no --public-status)
+#   client u     publishes submit, cancel in "NS.from.u" (run laof with --client u);
+#                subscribes what the client role subscribes
+# Run the coordinator with --bind-ids: it then counts a sample only when its writer's partition
+# names the worker or client id the sample claims, so an identity cannot report another
+# worker's results or status, nor submit or cancel as another client. The role identities stay
+# (a role-based worker or client may still claim any id: use those only where that is fine).
+#
 # Usage: make-pki.sh [--out DIR] [--base FILE] [--domain N] [--days N] [--sign-only]
+#                    [--workers ID,...] [--clients ID,...] [--partition NS]
 #                    [--extra-ca NAME]     also make a second, unrelated CA with a "rogue"
 #                                          identity and OUT/NAME.xml trusting only itself
 #                    [--bench]             also an identity "bench" allowed every topic, for
@@ -41,6 +55,9 @@ days=365
 protection=ENCRYPT
 extra_ca=""
 bench=0
+worker_ids=()
+client_ids=()
+ns="*"
 while (($#)); do
   case "$1" in
     --out) out="$2"; shift 2 ;;
@@ -50,10 +67,20 @@ while (($#)); do
     --sign-only) protection=SIGN; shift ;;
     --extra-ca) extra_ca="$2"; shift 2 ;;
     --bench) bench=1; shift ;;
-    -h | --help) sed -n '2,31p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    --workers) IFS=, read -r -a worker_ids <<<"$2"; shift 2 ;;
+    --clients) IFS=, read -r -a client_ids <<<"$2"; shift 2 ;;
+    --partition) ns="$2"; shift 2 ;;
+    -h | --help) sed -n '2,47p' "${BASH_SOURCE[0]}"; exit 0 ;;
     *) echo "make-pki.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
+for id in "${worker_ids[@]}" "${client_ids[@]}"; do
+  [[ "$id" =~ ^[A-Za-z0-9_.:@-]{1,64}$ ]] || { echo "make-pki.sh: id '$id' is not 1-64 characters of [A-Za-z0-9_.:@-]" >&2; exit 2; }
+done
+for id in "${worker_ids[@]}"; do
+  [[ "$id" != *@* ]] || { echo "make-pki.sh: worker id '$id' may not contain '@'" >&2; exit 2; }
+done
+[[ "$ns" =~ ^[A-Za-z0-9_.:*-]+$ ]] || { echo "make-pki.sh: --partition '$ns' has characters outside [A-Za-z0-9_.:*-]" >&2; exit 2; }
 command -v openssl >/dev/null || { echo "make-pki.sh: openssl not found (deploy/install-deps.sh)" >&2; exit 1; }
 [[ -f "$base" ]] || { echo "make-pki.sh: base configuration '$base' not found" >&2; exit 1; }
 grep -q '</Domain>' "$base" || { echo "make-pki.sh: '$base' has no </Domain>" >&2; exit 1; }
@@ -90,6 +117,8 @@ sign() {  # cadir in out
 }
 
 subject() { echo "/C=NL/O=laof/CN=laof-$1"; }
+id_subject() { echo "/C=NL/O=laof/OU=$1/CN=$2"; }  # worker|client id
+id_subject_dn() { echo "CN=$2,OU=$1,O=laof,C=NL"; }
 # The subject as it appears in the permissions document (RFC 4514 order of the certificate).
 subject_dn() { echo "CN=laof-$1,O=laof,C=NL"; }
 
@@ -99,6 +128,8 @@ roles=(coordinator worker client)
 for role in "${roles[@]}"; do
   make_identity "$out" "$out/$role" "$(subject "$role")"
 done
+for id in "${worker_ids[@]}"; do make_identity "$out" "$out/worker-$id" "$(id_subject worker "$id")"; done
+for id in "${client_ids[@]}"; do make_identity "$out" "$out/client-$id" "$(id_subject client "$id")"; done
 
 topic_rule() {  # topic expression
   cat <<EOF
@@ -166,6 +197,43 @@ $(topics_xml subscribe $all_topics | sed "s#<partition>\*</partition>#<partition
 EOF
 }
 
+# A per-id grant: each (publish|subscribe, topics, partition) triple a criteria of its own.
+id_grant() {  # worker|client id
+  local notbefore notafter
+  notbefore="$(date -u +%Y-%m-%dT%H:%M:%S)"
+  notafter="$(date -u -d "+${days} days" +%Y-%m-%dT%H:%M:%S)"
+  echo "    <grant name=\"laof_$1_$2\">"
+  echo "      <subject_name>$(id_subject_dn "$1" "$2")</subject_name>"
+  echo "      <validity><not_before>${notbefore}</not_before><not_after>${notafter}</not_after></validity>"
+  echo "      <allow_rule>"
+  echo "        <domains>${domains}</domains>"
+  if [[ "$1" == worker ]]; then
+    criteria publish "${ns}.from.$2" worker_status log
+    criteria publish "${ns}.coord.$2" shard_result
+    criteria subscribe "${ns}.w.$2" assign params
+  else
+    criteria publish "${ns}.from.$2" submit cancel
+    criteria subscribe '*' job_status job_result worker_status worker_admission log
+  fi
+  echo "      </allow_rule>"
+  echo "      <allow_rule>"
+  echo "        <domains>${domains}</domains>"
+  criteria subscribe "${topic_only}" $all_topics
+  echo "      </allow_rule>"
+  echo "      <default>DENY</default>"
+  echo "    </grant>"
+}
+criteria() {  # publish|subscribe partition topic...
+  local kind="$1" partition="$2"
+  shift 2
+  echo "        <${kind}>"
+  echo "          <topics>"
+  for t in "$@"; do echo "            <topic>laof_${t}</topic>"; done
+  echo "          </topics>"
+  echo "          <partitions><partition>${partition}</partition></partitions>"
+  echo "        </${kind}>"
+}
+
 # Every program creates all ten topics (server/transport/topics.cpp), and Cyclone allows a
 # topic only to a participant whose grant names it. The second allow rule of each grant names
 # every topic for a partition no laof program uses (its characters are outside the partition
@@ -183,6 +251,8 @@ $(grant coordinator "job_status job_result worker_admission assign params log" "
 $(grant worker "worker_status shard_result log" "assign params")
 $(grant client "submit cancel" "job_status job_result worker_status worker_admission log")
 $( ((bench)) && grant bench "$all_topics" "$all_topics")
+$(for id in "${worker_ids[@]}"; do id_grant worker "$id"; done)
+$(for id in "${client_ids[@]}"; do id_grant client "$id"; done)
   </permissions>
 </dds>
 EOF
@@ -222,6 +292,9 @@ role_config() {  # name identity-dir ca.pem governance.p7s permissions.p7s
 for role in "${roles[@]}"; do
   role_config "$role" "$out/$role" "$out/ca.pem" "$out/governance.p7s" "$out/permissions.p7s"
 done
+for name in "${worker_ids[@]/#/worker-}" "${client_ids[@]/#/client-}"; do
+  role_config "$name" "$out/$name" "$out/ca.pem" "$out/governance.p7s" "$out/permissions.p7s"
+done
 
 if [[ -n "$extra_ca" ]]; then
   # A CA nobody trusts, with an identity whose subject copies the worker's, and its own
@@ -236,4 +309,6 @@ if [[ -n "$extra_ca" ]]; then
   role_config "$extra_ca" "$rogue/id" "$rogue/ca.pem" "$rogue/governance.p7s" "$rogue/permissions.p7s"
 fi
 chmod 0644 "$out"/*.pem "$out"/*.p7s "$out"/*.xml "$out"/*/cert.pem 2>/dev/null || true
+((${#worker_ids[@]} + ${#client_ids[@]})) &&
+  echo "make-pki.sh: per-id identities: ${worker_ids[*]/#/worker-} ${client_ids[*]/#/client-} (partition '${ns}')"
 echo "make-pki.sh: wrote CA, identities (coordinator worker client), signed governance and permissions, and configurations to $out"

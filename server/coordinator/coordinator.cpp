@@ -33,8 +33,13 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
       participant_(args.dds),
       topics_(participant_),
       pub_(make_status_publisher(participant_, args)),
-      sub_(make_subscriber(participant_, args.ns)),
-      coord_sub_(make_subscriber(participant_, coord_partition(args.ns))),
+      // "<ns>.from.*" and "<ns>.coord.*": the partitions each worker and client writes in
+      // (transport/origin.h).
+      sub_(make_subscriber(participant_,
+                           std::vector<std::string>{args.ns, from_partition(args.ns, "*")})),
+      coord_sub_(make_subscriber(
+          participant_,
+          std::vector<std::string>{coord_partition(args.ns), coord_partition(args.ns, "*")})),
       status_writer_(make_writer(pub_.get(), topics_.job_status, Profile::kState)),
       result_writer_(make_writer(pub_.get(), topics_.job_result, Profile::kState)),
       log_writer_(make_writer(pub_.get(), topics_.log, Profile::kLog)),
@@ -42,7 +47,8 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
       cancel_reader_(make_reader(sub_.get(), topics_.cancel, Profile::kCommand)),
       worker_reader_(make_reader(sub_.get(), topics_.worker_status, Profile::kState)),
       result_reader_(make_reader(coord_sub_.get(), topics_.shard_result, Profile::kBulk)),
-      ws_(participant_) {
+      ws_(participant_),
+      origins_(args.ns, opt_.bind_ids) {
   if (opt_.state_dir.empty()) throw std::invalid_argument("--state DIR is required");
   for (auto& r : opt_.out_roots) {
     if (r.empty()) throw std::invalid_argument("--out-root: an empty directory name");
@@ -90,12 +96,16 @@ void Coordinator::run(const sys::StopSignals& stop) {
                               [&](const laof_wire_Submit& s, const dds_sample_info_t& i) {
                                 if (!i.valid_data) return;
                                 const SubmitMsg m = from_wire(s);
+                                if (!from_owner(submit_reader_, i, false, m.client, "submission"))
+                                  return;
                                 guarded("a submission", "", [&] { on_submit(m); });
                               });
       drain<laof_wire_Cancel>(cancel_reader_.get(),
                               [&](const laof_wire_Cancel& s, const dds_sample_info_t& i) {
                                 if (!i.valid_data) return;
                                 const CancelMsg m = from_wire(s);
+                                if (!from_owner(cancel_reader_, i, false, m.client, "cancel"))
+                                  return;
                                 guarded("a cancel", m.job_id, [&] { on_cancel(m); });
                               });
       const auto drain_status = [&] {
@@ -105,12 +115,13 @@ void Coordinator::run(const sys::StopSignals& stop) {
             });
       };
       drain_status();
-      drain<laof_wire_TensorChunk>(result_reader_.get(),
-                                   [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
-                                     if (!i.valid_data) return;
-                                     const ChunkView c = from_wire(s);
-                                     guarded("a result chunk", c.job_id, [&] { on_chunk(c); });
-                                   });
+      drain<laof_wire_TensorChunk>(
+          result_reader_.get(), [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
+            if (!i.valid_data) return;
+            const ChunkView c = from_wire(s);
+            if (!from_owner(result_reader_, i, true, c.worker_id, "result chunk")) return;
+            guarded("a result chunk", c.job_id, [&] { on_chunk(c); });
+          });
       if (Clock::now() >= next_tick) {
         // The heartbeats that came in while the chunks above were handled (with a large model
         // a step's last result, its reduction, optimizer step and the next step's parameter
@@ -125,6 +136,16 @@ void Coordinator::run(const sys::StopSignals& stop) {
     }
   }
   spdlog::info("coordinator stopping (signal {})", stop.signal());
+}
+
+bool Coordinator::from_owner(const Entity& reader, const dds_sample_info_t& i, bool coord,
+                             const std::string& id, const char* what) {
+  const std::string why = origins_.refusal(reader.get(), i, coord, id);
+  if (why.empty()) return true;
+  if (refused_writers_.insert(i.publication_handle).second)
+    spdlog::warn("ignoring a {} (and whatever else its writer sends that way): {}", what,
+                 why.substr(0, 300));
+  return false;
 }
 
 void Coordinator::guarded(const char* what, const std::string& job_id,

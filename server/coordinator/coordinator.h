@@ -37,6 +37,7 @@
 #include "io/rate_window.h"
 #include "laof/job.pb.h"
 #include "sys/signals.h"
+#include "transport/origin.h"
 #include "transport/topics.h"
 
 namespace laof::service {
@@ -66,6 +67,11 @@ struct CoordinatorOptions {
   // claim any participant can make; with per-client identities (deploy/security/make-pki.sh
   // --clients) the coordinator checks it against the writer's partition.
   std::vector<std::string> admins;
+  // --bind-ids: worker status, shard results, submissions and cancels count only when their
+  // writer's partition names the id they claim (transport/origin.h; with per-id identities,
+  // deploy/security/make-pki.sh --workers / --clients). Off: a writer without such a partition
+  // (role-based identities) is taken at its word; one naming another id is refused either way.
+  bool bind_ids = false;
 };
 
 class Coordinator : public Outbox {
@@ -126,6 +132,10 @@ class Coordinator : public Outbox {
   // and fails the running job `job_id` (if any) with the reason, instead of leaving the loop.
   void guarded(const char* what, const std::string& job_id, const std::function<void()>& f);
   void on_worker_sample(const laof_wire_WorkerStatus& s, const dds_sample_info_t& i);
+  // False (and logged, once per writer) when the sample's writer may not speak for `id`
+  // (Origins::refusal); `what` names the sample in the log.
+  bool from_owner(const Entity& reader, const dds_sample_info_t& i, bool coord,
+                  const std::string& id, const char* what);
   void on_submit(const SubmitMsg& m);
   void reject(const SubmitMsg& m, const proto::JobSpec& spec, const std::string& reason);
   void on_cancel(const CancelMsg& m);
@@ -168,7 +178,9 @@ class Coordinator : public Outbox {
   Entity status_writer_, result_writer_, log_writer_;
   Entity submit_reader_, cancel_reader_, worker_reader_, result_reader_;
   Waitset ws_;
-  std::map<std::string, Worker> workers_;  // admitted workers
+  Origins origins_;
+  std::set<dds_instance_handle_t> refused_writers_;  // writers whose refusal was logged
+  std::map<std::string, Worker> workers_;            // admitted workers
   struct Refused {
     std::string reason;
     Clock::time_point last_seen;

@@ -1,7 +1,7 @@
 // laof-coordinator --state DIR [--dds-config FILE] [--domain N] [--partition NS]
 //                  [--step-timeout S] [--worker-timeout S] [--max-jobs N] [--log-level LEVEL]
 //                  [--max-task-errors N] [--max-job-errors N] [--numerics-fingerprint HEX|any]
-//                  [--out-root DIR]... [--admin ID]...
+//                  [--out-root DIR]... [--admin ID]... [--bind-ids]
 // `laof-coordinator --help` lists every option with its default.
 
 #include <CLI/CLI.hpp>
@@ -62,6 +62,10 @@ int main(int argc, char** argv) {
                  "they submitted; without DDS Security a client id is only a claim)")
       ->type_name("ID")
       ->allow_extra_args(false);
+  app.add_flag("--bind-ids", opt.bind_ids,
+               "count worker status, results, submissions and cancels only from writers whose "
+               "partition names the id they claim (use with per-id identities: make-pki.sh "
+               "--workers/--clients); without it a writer with no such partition is trusted");
   add_log_level_option(app);
   return service_main(app, argc, argv, [&] {
     opt.step_timeout = std::chrono::milliseconds(static_cast<int64_t>(step_timeout_s * 1e3));

@@ -15,12 +15,16 @@ void Coordinator::on_worker_sample(const laof_wire_WorkerStatus& s, const dds_sa
       spdlog::warn("ignoring worker status: {}", e);
       return;
     }
+    if (!from_owner(worker_reader_, i, false, m.worker_id, "worker status")) return;
     worker_instances_[i.instance_handle] = m.worker_id;
     on_worker(m);
   } else {
     auto it = worker_instances_.find(i.instance_handle);
     if (it == worker_instances_.end()) return;
     const std::string id = it->second;
+    // Only the worker's own writer may end its instance (a dispose by another writer is not
+    // the worker leaving).
+    if (!from_owner(worker_reader_, i, false, id, "worker status change")) return;
     worker_instances_.erase(it);
     lose_worker(id,
                 "lost (its status instance is no longer alive: the process "

@@ -2,15 +2,30 @@
 
 #include <stdexcept>
 #include <thread>
+#include <vector>
+
+#include "transport/origin.h"
 
 namespace laof::service {
+namespace {
 
-ClientSession::ClientSession(const ServiceArgs& args)
+const std::string& checked(const std::string& client) {
+  if (!partition_safe_id(client))
+    throw std::invalid_argument("client id '" + client.substr(0, 64) +
+                                "' must be 1-256 characters of [A-Za-z0-9_.:@-]");
+  return client;
+}
+
+}  // namespace
+
+ClientSession::ClientSession(const ServiceArgs& args, const std::string& client)
     : args_(args),
       participant_(args.dds),
       topics_(participant_),
-      pub_(make_publisher(participant_, args.ns)),
-      sub_(make_subscriber(participant_, args.ns)),
+      pub_(make_publisher(participant_,
+                          client.empty() ? args.ns : from_partition(args.ns, checked(client)))),
+      sub_(make_subscriber(participant_,
+                           std::vector<std::string>{args.ns, from_partition(args.ns, "*")})),
       submit_writer_(make_writer(pub_.get(), topics_.submit, Profile::kCommand)),
       cancel_writer_(make_writer(pub_.get(), topics_.cancel, Profile::kCommand)),
       status_reader_(make_reader(sub_.get(), topics_.job_status, Profile::kState)),

@@ -14,7 +14,11 @@ namespace laof::service {
 
 class ClientSession {
  public:
-  explicit ClientSession(const ServiceArgs& args);
+  // `client`: the id its submissions and cancels carry; non-empty, they are written in the
+  // partition "<ns>.from.<client>" (transport/origin.h; a per-client DDS Security identity may
+  // write nowhere else), else in "<ns>". Throws std::invalid_argument for an id that cannot
+  // name a partition.
+  explicit ClientSession(const ServiceArgs& args, const std::string& client = "");
   // Waits until the coordinator's readers matched (false after the deadline).
   bool wait_coordinator(std::chrono::milliseconds deadline);
   // Lets transient-local history arrive (status, results, workers, logs).

@@ -1,8 +1,12 @@
 #pragma once
 // The service's topics and partitions (idl/laof_service.idl lists who writes what).
-//   "<ns>"           submit, cancel, job status, results, worker status and admission, logs
-//   "<ns>.coord"     shard results (only the coordinator reads them)
+//   "<ns>"           job status, results, admission, the coordinator's logs (and submit and
+//                    cancel from a client session without a client id)
+//   "<ns>.from.<id>" worker <id>'s status and logs; client <id>'s submit and cancel
+//   "<ns>.coord.<id>" worker <id>'s shard results (only the coordinator reads them; it reads
+//                    "<ns>.coord" too)
 //   "<ns>.w.<id>"    assignments and parameters for worker <id>
+// The partitions of one id let DDS Security scope an identity to its id (transport/origin.h).
 // <ns> is the --partition option (default "laof"): several pools, or concurrent tests, can
 // share a domain without seeing each other.
 #include <string>

@@ -4,7 +4,7 @@
 add_executable(laof_rogue rogue.cpp)
 target_link_libraries(laof_rogue PRIVATE laof_transport)
 
-add_executable(laof_security_tests pool.cpp security_test.cpp flood_test.cpp
+add_executable(laof_security_tests pool.cpp security_test.cpp flood_test.cpp identity_test.cpp
                                    ${CMAKE_SOURCE_DIR}/tests/common/service_checks.cpp)
 target_link_libraries(laof_security_tests PRIVATE laof_transport GTest::gtest GTest::gtest_main)
 target_compile_definitions(laof_security_tests PRIVATE

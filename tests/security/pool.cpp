@@ -29,8 +29,8 @@ std::string pki_dir() {
               .string();
     std::filesystem::remove_all(dir);
     const std::string cmd = std::string("bash ") + LAOF_MAKE_PKI + " --out " + dir +
-                            " --extra-ca rogue --base " + LAOF_DDS_CONFIG + " > " + dir +
-                            ".log 2>&1";
+                            " --extra-ca rogue --workers w1,w2 --clients alice,bob --base " +
+                            LAOF_DDS_CONFIG + " > " + dir + ".log 2>&1";
     if (std::system(cmd.c_str()) != 0) {
       std::printf("make-pki.sh failed:\n%s\n", io::read_file(dir + ".log").c_str());
       std::abort();
@@ -78,8 +78,10 @@ std::vector<std::string> Pool::dds_args(const std::string& role) const {
           "--partition",  ns_};
 }
 
-void Pool::start_coordinator() {
+void Pool::start_coordinator(const std::vector<std::string>& extra) {
   std::vector<std::string> argv = {LAOF_COORDINATOR_BIN, "--state", dir_ + "/state"};
+  coordinator_extra_ = extra;
+  for (const auto& a : extra) argv.push_back(a);
   for (const auto& a : dds_args("coordinator")) argv.push_back(a);
   coordinator_ = sys::Child::spawn(argv, dir_ + "/coordinator.log");
 }
@@ -87,7 +89,7 @@ void Pool::start_coordinator() {
 void Pool::restart_coordinator() {
   coordinator_.signal(SIGKILL);
   coordinator_.wait(std::chrono::seconds(10));
-  start_coordinator();
+  start_coordinator(coordinator_extra_);
 }
 
 void Pool::start_worker(const std::string& name, const std::string& role) {
@@ -110,8 +112,10 @@ CliRun Pool::cli(const std::vector<std::string>& args, const std::string& role,
 }
 
 sys::Child Pool::rogue(const std::string& mode, double seconds, const std::string& job,
-                       const std::string& role, const std::string& log_name) {
+                       const std::string& role, const std::string& log_name,
+                       const std::vector<std::string>& extra) {
   std::vector<std::string> argv = {LAOF_ROGUE_BIN, mode, std::to_string(seconds), job};
+  for (const auto& a : extra) argv.push_back(a);
   for (const auto& a : dds_args(role)) argv.push_back(a);
   return sys::Child::spawn(argv, dir_ + "/" + log_name + ".log");
 }

@@ -22,8 +22,10 @@ struct CliRun {
 };
 
 // The PKI of this test binary: made once (make-pki.sh --extra-ca rogue) in a temp folder.
-// config(role): "coordinator", "worker", "client" (the pool's identities), "rogue" (an
-// identity from an unrelated CA) or "plain" (deploy/dds/loopback.xml, no security).
+// config(role): "coordinator", "worker", "client" (the pool's identities), "worker-w1",
+// "worker-w2", "client-alice", "client-bob" (per-id identities, make-pki.sh --workers /
+// --clients), "rogue" (an identity from an unrelated CA) or "plain" (deploy/dds/loopback.xml,
+// no security).
 std::string config(const std::string& role);
 
 class Pool {
@@ -32,7 +34,7 @@ class Pool {
   ~Pool();
   // DDS options for a process with the given role's configuration.
   std::vector<std::string> dds_args(const std::string& role) const;
-  void start_coordinator();
+  void start_coordinator(const std::vector<std::string>& extra = {});
   void start_worker(const std::string& name, const std::string& role = "");
   sys::Child& worker(const std::string& name) { return workers_.at(name); }
   sys::Child& coordinator() { return coordinator_; }
@@ -40,9 +42,11 @@ class Pool {
   // `laof <args>` with the role's configuration (default: the pool's client).
   CliRun cli(const std::vector<std::string>& args, const std::string& role = "",
              std::chrono::seconds timeout = std::chrono::seconds(60));
-  // laof_rogue MODE SECONDS JOB with the role's configuration; started in the background.
+  // laof_rogue MODE SECONDS JOB [extra] with the role's configuration; started in the
+  // background.
   sys::Child rogue(const std::string& mode, double seconds, const std::string& job,
-                   const std::string& role, const std::string& log_name);
+                   const std::string& role, const std::string& log_name,
+                   const std::vector<std::string>& extra = {});
   // Submits tests/service/jobs/<file> with overrides as the pool's client; returns the job.
   std::string submit(const std::string& file, const std::vector<std::string>& overrides);
   service::JobStatusMsg wait_done(const std::string& job,
@@ -59,6 +63,7 @@ class Pool {
   int domain_;
   std::string ns_, dir_;
   sys::Child coordinator_;
+  std::vector<std::string> coordinator_extra_;  // restart_coordinator starts it with these
   std::map<std::string, sys::Child> workers_;
   std::unique_ptr<service::ClientSession> session_;
   int runs_ = 0;

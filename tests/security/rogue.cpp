@@ -10,6 +10,11 @@
 //                                   shard results (task failures) for JOB
 //   laof_rogue flood  SECONDS JOB   writes malformed and oversized samples of every type the
 //                                   coordinator reads, as fast as the coordinator takes them
+//   laof_rogue impersonate SECONDS JOB --as ID --claim ID
+//                                   writes in the partitions of id --as (transport/origin.h,
+//                                   where a per-id identity may write) samples claiming id
+//                                   --claim: a "stopping" worker status, a task failure of JOB
+//                                   and a cancel of JOB
 // plus --dds-config FILE --domain N --partition NS as for every laof program.
 #include <CLI/CLI.hpp>
 #include <chrono>
@@ -21,6 +26,7 @@
 #include <vector>
 
 #include "laof_service.h"
+#include "transport/origin.h"
 #include "transport/service_options.h"
 #include "transport/topics.h"
 #include "transport/wire.h"
@@ -178,6 +184,55 @@ int forge(Rogue& r, double seconds, const std::string& job) {
   return 0;
 }
 
+int impersonate(Rogue& r, double seconds, const std::string& job, const std::string& as,
+                const std::string& claim) {
+  Entity from = make_publisher(r.participant, from_partition(r.args.ns, as));
+  Entity coord = make_publisher(r.participant, coord_partition(r.args.ns, as));
+  auto w = [&](const char* name, const Entity& pub, const Entity& topic, Profile p) {
+    return try_make(name, "writer", [&] { return make_writer(pub.get(), topic, p); });
+  };
+  Entity worker = w("laof_worker_status", from, r.topics.worker_status, Profile::kState);
+  Entity shard = w("laof_shard_result", coord, r.topics.shard_result, Profile::kBulk);
+  Entity cancel = w("laof_cancel", from, r.topics.cancel, Profile::kCommand);
+  std::map<std::string, int> n;
+  const auto end = Clock::now() + std::chrono::duration<double>(seconds);
+  while (Clock::now() < end) {
+    try {
+      if (worker) {  // would make the coordinator drop worker `claim` from the pool
+        WorkerStatusMsg m;
+        m.worker_id = claim;
+        m.host = "rogue";
+        m.threads = 2;
+        m.state = WorkerState::kStopping;
+        m.updated_ms = now_ms();
+        write_msg(worker, m);
+        ++n["laof_worker_status"];
+      }
+      if (shard) {  // would count a task error against `claim`
+        TensorHeader h;
+        h.job_id = job;
+        h.worker_id = claim;
+        h.task = 0;
+        h.error = "forged failure";
+        write_tensor(shard, h, {});
+        ++n["laof_shard_result"];
+      }
+      if (cancel) {
+        write_msg(cancel, CancelMsg{job, claim});
+        ++n["laof_cancel"];
+      }
+    } catch (const std::exception& e) {
+      std::printf("write failed: %s\n", e.what());
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  for (const auto& [name, e] : std::map<std::string, const Entity*>{{"laof_worker_status", &worker},
+                                                                    {"laof_shard_result", &shard},
+                                                                    {"laof_cancel", &cancel}})
+    if (*e) std::printf("wrote %s %d matched %d\n", name.c_str(), n[name], matched(*e));
+  return 0;
+}
+
 // Malformed and oversized samples, cycling through the kinds. Strings and sequences point into
 // buffers of this function; the sizes are what a hostile peer can put in a sample.
 int flood(Rogue& r, double seconds, const std::string& job) {
@@ -273,20 +328,25 @@ int flood(Rogue& r, double seconds, const std::string& job) {
 
 int main(int argc, char** argv) {
   ServiceArgs sa;
-  std::string mode, job = "tiny-1";
+  std::string mode, job = "tiny-1", as, claim;
   double seconds = 0;
   CLI::App app("The intruder of the security tests.", "laof_rogue");
   add_service_options(app, sa);
   app.add_option("mode", mode, "what to do")
       ->required()
-      ->check(CLI::IsMember({"listen", "forge", "flood"}));
+      ->check(CLI::IsMember({"listen", "forge", "flood", "impersonate"}));
   app.add_option("seconds", seconds, "how long")->required();
   app.add_option("job", job, "the job id forge and flood aim at")->capture_default_str();
+  app.add_option("--as", as, "impersonate: the id whose partitions it writes in");
+  app.add_option("--claim", claim, "impersonate: the worker / client id its samples claim");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "usage: laof_rogue listen|forge|flood SECONDS [JOB] [DDS options]: %s\n",
-                 e.what());
+    std::fprintf(
+        stderr,
+        "usage: laof_rogue listen|forge|flood|impersonate SECONDS [JOB] [--as ID --claim ID] "
+        "[DDS options]: %s\n",
+        e.what());
     return 2;
   }
   try {
@@ -295,6 +355,7 @@ int main(int argc, char** argv) {
     if (mode == "listen") rc = listen(r, seconds);
     if (mode == "forge") rc = forge(r, seconds, job);
     if (mode == "flood") rc = flood(r, seconds, job);
+    if (mode == "impersonate") rc = impersonate(r, seconds, job, as, claim);
     std::fflush(stdout);
     return rc;
   } catch (const std::exception& e) {

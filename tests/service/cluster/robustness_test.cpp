@@ -6,6 +6,8 @@
 
 #include "cluster.h"
 #include "coordinator/journal.h"
+#include "io/files.h"
+#include "jobs/job_spec.h"
 
 namespace laof::service::testing {
 namespace {
@@ -21,7 +23,8 @@ bool running_at_least(const JobStatusMsg& s, int64_t step) {
 // exited with "journal record contains a newline" when it journalled the job's failure, and
 // again on every restart with the same --state. A cancelling client's name with a newline took
 // the same path. Now: the job fails with its reason, the coordinator keeps serving, a normal
-// job completes, and a restart on the same state replays the journal.
+// job completes, and a restart on the same state replays the journal. (Only a job's owner may
+// cancel it: the job is submitted under that name too, so its owner record holds the newlines.)
 TEST(Robustness, NewlinesInASubmissionOrACancelDoNotStopTheCoordinator) {
   Cluster c;
   c.start_coordinator();
@@ -35,11 +38,18 @@ TEST(Robustness, NewlinesInASubmissionOrACancelDoNotStopTheCoordinator) {
   EXPECT_NE(st.message.find("cannot start"), std::string::npos) << st.message;
   ASSERT_TRUE(c.coordinator().running()) << c.log("coordinator");
 
-  const std::string endless = c.submit("tiny.textproto", {"steps=100000"});
+  const std::string evil = "evil\nstate done\n";
+  proto::JobSpec spec =
+      jobs::parse_spec(io::read_file(std::string(LAOF_TEST_JOBS) + "/tiny.textproto"));
+  jobs::apply_overrides(spec, {"steps=100000"});
+  ASSERT_TRUE(c.session().wait_coordinator(10s));
+  const std::string endless =
+      c.session()
+          .submit_and_wait_ack(SubmitMsg{"endless-1", evil, jobs::spec_text(spec)}, 10s)
+          .job_id;
   c.wait_job(
       endless, [](const JobStatusMsg& s) { return running_at_least(s, 1); }, 60s);
-  ASSERT_TRUE(c.session().wait_coordinator(10s));
-  c.session().cancel(CancelMsg{endless, "evil\nstate done\n"});
+  c.session().cancel(CancelMsg{endless, evil});
   const JobStatusMsg cancelled = c.wait_done(endless, 30s);
   EXPECT_EQ(cancelled.state, JobState::kCancelled);
   EXPECT_EQ(cancelled.message, "cancelled by 'evil\nstate done\n'");
@@ -59,6 +69,7 @@ TEST(Robustness, NewlinesInASubmissionOrACancelDoNotStopTheCoordinator) {
   const JournalState js = replay_journal_file(c.dir() + "/state/jobs/" + endless + "/journal.log");
   EXPECT_EQ(js.state, JobState::kCancelled);
   EXPECT_EQ(js.message, "cancelled by 'evil\nstate done\n'");
+  EXPECT_EQ(js.owner, evil);
   const JournalState jb = replay_journal_file(c.dir() + "/state/jobs/" + bad + "/journal.log");
   EXPECT_EQ(jb.state, JobState::kFailed);
   EXPECT_NE(jb.message.find(odd), std::string::npos) << jb.message;
