@@ -244,15 +244,16 @@ int status(const Opts& o) {
     }
     return 0;
   }
-  std::printf("%-28s %-10s %-9s %-13s %-10s %s\n", "JOB", "KIND", "STATE", "STEP", "LOSS",
-              "MESSAGE");
+  std::printf("%-28s %-10s %-9s %-13s %-10s %-16s %s\n", "JOB", "KIND", "STATE", "STEP", "LOSS",
+              "OWNER", "MESSAGE");
   for (const JobStatusMsg* st : shown) {
     char step[32];
     std::snprintf(step, sizeof step, "%lld/%lld", static_cast<long long>(st->step),
                   static_cast<long long>(st->total));
-    std::printf("%-28s %-10s %-9s %-13s %-10.5f %s\n", st->job_id.c_str(),
+    std::printf("%-28s %-10s %-9s %-13s %-10.5f %-16s %s\n", st->job_id.c_str(),
                 to_string(st->kind).c_str(), to_string(st->state).c_str(), step,
-                static_cast<double>(st->loss), st->message.c_str());
+                static_cast<double>(st->loss), st->owner.empty() ? "-" : st->owner.c_str(),
+                st->message.c_str());
   }
   return 0;
 }

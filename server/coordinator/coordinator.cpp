@@ -142,6 +142,7 @@ bool Coordinator::from_owner(const Entity& reader, const dds_sample_info_t& i, b
                              const std::string& id, const char* what) {
   const std::string why = origins_.refusal(reader.get(), i, coord, id);
   if (why.empty()) return true;
+  if (refused_writers_.size() > 4096) refused_writers_.clear();  // log them again, rarely
   if (refused_writers_.insert(i.publication_handle).second)
     spdlog::warn("ignoring a {} (and whatever else its writer sends that way): {}", what,
                  why.substr(0, 300));

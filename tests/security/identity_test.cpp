@@ -71,6 +71,7 @@ TEST(SecureIdentities, AWorkersIdentityCannotReportResultsOrStatusAsAnotherWorke
   EXPECT_TRUE(contains(coord, "ignoring a result chunk")) << coord;
   EXPECT_TRUE(contains(coord, "it claims 'w1' but was written in the partition of 'w2'")) << coord;
   EXPECT_FALSE(contains(coord, "worker w1 stopping")) << coord;
+  EXPECT_FALSE(contains(coord, "worker w1 lost")) << coord;  // its writer's dispose at exit
   EXPECT_FALSE(contains(coord, "forged failure")) << coord;
   EXPECT_FALSE(contains(coord, "cancelled by")) << coord;
   // Another's partitions and the shared ones are closed to w2's identity.
