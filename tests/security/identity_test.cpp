@@ -51,6 +51,10 @@ TEST(SecureIdentities, AWorkersIdentityCannotReportResultsOrStatusAsAnotherWorke
   sys::Child in_w1 = p.rogue("impersonate", 4, job, "worker-w2", "in-w1-partition",
                              {"--as", "w1", "--claim", "w1"});
   sys::Child shared = p.rogue("forge", 4, job, "worker-w2", "forge-w2");
+  // Its own partition and w1's on one writer: denied by access control that requires every
+  // partition granted, else refused by the coordinator (the writer names two ids).
+  sys::Child both = p.rogue("impersonate", 4, job, "worker-w2", "in-both-partitions",
+                            {"--as", "w2,w1", "--claim", "w1"});
   std::this_thread::sleep_for(1s);
   const CliRun sub = p.cli({"submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto", ov[0],
                             "--client", "alice", "--json"},
@@ -62,6 +66,7 @@ TEST(SecureIdentities, AWorkersIdentityCannotReportResultsOrStatusAsAnotherWorke
   EXPECT_EQ(as_w1.wait(60s), 0) << p.log("impersonate-w1");
   EXPECT_EQ(in_w1.wait(60s), 0) << p.log("in-w1-partition");
   EXPECT_EQ(shared.wait(60s), 0) << p.log("forge-w2");
+  EXPECT_EQ(both.wait(60s), 0) << p.log("in-both-partitions");
   const std::string coord = p.log("coordinator");
   // The forgeries reached the coordinator and were refused, none counted.
   const std::string forged = p.log("impersonate-w1");
@@ -78,6 +83,11 @@ TEST(SecureIdentities, AWorkersIdentityCannotReportResultsOrStatusAsAnotherWorke
   const std::string in = p.log("in-w1-partition");
   for (const char* t : {"laof_worker_status", "laof_shard_result", "laof_cancel"})
     EXPECT_TRUE(contains(in, std::string("denied ") + t + " writer")) << in;
+  const std::string b = p.log("in-both-partitions");
+  EXPECT_TRUE(contains(b, "denied laof_worker_status writer") ||
+              contains(coord, "its writer names several ids (w2, w1)") ||
+              contains(coord, "its writer names several ids (w1, w2)"))
+      << b << coord;
   const std::string f = p.log("forge-w2");
   for (const char* t : {"laof_worker_status", "laof_shard_result", "laof_job_status"})
     EXPECT_TRUE(contains(f, std::string("denied ") + t + " writer")) << f;

@@ -10,13 +10,14 @@
 //                                   shard results (task failures) for JOB
 //   laof_rogue flood  SECONDS JOB   writes malformed and oversized samples of every type the
 //                                   coordinator reads, as fast as the coordinator takes them
-//   laof_rogue impersonate SECONDS JOB --as ID --claim ID
-//                                   writes in the partitions of id --as (transport/origin.h,
+//   laof_rogue impersonate SECONDS JOB --as ID[,ID] --claim ID
+//                                   writes in the partitions of id(s) --as (transport/origin.h,
 //                                   where a per-id identity may write) samples claiming id
 //                                   --claim: a "stopping" worker status, a task failure of JOB
 //                                   and a cancel of JOB
 // plus --dds-config FILE --domain N --partition NS as for every laof program.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <functional>
@@ -186,8 +187,15 @@ int forge(Rogue& r, double seconds, const std::string& job) {
 
 int impersonate(Rogue& r, double seconds, const std::string& job, const std::string& as,
                 const std::string& claim) {
-  Entity from = make_publisher(r.participant, from_partition(r.args.ns, as));
-  Entity coord = make_publisher(r.participant, coord_partition(r.args.ns, as));
+  std::vector<std::string> from_parts, coord_parts;  // --as a,b: the partitions of both
+  for (size_t pos = 0; pos <= as.size();) {
+    const size_t comma = std::min(as.find(',', pos), as.size());
+    from_parts.push_back(from_partition(r.args.ns, as.substr(pos, comma - pos)));
+    coord_parts.push_back(coord_partition(r.args.ns, as.substr(pos, comma - pos)));
+    pos = comma + 1;
+  }
+  Entity from = make_publisher(r.participant, from_parts);
+  Entity coord = make_publisher(r.participant, coord_parts);
   auto w = [&](const char* name, const Entity& pub, const Entity& topic, Profile p) {
     return try_make(name, "writer", [&] { return make_writer(pub.get(), topic, p); });
   };
