@@ -4,8 +4,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <string_view>
+#include <thread>
 
 #include "coordinator/admission.h"
 #include "coordinator/job_setup.h"
@@ -44,6 +46,10 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
       result_reader_(make_reader(coord_sub_.get(), topics_.shard_result, Profile::kBulk)),
       ws_(participant_) {
   if (opt_.state_dir.empty()) throw std::invalid_argument("--state DIR is required");
+  faults_ = coordinator_test_faults_from_env();
+  if (faults_.any())
+    spdlog::warn("coordinator: test fault injection {}='{}' is active", kCoordinatorFaultEnv,
+                 std::getenv(kCoordinatorFaultEnv));
   admission_writer_ = make_writer(pub_.get(), topics_.admission, Profile::kState);
   if (opt_.numerics_fingerprint.empty()) {
     const auto t0 = Clock::now();
@@ -293,6 +299,8 @@ void Coordinator::on_chunk(const ChunkView& c) {
     }
     return;
   }
+  // Test-only (test_faults.h): a coordinator kept busy by a batch's last result.
+  if (faults_.slow_last_result.count() > 0) std::this_thread::sleep_for(faults_.slow_last_result);
   job.driver->batch_done();
   if (auto r = job.driver->batch_record(); !r.empty()) job.journal.append(r);
   job.status.step = job.driver->progress();

@@ -22,6 +22,9 @@
 // reference (CoordinatorOptions::numerics_fingerprint) is refused: it gets no tasks, is
 // logged once with both fingerprints and announced on laof_worker_admission; a job with no
 // admitted worker waits like any job without workers, its status saying why.
+//
+// Test-only faults (coordinator/test_faults.h, LAOF_TEST_COORDINATOR_FAULT, off by default):
+// failing dispatches and a slow handling of a batch's last result.
 #include <chrono>
 #include <deque>
 #include <functional>
@@ -33,6 +36,7 @@
 #include "coordinator/job_driver.h"
 #include "coordinator/journal.h"
 #include "coordinator/scheduler.h"
+#include "coordinator/test_faults.h"
 #include "io/rate_window.h"
 #include "laof/job.pb.h"
 #include "sys/signals.h"
@@ -174,6 +178,8 @@ class Coordinator : public Outbox {
   std::vector<std::string> active_;              // running job ids, in start order
   int64_t next_seq_ = 1;
   int64_t attempt_ = 0;
+  CoordinatorTestFaults faults_;  // test-only (test_faults.h); none unless the variable is set
+  int64_t assigns_sent_ = 0;      // send_assign calls, for fail_send:N
 };
 
 }  // namespace laof::service

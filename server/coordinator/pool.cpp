@@ -201,6 +201,11 @@ std::vector<WorkerSlot> Coordinator::live_workers() const {
 void Coordinator::send_assign(const std::string& worker, const AssignMsg& a) {
   auto it = workers_.find(worker);
   if (it == workers_.end()) throw std::runtime_error("unknown worker " + worker);
+  if (faults_.fail_send_every > 0 && ++assigns_sent_ % faults_.fail_send_every == 0)
+    throw std::runtime_error("injected dispatch failure (" + std::string(kCoordinatorFaultEnv) +
+                             "=fail_send:" + std::to_string(faults_.fail_send_every) +
+                             "): assignment " + std::to_string(assigns_sent_) + " of job " +
+                             a.job_id + " to worker " + worker + " not sent");
   write_msg(it->second.assign_writer, a);
 }
 
