@@ -148,5 +148,29 @@ TEST(Robustness, AJobFailsWhenEveryWorkerFailsItsTasks) {
   ASSERT_TRUE(bad.coordinator().running());
 }
 
+// Commit 3426589: handling a step's last result chunk (with a large model: the reduction, the
+// optimizer step and the next step's parameter sends) kept the coordinator's loop busy past
+// the worker timeout, and tick() then lost live workers from a last_seen older than the
+// heartbeats already waiting in the reader; they rejoined and their tasks were sent again.
+// Here the test hook makes that handling sleep longer than the worker timeout while the
+// workers heartbeat every second: none may be lost, and the result is the reference.
+TEST(Robustness, ACoordinatorBusyPastTheWorkerTimeoutLosesNoWorkerThatHeartbeats) {
+  const std::vector<std::string> ov = {"steps=3"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator({"--worker-timeout", "3"},
+                      {"LAOF_TEST_COORDINATOR_FAULT=slow_last_result:4500"});
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  const JobStatusMsg st = c.wait_done(job, 90s);
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
+  EXPECT_EQ(c.result_sha(job), expect);
+  const std::string log = c.log("coordinator");
+  EXPECT_NE(log.find("test fault injection"), std::string::npos) << log;  // the hook was on
+  EXPECT_EQ(log.find("sent no heartbeat within the worker timeout"), std::string::npos) << log;
+}
+
 }  // namespace
 }  // namespace laof::service::testing
