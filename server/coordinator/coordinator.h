@@ -12,11 +12,13 @@
 // jobs share the pool. max_jobs 1 runs one job at a time in submission order.
 //
 // Faults (pool.cpp): no sample stops the loop (each is handled under guarded(): an exception
-// fails the job it concerns, with the reason). A lost worker's tasks go elsewhere; so do the
-// shard tasks a worker holds past the step timeout, and those of an assignment a worker
-// reports dropped: that worker is late for the job (no more of its tasks until it answers). A
-// worker that fails max_task_errors tasks of a job is drained for it; the job fails when no
-// undrained worker is left or after max_job_errors errors.
+// fails the job it concerns, with the reason). A lost worker's tasks go elsewhere (a worker
+// whose status comes from a new process -- another pid or host under its name -- is lost and
+// joins afresh: its old process's tasks died with it); so do the shard tasks a worker holds
+// past the step timeout, and those of an assignment a worker reports dropped: that worker is
+// late for the job (no more of its tasks until it answers). A worker that fails
+// max_task_errors tasks of a job is drained for it; the job fails when no undrained worker is
+// left or after max_job_errors errors.
 //
 // Admission (pool.cpp, coordinator/admission.h): a worker whose numerics fingerprint is not the
 // reference (CoordinatorOptions::numerics_fingerprint) is refused: it gets no tasks, is

@@ -43,6 +43,16 @@ void Coordinator::on_worker(const WorkerStatusMsg& m) {
   }
   if (refused_.erase(m.worker_id) > 0)
     spdlog::info("worker {} now announces the pool's numerics fingerprint", m.worker_id);
+  if (it != workers_.end() &&
+      (it->second.status.pid != m.pid || it->second.status.host != m.host)) {
+    // A new process under the name (killed and restarted at once): its status took over the
+    // instance before the old process's lease ended, so the instance never stopped being
+    // alive. The old process's tasks are lost with it; the new one joins afresh.
+    lose_worker(m.worker_id, "restarted (pid " + std::to_string(m.pid) + " on " + m.host +
+                                 ", was pid " + std::to_string(it->second.status.pid) + " on " +
+                                 it->second.status.host + ")");
+    it = workers_.end();
+  }
   if (it == workers_.end()) {
     Worker w;
     w.publisher = make_publisher(participant_, worker_partition(args_.ns, m.worker_id));

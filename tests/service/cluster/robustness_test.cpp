@@ -172,5 +172,28 @@ TEST(Robustness, ACoordinatorBusyPastTheWorkerTimeoutLosesNoWorkerThatHeartbeats
   EXPECT_EQ(log.find("sent no heartbeat within the worker timeout"), std::string::npos) << log;
 }
 
+// Found by the fault soak (deploy/soak.sh): a worker killed (-9) and restarted at once under
+// the same name announces itself before its old process's lease ends, so its status instance
+// never stopped being alive and the coordinator did not lose it; the tasks the old process
+// held stayed assigned until the step timeout. The new process's pid now tells the restart.
+TEST(Robustness, TasksOfAWorkerRestartedUnderItsNameAreReassignedAtOnce) {
+  const std::vector<std::string> ov = {"steps=60"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator({"--step-timeout", "600"});
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  c.wait_job(
+      job, [](const JobStatusMsg& s) { return running_at_least(s, 3); }, 60s);
+  c.worker("w2").signal(SIGKILL);
+  ASSERT_NE(c.worker("w2").wait(10s), -1);
+  c.start_worker("w2");
+  const JobStatusMsg st = c.wait_done(job, 60s);
+  ASSERT_EQ(st.state, JobState::kDone) << st.message << "\n" << c.log("coordinator");
+  EXPECT_EQ(c.result_sha(job), expect);
+}
+
 }  // namespace
 }  // namespace laof::service::testing
