@@ -12,6 +12,15 @@ foreach(area envs data flow methods jobs service fuzz security client io)
   add_subdirectory(${area})
 endforeach()
 
+# deploy/soak.sh briefly, with every fault kind (worker kills, a coordinator kill, floods of
+# malformed samples, SIGSTOPped workers, dropped assignments, dispatch failures) and a fixed
+# seed: every job must end with the undisturbed run's SHA-256 and every fault kind must have
+# happened. Domain 230 is outside the cluster (120-219) and security (20-99) tests' domains.
+add_test(NAME soak.short
+         COMMAND bash ${CMAKE_SOURCE_DIR}/deploy/soak.sh --duration 60 --steps 100 --seed 3
+                 --domain 230 --worker-timeout 3 --fail-send-every 61 --build ${CMAKE_BINARY_DIR})
+set_tests_properties(soak.short PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE LABELS soak)
+
 # The README's main command, shrunk to a smoke run of every part (service, dataset and flow
 # jobs, distributed stage 1, probes, stages 2-3, report).
 add_test(NAME demo.quick COMMAND laof demo --quick --out ${CMAKE_CURRENT_BINARY_DIR}/demo-quick)
