@@ -4,8 +4,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <string_view>
+#include <thread>
 
 #include "coordinator/admission.h"
 #include "coordinator/job_setup.h"
@@ -56,6 +58,10 @@ Coordinator::Coordinator(const ServiceArgs& args, CoordinatorOptions opt)
   }
   if (!opt_.out_roots.empty())
     spdlog::info("job outputs allowed only under: {}", join(opt_.out_roots, ", "));
+  faults_ = coordinator_test_faults_from_env();
+  if (faults_.any())
+    spdlog::warn("coordinator: test fault injection {}='{}' is active", kCoordinatorFaultEnv,
+                 std::getenv(kCoordinatorFaultEnv));
   admission_writer_ = make_writer(pub_.get(), topics_.admission, Profile::kState);
   if (opt_.numerics_fingerprint.empty()) {
     const auto t0 = Clock::now();
@@ -337,6 +343,8 @@ void Coordinator::on_chunk(const ChunkView& c) {
     }
     return;
   }
+  // Test-only (test_faults.h): a coordinator kept busy by a batch's last result.
+  if (faults_.slow_last_result.count() > 0) std::this_thread::sleep_for(faults_.slow_last_result);
   job.driver->batch_done();
   if (auto r = job.driver->batch_record(); !r.empty()) job.journal.append(r);
   job.status.step = job.driver->progress();

@@ -12,16 +12,21 @@
 // jobs share the pool. max_jobs 1 runs one job at a time in submission order.
 //
 // Faults (pool.cpp): no sample stops the loop (each is handled under guarded(): an exception
-// fails the job it concerns, with the reason). A lost worker's tasks go elsewhere; so do the
-// shard tasks a worker holds past the step timeout, and those of an assignment a worker
-// reports dropped: that worker is late for the job (no more of its tasks until it answers). A
-// worker that fails max_task_errors tasks of a job is drained for it; the job fails when no
-// undrained worker is left or after max_job_errors errors.
+// fails the job it concerns, with the reason). A lost worker's tasks go elsewhere (a worker
+// whose status comes from a new process -- another pid or host under its name -- is lost and
+// joins afresh: its old process's tasks died with it); so do the shard tasks a worker holds
+// past the step timeout, and those of an assignment a worker reports dropped: that worker is
+// late for the job (no more of its tasks until it answers). A worker that fails
+// max_task_errors tasks of a job is drained for it; the job fails when no undrained worker is
+// left or after max_job_errors errors.
 //
 // Admission (pool.cpp, coordinator/admission.h): a worker whose numerics fingerprint is not the
 // reference (CoordinatorOptions::numerics_fingerprint) is refused: it gets no tasks, is
 // logged once with both fingerprints and announced on laof_worker_admission; a job with no
 // admitted worker waits like any job without workers, its status saying why.
+//
+// Test-only faults (coordinator/test_faults.h, LAOF_TEST_COORDINATOR_FAULT, off by default):
+// failing dispatches and a slow handling of a batch's last result.
 #include <chrono>
 #include <deque>
 #include <functional>
@@ -34,6 +39,7 @@
 #include "coordinator/job_driver.h"
 #include "coordinator/journal.h"
 #include "coordinator/scheduler.h"
+#include "coordinator/test_faults.h"
 #include "io/rate_window.h"
 #include "laof/job.pb.h"
 #include "sys/signals.h"
@@ -195,6 +201,8 @@ class Coordinator : public Outbox {
   std::vector<std::string> active_;              // running job ids, in start order
   int64_t next_seq_ = 1;
   int64_t attempt_ = 0;
+  CoordinatorTestFaults faults_;  // test-only (test_faults.h); none unless the variable is set
+  int64_t assigns_sent_ = 0;      // send_assign calls, for fail_send:N
 };
 
 }  // namespace laof::service

@@ -47,6 +47,16 @@ void Coordinator::on_worker(const WorkerStatusMsg& m) {
   }
   if (refused_.erase(m.worker_id) > 0)
     spdlog::info("worker {} now announces the pool's numerics fingerprint", m.worker_id);
+  if (it != workers_.end() &&
+      (it->second.status.pid != m.pid || it->second.status.host != m.host)) {
+    // A new process under the name (killed and restarted at once): its status took over the
+    // instance before the old process's lease ended, so the instance never stopped being
+    // alive. The old process's tasks are lost with it; the new one joins afresh.
+    lose_worker(m.worker_id, "restarted (pid " + std::to_string(m.pid) + " on " + m.host +
+                                 ", was pid " + std::to_string(it->second.status.pid) + " on " +
+                                 it->second.status.host + ")");
+    it = workers_.end();
+  }
   if (it == workers_.end()) {
     Worker w;
     w.publisher = make_publisher(participant_, worker_partition(args_.ns, m.worker_id));
@@ -205,6 +215,11 @@ std::vector<WorkerSlot> Coordinator::live_workers() const {
 void Coordinator::send_assign(const std::string& worker, const AssignMsg& a) {
   auto it = workers_.find(worker);
   if (it == workers_.end()) throw std::runtime_error("unknown worker " + worker);
+  if (faults_.fail_send_every > 0 && ++assigns_sent_ % faults_.fail_send_every == 0)
+    throw std::runtime_error("injected dispatch failure (" + std::string(kCoordinatorFaultEnv) +
+                             "=fail_send:" + std::to_string(faults_.fail_send_every) +
+                             "): assignment " + std::to_string(assigns_sent_) + " of job " +
+                             a.job_id + " to worker " + worker + " not sent");
   write_msg(it->second.assign_writer, a);
 }
 
