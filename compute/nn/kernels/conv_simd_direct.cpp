@@ -67,7 +67,10 @@ long padded_floats(const PadPlan& p) {
   return p.C * p.plane + kLanes;
 }
 
-void pad_copy(const PadPlan& p, const float* src, float* dst) {
+// One image as the kernels read it: `src` itself when the plan reads the source directly,
+// else a copy in `dst` with the zero border (and the slack) around each channel.
+const float* padded_input(const PadPlan& p, const float* src, float* dst) {
+  if (p.direct_src) return src;
   const long hw = static_cast<long>(p.Hs) * p.Ws;
   for (int c = 0; c < p.C; ++c) {
     const float* s = src + c * hw;
@@ -87,6 +90,7 @@ void pad_copy(const PadPlan& p, const float* src, float* dst) {
     std::fill(row, d + p.plane, 0.0f);
   }
   std::fill(dst + p.C * p.plane, dst + padded_floats(p), 0.0f);
+  return dst;
 }
 
 // Tap offsets for a k x k correlation over C padded planes: t = (c*k + u)*k + v.
@@ -129,11 +133,7 @@ void direct_correlate(const PadPlan& p, int n, const float* src, long src_is, in
   const long ocs = static_cast<long>(p.OH) * p.OW;
   float* padded = p.direct_src ? nullptr : s.src.get(static_cast<std::size_t>(padded_floats(p)));
   for (int i = 0; i < n; ++i) {
-    const float* in = src + i * src_is;
-    if (!p.direct_src) {
-      pad_copy(p, in, padded);
-      in = padded;
-    }
+    const float* in = padded_input(p, src + i * src_is, padded);
     run_fwd(s.fwd, in, s.slots.data(), ns, out + i * out_is, ocs, bias, accumulate);
   }
 }
@@ -170,11 +170,7 @@ void direct_backward_weight_pixel(const Conv2dGeom& g, const PadPlan& p, const f
   float* wd = s.wide.zeroed(static_cast<std::size_t>(g.c_out * wd_os));
   float* padded = p.direct_src ? nullptr : s.src.get(static_cast<std::size_t>(padded_floats(p)));
   for (int i = 0; i < g.n; ++i) {
-    const float* in = x + i * xs;
-    if (!p.direct_src) {
-      pad_copy(p, in, padded);
-      in = padded;
-    }
+    const float* in = padded_input(p, x + i * xs, padded);
     const float* dyi = dy + i * ys;
     for (int r0 = 0; r0 < p.OH; r0 += rch) {
       const int rows = std::min(rch, p.OH - r0);
@@ -240,11 +236,7 @@ void direct_backward_weight(const Conv2dGeom& g, const float* x, const float* dy
   DwAccumulator acc(T, g.c_out, p.OW);
   float* padded = p.direct_src ? nullptr : s.src.get(static_cast<std::size_t>(padded_floats(p)));
   for (int i = 0; i < g.n; ++i) {
-    const float* in = x + i * xs;
-    if (!p.direct_src) {
-      pad_copy(p, in, padded);
-      in = padded;
-    }
+    const float* in = padded_input(p, x + i * xs, padded);
     acc.add(in, s.toff.data(), p.Wp, dy + i * ys, P, p.OW, p.OH);
   }
   acc.finish(dw, dw_os);
