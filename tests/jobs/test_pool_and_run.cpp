@@ -99,6 +99,27 @@ TEST(Run, SameSpecGivesBitwiseTheSameResultWhateverTheThreads) {
   for (const auto& dir : {a.out_dir, b.out_dir, c.out_dir}) std::filesystem::remove_all(dir);
 }
 
+// Probing the IDM during stage 1 (probe.every) leaves training alone: the same parameters, bit
+// for bit, and the same final probe as a run probed only at the end. (Checked when LAOF's
+// codebook collapsed on fish seed 3 right after its step-1,000 probe: a coincidence.)
+TEST(Run, ProbesDuringStageOneDoNotChangeIt) {
+  proto::JobSpec spec = tiny_job("laof", 6);
+  spec.mutable_training()->mutable_distill()->set_steps(0);
+  proto::JobSpec probed = spec;
+  probed.mutable_training()->mutable_probe()->set_every(2);
+  RunOptions a, b;
+  a.out_dir = test::temp_dir("probe_end");
+  b.out_dir = test::temp_dir("probe_every");
+  const proto::RunSummary sa = run_training_job(spec, a);
+  const proto::RunSummary sb = run_training_job(probed, b);
+  ASSERT_EQ(sa.probe_size(), 1);
+  ASSERT_EQ(sb.probe_size(), 3);  // steps 2, 4 and 6
+  EXPECT_EQ(sa.params_sha256(), sb.params_sha256());
+  EXPECT_EQ(sa.probe(0).held_out(), sb.probe(2).held_out());
+  EXPECT_EQ(sa.probe(0).distinct_latents(), sb.probe(2).distinct_latents());
+  for (const auto& dir : {a.out_dir, b.out_dir}) std::filesystem::remove_all(dir);
+}
+
 // Every method runs a whole job on a dataset, the probe and stages 2-3 included. (laof_ae's
 // IDM reads the flow, so its probe needs flow on the test windows: that once failed with
 // "conv2d: x [] ..." at the final probe.)
