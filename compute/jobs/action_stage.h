@@ -8,11 +8,7 @@
 //            the subset's mean and std; cross-entropy (discrete) or MSE (continuous); AdamW
 //            `decoder.lr`, batches of `decoder.batch_size` drawn with the counter RNG.
 //   policy   a_t = argmax d(pi(o_t))  (discrete)  or  clip(d(pi(o_t)), -1, 1)  (continuous)
-//   rollouts episodes with seeds rollout_seed + i, stepped in lockstep (one batched forward
-//            per step); the episode ends when the environment says so or after
-//            max_episode_steps. Normalised return = (R - random) / (expert - random) with the
-//            manifest's return levels; success rate = share of episodes the environment calls
-//            a success (reach).
+//   rollouts jobs/rollout.h (run_rollouts with scores d(pi(o_t)))
 // Deviations from the paper: PROCGEN's stage 3 was PPO (out of scope); LIBERO's action decoder
 // reads the policy's latent, ours reads the IDM's latent at training time and the policy's at
 // rollout (the policy was distilled to match it); no instruction embedding for `reach` yet.
@@ -22,6 +18,7 @@
 
 #include "jobs/dataset_batches.h"
 #include "jobs/latent_policy.h"
+#include "jobs/rollout.h"
 #include "nn/blocks/mlp.h"
 
 namespace laof::jobs {
@@ -29,16 +26,6 @@ namespace laof::jobs {
 struct DecoderResult {
   double train_score = 0.0;  // accuracy (discrete) or MSE on the labelled subset
   int64_t labelled_windows = 0;
-};
-
-struct RolloutResult {
-  int episodes = 0;
-  double mean_return = 0.0, std_return = 0.0;
-  double normalised_return = 0.0;  // NaN without return levels
-  double success_rate = 0.0;
-  double random_return = 0.0, expert_return = 0.0;
-  bool has_levels = false;
-  int64_t steps = 0;
 };
 
 class ActionStage {

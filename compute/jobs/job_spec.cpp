@@ -280,18 +280,20 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   s.image_size = s.model.image_size;
   // Labels.
   // The supervised ceiling trains on the true actions of every training window by default.
-  s.action_ratio = t.has_action_ratio() ? t.action_ratio() : traits.supervised ? 1.0 : 0.01;
+  // So does behaviour cloning (its upper bound); action_ratio 0.01 gives BC on the subset.
+  const bool bc = traits.behaviour_cloning;
+  s.action_ratio = t.has_action_ratio() ? t.action_ratio() : traits.supervised || bc ? 1.0 : 0.01;
   require(s.action_ratio >= 0.0 && s.action_ratio <= 1.0,
           "action_ratio must be in [0, 1], got " + std::to_string(s.action_ratio));
-  if (traits.action_decoder)
+  if (traits.action_decoder || bc)
     require(s.action_ratio > 0.0, std::string(methods::method_name(s.model.method)) +
                                       " trains on labelled batches: action_ratio must be > 0");
   s.model.action_ratio = traits.action_decoder ? static_cast<float>(s.action_ratio) : 0.f;
   // Optimisation.
   const proto::OptimSpec& o = t.optim();
-  require(t.steps() > 0 && t.steps() <= 100000000,
+  require(t.steps() >= (bc ? 0 : 1) && t.steps() <= 100000000,
           "steps must be in [1, 1e8], got " + std::to_string(t.steps()));
-  s.steps = t.steps();
+  s.steps = bc ? 0 : t.steps();  // bc has no stage 1 (the resolved spec says steps: 0)
   s.train.batch_size = or_default(t.batch_size(), 32);
   s.train.micro_shards = or_default(t.micro_shards(), 4);
   require(s.train.micro_shards >= 1 && s.train.micro_shards <= 1024,
@@ -387,6 +389,9 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   require(s.distill.schedule.base_lr > 0.f, "distill.lr must be positive");
   if (s.distill.steps > 0)
     require(!s.data.synthetic, "stages 2 and 3 need a dataset_dir (distill.steps > 0)");
+  if (bc)
+    require(s.distill.steps > 0,
+            "bc trains its policy in stage 2 on true actions: distill.steps must be > 0");
   // Stage 3.
   const proto::DecoderSpec& dec = t.decoder();
   s.decoder.steps = dec.steps() == 0 ? 500 : dec.steps();

@@ -1,5 +1,6 @@
 #include "jobs/latent_policy.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 #include "nn/ops/elementwise.h"
@@ -8,12 +9,18 @@
 
 namespace laof::jobs {
 
-LatentPolicy::LatentPolicy(const methods::ModelConfig& cfg, int v)
+int action_outputs(const methods::ModelConfig& cfg) {
+  return cfg.action_dim > 0 ? cfg.action_dim : cfg.num_actions;
+}
+
+LatentPolicy::LatentPolicy(const methods::ModelConfig& cfg, int v, int outputs)
     : encoder(store, "policy", 3, cfg.impala_channels, cfg.image_size, cfg.image_size,
               cfg.impala_features),
-      head(store, "policy.head", cfg.impala_features, cfg.latent_dim()),
+      head(store, "policy.head", cfg.impala_features, outputs > 0 ? outputs : cfg.latent_dim()),
       num_instructions(v) {
-  if (v > 0) instruction = nn::Linear(store, "policy.instruction", v, cfg.latent_dim(), false);
+  if (v > 0)
+    instruction =
+        nn::Linear(store, "policy.instruction", v, outputs > 0 ? outputs : cfg.latent_dim(), false);
 }
 
 nn::Var LatentPolicy::operator()(nn::Graph& g, nn::Var obs, const std::vector<int>& instr) const {
@@ -48,7 +55,9 @@ Distiller::Distiller(const methods::LatentActionModel& model, const std::vector<
       data_(data),
       setup_(s),
       threads_(threads),
-      policy_(s.model, static_cast<int>(data.instructions().size())),
+      bc_(methods::traits(s.model.method).behaviour_cloning),
+      policy_(s.model, static_cast<int>(data.instructions().size()),
+              bc_ ? action_outputs(s.model) : 0),
       params_(policy_.store.init_params(nn::hash_u64(s.train.seed, kDistillStream))),
       adam_(policy_.store.params.total(), s.train.adamw) {}
 
@@ -61,11 +70,17 @@ void Distiller::shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) c
     throw std::invalid_argument(
         "Distiller::shard_gradient: output buffers do not match the policy");
   const int n = setup_.distill.batch_size / shards;
-  const methods::Batch b =
-      data_.draw(Pool::kAll, static_cast<uint64_t>(step), kDistillStream + shard, n);
-  const nn::Tensor z = idm_latents(model_, idm_params_, idm_buffers_, b);
+  const methods::Batch b = data_.draw(bc_ ? Pool::kLabelled : Pool::kAll,
+                                      static_cast<uint64_t>(step), kDistillStream + shard, n);
   nn::Graph g(policy_.store, params_.data(), out.grads.data(), nullptr, nullptr, nn::Mode::kTrain);
-  nn::Var loss = nn::mse_loss(g, policy_(g, g.constant(b.obs_t), b.instruction), g.constant(z));
+  const nn::Var pi = policy_(g, g.constant(b.obs_t), b.instruction);
+  nn::Var loss;
+  if (!bc_)
+    loss = nn::mse_loss(g, pi, g.constant(idm_latents(model_, idm_params_, idm_buffers_, b)));
+  else if (b.actions_cont.defined())
+    loss = nn::mse_loss(g, pi, g.constant(b.actions_cont));
+  else
+    loss = nn::cross_entropy(g, pi, b.actions);
   const float share = 1.f / static_cast<float>(shards);
   g.backward(loss, share);
   out.metrics[0] = share * g.value(loss)[0];
@@ -95,6 +110,7 @@ DistillMetrics Distiller::step() {
 }
 
 double Distiller::evaluate(Pool pool, uint64_t stream, int n) {
+  if (bc_) throw std::logic_error("Distiller::evaluate: bc has no latent target");
   double sum = 0.0;
   int done = 0;
   const std::vector<data::Window> all = data_.choose(pool, 0, stream, n);
@@ -108,6 +124,33 @@ double Distiller::evaluate(Pool pool, uint64_t stream, int n) {
     done += static_cast<int>(w.size());
   }
   return sum / (static_cast<double>(done) * setup_.model.latent_dim());
+}
+
+Distiller::ActionScore Distiller::action_score(Pool pool, int64_t max, uint64_t stream) {
+  if (!bc_) throw std::logic_error("Distiller::action_score: only for bc");
+  const std::vector<data::Window> all = data_.distinct_windows(pool, max, stream);
+  double sum = 0.0;
+  int64_t elements = 0;
+  const int64_t n = static_cast<int64_t>(all.size());
+  for (int64_t start = 0; start < n; start += 64) {
+    const std::vector<data::Window> w(all.begin() + start, all.begin() + std::min(n, start + 64));
+    const methods::Batch b = data_.read(pool, w);
+    nn::Graph g(policy_.store, params_.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+    const nn::Tensor p = g.value(policy_(g, g.constant(b.obs_t), b.instruction));
+    if (b.actions_cont.defined()) {
+      for (int64_t i = 0; i < p.size(); ++i)
+        sum += (p[i] - b.actions_cont[i]) * (p[i] - b.actions_cont[i]);
+      elements += p.size();
+    } else {
+      const std::vector<int> pick = nn::argmax_rows(p);
+      for (size_t i = 0; i < pick.size(); ++i) sum += pick[i] == b.actions[i] ? 1.0 : 0.0;
+      elements += static_cast<int64_t>(pick.size());
+    }
+  }
+  ActionScore r;
+  r.windows = n;
+  r.score = elements > 0 ? sum / static_cast<double>(elements) : 0.0;
+  return r;
 }
 
 }  // namespace laof::jobs

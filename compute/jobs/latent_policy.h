@@ -14,6 +14,13 @@
 // stage-1 clip norm, then AdamW: the same determinism contract as stage 1. step() is
 // shard_gradient() for every shard + the shard-ordered sum + apply(); the service runs the
 // same three pieces on workers and the coordinator (bitwise the same parameters).
+//
+// Behaviour cloning (method `bc`, the upper bound of stage 3; no stage 1, no IDM):
+//   pi(o_t) = the same network with n outputs (n actions, or the action size when continuous)
+//   loss    = cross_entropy(pi(o_t), a_t)  (discrete)  or  mse(pi(o_t), a_t)  (continuous)
+//             on windows of the labelled subset (dataset_batches.h: every training window at
+//             action_ratio 1), drawn, sharded, reduced and applied exactly as above.
+// Its rollouts act with the policy's own outputs (rollout.h rollout_policy).
 #include <cstdint>
 #include <vector>
 
@@ -34,10 +41,14 @@ struct LatentPolicy {
   nn::Linear head;
   nn::Linear instruction;  // V > 0 only: one-hot [B,V] -> [B,D], no bias
   int num_instructions = 0;
-  LatentPolicy(const methods::ModelConfig& cfg, int num_instructions);
+  // D = `outputs` (0: cfg.latent_dim()).
+  LatentPolicy(const methods::ModelConfig& cfg, int num_instructions, int outputs = 0);
   // instr: [B] ids in [0, V) or -1 (ignored when V = 0; required then otherwise).
   nn::Var operator()(nn::Graph& g, nn::Var obs, const std::vector<int>& instr) const;  // [B,D]
 };
+
+// The width of an action head: the action size when continuous, else the action count.
+int action_outputs(const methods::ModelConfig& cfg);
 
 // The frozen IDM's continuous latents of a batch: [B, D] (eval mode, single-threaded).
 nn::Tensor idm_latents(const methods::LatentActionModel& model, const std::vector<float>& params,
@@ -68,7 +79,16 @@ class Distiller {
   int64_t steps_done() const { return step_; }
   void set_steps_done(int64_t s) { step_ = s; }
   // Mean squared error of pi on n windows of `pool` (eval; windows of step 0, stream `stream`).
+  // Not for bc (it has no latent target).
   double evaluate(Pool pool, uint64_t stream, int n);
+  // bc: accuracy of argmax pi(o_t) against a_t (discrete) or the MSE to a_t (continuous) on
+  // distinct windows of `pool` (at most `max`, all when 0; BatchData::distinct_windows).
+  struct ActionScore {
+    double score = 0.0;
+    int64_t windows = 0;
+  };
+  ActionScore action_score(Pool pool, int64_t max, uint64_t stream);
+  bool behaviour_cloning() const { return bc_; }
 
  private:
   const methods::LatentActionModel& model_;
@@ -77,6 +97,7 @@ class Distiller {
   BatchData& data_;
   TrainingSetup setup_;
   int threads_;
+  bool bc_ = false;
   LatentPolicy policy_;
   std::vector<float> params_;
   nn::AdamW adam_;

@@ -16,6 +16,7 @@
 #include "jobs/action_stage.h"
 #include "jobs/dataset_batches.h"
 #include "jobs/latent_policy.h"
+#include "jobs/rollout.h"
 #include "jobs/tail_mean.h"
 #include "methods/codebook_use.h"
 #include "methods/probe.h"
@@ -194,9 +195,11 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
   sum.set_name(spec.name());
   *sum.mutable_resolved_spec() = resolved;
   sum.set_method(methods::method_name(s.model.method));
-  sum.set_latent(s.model.method == methods::Method::kSupervised ? "continuous"
-                 : s.model.latent == methods::Latent::kVq       ? "vq"
-                                                                : "gaussian");
+  const bool bc = methods::traits(s.model.method).behaviour_cloning;
+  sum.set_latent(bc                                               ? "none"
+                 : s.model.method == methods::Method::kSupervised ? "continuous"
+                 : s.model.latent == methods::Latent::kVq         ? "vq"
+                                                                  : "gaussian");
   sum.set_discrete_actions(s.model.action_dim == 0);
   if (run.data) {
     sum.set_train_windows(run.data->windows(Pool::kAll));
@@ -255,63 +258,69 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
         " (" + fmt("%.1f", seconds_since(t0)) + " s)");
   };
 
-  // Stage 1.
-  say("stage 1: " + std::string(sum.method()) + " (" + sum.latent() + "), " +
-      std::to_string(s.steps) + " steps of " + std::to_string(s.train.batch_size) + " in " +
-      std::to_string(s.train.micro_shards) + " micro-shards on " + std::to_string(threads) +
-      " threads");
-  probe(0);  // the floor: the probe of the random-init IDM
-  const auto t1 = Clock::now();
-  double probe_seconds = 0;
-  TailMean loss(s.steps), fdm(s.steps), flow(s.steps), perp(s.steps);
-  int64_t first_step = 0;
-  if (!o.stage1_checkpoint.empty()) {
-    const int64_t step = run.load_parameters(o.stage1_checkpoint);
-    run.trainer.set_steps_done(step);
-    first_step = s.steps;
-    say("  stage 1 parameters from " + o.stage1_checkpoint + " (step " + std::to_string(step) +
-        ")");
-  }
-  // One exact step per iteration, or one local-SGD round (sync_every steps).
-  auto crossed = [](int64_t before, int64_t after, int64_t every) {
-    return every > 0 && after / every != before / every;
+  auto run_stage1 = [&] {
+    say("stage 1: " + std::string(sum.method()) + " (" + sum.latent() + "), " +
+        std::to_string(s.steps) + " steps of " + std::to_string(s.train.batch_size) + " in " +
+        std::to_string(s.train.micro_shards) + " micro-shards on " + std::to_string(threads) +
+        " threads");
+    probe(0);  // the floor: the probe of the random-init IDM
+    const auto t1 = Clock::now();
+    double probe_seconds = 0;
+    TailMean loss(s.steps), fdm(s.steps), flow(s.steps), perp(s.steps);
+    int64_t first_step = 0;
+    if (!o.stage1_checkpoint.empty()) {
+      const int64_t step = run.load_parameters(o.stage1_checkpoint);
+      run.trainer.set_steps_done(step);
+      first_step = s.steps;
+      say("  stage 1 parameters from " + o.stage1_checkpoint + " (step " + std::to_string(step) +
+          ")");
+    }
+    // One exact step per iteration, or one local-SGD round (sync_every steps).
+    auto crossed = [](int64_t before, int64_t after, int64_t every) {
+      return every > 0 && after / every != before / every;
+    };
+    while (run.trainer.steps_done() < s.steps) {
+      const int64_t step = run.trainer.steps_done();
+      const methods::StepMetrics m = run.trainer.step();
+      const int64_t done = run.trainer.steps_done();
+      loss.add(done, m.loss);
+      fdm.add(done, m.fdm);
+      flow.add(done, m.flow);
+      perp.add(done, m.perplexity);
+      log.log(done, methods::log_scalars(m));
+      if (o.progress_every > 0 && (crossed(step, done, o.progress_every) || done == s.steps)) {
+        const double el = seconds_since(t1) - probe_seconds;
+        say("  stage 1 step " + std::to_string(done) + "/" + std::to_string(s.steps) + "  loss " +
+            fmt("%.4f", m.loss) + "  wm " + fmt("%.4f", m.fdm) + "  fm " + fmt("%.4f", m.flow) +
+            "  vq_perp " + fmt("%.1f", m.perplexity) + "  " +
+            fmt("%.1f", static_cast<double>(done - first_step) * s.train.batch_size / el) +
+            " samples/s  ETA " +
+            fmt("%.0f",
+                el / static_cast<double>(done - first_step) * static_cast<double>(s.steps - done)) +
+            " s");
+      }
+      if (crossed(step, done, s.checkpoint_every) && done != s.steps) save(done);
+      if (crossed(step, done, s.probe.every) && done != s.steps) {
+        const auto tp = Clock::now();
+        probe(done);
+        probe_seconds += seconds_since(tp);
+      }
+    }
+    if (o.stage1_checkpoint.empty()) save(s.steps);
+    sum.set_stage1_steps(s.steps);
+    sum.set_stage1_seconds(seconds_since(t1) - probe_seconds);
+    sum.set_final_loss(static_cast<float>(loss.mean()));
+    sum.set_final_fdm(static_cast<float>(fdm.mean()));
+    sum.set_final_flow(static_cast<float>(flow.mean()));
+    sum.set_final_perplexity(static_cast<float>(perp.mean()));
+    sum.set_params_sha256(io::sha256_floats(run.trainer.params()));
+    probe(s.steps);
   };
-  while (run.trainer.steps_done() < s.steps) {
-    const int64_t step = run.trainer.steps_done();
-    const methods::StepMetrics m = run.trainer.step();
-    const int64_t done = run.trainer.steps_done();
-    loss.add(done, m.loss);
-    fdm.add(done, m.fdm);
-    flow.add(done, m.flow);
-    perp.add(done, m.perplexity);
-    log.log(done, methods::log_scalars(m));
-    if (o.progress_every > 0 && (crossed(step, done, o.progress_every) || done == s.steps)) {
-      const double el = seconds_since(t1) - probe_seconds;
-      say("  stage 1 step " + std::to_string(done) + "/" + std::to_string(s.steps) + "  loss " +
-          fmt("%.4f", m.loss) + "  wm " + fmt("%.4f", m.fdm) + "  fm " + fmt("%.4f", m.flow) +
-          "  vq_perp " + fmt("%.1f", m.perplexity) + "  " +
-          fmt("%.1f", static_cast<double>(done - first_step) * s.train.batch_size / el) +
-          " samples/s  ETA " +
-          fmt("%.0f",
-              el / static_cast<double>(done - first_step) * static_cast<double>(s.steps - done)) +
-          " s");
-    }
-    if (crossed(step, done, s.checkpoint_every) && done != s.steps) save(done);
-    if (crossed(step, done, s.probe.every) && done != s.steps) {
-      const auto tp = Clock::now();
-      probe(done);
-      probe_seconds += seconds_since(tp);
-    }
-  }
-  if (o.stage1_checkpoint.empty()) save(s.steps);
-  sum.set_stage1_steps(s.steps);
-  sum.set_stage1_seconds(seconds_since(t1) - probe_seconds);
-  sum.set_final_loss(static_cast<float>(loss.mean()));
-  sum.set_final_fdm(static_cast<float>(fdm.mean()));
-  sum.set_final_flow(static_cast<float>(flow.mean()));
-  sum.set_final_perplexity(static_cast<float>(perp.mean()));
-  sum.set_params_sha256(io::sha256_floats(run.trainer.params()));
-  probe(s.steps);
+  // Stage 1 (none for bc: its policy learns from true actions in stage 2).
+  if (bc)
+    say("stage 1: none (bc: behaviour cloning, the policy trains on true actions in stage 2)");
+  else
+    run_stage1();
 
   // Stages 2 and 3.
   if (s.distill.steps > 0 && run.data) {
@@ -325,11 +334,14 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
                                  std::to_string(s.distill.steps));
       dist.params() = std::move(st.params);
       dist.set_steps_done(st.step);
-      say("stage 2: latent policy from " + o.policy_checkpoint + " (" + std::to_string(st.step) +
-          " steps)");
+      say(std::string("stage 2: ") + (bc ? "bc" : "latent") + " policy from " +
+          o.policy_checkpoint + " (" + std::to_string(st.step) + " steps)");
     } else {
-      say("stage 2: latent policy, " + std::to_string(s.distill.steps) + " steps of " +
-          std::to_string(s.distill.batch_size));
+      say(std::string("stage 2: ") +
+          (bc ? "bc policy on the true action of o_t (" +
+                    std::to_string(run.data->windows(Pool::kLabelled)) + " labelled windows), "
+              : "latent policy, ") +
+          std::to_string(s.distill.steps) + " steps of " + std::to_string(s.distill.batch_size));
       TailMean dl(s.distill.steps);
       for (int64_t step = 0; step < s.distill.steps; ++step) {
         const DistillMetrics m = dist.step();
@@ -343,26 +355,41 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       sum.set_distill_loss(static_cast<float>(dl.mean()));
       sum.set_distill_seconds(seconds_since(t2));
       nn::TrainingState st;
-      st.model = "latent_policy";
+      st.model = bc ? "bc_policy" : "latent_policy";
       st.params = dist.params();
       st.step = s.distill.steps;
       nn::save_checkpoint(o.out_dir + "/policy.safetensors", dist.policy().store, st);
     }
     sum.set_distill_steps(s.distill.steps);
     sum.set_policy_sha256(io::sha256_floats(dist.params()));
-    if (run.data->windows(Pool::kTest) > 0)
+    if (bc && run.data->windows(Pool::kTest) > 0) {
+      const Distiller::ActionScore a = dist.action_score(Pool::kTest, 16384, 0x6576616cULL);
+      sum.set_bc_test_score(a.score);
+      sum.set_bc_test_windows(a.windows);
+      say("  bc held-out " + std::string(discrete ? "accuracy " : "MSE ") + fmt("%.3f", a.score) +
+          " on " + std::to_string(a.windows) + " test windows");
+    } else if (run.data->windows(Pool::kTest) > 0) {
       sum.set_distill_test_mse(dist.evaluate(Pool::kTest, 0x6576616cULL, 256));
+    }
     if (run.data->windows(Pool::kLabelled) == 0) {
       say("stage 3 skipped: no labelled data (action_ratio 0)");
     } else {
       const auto t3 = Clock::now();
-      ActionStage act(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s);
-      const DecoderResult dr = act.train_decoder();
-      sum.set_decoder_train_score(dr.train_score);
-      say("stage 3: action decoder on " + std::to_string(dr.labelled_windows) +
-          " labelled windows (" + (discrete ? "accuracy " : "MSE ") + fmt("%.3f", dr.train_score) +
-          " on them); " + std::to_string(s.decoder.episodes) + " rollouts");
-      const RolloutResult rr = act.rollout(dist.policy(), dist.params());
+      RolloutResult rr;
+      if (bc) {
+        say("stage 3: the bc policy's own actions (no decoder); " +
+            std::to_string(s.decoder.episodes) + " rollouts");
+        rr = rollout_policy(dist.policy(), dist.params(), *run.data, s);
+      } else {
+        ActionStage act(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s);
+        const DecoderResult dr = act.train_decoder();
+        sum.set_decoder_train_score(dr.train_score);
+        say("stage 3: action decoder on " + std::to_string(dr.labelled_windows) +
+            " labelled windows (" + (discrete ? "accuracy " : "MSE ") +
+            fmt("%.3f", dr.train_score) + " on them); " + std::to_string(s.decoder.episodes) +
+            " rollouts");
+        rr = act.rollout(dist.policy(), dist.params());
+      }
       proto::RolloutSummary& ro = *sum.mutable_rollout();
       ro.set_episodes(rr.episodes);
       ro.set_mean_return(rr.mean_return);

@@ -10,6 +10,9 @@
 //   ckpt-<step>.safetensors  stage-1 checkpoints every checkpoint_every steps and at the end
 //   policy.safetensors   the stage-2 policy parameters
 //   summary.textproto    proto/laof/run.proto RunSummary
+// Method bc (behaviour cloning, latent_policy.h): no stage 1 (no probes, no ckpt-*), stage 2
+// trains the policy on true actions, bc_test_score is its held-out accuracy, and stage 3 rolls
+// out its own actions (no decoder).
 // The same spec and seed give bitwise the same parameters whatever `threads` is.
 #include <functional>
 #include <string>

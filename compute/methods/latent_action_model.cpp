@@ -25,6 +25,7 @@ constexpr MethodName kMethods[] = {
     {Method::kLaofOnlyZs, "laof_only_zs"},
     {Method::kLaofAe, "laof_ae"},
     {Method::kSupervised, "supervised"},
+    {Method::kBc, "bc"},
 };
 }  // namespace
 
@@ -86,6 +87,10 @@ MethodTraits traits(Method m) {
       t.fdm = false;
       t.action_decoder = true;
       t.supervised = true;
+      break;
+    case Method::kBc:
+      t.fdm = false;
+      t.behaviour_cloning = true;
       break;
   }
   return t;

@@ -32,6 +32,8 @@
 //   laom_action   (1 - r)(fdm + vq)                     r (fdm + vq + ce)
 //   laof_action   (1 - r)(fdm + vq + w_f flow)          r (fdm + vq + ce)
 //   supervised    -                                     ce  (every step; no VQ, no decoders)
+//   bc            no stage 1 (behaviour cloning: the stage-2 policy on true actions, see
+//                 jobs/latent_policy.h; the model is built but never trained)
 // with r = action_ratio (lambda = M / (N + M)); vq is replaced by kl_weight * kl for a
 // gaussian latent. At r = 1 (every label, the authors' all-label script) every batch of the
 // *_action methods is labelled and carries every term with weight 1: fdm + vq [+ w_f flow] + ce.
@@ -65,10 +67,12 @@ enum class Method {
   kLaofOnlyZs,
   kLaofAe,
   kSupervised,
+  kBc,
 };
 const char* method_name(Method m);
 // Parses "lapo", "laof", "como", "como_flow", "laom_action", "laof_action", "laof_flowfdm",
-// "laof_only_z", "laof_only_zs", "laof_ae"; throws std::invalid_argument listing them.
+// "laof_only_z", "laof_only_zs", "laof_ae", "supervised", "bc"; throws std::invalid_argument
+// listing them.
 Method parse_method(const std::string& name);
 
 enum class Latent { kVq, kGaussian };
@@ -82,6 +86,8 @@ struct MethodTraits {
   bool flow_decoder_sees_state = false;
   bool action_decoder = false;  // alternating labelled / unlabelled batches
   bool supervised = false;      // only labelled batches, only the action loss (the ceiling)
+  // No stage 1: stage 2 trains the IMPALA policy on the true action of o_t (the BC bound).
+  bool behaviour_cloning = false;
 };
 // True when every stage-1 batch of the method is labelled: `supervised`, or an *_action
 // method at action_ratio 1.

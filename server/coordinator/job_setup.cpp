@@ -144,14 +144,23 @@ void check_spec(const proto::JobSpec& spec) {
     jobs::generate_options(spec.dataset());
     return;
   }
+  // Behaviour cloning has no stage 1 for the service's pipeline to run; `laof train` runs it.
+  auto not_bc = [](const jobs::TrainingSetup& s) {
+    if (methods::traits(s.model.method).behaviour_cloning)
+      throw std::invalid_argument(
+          "model.method bc is not run by the service yet (no stage 1 to distribute); run it "
+          "with `laof train`");
+  };
   if (spec.has_evaluation()) {
     const jobs::TrainingSetup s = jobs::training_setup(jobs::evaluation_training_spec(spec));
+    not_bc(s);
     methods::LatentActionModel probe(s.model);
     return;
   }
   if (!spec.has_training())
     throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
   const jobs::TrainingSetup s = jobs::training_setup(spec);
+  not_bc(s);
   methods::LatentActionModel probe(s.model);  // shape errors surface here
   if (s.distill.steps > 0) {
     // Stages 2-3 run on the workers from stage 1's checkpoint: both must be where every host

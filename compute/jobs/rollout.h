@@ -1,0 +1,45 @@
+#pragma once
+// Stage-3 rollouts of a state -> action-scores policy in the dataset's environment.
+//
+//   episodes  seeds decoder.rollout_seed + i, i < decoder.episodes, stepped in lockstep (one
+//             batched forward per step over the live episodes); an episode ends when the
+//             environment says so or after decoder.max_episode_steps (0: no limit)
+//   action    argmax of the scores (discrete) or clip(scores, -1, 1) (continuous)
+//   result    normalised return = (R - random) / (expert - random) with the manifest's return
+//             levels (NaN without them); success rate = share of episodes the environment
+//             calls a success (reach)
+// Used by the decoder path (ActionStage::rollout: scores = d(pi(o_t))) and by behaviour
+// cloning (rollout_policy: scores = pi(o_t), the policy's head is the action space).
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "jobs/dataset_batches.h"
+#include "jobs/latent_policy.h"
+
+namespace laof::jobs {
+
+struct RolloutResult {
+  int episodes = 0;
+  double mean_return = 0.0, std_return = 0.0;
+  double normalised_return = 0.0;  // NaN without return levels
+  double success_rate = 0.0;
+  double random_return = 0.0, expert_return = 0.0;
+  bool has_levels = false;
+  int64_t steps = 0;
+};
+
+// obs [B,3,S,S] (pixels as in training), instruction ids [B] (empty for tasks without
+// instructions) -> action scores [B, n].
+using ActionScores =
+    std::function<nn::Tensor(const nn::Tensor& obs, const std::vector<int>& instruction)>;
+
+// Throws std::invalid_argument when the manifest names no environment, the episode count is
+// not positive or the environment's frame size is not the model's.
+RolloutResult run_rollouts(BatchData& data, const TrainingSetup& s, const ActionScores& act);
+
+// Rolls out a policy whose head is the action space (behaviour cloning): scores = pi(o_t).
+RolloutResult rollout_policy(const LatentPolicy& policy, const std::vector<float>& params,
+                             BatchData& data, const TrainingSetup& s);
+
+}  // namespace laof::jobs

@@ -1,0 +1,168 @@
+// Behaviour cloning (model.method bc, issue 15 part 1): the stage-2 IMPALA policy trained on
+// the true action of o_t, the upper bound of stage 3. Its loss is the existing cross-entropy
+// (finite-difference checked in tests/nn/test_ops_gradcheck.cpp), so the tests here check what
+// is new: it learns an action that o_t shows, its step is bitwise independent of the threads,
+// a whole `laof train` job runs without stage 1 and rolls out, and bad specs are refused.
+// GCC 12 at -O3 reports a null dereference inside make_trajectory's vector::resize that cannot
+// happen (see tests/data/paper_layout_util.h); the warning is off for this file.
+#pragma GCC diagnostic ignored "-Wnull-dereference"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "data/trajectory_file.h"
+#include "data_test_util.h"
+#include "jobs/dataset_batches.h"
+#include "jobs/latent_policy.h"
+#include "jobs/run.h"
+#include "jobs_test_util.h"
+
+namespace laof::jobs {
+namespace {
+
+namespace fs = std::filesystem;
+
+test::TinyFishCleanup cleanup;
+
+constexpr int kSize = 8;
+
+// 24 trajectories of 40 frames of 8 px noise in which the quadrant a_t (0..3: top-left,
+// top-right, bottom-left, bottom-right) of frame t is painted white: o_t shows its action.
+const std::string& visible_dataset() {
+  static const std::string dir = [] {
+    const std::string d = test::temp_dir("bc_visible");
+    fs::create_directories(d);
+    std::vector<data::Trajectory> ts;
+    for (int k = 1; k <= 24; ++k) {
+      data::Trajectory t = data::test::make_trajectory(k, 40, kSize, kSize, false, false, 5);
+      for (int i = 0; i < t.T; ++i) {
+        const int a = static_cast<int>(t.ta[static_cast<size_t>(i)] % 4);
+        t.ta[static_cast<size_t>(i)] = a;
+        uint8_t* f = t.obs.data() + static_cast<size_t>(i) * kSize * kSize * 3;
+        for (int y = 0; y < kSize / 2; ++y)
+          for (int x = 0; x < kSize / 2; ++x)
+            for (int c = 0; c < 3; ++c)
+              f[((y + kSize / 2 * (a / 2)) * kSize + x + kSize / 2 * (a % 2)) * 3 + c] = 255;
+      }
+      ts.push_back(std::move(t));
+    }
+    data::write_trajectory_file(d + "/visible.hdf5", {}, ts);
+    return d;
+  }();
+  return dir;
+}
+
+std::string bc_spec_text(const std::string& dir, double action_ratio, int64_t steps) {
+  return "name: \"bc\" training { data { dataset_dir: \"" + dir +
+         "\" test_fraction: 0.25 split_seed: 1 } model { method: \"bc\" image_size: 8 "
+         "impala_channels: [8, 16, 16] impala_features: 64 } batch_size: 32 micro_shards: 4 "
+         "action_ratio: " +
+         std::to_string(action_ratio) + " distill { steps: " + std::to_string(steps) +
+         " lr: 1e-3 } }";
+}
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "";
+}
+
+// The known answer: the action is visible in o_t, so BC reads it on test windows it never saw
+// (chance is about 0.25 before training).
+TEST(Bc, LearnsAnActionVisibleInTheFrameOnHeldOutWindows) {
+  TrainingRun run(training_setup(parse_spec(bc_spec_text(visible_dataset(), 1.0, 300))));
+  ASSERT_EQ(run.setup.model.num_actions, 4);
+  ASSERT_GT(run.data->windows(Pool::kTest), 100);
+  EXPECT_EQ(run.data->windows(Pool::kLabelled), run.data->windows(Pool::kAll))
+      << "action_ratio 1: every training window is labelled";
+  Distiller bc(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, run.setup, 2);
+  ASSERT_TRUE(bc.behaviour_cloning());
+  const Distiller::ActionScore before = bc.action_score(Pool::kTest, 0, 7);
+  EXPECT_EQ(before.windows, run.data->windows(Pool::kTest));
+  for (int i = 0; i < 300; ++i) bc.step();
+  const Distiller::ActionScore after = bc.action_score(Pool::kTest, 0, 7);
+  std::printf("bc on visible actions: held-out accuracy %.3f before, %.3f after 300 steps\n",
+              before.score, after.score);
+  EXPECT_LT(before.score, 0.5);
+  EXPECT_GT(after.score, 0.95);
+}
+
+TEST(Bc, ShardedStepsAreBitwiseIndependentOfThreads) {
+  for (const double ratio : {1.0, 0.3}) {
+    const TrainingSetup s = training_setup(parse_spec(bc_spec_text(visible_dataset(), ratio, 8)));
+    TrainingRun run(s);
+    Distiller one(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, run.setup, 1);
+    Distiller two(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, run.setup, 2);
+    ASSERT_EQ(one.params(), two.params());
+    for (int i = 0; i < 8; ++i) {
+      const DistillMetrics a = one.step(), b = two.step();
+      EXPECT_EQ(a.loss, b.loss) << "step " << i << " ratio " << ratio;
+      EXPECT_EQ(a.grad_norm, b.grad_norm) << "step " << i << " ratio " << ratio;
+    }
+    EXPECT_TRUE(one.params() == two.params()) << "ratio " << ratio;
+    // The head is the action space: 4 outputs.
+    EXPECT_EQ(one.policy().head.out, 4);
+  }
+}
+
+// A whole job as `laof train` runs it: no stage 1, a held-out accuracy, rollouts of the BC
+// policy's own actions in the dataset's environment (fish).
+TEST(Bc, RunsAWholeJobWithoutStageOne) {
+  RunOptions o;
+  o.out_dir = test::temp_dir("bc_job");
+  o.threads = 2;
+  const proto::RunSummary s = run_training_job(
+      parse_spec("name: \"t\" training { data { dataset_dir: \"" + test::tiny_fish() +
+                 "\" } model { method: \"bc\" image_size: 16 impala_channels: [4, 8, 8] "
+                 "impala_features: 32 } steps: 100 batch_size: 16 micro_shards: 4 "
+                 "distill { steps: 4 } decoder { episodes: 2 max_episode_steps: 10 } }"),
+      o);
+  EXPECT_EQ(s.method(), "bc");
+  EXPECT_EQ(s.stage1_steps(), 0);
+  EXPECT_EQ(s.probe_size(), 0);
+  EXPECT_FALSE(s.has_floor());
+  EXPECT_EQ(s.resolved_spec().training().steps(), 0) << "the stage-1 steps are not run";
+  EXPECT_EQ(s.labelled_windows(), s.train_windows()) << "bc defaults to every label";
+  EXPECT_EQ(s.distill_steps(), 4);
+  EXPECT_EQ(s.bc_test_windows(), s.test_windows());
+  EXPECT_GE(s.bc_test_score(), 0.0);
+  EXPECT_LE(s.bc_test_score(), 1.0);
+  EXPECT_EQ(s.rollout().episodes(), 2);
+  EXPECT_TRUE(fs::exists(o.out_dir + "/policy.safetensors"));
+  EXPECT_FALSE(fs::exists(o.out_dir + "/ckpt-0.safetensors"));
+  fs::remove_all(o.out_dir);
+}
+
+TEST(Bc, SpecErrorsNameTheReason) {
+  const std::string dir = visible_dataset();
+  EXPECT_NE(error_of([&] {
+              training_setup(parse_spec(bc_spec_text(dir, 1.0, 0)));
+            }).find("bc trains its policy in stage 2 on true actions: distill.steps must be > 0"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] {
+              training_setup(parse_spec(bc_spec_text(dir, 0.0, 10)));
+            }).find("bc trains on labelled batches: action_ratio must be > 0"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] {
+              training_setup(parse_spec(
+                  "training { data { synthetic: \"rolling_noise\" } model { method: \"bc\" } "
+                  "distill { steps: 10 } }"));
+            }).find("stages 2 and 3 need a dataset_dir"),
+            std::string::npos);
+  // No action_ratio: every label (the upper bound); stage-1 steps may be left out.
+  const TrainingSetup s =
+      training_setup(parse_spec("training { data { dataset_dir: \"" + dir +
+                                "\" } model { method: \"bc\" } distill { steps: 10 } }"));
+  EXPECT_EQ(s.action_ratio, 1.0);
+  EXPECT_EQ(s.steps, 0);
+}
+
+}  // namespace
+}  // namespace laof::jobs
