@@ -60,6 +60,23 @@ int train(const TrainOptions& opts) {
       std::fflush(stdout);
     };
   const proto::RunSummary s = jobs::run_training_job(spec, o);
+  if (s.probe_size() == 0) {  // bc: no stage 1, no probe; its own held-out accuracy
+    std::printf(
+        "\n%s: %s, %lld steps on true actions in %.1f s; held-out %s %.3f on %lld test "
+        "windows",
+        out.c_str(), s.method().c_str(), static_cast<long long>(s.distill_steps()),
+        s.distill_seconds(), s.discrete_actions() ? "accuracy" : "MSE", s.bc_test_score(),
+        static_cast<long long>(s.bc_test_windows()));
+    if (s.has_rollout())
+      std::printf(
+          "; rollouts: return %.2f +- %.2f (std) over %d episodes, normalised %.3f, "
+          "success %.2f",
+          s.rollout().mean_return(), s.rollout().std_return(), s.rollout().episodes(),
+          s.rollout().normalised_return(), s.rollout().success_rate());
+    std::printf("; wall %.1f s\npolicy sha256 %s\nsummary: %s/summary.textproto\n",
+                s.wall_seconds(), s.policy_sha256().c_str(), out.c_str());
+    return 0;
+  }
   const proto::ProbePoint& p = s.probe(s.probe_size() - 1);
   std::printf("\n%s: %s (%s), %lld stage-1 steps in %.1f s", out.c_str(), s.method().c_str(),
               s.latent().c_str(), static_cast<long long>(s.stage1_steps()), s.stage1_seconds());

@@ -317,6 +317,9 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
     probe(s.steps);
   };
   // Stage 1 (none for bc: its policy learns from true actions in stage 2).
+  if (bc && !o.stage1_checkpoint.empty())
+    throw std::invalid_argument("bc has no stage 1: a stage-1 checkpoint (" + o.stage1_checkpoint +
+                                ") is not used by it; leave it out");
   if (bc)
     say("stage 1: none (bc: behaviour cloning, the policy trains on true actions in stage 2)");
   else

@@ -118,12 +118,12 @@ TEST(Bc, RunsAWholeJobWithoutStageOne) {
   RunOptions o;
   o.out_dir = test::temp_dir("bc_job");
   o.threads = 2;
-  const proto::RunSummary s = run_training_job(
+  const proto::JobSpec spec =
       parse_spec("name: \"t\" training { data { dataset_dir: \"" + test::tiny_fish() +
                  "\" } model { method: \"bc\" image_size: 16 impala_channels: [4, 8, 8] "
                  "impala_features: 32 } steps: 100 batch_size: 16 micro_shards: 4 "
-                 "distill { steps: 4 } decoder { episodes: 2 max_episode_steps: 10 } }"),
-      o);
+                 "distill { steps: 4 } decoder { episodes: 2 max_episode_steps: 10 } }");
+  const proto::RunSummary s = run_training_job(spec, o);
   EXPECT_EQ(s.method(), "bc");
   EXPECT_EQ(s.stage1_steps(), 0);
   EXPECT_EQ(s.probe_size(), 0);
@@ -137,6 +137,11 @@ TEST(Bc, RunsAWholeJobWithoutStageOne) {
   EXPECT_EQ(s.rollout().episodes(), 2);
   EXPECT_TRUE(fs::exists(o.out_dir + "/policy.safetensors"));
   EXPECT_FALSE(fs::exists(o.out_dir + "/ckpt-0.safetensors"));
+  // A stage-1 checkpoint has nothing to feed: refused, not ignored.
+  RunOptions c = o;
+  c.stage1_checkpoint = o.out_dir + "/policy.safetensors";
+  EXPECT_NE(error_of([&] { run_training_job(spec, c); }).find("bc has no stage 1"),
+            std::string::npos);
   fs::remove_all(o.out_dir);
 }
 
