@@ -67,6 +67,7 @@ int train(const TrainOptions& opts) {
         out.c_str(), s.method().c_str(), static_cast<long long>(s.distill_steps()),
         s.distill_seconds(), s.discrete_actions() ? "accuracy" : "MSE", s.bc_test_score(),
         static_cast<long long>(s.bc_test_windows()));
+    if (s.discrete_actions()) std::printf(" (chance %.3f)", s.bc_test_chance());
     if (s.has_rollout())
       std::printf(
           "; rollouts: return %.2f +- %.2f (std) over %d episodes, normalised %.3f, "

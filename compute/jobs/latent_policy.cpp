@@ -131,6 +131,7 @@ Distiller::ActionScore Distiller::action_score(Pool pool, int64_t max, uint64_t 
   const std::vector<data::Window> all = data_.distinct_windows(pool, max, stream);
   double sum = 0.0;
   int64_t elements = 0;
+  std::vector<int64_t> counts;
   const int64_t n = static_cast<int64_t>(all.size());
   for (int64_t start = 0; start < n; start += 64) {
     const std::vector<data::Window> w(all.begin() + start, all.begin() + std::min(n, start + 64));
@@ -143,13 +144,19 @@ Distiller::ActionScore Distiller::action_score(Pool pool, int64_t max, uint64_t 
       elements += p.size();
     } else {
       const std::vector<int> pick = nn::argmax_rows(p);
-      for (size_t i = 0; i < pick.size(); ++i) sum += pick[i] == b.actions[i] ? 1.0 : 0.0;
+      for (size_t i = 0; i < pick.size(); ++i) {
+        sum += pick[i] == b.actions[i] ? 1.0 : 0.0;
+        if (b.actions[i] >= static_cast<int>(counts.size()))
+          counts.resize(static_cast<size_t>(b.actions[i]) + 1, 0);
+        ++counts[static_cast<size_t>(b.actions[i])];
+      }
       elements += static_cast<int64_t>(pick.size());
     }
   }
   ActionScore r;
   r.windows = n;
   r.score = elements > 0 ? sum / static_cast<double>(elements) : 0.0;
+  for (int64_t c : counts) r.chance = std::max(r.chance, static_cast<double>(c) / n);
   return r;
 }
 

@@ -86,6 +86,7 @@ class Distiller {
   struct ActionScore {
     double score = 0.0;
     int64_t windows = 0;
+    double chance = 0.0;  // discrete: the share of the most frequent action in the windows
   };
   ActionScore action_score(Pool pool, int64_t max, uint64_t stream);
   bool behaviour_cloning() const { return bc_; }

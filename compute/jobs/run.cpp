@@ -369,8 +369,10 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       const Distiller::ActionScore a = dist.action_score(Pool::kTest, 16384, 0x6576616cULL);
       sum.set_bc_test_score(a.score);
       sum.set_bc_test_windows(a.windows);
+      sum.set_bc_test_chance(a.chance);
       say("  bc held-out " + std::string(discrete ? "accuracy " : "MSE ") + fmt("%.3f", a.score) +
-          " on " + std::to_string(a.windows) + " test windows");
+          " on " + std::to_string(a.windows) + " test windows" +
+          (discrete ? " (chance " + fmt("%.3f", a.chance) + ")" : std::string()));
     } else if (run.data->windows(Pool::kTest) > 0) {
       sum.set_distill_test_mse(dist.evaluate(Pool::kTest, 0x6576616cULL, 256));
     }

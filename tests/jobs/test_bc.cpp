@@ -91,6 +91,8 @@ TEST(Bc, LearnsAnActionVisibleInTheFrameOnHeldOutWindows) {
   std::printf("bc on visible actions: held-out accuracy %.3f before, %.3f after 300 steps\n",
               before.score, after.score);
   EXPECT_LT(before.score, 0.5);
+  EXPECT_GT(after.chance, 0.2);  // four actions drawn uniformly: about 0.25 each
+  EXPECT_LT(after.chance, 0.4);
   EXPECT_GT(after.score, 0.95);
 }
 
