@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "common/error_of.h"
 #include "data/trajectory_file.h"
 #include "data_test_util.h"
 #include "jobs/dataset_batches.h"
@@ -23,6 +24,9 @@
 #include "jobs_test_util.h"
 
 namespace laof::jobs {
+
+using laof::test::error_of;
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -64,15 +68,6 @@ std::string bc_spec_text(const std::string& dir, double action_ratio, int64_t st
          "action_ratio: " +
          std::to_string(action_ratio) + " distill { steps: " + std::to_string(steps) +
          " lr: 1e-3 } }";
-}
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
 }
 
 // The known answer: the action is visible in o_t, so BC reads it on test windows it never saw

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <string>
 
+#include "common/error_of.h"
 #include "data/dataset.h"
 #include "jobs/dataset_batches.h"
 #include "jobs/run.h"
@@ -14,6 +15,9 @@
 #include "paper_layout_util.h"
 
 namespace laof::jobs {
+
+using laof::test::error_of;
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -39,15 +43,6 @@ proto::JobSpec paper_job(const std::string& dir, const std::string& extra_data,
                     extra_model +
                     " } steps: 4 batch_size: 8 micro_shards: 2 action_ratio: 0.3 "
                     "optim { lr: 1e-3 } probe { steps: 40 samples: 64 } distill { steps: 0 } }");
-}
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
 }
 
 TEST(PaperData, FifteenActionFileSplitInMemoryTrainsEndToEnd) {

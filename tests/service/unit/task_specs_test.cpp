@@ -3,23 +3,18 @@
 
 #include <gtest/gtest.h>
 
+#include "common/error_of.h"
 #include "coordinator/journal.h"
 #include "jobs/job_spec.h"
 
 namespace laof::service {
+
+using laof::test::error_of;
+
 namespace {
 
 proto::JobSpec spec(const std::string& text) {
   return jobs::parse_spec(text);
-}
-
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
 }
 
 TEST(TaskSpecs, DatasetJobTranslatesToTheGeneratorsOptions) {
