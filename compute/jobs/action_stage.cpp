@@ -14,10 +14,6 @@ namespace {
 constexpr uint64_t kDecoderStream = 0x646563ULL;  // "dec"
 constexpr int64_t kMaxDecoderWindows = 16384;
 
-int out_dim_of(const methods::ModelConfig& m) {
-  return m.action_dim > 0 ? m.action_dim : m.num_actions;
-}
-
 }  // namespace
 
 ActionStage::ActionStage(const methods::LatentActionModel& model,
@@ -29,9 +25,9 @@ ActionStage::ActionStage(const methods::LatentActionModel& model,
       idm_buffers_(idm_buffers),
       data_(data),
       setup_(s),
-      mlp_(store_, "action_dec", {s.model.latent_dim(), 192, 128, 64, out_dim_of(s.model)}),
+      mlp_(store_, "action_dec", {s.model.latent_dim(), 192, 128, 64, action_outputs(s.model)}),
       params_(store_.init_params(nn::hash_u64(s.train.seed, kDecoderStream))),
-      out_dim_(out_dim_of(s.model)) {}
+      out_dim_(action_outputs(s.model)) {}
 
 DecoderResult ActionStage::train_decoder() {
   const std::vector<data::Window> w =

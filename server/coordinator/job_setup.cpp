@@ -16,57 +16,63 @@
 namespace laof::service {
 namespace {
 
-// The directories a job reads or writes: (normalised absolute path, writes).
-std::vector<std::pair<std::string, bool>> job_paths(const proto::JobSpec& spec) {
-  auto norm = [](const std::string& p) {
-    std::error_code ec;
-    std::filesystem::path a = std::filesystem::absolute(p, ec);
-    std::string s = (ec ? std::filesystem::path(p) : a).lexically_normal().string();
-    while (s.size() > 1 && s.back() == '/') s.pop_back();
-    return s;
-  };
-  if (spec.has_dataset()) return {{norm(spec.dataset().out_dir()), true}};
-  if (spec.has_flow()) return {{norm(spec.flow().dataset_dir()), true}};
+std::string no_trailing_slash(std::string s) {
+  while (s.size() > 1 && s.back() == '/') s.pop_back();
+  return s;
+}
+
+// The directories a job reads or writes, as its spec names them (field, path, writes); a
+// training job without out_dir writes only into the coordinator's state directory.
+struct JobDir {
+  const char* field;
+  std::string path;
+  bool writes;
+};
+std::vector<JobDir> job_dirs(const proto::JobSpec& spec) {
+  if (spec.has_dataset()) return {{"dataset.out_dir", spec.dataset().out_dir(), true}};
+  if (spec.has_flow()) return {{"flow.dataset_dir", spec.flow().dataset_dir(), true}};
   if (spec.has_training()) {
-    std::vector<std::pair<std::string, bool>> v;
+    std::vector<JobDir> v;
     if (!spec.training().data().dataset_dir().empty())
-      v.emplace_back(norm(spec.training().data().dataset_dir()), false);
-    if (!spec.training().out_dir().empty()) v.emplace_back(norm(spec.training().out_dir()), true);
+      v.push_back({"training.data.dataset_dir", spec.training().data().dataset_dir(), false});
+    if (!spec.training().out_dir().empty())
+      v.push_back({"training.out_dir", spec.training().out_dir(), true});
     return v;
   }
   if (spec.has_evaluation())
-    return {{norm(spec.evaluation().training().data().dataset_dir()), false},
-            {norm(spec.evaluation().out_dir()), true}};
+    return {{"evaluation.training.data.dataset_dir",
+             spec.evaluation().training().data().dataset_dir(), false},
+            {"evaluation.out_dir", spec.evaluation().out_dir(), true}};
   return {};
+}
+
+// A job's directories as (normalised absolute path, writes), for the overlap check.
+std::vector<std::pair<std::string, bool>> job_paths(const proto::JobSpec& spec) {
+  std::vector<std::pair<std::string, bool>> v;
+  for (const JobDir& d : job_dirs(spec)) {
+    std::error_code ec;
+    const std::filesystem::path a = std::filesystem::absolute(d.path, ec);
+    v.emplace_back(no_trailing_slash((ec ? std::filesystem::path(d.path) : a).lexically_normal()),
+                   d.writes);
+  }
+  return v;
 }
 
 bool within(const std::string& a, const std::string& b) {  // a == b or a below b
   return a == b || (a.size() > b.size() && a.compare(0, b.size(), b) == 0 && a[b.size()] == '/');
 }
 
-std::string no_trailing_slash(std::string s) {
-  while (s.size() > 1 && s.back() == '/') s.pop_back();
-  return s;
-}
-
 }  // namespace
-
-std::vector<std::pair<std::string, std::string>> output_dirs(const proto::JobSpec& spec) {
-  std::vector<std::pair<std::string, std::string>> v;
-  if (spec.has_dataset()) v.emplace_back("dataset.out_dir", spec.dataset().out_dir());
-  if (spec.has_flow()) v.emplace_back("flow.dataset_dir", spec.flow().dataset_dir());
-  if (spec.has_training() && !spec.training().out_dir().empty())
-    v.emplace_back("training.out_dir", spec.training().out_dir());
-  if (spec.has_evaluation()) v.emplace_back("evaluation.out_dir", spec.evaluation().out_dir());
-  return v;
-}
 
 void check_out_roots(const proto::JobSpec& spec, const std::vector<std::string>& roots) {
   if (roots.empty()) return;
   namespace fs = std::filesystem;
   std::string listed;
   for (const auto& r : roots) listed += (listed.empty() ? "'" : ", '") + r + "'";
-  for (const auto& [field, dir] : output_dirs(spec)) {
+  for (const JobDir& d : job_dirs(spec)) {
+    if (!d.writes) continue;
+    const std::string field = d.field;
+    const std::string& dir = d.path;
     const auto refuse = [&](const std::string& why) {
       throw std::invalid_argument(field + " '" + dir + "' " + why + " (--out-root allows only " +
                                   listed + ")");

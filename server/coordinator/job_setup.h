@@ -17,12 +17,9 @@ std::string sanitize_name(const std::string& name);
 JobKind job_kind(const proto::JobSpec& spec);
 // Everything a job needs before it is accepted; throws std::invalid_argument with the reason.
 void check_spec(const proto::JobSpec& spec);
-// The output directories a job writes, by field ("training.out_dir", "dataset.out_dir",
-// "flow.dataset_dir", "evaluation.out_dir"), as given in the spec; empty ones are left out
-// (a training job without out_dir writes only into the coordinator's state directory).
-std::vector<std::pair<std::string, std::string>> output_dirs(const proto::JobSpec& spec);
 // The coordinator's --out-root allow-list: with roots given (none: any output directory is
-// accepted, as before), every output directory of the job must be an absolute path that,
+// accepted, as before), every directory the job writes (training.out_dir when set,
+// dataset.out_dir, flow.dataset_dir, evaluation.out_dir) must be an absolute path that,
 // lexically normalised (so "a/../.." cannot escape), lies at or below one of the roots; and,
 // as far as it exists at submission, the same must hold with symlinks resolved (a symlink
 // inside a root that points outside it is refused). A symlink created after submission is

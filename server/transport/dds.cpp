@@ -67,24 +67,39 @@ Entity make_topic(const Participant& p, const dds_topic_descriptor_t* desc, cons
 }
 
 namespace {
-void set_partition(Qos& q, const std::string& partition) {
-  const char* parts[1] = {partition.c_str()};
-  dds_qset_partition(q.get(), 1, parts);
+// Sets the partitions and returns them as one text for error messages ("a, b").
+std::string set_partitions(Qos& q, const std::vector<std::string>& partitions) {
+  std::vector<const char*> names;
+  std::string text;
+  for (const auto& p : partitions) {
+    names.push_back(p.c_str());
+    text += (text.empty() ? "" : ", ") + p;
+  }
+  dds_qset_partition(q.get(), static_cast<uint32_t>(names.size()), names.data());
+  return text;
 }
 }  // namespace
 
-Entity make_publisher(const Participant& p, const std::string& partition) {
+Entity make_publisher(const Participant& p, const std::vector<std::string>& partitions) {
   Qos q;
-  set_partition(q, partition);
+  const std::string names = set_partitions(q, partitions);
   return Entity(dds_create_publisher(p.get(), q.get(), nullptr),
-                "dds_create_publisher(" + partition + ")");
+                "dds_create_publisher(" + names + ")");
+}
+
+Entity make_subscriber(const Participant& p, const std::vector<std::string>& partitions) {
+  Qos q;
+  const std::string names = set_partitions(q, partitions);
+  return Entity(dds_create_subscriber(p.get(), q.get(), nullptr),
+                "dds_create_subscriber(" + names + ")");
+}
+
+Entity make_publisher(const Participant& p, const std::string& partition) {
+  return make_publisher(p, std::vector<std::string>{partition});
 }
 
 Entity make_subscriber(const Participant& p, const std::string& partition) {
-  Qos q;
-  set_partition(q, partition);
-  return Entity(dds_create_subscriber(p.get(), q.get(), nullptr),
-                "dds_create_subscriber(" + partition + ")");
+  return make_subscriber(p, std::vector<std::string>{partition});
 }
 
 Entity make_writer(dds_entity_t publisher, const Entity& topic, Profile profile) {

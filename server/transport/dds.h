@@ -98,6 +98,9 @@ class Participant {
 
 Entity make_topic(const Participant& p, const dds_topic_descriptor_t* desc, const char* name,
                   Profile profile);
+// A publisher / subscriber in the given partitions (DDS wildcards allowed for subscribers).
+Entity make_publisher(const Participant& p, const std::vector<std::string>& partitions);
+Entity make_subscriber(const Participant& p, const std::vector<std::string>& partitions);
 Entity make_publisher(const Participant& p, const std::string& partition);
 Entity make_subscriber(const Participant& p, const std::string& partition);
 Entity make_writer(dds_entity_t publisher, const Entity& topic, Profile profile);

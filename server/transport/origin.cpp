@@ -5,12 +5,6 @@
 namespace laof::service {
 namespace {
 
-void set_partitions(Qos& q, const std::vector<std::string>& partitions) {
-  std::vector<const char*> names;
-  for (const auto& p : partitions) names.push_back(p.c_str());
-  dds_qset_partition(q.get(), static_cast<uint32_t>(names.size()), names.data());
-}
-
 std::string joined(const std::vector<std::string>& v) {
   std::string s;
   for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
@@ -26,20 +20,6 @@ bool partition_safe_id(const std::string& id) {
           c == '-' || c == '.' || c == ':' || c == '@'))
       return false;
   return true;
-}
-
-Entity make_publisher(const Participant& p, const std::vector<std::string>& partitions) {
-  Qos q;
-  set_partitions(q, partitions);
-  return Entity(dds_create_publisher(p.get(), q.get(), nullptr),
-                "dds_create_publisher(" + joined(partitions) + ")");
-}
-
-Entity make_subscriber(const Participant& p, const std::vector<std::string>& partitions) {
-  Qos q;
-  set_partitions(q, partitions);
-  return Entity(dds_create_subscriber(p.get(), q.get(), nullptr),
-                "dds_create_subscriber(" + joined(partitions) + ")");
 }
 
 const Origins::Writer& Origins::writer(dds_entity_t reader, dds_instance_handle_t handle) {

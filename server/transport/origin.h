@@ -33,9 +33,6 @@ inline std::string coord_partition(const std::string& ns, const std::string& id)
 // The characters an id may have to name a partition of its own (no DDS wildcards).
 bool partition_safe_id(const std::string& id);
 
-Entity make_publisher(const Participant& p, const std::vector<std::string>& partitions);
-Entity make_subscriber(const Participant& p, const std::vector<std::string>& partitions);
-
 class Origins {
  public:
   Origins(std::string ns, bool bind) : ns_(std::move(ns)), bind_(bind) {}
