@@ -319,6 +319,12 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   s.checkpoint_every = t.checkpoint_every();
   require(t.sync_every() >= 0 && t.sync_every() <= 100000, "sync_every must be in [0, 1e5]");
   s.train.sync_every = std::max(1, t.sync_every());
+  require(t.reduce_ranges() >= 0 && t.reduce_ranges() <= 1024,
+          "reduce_ranges must be in [0, 1024], got " + std::to_string(t.reduce_ranges()));
+  s.train.reduce_ranges = std::max(1, t.reduce_ranges());
+  require(s.train.reduce_ranges == 1 || s.train.sync_every == 1,
+          "reduce_ranges " + std::to_string(s.train.reduce_ranges) +
+              " needs sync_every 0 or 1 (local SGD averages whole replicas)");
   // Data.
   const bool flow_loss = traits.flow_decoder || traits.fdm_predicts_flow || traits.flow_input;
   switch (t.data().source_case()) {

@@ -72,6 +72,7 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
   t.set_batch_size(s.train.batch_size);
   t.set_micro_shards(s.train.micro_shards);
   t.set_sync_every(s.train.sync_every);
+  if (s.train.reduce_ranges > 1) t.set_reduce_ranges(s.train.reduce_ranges);
   t.set_seed(s.train.seed);
   t.set_checkpoint_every(s.checkpoint_every);
   t.set_action_ratio(static_cast<float>(s.action_ratio));

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "nn/optim/clip.h"
+#include "nn/optim/ranges.h"
 
 namespace laof::methods {
 
@@ -36,6 +37,11 @@ Trainer::Trainer(const LatentActionModel& model, TrainConfig cfg, BatchSource so
     throw std::invalid_argument("TrainConfig: batch_size " + std::to_string(cfg_.batch_size) +
                                 " must be a positive multiple of micro_shards " +
                                 std::to_string(cfg_.micro_shards));
+  if (cfg_.reduce_ranges > 1) {
+    if (local_sgd())
+      throw std::invalid_argument("TrainConfig: reduce_ranges > 1 needs sync_every 0 or 1");
+    nn::flat_ranges(model.store().params.total(), cfg_.reduce_ranges);  // throws if too many
+  }
 }
 
 void Trainer::shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) const {
@@ -74,13 +80,26 @@ StepMetrics Trainer::apply(nn::ShardBuffers& t) {
   StepMetrics m;
   m.step = step_;
   m.lr = cfg_.schedule.lr(step_);
-  m.grad_norm =
-      nn::clip_grad_norm(t.grads.data(), static_cast<int64_t>(t.grads.size()), cfg_.clip_norm);
+  m.grad_norm = nn::clip_grad_norm(t.grads.data(), static_cast<int64_t>(t.grads.size()),
+                                   cfg_.clip_norm, cfg_.reduce_ranges);
   adam_.step(params_.data(), t.grads.data(), m.lr);
   model_.store().apply_stats(t.stats.data(), cfg_.micro_shards, buffers_.data());
   m.perplexity = model_.perplexity(t.stats.data());
   set_loss_terms(t.metrics, m);
   ++step_;
+  return m;
+}
+
+StepMetrics Trainer::apply_elsewhere(nn::ShardBuffers& t, float grad_norm) {
+  StepMetrics m;
+  m.step = step_;
+  m.lr = cfg_.schedule.lr(step_);
+  m.grad_norm = grad_norm;
+  model_.store().apply_stats(t.stats.data(), cfg_.micro_shards, buffers_.data());
+  m.perplexity = model_.perplexity(t.stats.data());
+  set_loss_terms(t.metrics, m);
+  ++step_;
+  adam_.set_steps(step_);
   return m;
 }
 

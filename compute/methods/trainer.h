@@ -34,6 +34,10 @@ struct TrainConfig {
   int batch_size = 32;
   int micro_shards = 4;  // part of the job: results do not depend on threads or workers
   int sync_every = 1;    // > 1: local SGD in rounds of that many steps
+  // Fixed ranges of the flat gradient (nn/optim/ranges.h), part of the job: the clipping norm
+  // is combined from per-range sums in range order (nn/optim/clip.h). 1: one range (the plain
+  // sum). Through the service, R > 1 gives each range an owner worker (issue 14).
+  int reduce_ranges = 1;
   int threads = 2;
   uint64_t seed = 1;
   nn::LrSchedule schedule;
@@ -67,6 +71,12 @@ class Trainer {
   void shard_gradient(int64_t step, int shard, nn::ShardBuffers& out) const;
   // One optimizer step from the shard-ordered sum. Clips total.grads in place.
   StepMetrics apply(nn::ShardBuffers& total);
+  // The step's bookkeeping when its parameters are updated elsewhere (the owners of the
+  // ranges, nn/optim/range_optimizer.h): total holds the stats and metrics (grads unused),
+  // grad_norm the norm the owners clipped with. Buffers and the step count advance as in
+  // apply(); params() and optimizer() are left as they were (the caller replaces them from
+  // the owners' states when it needs them).
+  StepMetrics apply_elsewhere(nn::ShardBuffers& total, float grad_norm);
   // Exact (sync_every <= 1): shard_gradient for all shards on cfg.threads threads, then
   // apply. Local SGD: one round (replica_round for all shards, shard-ordered sum,
   // apply_round); steps_done() then advances by the round's length.
