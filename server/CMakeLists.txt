@@ -1,9 +1,10 @@
 # server/ has the service's roles (workers/ has the worker):
 #   transport/    laof_transport: what the coordinator, the workers and the clients share to talk
 #                 over DDS: participant and entity owners, topics and QoS, wire types and their
-#                 conversion and validation, enum texts, task ids, job details, the client session,
+#                 conversion and validation, enum texts, task ids, job details, the shard-ordered
+#                 reducer (the coordinator's and the range owners'), the client session,
 #                 the programs' common options
-#   coordinator/  laof_coordinator (journal, scheduler, reducer, admission, job drivers, cost
+#   coordinator/  laof_coordinator (journal, scheduler, admission, job drivers, cost
 #                 model) and the laof-coordinator program (main.cpp)
 # Job specs, tasks and training runs are DDS-free and come from compute/ (laof_jobs).
 find_package(CycloneDDS REQUIRED)

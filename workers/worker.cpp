@@ -13,6 +13,7 @@
 #include "jobs/numerics_fingerprint.h"
 #include "jobs/run.h"
 #include "jobs/task_specs.h"
+#include "nn/optim/ranges.h"
 #include "nn/parallel.h"
 #include "transport/origin.h"
 #include "transport/task_ids.h"
@@ -63,6 +64,12 @@ Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
       log_writer_(make_writer(pub_.get(), topics_.log, Profile::kLog)),
       assign_reader_(make_reader(own_sub_.get(), topics_.assign, Profile::kCommand)),
       params_reader_(make_reader(own_sub_.get(), topics_.params, Profile::kBulk)),
+      peer_pub_(make_publisher(participant_, peer_partition(args.ns, opt_.id))),
+      peer_sub_(make_subscriber(participant_, peer_partition(args.ns, "*"))),
+      param_range_writer_(make_writer(peer_pub_.get(), topics_.param_range, Profile::kState)),
+      param_range_reader_(make_reader(peer_sub_.get(), topics_.param_range, Profile::kState)),
+      grad_reader_(make_reader(own_sub_.get(), topics_.grad_range, Profile::kBulk)),
+      owner_(make_owner()),
       ws_(participant_),
       shards_meter_(steady_ms()),
       in_meter_(steady_ms()),
@@ -73,6 +80,8 @@ Worker::Worker(const ServiceArgs& args, WorkerOptions opt)
                  std::getenv("LAOF_TEST_FAULT"));
   ws_.attach_reader(assign_reader_.get());
   ws_.attach_reader(params_reader_.get());
+  ws_.attach_reader(param_range_reader_.get());
+  ws_.attach_reader(grad_reader_.get());
   if (jobs::fingerprint_salt_from_env() != 0)
     spdlog::warn(
         "worker {}: test hook LAOF_TEST_FINGERPRINT_SALT={} is active (its numerics "
@@ -111,6 +120,11 @@ void Worker::count_shard(double compute_ms, uint64_t bytes_sent) {
 void Worker::count_bytes_in(uint64_t bytes) {
   std::lock_guard<std::mutex> lock(status_mu_);
   in_meter_.add(steady_ms(), static_cast<double>(bytes));
+}
+
+void Worker::count_bytes_out(uint64_t bytes) {
+  std::lock_guard<std::mutex> lock(status_mu_);
+  out_meter_.add(steady_ms(), static_cast<double>(bytes));
 }
 
 void Worker::refresh_throughput() {
@@ -195,11 +209,19 @@ void Worker::run(const sys::StopSignals& stop) {
     backlog_ = ran_since_wait_ && Clock::now() - wait_start < std::chrono::milliseconds(1);
     ran_since_wait_ = false;
     if (stop.stopping()) break;
+    // The range owner's inputs: whatever one of them throws is logged and dropped.
+    const auto owning = [&](const char* what, const std::function<void()>& f) {
+      try {
+        f();
+      } catch (const DdsError&) {
+        throw;
+      } catch (const std::exception& e) {
+        spdlog::warn("{} dropped: {}", what, e.what());
+      }
+    };
     try {
-      drain<laof_wire_TensorChunk>(params_reader_.get(),
-                                   [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
-                                     if (i.valid_data) on_params(from_wire(s));
-                                   });
+      // Assignments first: a range's own_ranges comes before its state in most cases (the
+      // owner keeps a state that comes first until then).
       drain<laof_wire_Assign>(
           assign_reader_.get(), [&](const laof_wire_Assign& s, const dds_sample_info_t& i) {
             if (!i.valid_data) return;
@@ -208,8 +230,36 @@ void Worker::run(const sys::StopSignals& stop) {
               spdlog::warn("assignment dropped: {}", e.empty() ? "not for this worker" : e);
               return;
             }
+            if (range_command(a.kind)) {
+              owning("range command", [&] { owner_.on_command(a); });
+              return;
+            }
             pending_.push_back({std::move(a), Clock::now(), backlog_});
           });
+      drain<laof_wire_TensorChunk>(params_reader_.get(),
+                                   [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
+                                     if (!i.valid_data) return;
+                                     const ChunkView c = from_wire(s);
+                                     if (c.range < 0) return on_params(c);
+                                     count_bytes_in(c.n * sizeof(float));
+                                     owning("range state chunk", [&] { owner_.on_state(c); });
+                                   });
+      drain<laof_wire_TensorChunk>(grad_reader_.get(),
+                                   [&](const laof_wire_TensorChunk& s, const dds_sample_info_t& i) {
+                                     if (!i.valid_data) return;
+                                     const ChunkView c = from_wire(s);
+                                     if (c.worker_id != opt_.id)
+                                       count_bytes_in(c.n * sizeof(float));
+                                     owning("gradient slice", [&] { owner_.on_slice(c); });
+                                   });
+      drain<laof_wire_RangeChunk>(param_range_reader_.get(), [&](const laof_wire_RangeChunk& s,
+                                                                 const dds_sample_info_t& i) {
+        if (i.valid_data) return on_param_range(from_wire(s));
+        // A range given up by its owner (the job is over, or the epoch replaced).
+        if (i.instance_state == DDS_IST_ALIVE) return;
+        auto it = peer_params_.find({str(s.job_id), static_cast<int>(s.range)});
+        if (it != peer_params_.end() && it->second.epoch == s.attempt) peer_params_.erase(it);
+      });
     } catch (const DdsError& e) {
       spdlog::error("DDS error: {}", e.what());
       continue;
@@ -221,6 +271,9 @@ void Worker::run(const sys::StopSignals& stop) {
       for (const Pending& q : pending_)
         if (q.assign.job_id == p.assign.job_id && q.assign.step > p.assign.step) superseded = true;
       auto it = incoming_.find(std::make_tuple(p.assign.job_id, p.assign.step, p.assign.attempt));
+      const bool ranged = !p.assign.owners.empty();
+      const RangeParams rp = ranged ? range_params(p.assign) : RangeParams::kWait;
+      if (rp == RangeParams::kSuperseded) superseded = true;
       if (superseded || Clock::now() - p.received > opt_.params_timeout) {
         // A superseded assignment is of a step the coordinator has finished without it. One
         // whose parameters never arrived is reported, so that its tasks run elsewhere.
@@ -233,6 +286,19 @@ void Worker::run(const sys::StopSignals& stop) {
         pending_.pop_front();
         std::vector<float> none;
         execute(a, none, 0.0);
+        if (stop.stopping()) break;
+        continue;
+      }
+      if (ranged) {
+        if (rp != RangeParams::kReady) break;
+        AssignMsg a = std::move(p.assign);
+        pending_.pop_front();
+        std::vector<float> buffers;
+        if (it != incoming_.end()) {
+          buffers = std::move(it->second.tensor.data());
+          incoming_.erase(it);
+        }
+        execute(a, buffers, 0.0);  // execute_shards gathers the ranges
         if (stop.stopping()) break;
         continue;
       }
@@ -402,6 +468,9 @@ void Worker::execute_tasks(const AssignMsg& a) {
     }
     case TaskKind::kTrainShard:
     case TaskKind::kDistillShard:
+    case TaskKind::kOwnRanges:  // (range commands never reach here: handled on arrival)
+    case TaskKind::kApplyRanges:
+    case TaskKind::kReleaseRanges:
       break;
   }
   if (!run_one) throw std::invalid_argument("task kind " + to_string(a.kind) + " is not a task");
@@ -443,6 +512,10 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
   if (distill != static_cast<bool>(c.dist))
     throw std::invalid_argument(to_string(a.kind) + " task of a " +
                                 (c.dist ? "evaluation" : "training") + " job");
+  const bool ranged = !a.owners.empty();
+  if (ranged && (distill || c.run->trainer.local_sgd()))
+    throw std::invalid_argument("range owners in an assignment of a job without reduce_ranges");
+  if (ranged) tensor = gather_range_params(a, tensor);  // tensor held the buffers
   const nn::ParamStore& store = distill ? c.dist->policy().store : c.run->model.store();
   std::vector<float>& params = distill ? c.dist->params() : c.run->trainer.params();
   std::vector<float>* buffers = distill ? nullptr : &c.run->trainer.buffers();
@@ -470,6 +543,17 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
   size_t n_metrics = methods::kNumMetrics;
   if (distill) n_metrics = jobs::Distiller::kMetrics;
   if (local) n_metrics = methods::kNumRoundMetrics;
+  // The sharded reduction: one slice writer per owner, matched before the tasks run.
+  std::vector<nn::FlatRange> spans;
+  std::vector<const Entity*> to_owner;
+  if (ranged) {
+    spans = nn::flat_ranges(static_cast<int64_t>(np), static_cast<int>(a.owners.size()));
+    if (static_cast<int>(spans.size()) != c.run->setup.train.reduce_ranges)
+      throw std::invalid_argument(std::to_string(spans.size()) +
+                                  " range owners for reduce_ranges " +
+                                  std::to_string(c.run->setup.train.reduce_ranges));
+    for (const std::string& o : a.owners) to_owner.push_back(&grad_writer(o));
+  }
   // Up to `threads` tasks at once, one thread each; each result is sent as soon as it is in.
   run_tasks(a, opt_.threads, [&](TensorHeader& h) {
     const int shard = shard_task(h.task, n_shards).shard;
@@ -488,9 +572,24 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
     h.params_transfer_s = params_transfer_s;
     h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     const size_t n_stats = local ? 0 : out.stats.size();
-    write_tensor(result_writer_, h,
-                 {{out.grads.data(), out.grads.size()}, {out.stats.data(), n_stats}});
-    count_shard(h.compute_ms, (out.grads.size() + n_stats) * sizeof(float));
+    if (!ranged) {
+      write_tensor(result_writer_, h,
+                   {{out.grads.data(), out.grads.size()}, {out.stats.data(), n_stats}});
+      count_shard(h.compute_ms, (out.grads.size() + n_stats) * sizeof(float));
+      return;
+    }
+    // Range r of the gradient to r's owner (attempt: the epoch), the statistics and metrics
+    // to the coordinator.
+    uint64_t sent = 0;
+    for (size_t r = 0; r < spans.size(); ++r) {
+      TensorHeader g{a.job_id, opt_.id, a.step, a.epoch, h.task, {}, ""};
+      g.range = static_cast<int32_t>(r);
+      const auto len = static_cast<uint64_t>(spans[r].size());
+      write_tensor(*to_owner[r], g, {{out.grads.data() + spans[r].begin, len}});
+      if (a.owners[r] != opt_.id) sent += len * sizeof(float);
+    }
+    write_tensor(result_writer_, h, {{out.stats.data(), n_stats}});
+    count_shard(h.compute_ms, sent + n_stats * sizeof(float));
   });
 }
 

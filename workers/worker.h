@@ -15,6 +15,13 @@
 // of an evaluation job, on every thread); flow_part, flow_merge, dataset_episodes, dataset_merge
 // (jobs/task_specs.h: outputs written to the shared dataset directory, no parameters).
 // Assignments run one at a time in arrival order, whatever job they belong to.
+//
+// Training jobs with reduce_ranges > 1 (the sharded reduction, issue 14; range_owner.h): a
+// shard assignment names the ranges' owners; the parameters come from them (laof_param_range,
+// read in "<ns>.peer.*"), only the buffers from the coordinator. The shard's statistics and
+// metrics go to the coordinator, range r of its gradient to r's owner. Range commands
+// (own_ranges, apply_ranges, release_ranges), handed-over states and gradient slices are
+// handled as they arrive, between assignments, by this worker's RangeOwner.
 #include <atomic>
 #include <chrono>
 #include <cstdint>
@@ -29,6 +36,7 @@
 #include "io/rate_window.h"
 #include "jobs/job_spec.h"
 #include "jobs/latent_policy.h"
+#include "range_owner.h"
 #include "sys/signals.h"
 #include "transport/topics.h"
 #include "transport/wire.h"
@@ -68,6 +76,20 @@ class Worker {
   void heartbeat_loop();
   void set_state(WorkerState state, const std::string& job);
   void on_params(const ChunkView& c);
+  // A chunk of a range's parameters from its owner (laof_param_range).
+  void on_param_range(const ChunkView& c);
+  // Whether the parameters of a sharded-reduction assignment are all in (every range at the
+  // assignment's epoch and step, the buffers if any), or superseded (a range is past it).
+  enum class RangeParams { kWait, kReady, kSuperseded };
+  RangeParams range_params(const AssignMsg& a) const;
+  // params (from the ranges) | buffers (`buffers`, from the coordinator) of `a`.
+  std::vector<float> gather_range_params(const AssignMsg& a, const std::vector<float>& buffers);
+  // The writer of gradient slices to `owner`, created on first use and matched to the owner's
+  // reader within a deadline (throws naming the owner).
+  const Entity& grad_writer(const std::string& owner);
+  void count_bytes_out(uint64_t bytes);
+  // This worker's RangeOwner, its sends bound to this worker's writers and byte counters.
+  RangeOwner make_owner();
   // Tells the coordinator that `a` was dropped unrun (an error result per task).
   void report_dropped(const AssignMsg& a);
   // params_transfer_s: how long the parameters took to arrive, on this worker's clock (0:
@@ -92,6 +114,20 @@ class Worker {
   Entity pub_, coord_pub_, own_sub_;
   Entity status_writer_, result_writer_, log_writer_;
   Entity assign_reader_, params_reader_;
+  // The sharded reduction: this worker's ranges' parameters (published in "<ns>.peer.<id>"),
+  // everyone's (read in "<ns>.peer.*"), slices for the ranges it owns (in "<ns>.w.<id>"), and
+  // one slice writer per owner it sends to.
+  Entity peer_pub_, peer_sub_, param_range_writer_, param_range_reader_, grad_reader_;
+  struct GradWriter {
+    Entity publisher, writer;
+  };
+  std::map<std::string, GradWriter> grad_writers_;
+  RangeOwner owner_;
+  struct PeerRange {
+    int64_t epoch = 0, step = 0;
+    TensorAssembly tensor;
+  };
+  std::map<std::pair<std::string, int>, PeerRange> peer_params_;  // (job, range): the newest
   Waitset ws_;
   std::deque<Pending> pending_;
   bool ran_since_wait_ = false;  // an assignment ran since the loop last waited for samples

@@ -99,6 +99,7 @@ class Trainer {
   std::vector<float>& params() { return params_; }
   std::vector<float>& buffers() { return buffers_; }
   nn::AdamW& optimizer() { return adam_; }
+  const nn::AdamW& optimizer() const { return adam_; }
   const TrainConfig& config() const { return cfg_; }
   int64_t steps_done() const { return step_; }
   void set_steps_done(int64_t s) { step_ = s; }

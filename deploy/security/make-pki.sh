@@ -17,18 +17,22 @@
 # Grants (the IDL's topic table, idl/laof_service.idl):
 #   coordinator  publishes job_status, job_result, worker_admission, assign, params, log;
 #                subscribes submit, cancel, worker_status, shard_result
-#   worker       publishes worker_status, shard_result, log; subscribes assign, params
+#   worker       publishes worker_status, shard_result, log, grad_range, param_range;
+#                subscribes assign, params, grad_range, param_range
 #   client       publishes submit, cancel; subscribes job_status, job_result, worker_status,
 #                worker_admission, log
 # Every participant also creates the topics it does not use (server/transport/topics.cpp creates
-# all ten): each grant has a second rule naming every topic in a partition no program uses.
+# all twelve): each grant has a second rule naming every topic in a partition no program uses.
 #
 # Per-id identities (issue 14), with --workers ID,... and --clients ID,...: one certificate per
 # id (subject CN=<id>, OU=worker or OU=client), OUT/worker-<id>/ and OUT/client-<id>/ with
 # their configurations OUT/worker-<id>.xml and OUT/client-<id>.xml, each granted only its own
 # partitions (server/transport/origin.h; NS is --partition, default any):
 #   worker w     publishes worker_status, log in "NS.from.w" and shard_result in "NS.coord.w";
-#                subscribes assign, params in "NS.w.w" (so no --public-status)
+#                subscribes assign, params in "NS.w.w" (so no --public-status); the sharded
+#                reduction (reduce_ranges > 1): publishes param_range in "NS.peer.w" and
+#                grad_range in "NS.w.*" (to the ranges' owners), subscribes grad_range in
+#                "NS.w.w" and param_range in "NS.peer.*"
 #   client u     publishes submit, cancel in "NS.from.u" (run laof with --client u);
 #                subscribes what the client role subscribes
 # Run the coordinator with --bind-ids: it then counts a sample only when its writer's partition
@@ -210,7 +214,10 @@ id_grant() {  # worker|client id
   if [[ "$1" == worker ]]; then
     criteria publish "${ns}.from.$2" worker_status log
     criteria publish "${ns}.coord.$2" shard_result
-    criteria subscribe "${ns}.w.$2" assign params
+    criteria subscribe "${ns}.w.$2" assign params grad_range
+    criteria publish "${ns}.peer.$2" param_range
+    criteria publish "${ns}.w.*" grad_range
+    criteria subscribe "${ns}.peer.*" param_range
   else
     criteria publish "${ns}.from.$2" submit cancel
     criteria subscribe '*' job_status job_result worker_status worker_admission log
@@ -234,13 +241,13 @@ criteria() {  # publish|subscribe partition topic...
   echo "        </${kind}>"
 }
 
-# Every program creates all ten topics (server/transport/topics.cpp), and Cyclone allows a
+# Every program creates all twelve topics (server/transport/topics.cpp), and Cyclone allows a
 # topic only to a participant whose grant names it. The second allow rule of each grant names
 # every topic for a partition no laof program uses (its characters are outside the partition
 # alphabet laof accepts), so topics can be created while readers and writers stay limited to
 # the first rule.
 all_topics="submit cancel job_status job_result worker_status worker_admission assign params
-            shard_result log"
+            shard_result log grad_range param_range"
 topic_only='!create-topics-only!'
 cat >"$out/permissions.xml" <<EOF
 <?xml version="1.0" encoding="UTF-8"?>
@@ -248,7 +255,7 @@ cat >"$out/permissions.xml" <<EOF
      xsi:noNamespaceSchemaLocation="http://www.omg.org/spec/DDS-SECURITY/20170901/omg_shared_ca_permissions.xsd">
   <permissions>
 $(grant coordinator "job_status job_result worker_admission assign params log" "submit cancel worker_status shard_result")
-$(grant worker "worker_status shard_result log" "assign params")
+$(grant worker "worker_status shard_result log grad_range param_range" "assign params grad_range param_range")
 $(grant client "submit cancel" "job_status job_result worker_status worker_admission log")
 $( ((bench)) && grant bench "$all_topics" "$all_topics")
 $(for id in "${worker_ids[@]}"; do id_grant worker "$id"; done)

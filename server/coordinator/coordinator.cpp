@@ -326,12 +326,16 @@ void Coordinator::on_chunk(const ChunkView& c) {
     return;
   }
   job.late.erase(c.worker_id);  // it answers again
-  if (task < 0 || !job.sched.complete(task)) return;
+  if (task == JobDriver::kBatchPart) {
+    if (!job.sched.idle() || !job.driver->batch_ready()) return;  // (the tasks finish it)
+  } else if (task < 0 || !job.sched.complete(task)) {
+    return;
+  }
   // A task record is one fdatasync; only task-by-task jobs (evaluation, flow, datasets) read
   // them back. A stepwise job (training, distillation) resumes from its last checkpoint and
   // redoes the step in flight, so its durable point is the step record below (issue 14: no
   // per-shard fdatasync for training tasks).
-  if (!job.driver->stepwise())
+  if (task >= 0 && !job.driver->stepwise())
     job.journal.append("task " + to_string(job.driver->task_kind()) + " " + std::to_string(task) +
                        " " + c.worker_id);
   if (!job.sched.idle()) {
@@ -343,9 +347,11 @@ void Coordinator::on_chunk(const ChunkView& c) {
     }
     return;
   }
+  // A sharded reduction's step also waits for every range owner's sum (kBatchPart above).
+  if (!job.driver->batch_ready()) return;
   // Test-only (test_faults.h): a coordinator kept busy by a batch's last result.
   if (faults_.slow_last_result.count() > 0) std::this_thread::sleep_for(faults_.slow_last_result);
-  job.driver->batch_done();
+  job.driver->batch_done(*this);
   if (auto r = job.driver->batch_record(); !r.empty()) job.journal.append(r);
   job.status.step = job.driver->progress();
   job.status.stage = job.driver->stage();
@@ -426,7 +432,10 @@ void Coordinator::start(Job& job) {
 }
 
 void Coordinator::advance(Job& job) {
-  if (job.sched.idle()) {
+  // Every task of the batch is in but the batch is not complete: a sharded reduction's step
+  // waits for its range owners' sums. Nothing to send; the step timeout below still applies.
+  const bool awaiting = job.sched.idle() && job.sched.done() > 0;
+  if (job.sched.idle() && !awaiting) {
     if (job.driver->finished()) {
       try {
         job.result = job.driver->finish();
@@ -456,7 +465,7 @@ void Coordinator::advance(Job& job) {
     job.sched.add(job.driver->next_batch());
     job.batch_started = job.last_late_report = Clock::now();
   }
-  send_tasks(job);
+  if (!awaiting) send_tasks(job);
   if (!active_job(job.id)) return;
   // With no admitted worker the job waits like any job without workers (the step timeout's
   // reports go on); its status says why nothing runs, until a worker is admitted.
@@ -482,7 +491,8 @@ void Coordinator::advance(Job& job) {
     // legitimately run long: those are only reported.
     const double late = std::chrono::duration<double>(now - job.batch_started).count();
     if (job.driver->stepwise()) reassign_late(job);
-    const auto waiting = job.sched.waiting_for();
+    auto waiting = job.sched.waiting_for();
+    if (awaiting) waiting = job.driver->awaiting_from();
     job.status.waiting_for = join(waiting, ",");
     const std::string what = job.driver->stepwise()
                                  ? "step " + std::to_string(job.driver->progress())
@@ -493,6 +503,16 @@ void Coordinator::advance(Job& job) {
         " s): " + (waiting.empty() ? no_workers_reason() : "waiting for " + join(waiting, ", "));
     publish(job);
     job_log(job.id, SPDLOG_LEVEL_WARN, job.status.message);
+    // Range owners silent for two step timeouts: the step is given up and the job rolls back
+    // to its last checkpoint with the ranges given out again (the bits stay the same).
+    const double timeout_s = std::chrono::duration<double>(opt_.step_timeout).count();
+    if (awaiting && late > 2 * timeout_s && !waiting.empty() &&
+        job.driver->worker_lost(waiting.front())) {
+      job.sched.clear();
+      job_log(job.id, SPDLOG_LEVEL_WARN,
+              "range owner " + waiting.front() +
+                  " did not report its sums: rolling back to the last checkpoint");
+    }
   }
 }
 
@@ -505,7 +525,14 @@ void Coordinator::end_job(Job& job, JobState state, const std::string& message) 
   job.status.state = state;
   job.status.message = message;
   job.status.waiting_for.clear();
-  if (job.driver) job.status.step = job.driver->progress();
+  if (job.driver) {
+    job.status.step = job.driver->progress();
+    try {
+      job.driver->end(*this);  // range owners forget the job
+    } catch (const std::exception& e) {
+      spdlog::warn("job {}: telling its workers it ended: {}", job.id, e.what());
+    }
+  }
   job.driver.reset();
   job.sched.clear();
   active_.erase(std::remove(active_.begin(), active_.end(), job.id), active_.end());

@@ -138,8 +138,8 @@ int64_t EvaluationDriver::on_chunk(const ChunkView& c) {
   return distilling() ? batch_.on_chunk(c).task : evaluate_.on_chunk(c);
 }
 
-void EvaluationDriver::batch_done() {
-  if (!distilling()) return evaluate_.batch_done();
+void EvaluationDriver::batch_done(Outbox& out) {
+  if (!distilling()) return evaluate_.batch_done(out);
   const auto t0 = Clock::now();
   const jobs::DistillMetrics m = dist_->apply(batch_.reduce());
   const auto t1 = Clock::now();

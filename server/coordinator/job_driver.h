@@ -47,11 +47,34 @@ class JobDriver {
   // Sends `tasks` (of the current batch) to `worker`.
   virtual void dispatch(const std::string& worker, const std::vector<int64_t>& tasks,
                         Outbox& out) = 0;
-  // One result chunk. Returns the task whose result is now complete, or -1. Throws
-  // TaskFailed for a worker's error report, std::runtime_error for an invalid chunk.
+  // One result chunk. Returns the task whose result is now complete, kBatchPart when the
+  // chunk completed a part of the batch that is not a task (the range owners' sums of a
+  // sharded reduction), or -1. Throws TaskFailed for a worker's error report,
+  // std::runtime_error for an invalid chunk.
+  static constexpr int64_t kBatchPart = -2;
   virtual int64_t on_chunk(const ChunkView& c) = 0;
-  // Every task of the batch is complete.
-  virtual void batch_done() = 0;
+  // Whether the batch is complete once every task is (a sharded reduction also waits for
+  // every range's sum), and the workers it then waits for.
+  virtual bool batch_ready() const { return true; }
+  virtual std::vector<std::string> awaiting_from() const { return {}; }
+  // Every task of the batch is complete (and batch_ready()). `out` reaches the workers (the
+  // range owners' apply).
+  virtual void batch_done(Outbox& out) = 0;
+  // Before tasks are sent to `workers` (the job's workers now): a sharded reduction gives out
+  // its ranges here. Returns the workers whose send threw (the coordinator loses them).
+  virtual std::vector<std::string> prepare(const std::vector<std::string>& workers, Outbox& out) {
+    (void)workers;
+    (void)out;
+    return {};
+  }
+  // A worker left the pool. True: the batch in flight cannot complete (a range owner was lost:
+  // the driver rolls back) and is started again.
+  virtual bool worker_lost(const std::string& worker) {
+    (void)worker;
+    return false;
+  }
+  // The job ends (done, failed or cancelled): tell the workers what they may forget.
+  virtual void end(Outbox& out) { (void)out; }
   // When finished(): the result (final checkpoint written, SHA-256 computed); its
   // details_json is left to the coordinator, which writes details() (and what it adds).
   virtual JobResultMsg finish() = 0;

@@ -33,7 +33,14 @@ class PipelineDriver : public JobDriver {
     current().dispatch(worker, tasks, out);
   }
   int64_t on_chunk(const ChunkView& c) override { return current().on_chunk(c); }
-  void batch_done() override { current().batch_done(); }
+  bool batch_ready() const override { return current().batch_ready(); }
+  std::vector<std::string> awaiting_from() const override { return current().awaiting_from(); }
+  void batch_done(Outbox& out) override { current().batch_done(out); }
+  std::vector<std::string> prepare(const std::vector<std::string>& workers, Outbox& out) override {
+    return current().prepare(workers, out);
+  }
+  bool worker_lost(const std::string& worker) override { return current().worker_lost(worker); }
+  void end(Outbox& out) override { current().end(out); }
   JobResultMsg finish() override;
   // Stage 1's details, stages 2-3's in `evaluation`, the distilled policy's SHA-256.
   proto::JobDetails details() const override;

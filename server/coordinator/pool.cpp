@@ -124,7 +124,15 @@ void Coordinator::lose_worker(const std::string& id, const std::string& why) {
   spdlog::warn("worker {} {}", id, why);
   for (const std::string& active : active_) {
     Job& job = *jobs_[active];
-    job.late.erase(id);  // if it comes back, it starts afresh
+    job.late.erase(id);                               // if it comes back, it starts afresh
+    if (job.driver && job.driver->worker_lost(id)) {  // a range owner: the step starts again
+      job.sched.clear();
+      job_log(job.id, SPDLOG_LEVEL_WARN,
+              "worker " + id + " " + why +
+                  "; it owned ranges of the parameters: rolling back to the last checkpoint "
+                  "and giving the ranges to the job's other workers (the bits are the same)");
+      continue;
+    }
     const auto back = job.sched.lost(id);
     if (!back.empty())
       job_log(job.id, SPDLOG_LEVEL_WARN,
@@ -175,6 +183,15 @@ std::vector<WorkerSlot> Coordinator::job_workers(const Job& job) const {
 }
 
 void Coordinator::send_tasks(Job& job) {
+  if (job.sched.pending() > 0) {
+    std::vector<std::string> ids;
+    for (const WorkerSlot& w : job_workers(job)) ids.push_back(w.id);
+    for (const std::string& w : job.driver->prepare(ids, *this)) {
+      spdlog::warn("handing the ranges of {} to {} failed", job.id, w);
+      lose_worker(w, "could not be sent its ranges");
+    }
+    if (!active_job(job.id)) return;
+  }
   const auto failed = assign_and_send(job.sched, job_workers(job),
                                       [&](const std::string& w, const std::vector<int64_t>& t) {
                                         job.driver->dispatch(w, t, *this);

@@ -34,7 +34,8 @@ std::vector<int64_t> ShardedStep::begin(int64_t step) {
 void ShardedStep::send(Outbox& out, const std::string& job_id, const std::string& worker,
                        TaskKind kind, const std::vector<int64_t>& tasks,
                        const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats,
-                       const std::vector<std::pair<const float*, uint64_t>>& parts) {
+                       const std::vector<std::pair<const float*, uint64_t>>& parts, int64_t epoch,
+                       const std::vector<std::string>* owners) {
   AssignMsg a;
   a.worker_id = worker;
   a.job_id = job_id;
@@ -45,8 +46,15 @@ void ShardedStep::send(Outbox& out, const std::string& job_id, const std::string
   a.spec_text = spec_text;
   a.param_floats = param_floats;
   a.buffer_floats = buffer_floats;
+  if (owners != nullptr) {
+    a.epoch = epoch;
+    a.owners = *owners;
+  }
   attempts_.insert(a.attempt);
   out.send_assign(worker, a);
+  uint64_t total = 0;
+  for (const auto& p : parts) total += p.second;
+  if (owners != nullptr && total == 0) return;
   TensorHeader h;
   h.job_id = job_id;
   h.worker_id = worker;

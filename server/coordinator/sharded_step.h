@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "coordinator/job_driver.h"
-#include "coordinator/reducer.h"
+#include "transport/reducer.h"
 #include "transport/wire.h"
 
 namespace laof::service {
@@ -37,9 +37,12 @@ class ShardedStep {
   // Sends `worker` its tasks of this step: an Assign (kind, spec text, the sizes of the
   // parameter tensor) and the tensor itself (`parts` concatenated, chunked), and records the
   // attempt.
+  // With a sharded reduction the Assign also names the ownership epoch and the ranges' owners,
+  // and `parts` are the buffers alone (nothing is sent when they are empty).
   void send(Outbox& out, const std::string& job_id, const std::string& worker, TaskKind kind,
             const std::vector<int64_t>& tasks, const std::string& spec_text, uint64_t param_floats,
-            uint64_t buffer_floats, const std::vector<std::pair<const float*, uint64_t>>& parts);
+            uint64_t buffer_floats, const std::vector<std::pair<const float*, uint64_t>>& parts,
+            int64_t epoch = 0, const std::vector<std::string>* owners = nullptr);
 
   struct Complete {
     int64_t task = -1;        // -1: nothing completed by this chunk (or a duplicate shard)

@@ -37,7 +37,7 @@ class PhasedDriver : public JobDriver {
   std::vector<int64_t> next_batch() override;
   void dispatch(const std::string& worker, const std::vector<int64_t>& tasks, Outbox& out) override;
   int64_t on_chunk(const ChunkView& c) override;
-  void batch_done() override {}
+  void batch_done(Outbox&) override {}
   JobResultMsg finish() override;
   proto::JobDetails details() const override;
 

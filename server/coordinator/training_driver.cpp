@@ -28,9 +28,12 @@ TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& sp
   n_buffers_ = store.buffers.total();
   n_stats_ = store.stats.total();
   local_ = run_->trainer.local_sgd();
+  ranged_ = run_->setup.train.reduce_ranges > 1;
+  if (ranged_) owners_ = RangeOwners(run_->setup.train.reduce_ranges, n_params_);
+  // With ranges the coordinator gets no gradients: results are statistics only.
   batch_ = local_
                ? ShardedStep(n_shards_, run_->trainer.state_floats(), 0, methods::kNumRoundMetrics)
-               : ShardedStep(n_shards_, n_params_, n_stats_, methods::kNumMetrics);
+               : ShardedStep(n_shards_, ranged_ ? 0 : n_params_, n_stats_, methods::kNumMetrics);
   if (j.checkpoint_step > 0) {
     const std::string path = dir_ + "/" + j.checkpoint_file;
     nn::TrainingState st = nn::load_checkpoint(path, store);
@@ -42,12 +45,21 @@ TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& sp
     run_->trainer.optimizer() = std::move(st.optimizer);
     run_->trainer.set_steps_done(st.step);
     resumed_from_ = st.step;
+    checkpoint_step_ = st.step;
+    checkpoint_file_ = j.checkpoint_file;
   }
 }
 
 std::vector<int64_t> TrainingDriver::next_batch() {
+  if (roll_back_) roll_back();
+  // The last step is applied; its state is on the way from the owners.
+  if (ranged_ && progress() >= total()) return {};
   step_ = run_->trainer.steps_done();
   step_start_ = Clock::now();
+  if (ranged_) {
+    applied_ = false;
+    owners_.begin_step(step_);
+  }
   if (!local_) return batch_.begin(step_);
   state_ = run_->trainer.state();  // what every replica of the round starts from
   return batch_.begin(run_->trainer.round_of(step_));
@@ -58,19 +70,29 @@ void TrainingDriver::dispatch(const std::string& worker, const std::vector<int64
   const auto t0 = Clock::now();
   const auto np = static_cast<uint64_t>(n_params_), nb = static_cast<uint64_t>(n_buffers_);
   // The tensor bytes the coordinator writes (issue 14: its traffic per step).
-  bytes_out_ += 4 * (local_ ? state_.size() : np + nb);
-  if (local_)  // the round's state: every replica starts from it
+  bytes_out_ += 4 * (ranged_ ? nb : local_ ? state_.size() : np + nb);
+  if (ranged_) {  // the buffers; the parameters come from the ranges' owners
+    if (!owners_.seeded()) throw std::logic_error("a sharded-reduction dispatch before prepare");
+    batch_.send(out, job_id_, worker, task_kind(), tasks, spec_text_, np, nb,
+                {{run_->trainer.buffers().data(), nb}}, owners_.epoch(), &owners_.owners());
+  } else if (local_) {  // the round's state: every replica starts from it
     batch_.send(out, job_id_, worker, task_kind(), tasks, spec_text_, np, nb,
                 {{state_.data(), state_.size()}});
-  else
+  } else {
     batch_.send(out, job_id_, worker, task_kind(), tasks, spec_text_, np, nb,
                 {{run_->trainer.params().data(), np}, {run_->trainer.buffers().data(), nb}});
+  }
   if (step_ > resumed_from_) send_s_ += seconds(Clock::now() - t0);
   workers_used_.insert(worker);
 }
 
 int64_t TrainingDriver::on_chunk(const ChunkView& c) {
   bytes_in_ += c.n * sizeof(float);  // every result chunk read, duplicates too
+  if (ranged_ && c.range >= 0) {     // a range owner's report: a sum of squares, or its state
+    const bool sums = owners_.on_report(c);
+    if (owners_.state_step() >= 0) take_owner_state();
+    return sums ? kBatchPart : -1;
+  }
   const ShardedStep::Complete done = batch_.on_chunk(c);
   if (done.task >= 0 && done.compute_ms > 0) {
     compute_ms_ += done.compute_ms;
@@ -87,11 +109,23 @@ int64_t TrainingDriver::on_chunk(const ChunkView& c) {
   return done.task;
 }
 
-void TrainingDriver::batch_done() {
+void TrainingDriver::batch_done(Outbox& out) {
   const auto t0 = Clock::now();
   nn::ShardBuffers& sum = batch_.reduce();
-  const methods::StepMetrics m =
-      local_ ? run_->trainer.apply_round(batch_.step(), sum) : run_->trainer.apply(sum);
+  methods::StepMetrics m;
+  if (ranged_) {
+    const float norm = owners_.norm();
+    m = run_->trainer.apply_elsewhere(sum, norm);
+    applied_ = true;
+    const std::vector<std::string> failed = owners_.apply(job_id_, batch_.step(), norm, out);
+    if (!failed.empty()) {  // that owner cannot go on: the job rolls back
+      spdlog::warn("job {}: apply_ranges could not be sent to {}; rolling back", job_id_,
+                   failed.front());
+      roll_back_ = true;
+    }
+  } else {
+    m = local_ ? run_->trainer.apply_round(batch_.step(), sum) : run_->trainer.apply(sum);
+  }
   const auto t1 = Clock::now();
   last_loss_ = m.loss;
   const int64_t done = run_->trainer.steps_done();
@@ -99,11 +133,8 @@ void TrainingDriver::batch_done() {
   // appears twice; readers keep the last).
   log_->log(done, methods::log_scalars(m));
   const int64_t every = run_->setup.checkpoint_every;
-  if (every > 0 && done % every == 0 && done < total()) {
-    const std::string file = "ckpt-" + std::to_string(done) + ".safetensors";
-    nn::save_checkpoint(dir_ + "/" + file, run_->model.store(), training_state());
-    journal_.append("checkpoint " + std::to_string(done) + " " + file);
-  }
+  // (With ranges the checkpoint waits for the owners' states: take_owner_state.)
+  if (!ranged_ && every > 0 && done % every == 0 && done < total()) write_checkpoint(done);
   const auto t2 = Clock::now();
   if (step_ > resumed_from_) {
     step_s_ += seconds(t1 - step_start_);
@@ -111,6 +142,81 @@ void TrainingDriver::batch_done() {
     checkpoint_s_ += seconds(t2 - t1);
     ++timed_steps_;
   }
+}
+
+void TrainingDriver::write_checkpoint(int64_t done) {
+  const std::string file = "ckpt-" + std::to_string(done) + ".safetensors";
+  nn::save_checkpoint(dir_ + "/" + file, run_->model.store(), training_state());
+  journal_.append("checkpoint " + std::to_string(done) + " " + file);
+  checkpoint_step_ = done;
+  checkpoint_file_ = file;
+}
+
+// The owners send their state after applying a checkpoint step or the last one, on the writer
+// they send the next step's sums on: it is complete before that step can be, so the buffers
+// are still those of the same step.
+void TrainingDriver::take_owner_state() {
+  const int64_t v = owners_.state_step();
+  methods::Trainer& t = run_->trainer;
+  owners_.take_state(t.params().data(), t.optimizer().m().data(), t.optimizer().v().data());
+  if (v != t.steps_done()) {  // cannot happen with ordered writers; never checkpoint it
+    spdlog::warn("job {}: the owners' state of step {} came at step {}: rolling back", job_id_, v,
+                 t.steps_done());
+    roll_back_ = true;
+    return;
+  }
+  t.optimizer().set_steps(v);
+  if (v >= total())
+    final_in_ = true;
+  else if (run_->setup.checkpoint_every > 0 && v % run_->setup.checkpoint_every == 0)
+    write_checkpoint(v);
+}
+
+std::vector<std::string> TrainingDriver::prepare(const std::vector<std::string>& workers,
+                                                 Outbox& out) {
+  if (!ranged_ || owners_.seeded() || workers.empty()) return {};
+  if (roll_back_) roll_back();
+  const methods::Trainer& t = run_->trainer;
+  const uint64_t before = owners_.bytes_out();
+  const std::vector<std::string> failed =
+      owners_.seed(workers, job_id_, spec_text_, t.steps_done(), t.params().data(),
+                   t.optimizer().m().data(), t.optimizer().v().data(), out);
+  bytes_out_ += owners_.bytes_out() - before;
+  return failed;
+}
+
+bool TrainingDriver::worker_lost(const std::string& worker) {
+  if (!ranged_ || !owners_.owns(worker)) return false;
+  spdlog::warn("job {}: range owner {} lost at step {}: rolling back to step {}", job_id_, worker,
+               run_->trainer.steps_done(), checkpoint_step_);
+  roll_back_ = true;
+  owners_.clear();
+  return true;
+}
+
+void TrainingDriver::roll_back() {
+  roll_back_ = false;
+  owners_.clear();
+  final_in_ = false;
+  ++rollbacks_;
+  methods::Trainer& t = run_->trainer;
+  const nn::ParamStore& store = run_->model.store();
+  if (checkpoint_step_ > 0) {
+    nn::TrainingState st = nn::load_checkpoint(dir_ + "/" + checkpoint_file_, store);
+    t.params() = std::move(st.params);
+    t.buffers() = std::move(st.buffers);
+    t.optimizer() = std::move(st.optimizer);
+    t.set_steps_done(st.step);
+  } else {
+    t.params() = store.init_params(t.config().seed);
+    t.buffers() = store.init_buffers(t.config().seed);
+    t.optimizer() = nn::AdamW(store.params.total(), t.config().adamw);
+    t.set_steps_done(0);
+  }
+}
+
+void TrainingDriver::end(Outbox& out) {
+  if (ranged_ && owners_.seeded()) owners_.release(job_id_, out);
 }
 
 std::string TrainingDriver::batch_record() const {

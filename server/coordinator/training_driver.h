@@ -10,6 +10,15 @@
 // round * micro_shards + shard, workers get the round's state (params | buffers | AdamW
 // moments) and return their replica's final state, and the coordinator averages them in
 // shard order (Trainer::apply_round).
+//
+// With reduce_ranges R > 1 (the sharded reduction, issue 14; coordinator/range_owners.h) the
+// coordinator is out of the data path: workers get only the buffers from it and the
+// parameters from the ranges' owners, and return only statistics and metrics to it; the
+// step ends when every range's sum of squares is in too (batch_ready), and applying it is
+// Trainer::apply_elsewhere here plus apply_ranges to the owners. Checkpoints and the result
+// take the owners' states (sent at checkpoint steps and at the end). A lost owner rolls the
+// job back to its last checkpoint (or the initial state) and gives the ranges out anew: every
+// step is deterministic, so the bits are those of an uninterrupted run.
 #include <chrono>
 #include <map>
 #include <memory>
@@ -18,6 +27,7 @@
 
 #include "coordinator/job_driver.h"
 #include "coordinator/journal.h"
+#include "coordinator/range_owners.h"
 #include "coordinator/sharded_step.h"
 #include "io/run_log.h"
 #include "jobs/job_spec.h"
@@ -35,12 +45,17 @@ class TrainingDriver : public JobDriver {
   std::string stage() const override { return "stage1"; }
   int64_t total() const override { return run_->setup.steps; }
   int64_t progress() const override { return run_->trainer.steps_done(); }
-  bool finished() const override { return progress() >= total(); }
+  bool finished() const override { return progress() >= total() && (!ranged_ || final_in_); }
   bool stepwise() const override { return true; }
   std::vector<int64_t> next_batch() override;
   void dispatch(const std::string& worker, const std::vector<int64_t>& tasks, Outbox& out) override;
   int64_t on_chunk(const ChunkView& c) override;
-  void batch_done() override;
+  bool batch_ready() const override { return !ranged_ || (owners_.sums_complete() && !applied_); }
+  std::vector<std::string> awaiting_from() const override { return owners_.missing_sums(); }
+  void batch_done(Outbox& out) override;
+  std::vector<std::string> prepare(const std::vector<std::string>& workers, Outbox& out) override;
+  bool worker_lost(const std::string& worker) override;
+  void end(Outbox& out) override;
   JobResultMsg finish() override;
   proto::JobDetails details() const override;
   float loss() const override { return last_loss_; }
@@ -51,6 +66,11 @@ class TrainingDriver : public JobDriver {
  private:
   // What a checkpoint holds: parameters, buffers, optimizer state and the steps done.
   nn::TrainingState training_state() const;
+  void write_checkpoint(int64_t done);
+  // The sharded reduction: an owner's state report is complete (install it; checkpoint or
+  // final), and the rollback after a lost owner.
+  void take_owner_state();
+  void roll_back();
 
   std::string job_id_, dir_, spec_text_;
   Journal& journal_;
@@ -65,6 +85,16 @@ class TrainingDriver : public JobDriver {
   std::vector<float> state_;
   float last_loss_ = 0.f;
   int64_t resumed_from_ = 0;
+  // The last checkpoint written or found in the journal (the rollback's target; 0: none).
+  int64_t checkpoint_step_ = 0;
+  std::string checkpoint_file_;
+  // The sharded reduction (reduce_ranges > 1).
+  bool ranged_ = false;
+  RangeOwners owners_;
+  bool applied_ = false;    // this batch's step was applied (its sums are used up)
+  bool final_in_ = false;   // the owners' state after the last step is in
+  bool roll_back_ = false;  // an owner was lost: roll back before the next batch
+  int64_t rollbacks_ = 0;
   std::set<std::string> workers_used_;
   // Timing (steps after the first of this run).
   std::chrono::steady_clock::time_point step_start_;

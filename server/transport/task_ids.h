@@ -42,4 +42,9 @@ inline int64_t first_task_of_step(int64_t step, int n_shards) {
   return shard_task_id(step, 0, n_shards);
 }
 
+// The sharded reduction (reduce_ranges > 1, workers/range_owner.h): a range owner's reports to
+// the coordinator on laof_shard_result carry these in TensorChunk.task, the range in `range`.
+inline constexpr int64_t kRangeSumTask = -2;    // metrics[0]: the range's sum of squares S_r
+inline constexpr int64_t kRangeStateTask = -3;  // params | AdamW m | v after `step` steps
+
 }  // namespace laof::service

@@ -17,7 +17,10 @@ Topics::Topics(const Participant& p)
       assign(make_topic(p, &laof_wire_Assign_desc, "laof_assign", Profile::kCommand)),
       params(make_topic(p, &laof_wire_TensorChunk_desc, "laof_params", Profile::kBulk)),
       shard_result(make_topic(p, &laof_wire_TensorChunk_desc, "laof_shard_result", Profile::kBulk)),
-      log(make_topic(p, &laof_wire_LogLine_desc, "laof_log", Profile::kLog)) {}
+      log(make_topic(p, &laof_wire_LogLine_desc, "laof_log", Profile::kLog)),
+      grad_range(make_topic(p, &laof_wire_TensorChunk_desc, "laof_grad_range", Profile::kBulk)),
+      // The latest chunk of every (job, range, chunk): a late joiner reads current parameters.
+      param_range(make_topic(p, &laof_wire_RangeChunk_desc, "laof_param_range", Profile::kState)) {}
 
 Entity make_status_publisher(const Participant& p, const ServiceArgs& a) {
   if (!a.public_status) return make_publisher(p, a.ns);

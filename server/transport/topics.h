@@ -5,7 +5,10 @@
 //   "<ns>.from.<id>" worker <id>'s status and logs; client <id>'s submit and cancel
 //   "<ns>.coord.<id>" worker <id>'s shard results (only the coordinator reads them; it reads
 //                    "<ns>.coord" too)
-//   "<ns>.w.<id>"    assignments and parameters for worker <id>
+//   "<ns>.w.<id>"    assignments and parameters for worker <id>; gradient slices for the
+//                    ranges it owns (the sharded reduction, from any worker)
+//   "<ns>.peer.<id>" the parameters of the ranges worker <id> owns (every worker reads
+//                    "<ns>.peer.*")
 // The partitions of one id let DDS Security scope an identity to its id (transport/origin.h).
 // <ns> is the --partition option (default "laof"): several pools, or concurrent tests, can
 // share a domain without seeing each other.
@@ -19,7 +22,7 @@ namespace laof::service {
 struct Topics {
   explicit Topics(const Participant& p);
   Entity submit, cancel, job_status, job_result, worker_status, admission, assign, params,
-      shard_result, log;
+      shard_result, log, grad_range, param_range;
 };
 
 inline std::string coord_partition(const std::string& ns) {
@@ -27,6 +30,9 @@ inline std::string coord_partition(const std::string& ns) {
 }
 inline std::string worker_partition(const std::string& ns, const std::string& worker) {
   return ns + ".w." + worker;
+}
+inline std::string peer_partition(const std::string& ns, const std::string& worker) {
+  return ns + ".peer." + worker;
 }
 
 // Options every program takes: --dds-config FILE, --domain N, --partition NS, and

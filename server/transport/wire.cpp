@@ -78,9 +78,17 @@ AssignMsg from_wire(const laof_wire_Assign& s) {
   m.spec_text = str(s.spec_text);
   m.param_floats = s.param_floats;
   m.buffer_floats = s.buffer_floats;
+  m.epoch = s.epoch;
+  const size_t no = std::min<size_t>(s.owners._length, kMaxRanges + 1);
+  if (s.owners._buffer != nullptr)
+    for (size_t i = 0; i < no; ++i) m.owners.push_back(str(s.owners._buffer[i]));
+  m.grad_norm = s.grad_norm;
   return m;
 }
-ChunkView from_wire(const laof_wire_TensorChunk& s) {
+namespace {
+// TensorChunk and RangeChunk have the same fields (RangeChunk keys three of them).
+template <class S>
+ChunkView chunk_from_wire(const S& s) {
   ChunkView c;
   c.job_id = str(s.job_id);
   c.worker_id = str(s.worker_id);
@@ -98,7 +106,15 @@ ChunkView from_wire(const laof_wire_TensorChunk& s) {
   c.error = str(s.error);
   c.data = s.data._buffer;
   c.n = s.data._buffer != nullptr ? s.data._length : 0;
+  c.range = s.range;
   return c;
+}
+}  // namespace
+ChunkView from_wire(const laof_wire_TensorChunk& s) {
+  return chunk_from_wire(s);
+}
+ChunkView from_wire(const laof_wire_RangeChunk& s) {
+  return chunk_from_wire(s);
 }
 LogMsg from_wire(const laof_wire_LogLine& s) {
   return {str(s.job_id), str(s.source), s.time_ms, s.level, str(s.text)};
@@ -179,6 +195,13 @@ void write_msg(const Entity& w, const AssignMsg& m) {
   s.spec_text = cstr(m.spec_text);
   s.param_floats = m.param_floats;
   s.buffer_floats = m.buffer_floats;
+  s.epoch = m.epoch;
+  std::vector<char*> owners;
+  for (const std::string& o : m.owners) owners.push_back(cstr(o));
+  s.owners._length = s.owners._maximum = static_cast<uint32_t>(owners.size());
+  s.owners._buffer = owners.data();
+  s.owners._release = false;
+  s.grad_norm = m.grad_norm;
   write(w, &s, "assign");
 }
 void write_msg(const Entity& w, const LogMsg& m) {
@@ -200,19 +223,36 @@ void dispose_admission(const Entity& w, const std::string& worker_id) {
   check(dds_dispose(w.get(), &s), "dds_dispose(worker admission)");
 }
 
+void dispose_range(const Entity& w, const std::string& job_id, int32_t range, int64_t epoch,
+                   uint32_t n_chunks) {
+  laof_wire_RangeChunk s{};
+  const std::string empty;
+  s.job_id = cstr(job_id);
+  s.range = range;
+  s.attempt = epoch;
+  s.worker_id = s.error = cstr(empty);
+  for (uint32_t c = 0; c < n_chunks; ++c) {
+    s.chunk = c;
+    check(dds_dispose(w.get(), &s), "dds_dispose(range chunk)");
+    check(dds_unregister_instance(w.get(), &s), "dds_unregister_instance(range chunk)");
+  }
+}
+
 uint32_t chunks_for(uint64_t total_floats) {
   return static_cast<uint32_t>(
       std::max<uint64_t>(1, (total_floats + kChunkFloats - 1) / kChunkFloats));
 }
 
-uint32_t write_tensor(const Entity& w, const TensorHeader& h,
+namespace {
+template <class S>
+uint32_t write_chunks(const Entity& w, const TensorHeader& h,
                       const std::vector<std::pair<const float*, uint64_t>>& parts) {
   uint64_t total = 0;
   for (const auto& p : parts) total += p.second;
   if (!h.error.empty()) total = 0;
   const uint32_t n_chunks = chunks_for(total);
   std::vector<float> staging;
-  laof_wire_TensorChunk s{};
+  S s{};
   s.job_id = cstr(h.job_id);
   s.worker_id = cstr(h.worker_id);
   s.step = h.step;
@@ -221,6 +261,7 @@ uint32_t write_tensor(const Entity& w, const TensorHeader& h,
   s.n_chunks = n_chunks;
   s.total_floats = total;
   s.error = cstr(h.error);
+  s.range = h.range;
   size_t part = 0;
   uint64_t part_off = 0;
   for (uint32_t c = 0; c < n_chunks; ++c) {
@@ -269,6 +310,16 @@ uint32_t write_tensor(const Entity& w, const TensorHeader& h,
     write(w, &s, "tensor chunk");
   }
   return n_chunks;
+}
+}  // namespace
+
+uint32_t write_tensor(const Entity& w, const TensorHeader& h,
+                      const std::vector<std::pair<const float*, uint64_t>>& parts) {
+  return write_chunks<laof_wire_TensorChunk>(w, h, parts);
+}
+uint32_t write_range_tensor(const Entity& w, const TensorHeader& h,
+                            const std::vector<std::pair<const float*, uint64_t>>& parts) {
+  return write_chunks<laof_wire_RangeChunk>(w, h, parts);
 }
 
 std::string check_id(const std::string& id, const char* what) {
@@ -326,6 +377,17 @@ std::string validate(const AssignMsg& m) {
   if (m.param_floats + m.buffer_floats > kMaxTensorFloats) return "assignment tensor too large";
   for (int64_t t : m.tasks)
     if (t < 0) return "assignment has a negative task index";
+  if (m.owners.size() > kMaxRanges) return "assignment names more than 1024 range owners";
+  for (const std::string& o : m.owners)
+    if (auto e = check_id(o, "range owner"); !e.empty()) return e;
+  if (range_command(m.kind)) {
+    if (m.owners.empty()) return "range command without range owners";
+    for (int64_t t : m.tasks)
+      if (t >= static_cast<int64_t>(m.owners.size()) ||
+          m.owners[static_cast<size_t>(t)] != m.worker_id)
+        return "range command for range " + std::to_string(t) + ", which is not " + m.worker_id +
+               "'s";
+  }
   return "";
 }
 std::string validate(const ChunkView& c, uint64_t expected_total) {

@@ -19,6 +19,7 @@ inline constexpr uint64_t kChunkFloats = 256 * 1024;             // 1 MiB per te
 inline constexpr uint64_t kMaxTensorFloats = uint64_t{1} << 28;  // 1 GiB per tensor
 inline constexpr size_t kMaxTasksPerAssign = 1 << 16;
 inline constexpr size_t kMaxMetrics = 64;
+inline constexpr size_t kMaxRanges = 1024;  // reduce_ranges (compute/jobs/job_spec.cpp)
 
 struct SubmitMsg {
   std::string request_id, client, spec_text;
@@ -71,6 +72,11 @@ struct AssignMsg {
   std::vector<int64_t> tasks;
   std::string spec_text;
   uint64_t param_floats = 0, buffer_floats = 0;
+  // The sharded reduction (reduce_ranges > 1, issue 14): the ownership epoch, range r's
+  // owner, and (apply_ranges) the step's global gradient norm. Empty owners: the star.
+  int64_t epoch = 0;
+  std::vector<std::string> owners;
+  double grad_norm = 0.0;
 };
 // A received tensor chunk: the header copied, the data still pointing into the sample.
 struct ChunkView {
@@ -83,6 +89,7 @@ struct ChunkView {
   std::string error;
   const float* data = nullptr;
   uint64_t n = 0;
+  int32_t range = -1;  // the sharded reduction: the range this tensor is about (-1: none)
 };
 struct LogMsg {
   std::string job_id, source;
@@ -119,6 +126,7 @@ WorkerStatusMsg from_wire(const laof_wire_WorkerStatus& s);
 AdmissionMsg from_wire(const laof_wire_WorkerAdmission& s);
 AssignMsg from_wire(const laof_wire_Assign& s);
 ChunkView from_wire(const laof_wire_TensorChunk& s);
+ChunkView from_wire(const laof_wire_RangeChunk& s);
 LogMsg from_wire(const laof_wire_LogLine& s);
 
 void write_msg(const Entity& w, const SubmitMsg& m);
@@ -132,6 +140,10 @@ void write_msg(const Entity& w, const LogMsg& m);
 // Marks a keyed instance gone (a worker leaving, a job removed).
 void dispose_worker(const Entity& w, const std::string& worker_id);
 void dispose_admission(const Entity& w, const std::string& worker_id);
+// Disposes and unregisters the RangeChunk instances of (job, range, epoch), chunks
+// [0, n_chunks): an owner that gives a range up frees the writer's (and the readers') copies.
+void dispose_range(const Entity& w, const std::string& job_id, int32_t range, int64_t epoch,
+                   uint32_t n_chunks);
 
 // Header of a tensor sent in chunks; data = concatenated parts.
 struct TensorHeader {
@@ -142,6 +154,7 @@ struct TensorHeader {
   // Sent in chunk 0 of a training / distillation shard result, on the worker's clock (0:
   // unknown): the transfer of the step's parameters (s) and the shard's compute time (ms).
   double params_transfer_s = 0.0, compute_ms = 0.0;
+  int32_t range = -1;  // the sharded reduction's range (TensorChunk.range; RangeChunk's key)
 };
 // The error text of a task whose assignment the worker dropped without running it (its
 // parameters never arrived) starts with this: the coordinator sends the task elsewhere
@@ -151,6 +164,9 @@ inline constexpr const char kAssignmentDropped[] = "assignment dropped: ";
 // without copying more than one chunk at a time. Returns the number of chunks.
 uint32_t write_tensor(const Entity& w, const TensorHeader& h,
                       const std::vector<std::pair<const float*, uint64_t>>& parts);
+// The same as RangeChunk samples (laof_param_range): one keyed instance per chunk.
+uint32_t write_range_tensor(const Entity& w, const TensorHeader& h,
+                            const std::vector<std::pair<const float*, uint64_t>>& parts);
 
 // Validation: "" if fine, else the reason. ids: 1..kMaxIdLength of [A-Za-z0-9_.:-]; enum
 // fields: a value of the enum (check_enum, wire_enums.h).

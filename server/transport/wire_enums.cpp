@@ -13,11 +13,12 @@ static_assert(static_cast<int>(JobKind::kNone) == laof_wire_KIND_NONE);
 static_assert(static_cast<int>(JobKind::kEvaluation) == laof_wire_KIND_EVALUATION);
 static_assert(static_cast<int>(TaskKind::kTrainShard) == laof_wire_TASK_TRAIN_SHARD);
 static_assert(static_cast<int>(TaskKind::kDatasetMerge) == laof_wire_TASK_DATASET_MERGE);
+static_assert(static_cast<int>(TaskKind::kReleaseRanges) == laof_wire_TASK_RELEASE_RANGES);
 static_assert(static_cast<int>(WorkerState::kIdle) == laof_wire_WORKER_IDLE);
 static_assert(static_cast<int>(WorkerState::kStopping) == laof_wire_WORKER_STOPPING);
 static_assert(enum_count<JobState>() == laof_wire_JOB_REJECTED + 1);
 static_assert(enum_count<JobKind>() == laof_wire_KIND_EVALUATION + 1);
-static_assert(enum_count<TaskKind>() == laof_wire_TASK_DATASET_MERGE + 1);
+static_assert(enum_count<TaskKind>() == laof_wire_TASK_RELEASE_RANGES + 1);
 static_assert(enum_count<WorkerState>() == laof_wire_WORKER_STOPPING + 1);
 
 bool terminal(JobState s) {
@@ -27,6 +28,10 @@ bool terminal(JobState s) {
 
 bool needs_parameters(TaskKind k) {
   return k == TaskKind::kTrainShard || k == TaskKind::kDistillShard;
+}
+
+bool range_command(TaskKind k) {
+  return k == TaskKind::kOwnRanges || k == TaskKind::kApplyRanges || k == TaskKind::kReleaseRanges;
 }
 
 std::ostream& operator<<(std::ostream& os, JobState e) {

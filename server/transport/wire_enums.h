@@ -31,6 +31,11 @@ enum class TaskKind : int32_t {
   kFlowMerge,
   kDatasetEpisodes,
   kDatasetMerge,
+  // The sharded reduction (issue 14): commands to a range owner, handled on arrival (never
+  // scheduled as tasks; workers/range_owner.h).
+  kOwnRanges,
+  kApplyRanges,
+  kReleaseRanges,
 };
 enum class WorkerState : int32_t { kIdle, kBusy, kStopping };
 
@@ -38,6 +43,8 @@ enum class WorkerState : int32_t { kIdle, kBusy, kStopping };
 bool terminal(JobState s);
 // train_shard or distill_shard: the assignment's parameters follow on laof_params.
 bool needs_parameters(TaskKind k);
+// own_ranges, apply_ranges or release_ranges: a range owner's command.
+bool range_command(TaskKind k);
 
 // The texts of an enum, indexed by value (contiguous from 0).
 template <class E>
@@ -56,9 +63,9 @@ struct EnumTexts<JobKind> {
 template <>
 struct EnumTexts<TaskKind> {
   static constexpr const char* kName = "task kind";
-  static constexpr const char* kTexts[] = {"train_shard",  "distill_shard", "evaluate",
-                                           "flow_part",    "flow_merge",    "dataset_episodes",
-                                           "dataset_merge"};
+  static constexpr const char* kTexts[] = {
+      "train_shard",      "distill_shard", "evaluate",   "flow_part",    "flow_merge",
+      "dataset_episodes", "dataset_merge", "own_ranges", "apply_ranges", "release_ranges"};
 };
 template <>
 struct EnumTexts<WorkerState> {

@@ -4,7 +4,7 @@
 # the test and always killed at its end.
 file(GLOB LAOF_SERVICE_UNIT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 add_executable(laof_service_unit_tests ${LAOF_SERVICE_UNIT_SOURCES})
-target_link_libraries(laof_service_unit_tests PRIVATE laof_coordinator GTest::gtest
+target_link_libraries(laof_service_unit_tests PRIVATE laof_coordinator laof_worker GTest::gtest
                                                       GTest::gtest_main)
 gtest_discover_tests(laof_service_unit_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
 

@@ -1,4 +1,4 @@
-#include "coordinator/reducer.h"
+#include "transport/reducer.h"
 
 #include <gtest/gtest.h>
 

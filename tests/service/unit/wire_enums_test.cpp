@@ -44,7 +44,10 @@ TEST(WireEnums, EveryValueRoundTripsThroughItsText) {
                                {TaskKind::kFlowPart, "flow_part"},
                                {TaskKind::kFlowMerge, "flow_merge"},
                                {TaskKind::kDatasetEpisodes, "dataset_episodes"},
-                               {TaskKind::kDatasetMerge, "dataset_merge"}});
+                               {TaskKind::kDatasetMerge, "dataset_merge"},
+                               {TaskKind::kOwnRanges, "own_ranges"},
+                               {TaskKind::kApplyRanges, "apply_ranges"},
+                               {TaskKind::kReleaseRanges, "release_ranges"}});
   expect_round_trip<WorkerState>({{WorkerState::kIdle, "idle"},
                                   {WorkerState::kBusy, "busy"},
                                   {WorkerState::kStopping, "stopping"}});
@@ -80,6 +83,11 @@ TEST(WireEnums, TerminalStatesAndTasksWithParameters) {
   for (TaskKind k : {TaskKind::kEvaluate, TaskKind::kFlowPart, TaskKind::kFlowMerge,
                      TaskKind::kDatasetEpisodes, TaskKind::kDatasetMerge})
     EXPECT_FALSE(needs_parameters(k)) << k;
+  for (TaskKind k : {TaskKind::kOwnRanges, TaskKind::kApplyRanges, TaskKind::kReleaseRanges}) {
+    EXPECT_FALSE(needs_parameters(k)) << k;
+    EXPECT_TRUE(range_command(k)) << k;
+  }
+  EXPECT_FALSE(range_command(TaskKind::kTrainShard));
 }
 
 // Samples as they arrive (C structs): a value outside the IDL enum survives conversion and is

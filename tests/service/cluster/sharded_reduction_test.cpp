@@ -1,0 +1,69 @@
+// The sharded reduction (issue 14: reduce_ranges > 1): the coordinator out of the data path,
+// the ranges' owners reducing and stepping them. The final parameters are those of `laof
+// train` with the same spec for any worker count (so any owner count and placement), also when
+// an owner is killed mid-job (the job rolls back to its last checkpoint and gives the ranges
+// out again), and the coordinator receives no gradients.
+#include <signal.h>
+
+#include <thread>
+
+#include "cluster.h"
+
+namespace laof::service::testing {
+namespace {
+
+using namespace std::chrono_literals;
+
+double number(const std::string& json, const char* key) {
+  return std::stod("0" + json_field(json, key));
+}
+
+TEST(ShardedReduction, BitwiseTheTrainerForAnyWorkerCountAndTheCoordinatorGetsNoGradients) {
+  const std::vector<std::string> ov = {"steps=12", "micro_shards=6", "batch_size=12",
+                                       "reduce_ranges=5", "checkpoint_every=4"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator();
+  for (int n = 1; n <= 3; ++n) {
+    c.start_worker("w" + std::to_string(n), n == 3 ? 1 : 2);  // 1, 2 and 3 owners
+    c.wait_workers(static_cast<size_t>(n));
+    const std::string job = c.submit("tiny.textproto", ov);
+    const JobStatusMsg st = c.wait_done(job);
+    ASSERT_EQ(st.state, JobState::kDone) << st.message << "\n" << c.log("coordinator");
+    const CliResult r = c.cli({"results", job, "--json"});
+    EXPECT_EQ(json_field(r.out, "params_sha256"), expect) << n << " workers: " << r.out;
+    // Per step the star would read 6 shards' gradients (6 x param_floats floats) here; now
+    // only statistics, plus the owners' states at steps 4, 8 and 12 (3 x 3 x param_floats).
+    const double p4 = 4 * number(r.out, "param_floats");
+    ASSERT_GT(p4, 0.0) << r.out;
+    EXPECT_LT(number(r.out, "coordinator_bytes_in"), 12 * p4) << r.out;
+    EXPECT_GT(number(r.out, "coordinator_bytes_in"), 9 * p4) << r.out;
+  }
+}
+
+TEST(ShardedReduction, AKilledOwnerRollsTheJobBackWithTheSameBits) {
+  const std::vector<std::string> ov = {"steps=120", "reduce_ranges=4", "checkpoint_every=10"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  c.wait_job(
+      job,
+      [](const JobStatusMsg& s) {
+        return (s.state == JobState::kRunning && s.step >= 15) || terminal(s.state);
+      },
+      60s);
+  c.worker("w2").signal(SIGKILL);  // it owns ranges 1 and 3
+  const JobStatusMsg st = c.wait_done(job);
+  ASSERT_EQ(st.state, JobState::kDone) << st.message << "\n" << c.log("coordinator");
+  EXPECT_EQ(c.result_sha(job), expect);
+  EXPECT_NE(c.log("coordinator").find("it owned ranges of the parameters: rolling back"),
+            std::string::npos)
+      << c.log("coordinator");
+}
+
+}  // namespace
+}  // namespace laof::service::testing
