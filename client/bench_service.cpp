@@ -17,9 +17,15 @@
 //     allocator settings and with the service's (sys/allocator.h); ratios use the faster.
 // One JSON line per figure. Options: --quick, --steps N, --workers LIST (ascending, e.g.
 // 1,2,4,8), --model small|19m (small: 0.77 M parameters at 32 px; 19m: the default laof model,
-// 19.3 M parameters at 64 px), --micro-shards N (default 8), --no-ddsperf, --dds-config FILE,
-// --domain N. Byte counts are exact; "matches_star":false says tasks were sent twice (a worker
-// late or lost), and the logs are then kept. Times are not exact (and not asserted anywhere).
+// 19.3 M parameters at 64 px), --micro-shards N (default 8), --reduce-ranges R (the sharded
+// reduction, issue 14: R > 1 ranges with owner workers instead of the star), --no-ddsperf,
+// --dds-config FILE, --domain N. Byte counts are exact; "matches_star":false says tasks were
+// sent twice (a worker late or lost), and the logs are then kept. With --reduce-ranges the
+// traffic is set against the steady-state model (cost_model.h: sharded_traffic; the measured
+// figures also hold the one-off hand-over of the ranges and the final states, spread over the
+// steps) and each process's in and out against 3x the parameter bytes (`within_3x`); a
+// worker's out counts each parameter range it publishes once per other worker that reads it
+// (unicast on loopback). Times are not exact (and not asserted anywhere).
 #include <signal.h>
 #include <unistd.h>
 
@@ -144,11 +150,12 @@ struct Run {
   io::Json details;                        // the job's details (JSON from the coordinator)
   uint64_t worker_in = 0, worker_out = 0;  // busiest worker, whole job
   std::string busiest;
+  uint64_t max_in = 0, max_out = 0;  // the most any worker received, sent (whole job)
 };
 
 struct ServiceBenchOptions {
   bool quick = false, run_ddsperf = true;
-  int steps = 0, micro_shards = 8;
+  int steps = 0, micro_shards = 8, reduce_ranges = 0;
   std::string config, model = "small";
   std::vector<int> counts = {1, 2, 4};
   int domain = 90 + static_cast<int>(getpid() % 50);
@@ -158,6 +165,8 @@ int bench_service(ServiceBenchOptions opts) {
   const bool quick = opts.quick, run_ddsperf = opts.run_ddsperf;
   int steps = opts.steps;
   const int micro_shards = opts.micro_shards, domain = opts.domain;
+  const int ranges = opts.reduce_ranges;
+  const bool ranged = ranges > 1;
   std::string config = opts.config;
   const std::string model = opts.model;
   const std::vector<int>& counts = opts.counts;
@@ -201,7 +210,8 @@ int bench_service(ServiceBenchOptions opts) {
       "model { " +
       model_text +
       " } optim { lr: 0.001 warmup_steps: 5 } batch_size: " + std::to_string(2 * micro_shards) +
-      " micro_shards: " + std::to_string(micro_shards) + " seed: 1 }";
+      " micro_shards: " + std::to_string(micro_shards) +
+      (ranged ? " reduce_ranges: " + std::to_string(ranges) : std::string()) + " seed: 1 }";
   const int threads = 2;  // per worker
   std::vector<Run> runs;
   int64_t last_done_ms = 0;
@@ -245,6 +255,8 @@ int bench_service(ServiceBenchOptions opts) {
       const auto b = before.find(id);
       const uint64_t in = w.bytes_in - (b == before.end() ? 0 : b->second.bytes_in);
       const uint64_t out = w.bytes_out - (b == before.end() ? 0 : b->second.bytes_out);
+      r.max_in = std::max(r.max_in, in);
+      r.max_out = std::max(r.max_out, out);
       if (r.busiest.empty() || in + out > r.worker_in + r.worker_out) {
         r.busiest = id;
         r.worker_in = in;
@@ -281,34 +293,52 @@ int bench_service(ServiceBenchOptions opts) {
     const bool exact =
         cin == static_cast<double>(star.coord_in) && cout == static_cast<double>(star.coord_out) &&
         win == static_cast<double>(star.worker_in) && wout == static_cast<double>(star.worker_out);
-    resent = resent || !exact;
+    if (!ranged) resent = resent || !exact;
     const auto x_params = [&](double v) {
       return io::rounded(ratio(v, static_cast<double>(param_bytes)), 3);
     };
-    io::print_line({{"figure", "service_traffic"},
-                    {"model", model},
-                    {"workers", r.workers},
-                    {"micro_shards", micro_shards},
-                    {"param_floats", params},
-                    {"buffer_floats", buffers},
-                    {"stats_floats", stats},
-                    {"steps", steps},
-                    {"step_ms", io::rounded(field(d, "step_ms"), 2)},
-                    {"shard_compute_ms", io::rounded(field(d, "shard_compute_ms"), 2)},
-                    {"coordinator_in_bytes_per_step", io::whole_number(cin)},
-                    {"coordinator_out_bytes_per_step", io::whole_number(cout)},
-                    {"coordinator_in_x_params", x_params(cin)},
-                    {"coordinator_out_x_params", x_params(cout)},
-                    {"busiest_worker", r.busiest},
-                    {"busiest_worker_in_bytes_per_step", io::whole_number(win)},
-                    {"busiest_worker_out_bytes_per_step", io::whole_number(wout)},
-                    {"busiest_worker_in_x_params", x_params(win)},
-                    {"busiest_worker_out_x_params", x_params(wout)},
-                    {"star_coordinator_in", star.coord_in},
-                    {"star_coordinator_out", star.coord_out},
-                    {"star_worker_in", star.worker_in},
-                    {"star_worker_out", star.worker_out},
-                    {"matches_star", exact}});
+    io::Json line = {{"figure", "service_traffic"},
+                     {"model", model},
+                     {"workers", r.workers},
+                     {"micro_shards", micro_shards},
+                     {"param_floats", params},
+                     {"buffer_floats", buffers},
+                     {"stats_floats", stats},
+                     {"steps", steps},
+                     {"step_ms", io::rounded(field(d, "step_ms"), 2)},
+                     {"shard_compute_ms", io::rounded(field(d, "shard_compute_ms"), 2)},
+                     {"coordinator_in_bytes_per_step", io::whole_number(cin)},
+                     {"coordinator_out_bytes_per_step", io::whole_number(cout)},
+                     {"coordinator_in_x_params", x_params(cin)},
+                     {"coordinator_out_x_params", x_params(cout)},
+                     {"busiest_worker", r.busiest},
+                     {"busiest_worker_in_bytes_per_step", io::whole_number(win)},
+                     {"busiest_worker_out_bytes_per_step", io::whole_number(wout)},
+                     {"busiest_worker_in_x_params", x_params(win)},
+                     {"busiest_worker_out_x_params", x_params(wout)},
+                     {"star_coordinator_in", star.coord_in},
+                     {"star_coordinator_out", star.coord_out},
+                     {"star_worker_in", star.worker_in},
+                     {"star_worker_out", star.worker_out},
+                     {"matches_star", exact}};
+    const double max_in = static_cast<double>(r.max_in) / steps_run,
+                 max_out = static_cast<double>(r.max_out) / steps_run;
+    if (ranged) {  // the sharded reduction against its steady-state model and the 3x goal
+      const service::StepTraffic m =
+          service::sharded_traffic(r.workers, micro_shards, ranges, params, buffers, stats, false);
+      const double most = std::max({cin, cout, max_in, max_out});
+      line.erase("matches_star");
+      line["reduce_ranges"] = ranges;
+      line["model_coordinator_in"] = m.coord_in;
+      line["model_coordinator_out"] = m.coord_out;
+      line["model_worker_in"] = m.worker_in;
+      line["model_worker_out"] = m.worker_out;
+      line["max_worker_in_x_params"] = x_params(max_in);
+      line["max_worker_out_x_params"] = x_params(max_out);
+      line["max_process_x_params"] = x_params(most);
+      line["within_3x"] = most <= 3.0 * static_cast<double>(param_bytes);
+    }
+    io::print_line(line);
     service::CostSample c;
     c.workers = r.workers;
     c.micro_shards = micro_shards;
@@ -318,14 +348,21 @@ int bench_service(ServiceBenchOptions opts) {
     c.aggregate_ms = field(d, "aggregate_ms");
     c.coord_in = static_cast<uint64_t>(cin);
     c.coord_out = static_cast<uint64_t>(cout);
+    c.worker_in = static_cast<uint64_t>(max_in);
+    c.worker_out = static_cast<uint64_t>(max_out);
     samples.push_back(c);
   }
+  const double first_step_ms = field(runs[0].details, "step_ms");
   for (const Run& r : runs) {
     const io::Json& d = r.details;
     io::print_line({{"figure", "service_step"},
                     {"workers", r.workers},
+                    {"reduce_ranges", std::max(1, ranges)},
                     {"steps", steps},
                     {"step_ms", io::rounded(field(d, "step_ms"), 2)},
+                    // Against the first worker count of this run (same host, same sitting).
+                    {"speedup_vs_" + std::to_string(runs[0].workers) + "_workers",
+                     io::rounded(ratio(first_step_ms, field(d, "step_ms")), 3)},
                     {"aggregate_ms", io::rounded(field(d, "aggregate_ms"), 3)},
                     {"aggregate_share", io::rounded(field(d, "aggregate_share"), 4)},
                     {"aggregate_target", 0.10},
@@ -333,45 +370,56 @@ int bench_service(ServiceBenchOptions opts) {
                     {"param_bytes", bytes}});
   }
   // The model (coordinator/cost_model.h), fitted on this host's loopback runs:
-  //   step_ms = waves * shard_ms + aggregate_ms + (coord_in + coord_out) * ms_per_byte
-  //             + max(coord_in, coord_out) / link,
+  //   step_ms = waves * shard_ms + aggregate_ms + busiest process's bytes * ms_per_byte
+  //             + its busier direction / link,
   // predicted for W workers with one micro-shard each (waves = 1; the same per-shard batch),
-  // the star's traffic for that W, and the link's nominal rate (10 GbE: 1.25e9 B/s).
+  // the star's traffic for that W (or, with --reduce-ranges, the sharded reduction's with W
+  // ranges, unicast and multicast), and the link's nominal rate (10 GbE: 1.25e9 B/s).
   const service::CostModel cm = service::fit_cost_model(samples);
   io::print_line({{"figure", "service_cost_model"},
                   {"model", model},
                   {"formula",
-                   "step_ms = waves * shard_ms + aggregate_ms + (coord_in + coord_out) * "
-                   "ms_per_byte + max(coord_in, coord_out) / link"},
+                   "step_ms = waves * shard_ms + aggregate_ms + busiest_bytes * ms_per_byte + "
+                   "busiest_direction / link"},
+                  {"topology", ranged ? "sharded reduction" : "star"},
                   {"shard_ms", io::rounded(cm.shard_ms, 3)},
                   {"aggregate_ms", io::rounded(cm.aggregate_ms, 3)},
                   {"ns_per_byte", io::rounded(cm.ms_per_byte * 1e6, 4)},
                   {"parallel_shards_here", samples.empty() ? 0 : samples.back().parallel}});
-  for (const int w : {16, 64, 256}) {
-    const service::StepTraffic t = service::star_traffic(w, w, params + buffers, params + stats);
-    for (const auto& [link, rate] : {std::pair<const char*, double>{"10GbE", 1.25e9},
-                                     std::pair<const char*, double>{"100GbE", 12.5e9}}) {
-      io::print_line(
-          {{"figure", "service_step_model"},
-           {"model", model},
-           {"workers", w},
-           {"micro_shards", w},
-           {"link", link},
-           {"coordinator_in_bytes_per_step", t.coord_in},
-           {"coordinator_out_bytes_per_step", t.coord_out},
-           {"busiest_worker_bytes_per_step", t.worker_in + t.worker_out},
-           {"step_ms", io::rounded(service::predict_step_ms(cm, t, 1, rate), 1)},
-           {"link_ms",
-            io::rounded(1e3 * static_cast<double>(std::max(t.coord_in, t.coord_out)) / rate, 1)}});
+  for (const int w : {16, 64, 256})
+    for (const bool multicast : {false, true}) {
+      if (multicast && !ranged) continue;
+      const service::StepTraffic t =
+          ranged ? service::sharded_traffic(w, w, w, params, buffers, stats, multicast)
+                 : service::star_traffic(w, w, params + buffers, params + stats);
+      for (const auto& [link, rate] : {std::pair<const char*, double>{"10GbE", 1.25e9},
+                                       std::pair<const char*, double>{"100GbE", 12.5e9}}) {
+        io::Json line = {
+            {"figure", "service_step_model"},
+            {"model", model},
+            {"workers", w},
+            {"micro_shards", w},
+            {"link", link},
+            {"coordinator_in_bytes_per_step", t.coord_in},
+            {"coordinator_out_bytes_per_step", t.coord_out},
+            {"busiest_worker_bytes_per_step", t.worker_in + t.worker_out},
+            {"step_ms", io::rounded(service::predict_step_ms(cm, t, 1, rate), 1)},
+            {"link_ms",
+             io::rounded(1e3 * static_cast<double>(service::busiest_direction(t)) / rate, 1)}};
+        if (ranged) {
+          line["reduce_ranges"] = w;
+          line["multicast"] = multicast;
+        }
+        io::print_line(line);
+      }
     }
-  }
   std::fflush(stdout);
   if (resent)
     std::fprintf(stderr,
                  "bench: traffic above the star's (tasks sent twice: see the coordinator's "
                  "log); logs kept in %s\n",
                  dir.c_str());
-  if (!run_ddsperf) {
+  if (!run_ddsperf || ranged) {  // (with ranges the coordinator sends no parameters)
     if (!resent) fs::remove_all(dir);
     return 0;
   }
@@ -423,6 +471,11 @@ void add_bench_service(CLI::App& bench, Command& run) {
   svc.add_option("--micro-shards", o->micro_shards, "micro-shards per step")
       ->type_name("N")
       ->check(CLI::Range(1, 64));
+  svc.add_option("--reduce-ranges", o->reduce_ranges,
+                 "the sharded reduction: R > 1 ranges of the parameters, each reduced and "
+                 "stepped by an owner worker (default: the star through the coordinator)")
+      ->type_name("R")
+      ->check(CLI::Range(0, 1024));
   svc.add_option("--dds-config", o->config, "Cyclone DDS XML (default: deploy/dds/loopback.xml)")
       ->type_name("FILE");
   svc.add_option("--domain", o->domain, "DDS domain id (default: 90 + pid % 50)")

@@ -182,6 +182,7 @@ std::vector<std::string> TrainingDriver::prepare(const std::vector<std::string>&
       owners_.seed(workers, job_id_, spec_text_, t.steps_done(), t.params().data(),
                    t.optimizer().m().data(), t.optimizer().v().data(), out);
   bytes_out_ += owners_.bytes_out() - before;
+  if (failed.empty()) last_owners_ = owners_.owners();
   return failed;
 }
 
@@ -251,6 +252,11 @@ proto::JobDetails TrainingDriver::details() const {
   d.set_shard_compute_ms(
       rounded(computed_ > 0 ? compute_ms_ / static_cast<double>(computed_) : 0.0, 3));
   add_ids(d.mutable_workers(), workers_used_);
+  if (ranged_) {
+    d.set_reduce_ranges(run_->setup.train.reduce_ranges);
+    for (const std::string& o : last_owners_) d.add_range_owners(o);
+    d.set_rollbacks(static_cast<int32_t>(rollbacks_));
+  }
   return d;
 }
 

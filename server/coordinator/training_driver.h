@@ -95,6 +95,7 @@ class TrainingDriver : public JobDriver {
   bool final_in_ = false;   // the owners' state after the last step is in
   bool roll_back_ = false;  // an owner was lost: roll back before the next batch
   int64_t rollbacks_ = 0;
+  std::vector<std::string> last_owners_;  // of the last epoch given out
   std::set<std::string> workers_used_;
   // Timing (steps after the first of this run).
   std::chrono::steady_clock::time_point step_start_;

@@ -38,6 +38,11 @@ TEST(ShardedReduction, BitwiseTheTrainerForAnyWorkerCountAndTheCoordinatorGetsNo
     ASSERT_GT(p4, 0.0) << r.out;
     EXPECT_LT(number(r.out, "coordinator_bytes_in"), 12 * p4) << r.out;
     EXPECT_GT(number(r.out, "coordinator_bytes_in"), 9 * p4) << r.out;
+    // Range r to worker r % n in id order.
+    const char* owners[] = {"", R"(["w1","w1","w1","w1","w1"])", R"(["w1","w2","w1","w2","w1"])",
+                            R"(["w1","w2","w3","w1","w2"])"};
+    EXPECT_EQ(json_field(r.out, "range_owners"), owners[n]) << r.out;
+    EXPECT_EQ(json_field(r.out, "rollbacks"), "0") << r.out;
   }
 }
 
@@ -60,6 +65,9 @@ TEST(ShardedReduction, AKilledOwnerRollsTheJobBackWithTheSameBits) {
   const JobStatusMsg st = c.wait_done(job);
   ASSERT_EQ(st.state, JobState::kDone) << st.message << "\n" << c.log("coordinator");
   EXPECT_EQ(c.result_sha(job), expect);
+  const CliResult r = c.cli({"results", job, "--json"});
+  EXPECT_EQ(json_field(r.out, "rollbacks"), "1") << r.out;
+  EXPECT_EQ(json_field(r.out, "range_owners"), R"(["w1","w1","w1","w1"])") << r.out;
   EXPECT_NE(c.log("coordinator").find("it owned ranges of the parameters: rolling back"),
             std::string::npos)
       << c.log("coordinator");
