@@ -93,6 +93,29 @@ TEST(SecureIdentities, AWorkersIdentityCannotReportResultsOrStatusAsAnotherWorke
     EXPECT_TRUE(contains(f, std::string("denied ") + t + " writer")) << f;
 }
 
+// The sharded reduction's topics under per-id grants (make-pki.sh: a worker publishes its
+// ranges' parameters in "NS.peer.<id>" and gradient slices in "NS.w.*", reads slices in its own
+// "NS.w.<id>" and parameters in "NS.peer.*"): the job runs between the two identities and ends
+// with `laof train`'s bits.
+TEST(SecureIdentities, AShardedReductionRunsBetweenPerWorkerIdentities) {
+  const std::vector<std::string> ov = {"steps=12", "reduce_ranges=4", "checkpoint_every=4"};
+  Pool p(true);
+  p.start_coordinator({"--bind-ids"});
+  p.start_worker("w1", "worker-w1");
+  p.start_worker("w2", "worker-w2");
+  ASSERT_TRUE(p.wait_workers(2, 30s)) << p.log("coordinator");
+  const CliRun sub = p.cli({"submit", std::string(LAOF_TEST_JOBS) + "/tiny.textproto", ov[0], ov[1],
+                            ov[2], "--client", "alice", "--json"},
+                           "client-alice");
+  const std::string job = json_field(sub.out, "job");
+  ASSERT_FALSE(job.empty()) << sub.out;
+  const service::JobStatusMsg st = p.wait_done(job);
+  ASSERT_EQ(st.state, JobState::kDone) << st.message << "\n" << p.log("coordinator");
+  EXPECT_EQ(p.result_sha(job), reference_sha("tiny.textproto", ov));
+  EXPECT_FALSE(contains(p.log("w1"), "denied")) << p.log("w1");
+  EXPECT_FALSE(contains(p.log("w2"), "denied")) << p.log("w2");
+}
+
 TEST(SecureIdentities, OnlyTheOwnersIdentityCancelsItsJob) {
   Pool p(true);
   p.start_coordinator({"--bind-ids"});

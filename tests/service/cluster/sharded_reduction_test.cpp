@@ -73,5 +73,34 @@ TEST(ShardedReduction, AKilledOwnerRollsTheJobBackWithTheSameBits) {
       << c.log("coordinator");
 }
 
+// The coordinator holds the ranges' states only as of the last checkpoint: killed and
+// restarted, it resumes there and gives the ranges out again (the owners of the old process's
+// epoch drop theirs); the bits are the uninterrupted run's.
+TEST(ShardedReduction, ACoordinatorKilledAndRestartedResumesWithTheSameBits) {
+  const std::vector<std::string> ov = {"steps=100", "reduce_ranges=3", "checkpoint_every=10"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  Cluster c;
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  c.wait_job(
+      job,
+      [](const JobStatusMsg& s) {
+        return (s.state == JobState::kRunning && s.step >= 25) || terminal(s.state);
+      },
+      60s);
+  c.coordinator().signal(SIGKILL);
+  ASSERT_GE(c.coordinator().wait(5s), 0);
+  c.start_coordinator();
+  const JobStatusMsg st = c.wait_done(job);
+  ASSERT_EQ(st.state, JobState::kDone) << st.message << "\n" << c.log("coordinator");
+  const CliResult r = c.cli({"results", job, "--json"});
+  EXPECT_EQ(json_field(r.out, "params_sha256"), expect) << r.out;
+  const std::string resumed = json_field(r.out, "resumed_from");
+  EXPECT_FALSE(resumed.empty() || resumed == "0") << r.out;
+}
+
 }  // namespace
 }  // namespace laof::service::testing
