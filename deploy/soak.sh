@@ -19,7 +19,11 @@
 #
 #   deploy/soak.sh [--duration S] [--workers N] [--steps N] [--seed N] [--domain N]
 #                  [--worker-timeout S] [--fail-send-every N] [--faults LIST] [--build DIR]
-#                  [--keep]
+#                  [--set KEY=VALUE]... [--keep]
+#
+# --set adds an override to every job, the undisturbed one too (e.g. --set reduce_ranges=3:
+# the sharded reduction, whose killed or stopped range owners roll the job back to its last
+# checkpoint, tiny.textproto's checkpoint_every 5).
 #
 # Defaults: 300 s, 3 workers, jobs of tests/service/jobs/tiny.textproto with steps=300, seed 1,
 # domain 60, the coordinator's worker timeout (5 s), fail_send:257. Everything runs on
@@ -28,7 +32,9 @@
 #   - the final parameters' SHA-256 equals the undisturbed run's (mismatches)
 #   - every step 1..steps has a "step" record in the job's journal (lost)
 #   - no step is recorded twice by one coordinator incarnation (duplicated); steps redone
-#     after the coordinator restart (steps after its last checkpoint) are counted apart
+#     after the coordinator restart (steps after its last checkpoint) or after a rollback (a
+#     lost range owner of --set reduce_ranges=R, journalled as "rollback <step>") are counted
+#     apart
 # and it counts processes that exited without being killed (unexpected exits; they are
 # restarted). It prints one summary line:
 #   soak: <s> s, faults <n> (worker kills <k>, coordinator kills <c>, floods <f>, worker
@@ -40,7 +46,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(dirname "$here")"
-duration=300 workers=3 steps=300 seed=1 domain=60 build="" keep=0
+duration=300 workers=3 steps=300 seed=1 domain=60 build="" keep=0 sets=()
 worker_timeout=5 fail_send=257 faults="kill,coord,flood,stop,drop,dispatch"
 while (($#)); do
   case "$1" in
@@ -54,7 +60,8 @@ while (($#)); do
     --faults) faults="$2"; shift 2 ;;
     --build) build="$2"; shift 2 ;;
     --keep) keep=1; shift ;;
-    -h | --help) sed -n '2,39p' "$0"; exit 0 ;;
+    --set) sets+=("$2"); shift 2 ;;
+    -h | --help) sed -n '2,43p' "$0"; exit 0 ;;
     *) echo "soak.sh: unknown option '$1'" >&2; exit 2 ;;
   esac
 done
@@ -128,7 +135,7 @@ field() {  # json key
 }
 submit() {  # prints the job id
   local out
-  out="$(cli submit "$spec" "steps=$steps" --json --timeout 30)"
+  out="$(cli submit "$spec" "steps=$steps" "${sets[@]}" --json --timeout 30)"
   field "$out" job
 }
 job_state() {
@@ -145,7 +152,7 @@ job_sha() { field "$(cli results "$1" --json --timeout 10)" params_sha256; }
 # for training steps).
 check_journal() {  # journal
   awk -v total="$steps" '
-    /^state running/ { inc++ }
+    /^state running/ || /^rollback / { inc++ }
     /^step / { s = $2 + 0
                if (seen_in[inc, s]++) dup++; else if (s in ever) redo++
                ever[s] = 1 }

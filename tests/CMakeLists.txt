@@ -15,11 +15,19 @@ endforeach()
 # deploy/soak.sh briefly, with every fault kind (worker kills, a coordinator kill, floods of
 # malformed samples, SIGSTOPped workers, dropped assignments, dispatch failures) and a fixed
 # seed: every job must end with the undisturbed run's SHA-256 and every fault kind must have
-# happened. Domain 230 is outside the cluster (120-219) and security (20-99) tests' domains.
+# happened. Domains 230 and 225 are outside the cluster (120-219) and security (20-99) tests'
+# domains.
 add_test(NAME soak.short
          COMMAND bash ${CMAKE_SOURCE_DIR}/deploy/soak.sh --duration 60 --steps 100 --seed 3
                  --domain 230 --worker-timeout 3 --fail-send-every 61 --build ${CMAKE_BINARY_DIR})
 set_tests_properties(soak.short PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE LABELS soak)
+# The same with the sharded reduction (issue 14): killed, stopped and restarted range owners
+# and a killed coordinator roll jobs back to their last checkpoint; the bits must not change.
+add_test(NAME soak.short.ranges
+         COMMAND bash ${CMAKE_SOURCE_DIR}/deploy/soak.sh --duration 60 --steps 100 --seed 4
+                 --domain 225 --worker-timeout 3 --fail-send-every 61 --set reduce_ranges=3
+                 --build ${CMAKE_BINARY_DIR})
+set_tests_properties(soak.short.ranges PROPERTIES TIMEOUT 150 RUN_SERIAL TRUE LABELS soak)
 
 # The README's main command, shrunk to a smoke run of every part (service, dataset and flow
 # jobs, distributed stage 1, probes, stages 2-3, report).

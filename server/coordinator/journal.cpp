@@ -177,6 +177,10 @@ JournalState replay_journal(const std::string& text) {
       const auto g = fields(line, 2);
       int64_t step = 0;
       ok = g.size() == 3 && to_i64(g[1], step) && step >= 0;
+    } else if (rec == "rollback") {  // progress only, like step
+      const auto g = fields(line, 1);
+      int64_t step = 0;
+      ok = g.size() == 2 && to_i64(g[1], step) && step >= 0;
     } else if (rec == "checkpoint" || rec == "policy_checkpoint") {
       const auto g = fields(line, 2);
       int64_t step = 0;

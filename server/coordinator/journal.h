@@ -13,6 +13,9 @@
 //                                         kind: a TaskKind's text (wire_enums.h)
 //   step <steps done> <loss>              a step (stage 1 or 2) is complete (progress only)
 //   checkpoint <step> <file>              a checkpoint holding <step> completed steps
+//   rollback <step>                       a sharded reduction lost a range owner and went
+//                                         back to <step> (its last checkpoint, or 0); the
+//                                         steps after it are done again (progress only)
 //   policy_checkpoint <step> <file>       likewise for stage 2 (the latent policy's steps)
 //   result <steps> <final_loss> <sha256> <file>   (flow / dataset jobs: "-" for both; steps =
 //                                         tasks; the outputs are in the dataset directory)

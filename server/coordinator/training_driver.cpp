@@ -214,6 +214,7 @@ void TrainingDriver::roll_back() {
     t.optimizer() = nn::AdamW(store.params.total(), t.config().adamw);
     t.set_steps_done(0);
   }
+  journal_.append("rollback " + std::to_string(t.steps_done()));
 }
 
 void TrainingDriver::end(Outbox& out) {

@@ -20,6 +20,8 @@ TEST(Journal, ReplayFollowsRecordsInOrder) {
       "task train_shard 1 w2\n"
       "checkpoint 5 ckpt-5.safetensors\n"
       "checkpoint 10 ckpt-10.safetensors\n"
+      "step 11 0.5\n"
+      "rollback 10\n"  // (a lost range owner: progress only, the checkpoint stays)
       "policy_checkpoint 4 policy-4.safetensors\n"
       "state failed worker w1: out of memory\n");
   EXPECT_EQ(st.seq, 3);
