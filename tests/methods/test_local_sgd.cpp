@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 
+#include "common/tiny_model.h"
 #include "methods/synthetic.h"
 #include "methods/trainer.h"
 #include "nn/rng.h"
@@ -18,13 +19,7 @@ bool same(const std::vector<float>& a, const std::vector<float>& b) {
 }
 
 methods::ModelConfig tiny(methods::Method m) {
-  methods::ModelConfig c;
-  c.method = m;
-  c.image_size = 16;
-  c.impala_channels = {4, 8, 8};
-  c.impala_features = 32;
-  c.unet_base = 4;
-  return c;
+  return testutil::tiny_model(m);
 }
 
 methods::TrainConfig config(int shards, int sync_every, int threads, int64_t steps) {

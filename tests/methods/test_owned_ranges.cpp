@@ -8,6 +8,7 @@
 
 #include <cstring>
 
+#include "common/tiny_model.h"
 #include "methods/synthetic.h"
 #include "methods/trainer.h"
 #include "nn/optim/clip.h"
@@ -19,16 +20,6 @@ namespace {
 
 bool same(const std::vector<float>& a, const std::vector<float>& b) {
   return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(float)) == 0;
-}
-
-methods::ModelConfig tiny() {
-  methods::ModelConfig c;
-  c.method = methods::Method::kLaof;
-  c.image_size = 16;
-  c.impala_channels = {4, 8, 8};
-  c.impala_features = 32;
-  c.unet_base = 4;
-  return c;
 }
 
 methods::TrainConfig config(int ranges) {
@@ -44,7 +35,7 @@ methods::TrainConfig config(int ranges) {
 }
 
 TEST(OwnedRanges, OwnersAndApplyElsewhereEqualTheTrainerStep) {
-  methods::LatentActionModel model(tiny());
+  methods::LatentActionModel model(testutil::tiny_model());
   const auto src = methods::rolling_noise(16, 7);
   const int R = 5;
   methods::Trainer reference(model, config(R), src);
@@ -100,7 +91,7 @@ TEST(OwnedRanges, OwnersAndApplyElsewhereEqualTheTrainerStep) {
 }
 
 TEST(OwnedRanges, TooManyRangesAndLocalSgdAreErrors) {
-  methods::LatentActionModel model(tiny());
+  methods::LatentActionModel model(testutil::tiny_model());
   const auto src = methods::rolling_noise(16, 7);
   methods::TrainConfig many = config(1 << 20);
   EXPECT_THROW(methods::Trainer(model, many, src), std::invalid_argument);

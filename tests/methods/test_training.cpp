@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "common/tiny_model.h"
 #include "methods/synthetic.h"
 #include "methods/trainer.h"
 #include "nn/blocks/mlp.h"
@@ -88,13 +89,7 @@ methods::BatchSource random_frames(int size, uint64_t seed) {
 }
 
 methods::ModelConfig tiny_laof() {
-  methods::ModelConfig c;
-  c.method = methods::Method::kLaof;
-  c.image_size = 16;
-  c.impala_channels = {4, 8, 8};
-  c.impala_features = 32;
-  c.unet_base = 4;
-  return c;
+  return testutil::tiny_model();
 }
 
 methods::TrainConfig tiny_train(int threads) {

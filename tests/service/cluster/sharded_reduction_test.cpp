@@ -18,6 +18,22 @@ double number(const std::string& json, const char* key) {
   return std::stod("0" + json_field(json, key));
 }
 
+// A coordinator and workers w1, w2 running tiny.textproto with `ov` until its step `step`.
+std::string run_to_step(Cluster& c, const std::vector<std::string>& ov, int64_t step) {
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  const std::string job = c.submit("tiny.textproto", ov);
+  c.wait_job(
+      job,
+      [step](const JobStatusMsg& s) {
+        return (s.state == JobState::kRunning && s.step >= step) || terminal(s.state);
+      },
+      60s);
+  return job;
+}
+
 TEST(ShardedReduction, BitwiseTheTrainerForAnyWorkerCountAndTheCoordinatorGetsNoGradients) {
   const std::vector<std::string> ov = {"steps=12", "micro_shards=6", "batch_size=12",
                                        "reduce_ranges=5", "checkpoint_every=4"};
@@ -50,17 +66,7 @@ TEST(ShardedReduction, AKilledOwnerRollsTheJobBackWithTheSameBits) {
   const std::vector<std::string> ov = {"steps=120", "reduce_ranges=4", "checkpoint_every=10"};
   const std::string expect = reference_sha("tiny.textproto", ov);
   Cluster c;
-  c.start_coordinator();
-  c.start_worker("w1");
-  c.start_worker("w2");
-  c.wait_workers(2);
-  const std::string job = c.submit("tiny.textproto", ov);
-  c.wait_job(
-      job,
-      [](const JobStatusMsg& s) {
-        return (s.state == JobState::kRunning && s.step >= 15) || terminal(s.state);
-      },
-      60s);
+  const std::string job = run_to_step(c, ov, 15);
   c.worker("w2").signal(SIGKILL);  // it owns ranges 1 and 3
   const JobStatusMsg st = c.wait_done(job);
   ASSERT_EQ(st.state, JobState::kDone) << st.message << "\n" << c.log("coordinator");
@@ -80,17 +86,7 @@ TEST(ShardedReduction, ACoordinatorKilledAndRestartedResumesWithTheSameBits) {
   const std::vector<std::string> ov = {"steps=100", "reduce_ranges=3", "checkpoint_every=10"};
   const std::string expect = reference_sha("tiny.textproto", ov);
   Cluster c;
-  c.start_coordinator();
-  c.start_worker("w1");
-  c.start_worker("w2");
-  c.wait_workers(2);
-  const std::string job = c.submit("tiny.textproto", ov);
-  c.wait_job(
-      job,
-      [](const JobStatusMsg& s) {
-        return (s.state == JobState::kRunning && s.step >= 25) || terminal(s.state);
-      },
-      60s);
+  const std::string job = run_to_step(c, ov, 25);
   c.coordinator().signal(SIGKILL);
   ASSERT_GE(c.coordinator().wait(5s), 0);
   c.start_coordinator();

@@ -10,6 +10,7 @@
 #include <map>
 #include <memory>
 
+#include "common/tiny_model.h"
 #include "coordinator/range_owners.h"
 #include "methods/synthetic.h"
 #include "methods/trainer.h"
@@ -106,13 +107,7 @@ const char* kSpec =
     "checkpoint_every: 2 }";
 
 TEST(RangeOwner, TheProtocolInOneProcessGivesTheTrainersBits) {
-  methods::ModelConfig mc;
-  mc.method = methods::Method::kLaof;
-  mc.image_size = 16;
-  mc.impala_channels = {4, 8, 8};
-  mc.impala_features = 32;
-  mc.unet_base = 4;
-  methods::LatentActionModel model(mc);
+  methods::LatentActionModel model(testutil::tiny_model());
   const auto src = methods::rolling_noise(16, 7);
   methods::Trainer reference(model, config(), src), worker(model, config(), src);
   const nn::ParamStore& store = model.store();
