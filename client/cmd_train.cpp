@@ -94,6 +94,9 @@ int train(const TrainOptions& opts) {
   if (p.distinct_latents() > 0)
     std::printf("; codebook: %d distinct latents, %d dead codes", p.distinct_latents(),
                 p.dead_codes());
+  if (s.distill_test_windows() > 0)
+    std::printf("; stage 2 test MSE %.5f, ratio %.3f to the latent's variance %.5f",
+                s.distill_test_mse(), s.distill_test_mse_ratio(), s.distill_test_variance());
   if (s.has_rollout())
     std::printf("; rollouts: normalised return %.3f, success %.2f", s.rollout().normalised_return(),
                 s.rollout().success_rate());

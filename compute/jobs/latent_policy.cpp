@@ -109,21 +109,60 @@ DistillMetrics Distiller::step() {
   return apply(total);
 }
 
-double Distiller::evaluate(Pool pool, uint64_t stream, int n) {
-  if (bc_) throw std::logic_error("Distiller::evaluate: bc has no latent target");
-  double sum = 0.0;
-  int done = 0;
+double latent_variance(const std::vector<nn::Tensor>& z) {
+  if (z.empty() || z.front().dim(0) == 0)
+    throw std::invalid_argument("latent_variance: no latents");
+  const int d = z.front().dim(1);
+  std::vector<double> mean(static_cast<size_t>(d), 0.0);
+  int64_t n = 0;
+  for (const nn::Tensor& t : z) {
+    if (t.dim(1) != d) throw std::invalid_argument("latent_variance: latents of unequal width");
+    for (int i = 0; i < t.dim(0); ++i)
+      for (int j = 0; j < d; ++j)
+        mean[static_cast<size_t>(j)] += t[static_cast<int64_t>(i) * d + j];
+    n += t.dim(0);
+  }
+  for (double& m : mean) m /= static_cast<double>(n);
+  double sq = 0.0;
+  for (const nn::Tensor& t : z)
+    for (int i = 0; i < t.dim(0); ++i)
+      for (int j = 0; j < d; ++j) {
+        const double e = t[static_cast<int64_t>(i) * d + j] - mean[static_cast<size_t>(j)];
+        sq += e * e;
+      }
+  return sq / (static_cast<double>(n) * d);
+}
+
+void Distiller::prepare_test(Pool pool, uint64_t stream, int n) {
+  if (bc_) throw std::logic_error("Distiller::prepare_test: bc has no latent target");
+  if (n <= 0) throw std::invalid_argument("Distiller::prepare_test: no test windows asked for");
+  test_batches_.clear();
+  test_latents_.clear();
   const std::vector<data::Window> all = data_.choose(pool, 0, stream, n);
   for (int start = 0; start < n; start += 64) {
     const std::vector<data::Window> w(all.begin() + start, all.begin() + std::min(n, start + 64));
-    const methods::Batch b = data_.read(pool, w);
-    const nn::Tensor z = idm_latents(model_, idm_params_, idm_buffers_, b);
+    test_batches_.push_back(data_.read(pool, w));
+    test_latents_.push_back(idm_latents(model_, idm_params_, idm_buffers_, test_batches_.back()));
+  }
+  test_variance_ = latent_variance(test_latents_);
+}
+
+DistillTestScore Distiller::test_score() const {
+  if (test_batches_.empty()) throw std::logic_error("Distiller::test_score before prepare_test");
+  double sum = 0.0;
+  DistillTestScore r;
+  for (size_t c = 0; c < test_batches_.size(); ++c) {
+    const methods::Batch& b = test_batches_[c];
+    const nn::Tensor& z = test_latents_[c];
     nn::Graph g(policy_.store, params_.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
     const nn::Tensor p = g.value(policy_(g, g.constant(b.obs_t), b.instruction));
     for (int64_t i = 0; i < p.size(); ++i) sum += (p[i] - z[i]) * (p[i] - z[i]);
-    done += static_cast<int>(w.size());
+    r.windows += b.size();
   }
-  return sum / (static_cast<double>(done) * setup_.model.latent_dim());
+  r.mse = sum / (static_cast<double>(r.windows) * setup_.model.latent_dim());
+  r.variance = test_variance_;
+  if (r.variance > 0.0) r.ratio = r.mse / r.variance;
+  return r;
 }
 
 Distiller::ActionScore Distiller::action_score(Pool pool, int64_t max, uint64_t stream) {

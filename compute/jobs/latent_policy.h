@@ -21,7 +21,14 @@
 //             on windows of the labelled subset (dataset_batches.h: every training window at
 //             action_ratio 1), drawn, sharded, reduced and applied exactly as above.
 // Its rollouts act with the policy's own outputs (rollout.h rollout_policy).
+//
+// Scoring stage 2 (not bc): the test MSE alone means nothing, so it is reported next to the
+// variance of the frozen IDM's latent over the same windows (the MSE of always predicting
+// their mean latent) and the ratio mse / variance (1: no better than the mean, 0: perfect).
+// The windows are fixed once (prepare_test) and their latents computed once: the IDM is
+// frozen, so every point of the stage-2 curve scores the same targets.
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "jobs/dataset_batches.h"
@@ -54,6 +61,17 @@ int action_outputs(const methods::ModelConfig& cfg);
 nn::Tensor idm_latents(const methods::LatentActionModel& model, const std::vector<float>& params,
                        const std::vector<float>& buffers, const methods::Batch& b);
 
+// The mean over rows and dimensions of (z - the mean row of z)^2 for z [N, D]: the MSE of always
+// predicting the mean latent. Throws on an empty z.
+double latent_variance(const std::vector<nn::Tensor>& z);
+
+struct DistillTestScore {
+  double mse = 0.0;       // pi(o_t) against the IDM latent, per element
+  double variance = 0.0;  // latent_variance of those latents
+  double ratio = std::numeric_limits<double>::quiet_NaN();  // mse / variance (NaN if 0)
+  int64_t windows = 0;
+};
+
 struct DistillMetrics {
   int64_t step = 0;
   float lr = 0.f, loss = 0.f, grad_norm = 0.f;
@@ -78,9 +96,13 @@ class Distiller {
   nn::AdamW& optimizer() { return adam_; }
   int64_t steps_done() const { return step_; }
   void set_steps_done(int64_t s) { step_ = s; }
-  // Mean squared error of pi on n windows of `pool` (eval; windows of step 0, stream `stream`).
-  // Not for bc (it has no latent target).
-  double evaluate(Pool pool, uint64_t stream, int n);
+  // Fixes the test set: n windows of `pool` (windows of step 0, stream `stream`) and their IDM
+  // latents. Not for bc (it has no latent target).
+  void prepare_test(Pool pool, uint64_t stream, int n);
+  // The current policy on the prepared test set (eval mode); throws before prepare_test.
+  DistillTestScore test_score() const;
+  // The prepared test latents, one [<=64, D] tensor per chunk of windows.
+  const std::vector<nn::Tensor>& test_latents() const { return test_latents_; }
   // bc: accuracy of argmax pi(o_t) against a_t (discrete) or the MSE to a_t (continuous) on
   // distinct windows of `pool` (at most `max`, all when 0; BatchData::distinct_windows).
   struct ActionScore {
@@ -104,6 +126,9 @@ class Distiller {
   nn::AdamW adam_;
   int64_t step_ = 0;
   std::vector<nn::ShardBuffers> scratch_;
+  std::vector<methods::Batch> test_batches_;
+  std::vector<nn::Tensor> test_latents_;
+  double test_variance_ = 0.0;
 };
 
 }  // namespace laof::jobs

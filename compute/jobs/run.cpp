@@ -2,6 +2,7 @@
 
 #include <google/protobuf/text_format.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -330,6 +331,9 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
   if (s.distill.steps > 0 && run.data) {
     const auto t2 = Clock::now();
     Distiller dist(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s, threads);
+    // Not bc: the policy is scored against the latent's variance on fixed test windows.
+    const bool score_test = !bc && run.data->windows(Pool::kTest) > 0;
+    if (score_test) dist.prepare_test(Pool::kTest, 0x6576616cULL, 256);
     if (!o.policy_checkpoint.empty()) {
       nn::TrainingState st = nn::load_checkpoint(o.policy_checkpoint, dist.policy().store);
       if (st.step != s.distill.steps)
@@ -347,10 +351,19 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
               : "latent policy, ") +
           std::to_string(s.distill.steps) + " steps of " + std::to_string(s.distill.batch_size));
       TailMean dl(s.distill.steps);
+      // The test-MSE ratio curve: every max(1, steps / 20) steps (and before the first).
+      const int64_t curve_every = std::max<int64_t>(1, s.distill.steps / 20);
+      auto curve_point = [&](int64_t done) {
+        if (!score_test || (done % curve_every != 0 && done != s.distill.steps)) return;
+        const DistillTestScore t = dist.test_score();
+        log.log(s.steps + done, {{"distill/test_mse", t.mse}, {"distill/test_mse_ratio", t.ratio}});
+      };
+      curve_point(0);
       for (int64_t step = 0; step < s.distill.steps; ++step) {
         const DistillMetrics m = dist.step();
         dl.add(step + 1, m.loss);
         log.log(s.steps + step + 1, {{"distill/loss", m.loss}, {"distill/lr", m.lr}});
+        curve_point(step + 1);
         if (o.progress_every > 0 &&
             ((step + 1) % o.progress_every == 0 || step + 1 == s.distill.steps))
           say("  stage 2 step " + std::to_string(step + 1) + "/" + std::to_string(s.distill.steps) +
@@ -374,8 +387,15 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       say("  bc held-out " + std::string(discrete ? "accuracy " : "MSE ") + fmt("%.3f", a.score) +
           " on " + std::to_string(a.windows) + " test windows" +
           (discrete ? " (chance " + fmt("%.3f", a.chance) + ")" : std::string()));
-    } else if (run.data->windows(Pool::kTest) > 0) {
-      sum.set_distill_test_mse(dist.evaluate(Pool::kTest, 0x6576616cULL, 256));
+    } else if (score_test) {
+      const DistillTestScore t = dist.test_score();
+      sum.set_distill_test_mse(t.mse);
+      sum.set_distill_test_variance(t.variance);
+      sum.set_distill_test_mse_ratio(t.ratio);
+      sum.set_distill_test_windows(t.windows);
+      say("  stage 2 test MSE " + fmt("%.5f", t.mse) + " against the latent's variance " +
+          fmt("%.5f", t.variance) + " on " + std::to_string(t.windows) + " test windows: ratio " +
+          fmt("%.3f", t.ratio) + " (1 = the mean latent, 0 = perfect)");
     }
     if (run.data->windows(Pool::kLabelled) == 0) {
       say("stage 3 skipped: no labelled data (action_ratio 0)");
