@@ -70,10 +70,11 @@ int train(const TrainOptions& opts) {
     if (s.discrete_actions()) std::printf(" (chance %.3f)", s.bc_test_chance());
     if (s.has_rollout())
       std::printf(
-          "; rollouts: return %.2f +- %.2f (std) over %d episodes, normalised %.3f, "
-          "success %.2f",
-          s.rollout().mean_return(), s.rollout().std_return(), s.rollout().episodes(),
-          s.rollout().normalised_return(), s.rollout().success_rate());
+          "; rollouts (mean +- standard error over %d episodes): return %.2f +- %.2f, "
+          "normalised %.3f +- %.3f, success %.2f +- %.2f",
+          s.rollout().episodes(), s.rollout().mean_return(), s.rollout().mean_return_se(),
+          s.rollout().normalised_return(), s.rollout().normalised_return_se(),
+          s.rollout().success_rate(), s.rollout().success_rate_se());
     std::printf("; wall %.1f s\npolicy sha256 %s\nsummary: %s/summary.textproto\n",
                 s.wall_seconds(), s.policy_sha256().c_str(), out.c_str());
     return 0;
@@ -98,8 +99,11 @@ int train(const TrainOptions& opts) {
     std::printf("; stage 2 test MSE %.5f, ratio %.3f to the latent's variance %.5f",
                 s.distill_test_mse(), s.distill_test_mse_ratio(), s.distill_test_variance());
   if (s.has_rollout())
-    std::printf("; rollouts: normalised return %.3f, success %.2f", s.rollout().normalised_return(),
-                s.rollout().success_rate());
+    std::printf(
+        "; rollouts (mean +- standard error over %d episodes): normalised return %.3f +- %.3f, "
+        "success %.2f +- %.2f",
+        s.rollout().episodes(), s.rollout().normalised_return(), s.rollout().normalised_return_se(),
+        s.rollout().success_rate(), s.rollout().success_rate_se());
   std::printf("; wall %.1f s\nparams sha256 %s\nsummary: %s/summary.textproto\n", s.wall_seconds(),
               s.params_sha256().c_str(), out.c_str());
   return 0;

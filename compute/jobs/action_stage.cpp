@@ -131,12 +131,15 @@ nn::Tensor ActionStage::decode(const nn::Tensor& zin) const {
 }
 
 RolloutResult ActionStage::rollout(const LatentPolicy& policy,
-                                   const std::vector<float>& policy_params) {
+                                   const std::vector<float>& policy_params, int threads) {
   if (mean_.empty()) throw std::logic_error("ActionStage::rollout before train_decoder");
-  return run_rollouts(data_, setup_, [&](const nn::Tensor& obs, const std::vector<int>& instr) {
-    nn::Graph g(policy.store, policy_params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
-    return decode(g.value(policy(g, g.constant(obs), instr)));
-  });
+  return run_rollouts(
+      data_, setup_,
+      [&](const nn::Tensor& obs, const std::vector<int>& instr) {
+        nn::Graph g(policy.store, policy_params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+        return decode(g.value(policy(g, g.constant(obs), instr)));
+      },
+      threads);
 }
 
 }  // namespace laof::jobs

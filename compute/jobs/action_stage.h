@@ -34,7 +34,8 @@ class ActionStage {
               const std::vector<float>& idm_buffers, BatchData& data, const TrainingSetup& s);
   DecoderResult train_decoder();
   // Rolls out argmax d(pi(o_t)) with the stage-2 policy parameters.
-  RolloutResult rollout(const LatentPolicy& policy, const std::vector<float>& policy_params);
+  RolloutResult rollout(const LatentPolicy& policy, const std::vector<float>& policy_params,
+                        int threads = 1);
 
  private:
   nn::Tensor decode(const nn::Tensor& z) const;  // [B,D] -> [B,n] (standardises z)

@@ -11,35 +11,53 @@
 #include "data/window_reader.h"
 #include "envs/env.h"
 #include "nn/ops/loss.h"
+#include "nn/parallel.h"
 
 namespace laof::jobs {
 
-RolloutResult run_rollouts(BatchData& data, const TrainingSetup& s, const ActionScores& act) {
+MeanSe mean_and_se(const std::vector<double>& x) {
+  if (x.empty()) throw std::invalid_argument("mean_and_se: no values");
+  const double n = static_cast<double>(x.size());
+  double sum = 0.0;
+  for (double v : x) sum += v;
+  MeanSe r;
+  r.mean = sum / n;
+  if (x.size() < 2) {
+    r.se = std::numeric_limits<double>::quiet_NaN();
+    return r;
+  }
+  double sq = 0.0;
+  for (double v : x) sq += (v - r.mean) * (v - r.mean);
+  r.se = std::sqrt(sq / (n - 1.0)) / std::sqrt(n);
+  return r;
+}
+
+namespace {
+
+// Episodes [first, first + count) in lockstep; returns, successes and steps into r at their
+// episode indices (r's vectors are sized by the caller; each group writes its own slots).
+void run_group(BatchData& data, const TrainingSetup& s, const ActionScores& act, int first,
+               int count, RolloutResult& r, std::vector<int64_t>& group_steps, int group) {
   const data::Manifest& man = data.dataset().manifest();
-  if (man.env.empty())
-    throw std::invalid_argument(data.dataset().dir() +
-                                ": the manifest names no environment; rollouts need one");
   const envs::Knobs knobs = envs::knobs_from_map(man.knobs);
-  const int E = s.decoder.episodes;
-  if (E <= 0) throw std::invalid_argument("decoder.episodes must be positive");
   std::vector<std::unique_ptr<envs::Env>> env;
-  for (int i = 0; i < E; ++i) {
+  for (int i = 0; i < count; ++i) {
     env.push_back(envs::make_env(man.env, knobs));
     env.back()->set_ground_truth(false);
-    env.back()->reset(s.decoder.rollout_seed + static_cast<uint64_t>(i));
+    env.back()->reset(s.decoder.rollout_seed + static_cast<uint64_t>(first + i));
   }
-  const envs::Env& first = *env.front();
-  const int S = first.obs_size();
+  if (env.empty() || !env.front()) throw std::logic_error("rollout group without episodes");
+  const envs::Env& head = *env.front();
+  const int S = head.obs_size();
   if (S != s.model.image_size)
     throw std::invalid_argument("environment " + man.env + " renders " + std::to_string(S) +
                                 " px but the model takes " + std::to_string(s.model.image_size));
-  const bool discrete = first.action_space().discrete;
+  const bool discrete = head.action_space().discrete;
   const int limit = s.decoder.max_episode_steps;
-  RolloutResult r;
-  r.episodes = E;
+  int64_t steps = 0;
   for (;;) {
     std::vector<int> live;
-    for (int i = 0; i < E; ++i)
+    for (int i = 0; i < count; ++i)
       if (!env[static_cast<size_t>(i)]->done() &&
           (limit == 0 || env[static_cast<size_t>(i)]->t() < limit))
         live.push_back(i);
@@ -69,34 +87,71 @@ RolloutResult run_rollouts(BatchData& data, const TrainingSetup& s, const Action
         for (float& x : v) x = std::clamp(x, -1.f, 1.f);
         e.step(std::span<const float>(v));
       }
-      ++r.steps;
+      ++steps;
     }
   }
+  for (int i = 0; i < count; ++i) {
+    r.returns[static_cast<size_t>(first + i)] = env[static_cast<size_t>(i)]->episode_return();
+    r.successes[static_cast<size_t>(first + i)] = env[static_cast<size_t>(i)]->success() ? 1 : 0;
+  }
+  group_steps[static_cast<size_t>(group)] = steps;
+}
+
+}  // namespace
+
+RolloutResult run_rollouts(BatchData& data, const TrainingSetup& s, const ActionScores& act,
+                           int threads) {
+  const data::Manifest& man = data.dataset().manifest();
+  if (man.env.empty())
+    throw std::invalid_argument(data.dataset().dir() +
+                                ": the manifest names no environment; rollouts need one");
+  const int E = s.decoder.episodes;
+  if (E <= 0) throw std::invalid_argument("decoder.episodes must be positive");
+  RolloutResult r;
+  r.episodes = E;
+  r.returns.assign(static_cast<size_t>(E), 0.0);
+  r.successes.assign(static_cast<size_t>(E), 0);
+  const int groups = (E + kRolloutGroup - 1) / kRolloutGroup;
+  std::vector<int64_t> group_steps(static_cast<size_t>(groups), 0);
+  nn::parallel_for(groups, std::max(1, threads), [&](int g) {
+    const int first = g * kRolloutGroup;
+    run_group(data, s, act, first, std::min(kRolloutGroup, E - first), r, group_steps, g);
+  });
+  for (int64_t n : group_steps) r.steps += n;
   double sum = 0, sq = 0;
-  int wins = 0;
-  for (const auto& e : env) {
-    sum += e->episode_return();
-    sq += e->episode_return() * e->episode_return();
-    wins += e->success() ? 1 : 0;
+  std::vector<double> wins;
+  for (int i = 0; i < E; ++i) {
+    const double ret = r.returns[static_cast<size_t>(i)];
+    sum += ret;
+    sq += ret * ret;
+    wins.push_back(r.successes[static_cast<size_t>(i)]);
   }
   r.mean_return = sum / E;
   r.std_return = std::sqrt(std::max(0.0, sq / E - r.mean_return * r.mean_return));
-  r.success_rate = static_cast<double>(wins) / E;
+  r.mean_return_se = mean_and_se(r.returns).se;
+  const MeanSe success = mean_and_se(wins);
+  r.success_rate = success.mean;
+  r.success_rate_se = success.se;
   r.has_levels = man.has_return_levels && man.expert_return != man.random_return;
   r.random_return = man.random_return;
   r.expert_return = man.expert_return;
-  r.normalised_return =
-      r.has_levels ? (r.mean_return - man.random_return) / (man.expert_return - man.random_return)
-                   : std::numeric_limits<double>::quiet_NaN();
+  const double span = man.expert_return - man.random_return;
+  r.normalised_return = r.has_levels ? (r.mean_return - man.random_return) / span
+                                     : std::numeric_limits<double>::quiet_NaN();
+  r.normalised_return_se =
+      r.has_levels ? r.mean_return_se / std::abs(span) : std::numeric_limits<double>::quiet_NaN();
   return r;
 }
 
 RolloutResult rollout_policy(const LatentPolicy& policy, const std::vector<float>& params,
-                             BatchData& data, const TrainingSetup& s) {
-  return run_rollouts(data, s, [&](const nn::Tensor& obs, const std::vector<int>& instr) {
-    nn::Graph g(policy.store, params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
-    return g.value(policy(g, g.constant(obs), instr));
-  });
+                             BatchData& data, const TrainingSetup& s, int threads) {
+  return run_rollouts(
+      data, s,
+      [&](const nn::Tensor& obs, const std::vector<int>& instr) {
+        nn::Graph g(policy.store, params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+        return g.value(policy(g, g.constant(obs), instr));
+      },
+      threads);
 }
 
 }  // namespace laof::jobs

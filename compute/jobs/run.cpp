@@ -405,7 +405,7 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       if (bc) {
         say("stage 3: the bc policy's own actions (no decoder); " +
             std::to_string(s.decoder.episodes) + " rollouts");
-        rr = rollout_policy(dist.policy(), dist.params(), *run.data, s);
+        rr = rollout_policy(dist.policy(), dist.params(), *run.data, s, threads);
       } else {
         ActionStage act(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s);
         const DecoderResult dr = act.train_decoder();
@@ -414,7 +414,7 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
             " labelled windows (" + (discrete ? "accuracy " : "MSE ") +
             fmt("%.3f", dr.train_score) + " on them); " + std::to_string(s.decoder.episodes) +
             " rollouts");
-        rr = act.rollout(dist.policy(), dist.params());
+        rr = act.rollout(dist.policy(), dist.params(), threads);
       }
       proto::RolloutSummary& ro = *sum.mutable_rollout();
       ro.set_episodes(rr.episodes);
@@ -424,11 +424,18 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       ro.set_success_rate(rr.success_rate);
       ro.set_random_return(rr.random_return);
       ro.set_expert_return(rr.expert_return);
+      ro.set_mean_return_se(rr.mean_return_se);
+      ro.set_normalised_return_se(rr.normalised_return_se);
+      ro.set_success_rate_se(rr.success_rate_se);
+      ro.set_group_size(kRolloutGroup);
       sum.set_stage3_seconds(seconds_since(t3));
-      say("  rollouts: return " + fmt("%.2f", rr.mean_return) + " +- " +
-          fmt("%.2f", rr.std_return) + ", normalised " + fmt("%.3f", rr.normalised_return) +
-          " (random " + fmt("%.2f", rr.random_return) + ", expert " +
-          fmt("%.2f", rr.expert_return) + "), success " + fmt("%.2f", rr.success_rate));
+      say("  rollouts (" + std::to_string(rr.episodes) + " episodes, seeds in groups of " +
+          std::to_string(kRolloutGroup) + "; mean +- standard error): return " +
+          fmt("%.2f", rr.mean_return) + " +- " + fmt("%.2f", rr.mean_return_se) + " (std " +
+          fmt("%.2f", rr.std_return) + "), normalised " + fmt("%.3f", rr.normalised_return) +
+          " +- " + fmt("%.3f", rr.normalised_return_se) + " (random " +
+          fmt("%.2f", rr.random_return) + ", expert " + fmt("%.2f", rr.expert_return) +
+          "), success " + fmt("%.2f", rr.success_rate) + " +- " + fmt("%.2f", rr.success_rate_se));
     }
   }
   sum.set_wall_seconds(seconds_since(t_start));
