@@ -403,7 +403,7 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   s.decoder.steps = dec.steps() == 0 ? 500 : dec.steps();
   s.decoder.lr = or_default(dec.lr(), 1e-3f);
   s.decoder.batch_size = or_default(dec.batch_size(), 128);
-  s.decoder.episodes = or_default(dec.episodes(), 16);
+  s.decoder.episodes = or_default(dec.episodes(), 100);
   s.decoder.rollout_seed = dec.rollout_seed() == 0 ? 1000000 : dec.rollout_seed();
   s.decoder.max_episode_steps = dec.max_episode_steps();
   require(s.decoder.steps > 0 && s.decoder.lr > 0.f && s.decoder.batch_size > 0 &&

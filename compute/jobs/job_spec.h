@@ -66,7 +66,7 @@ struct DecoderSetup {  // stage 3
   int64_t steps = 500;
   float lr = 1e-3f;
   int batch_size = 128;
-  int episodes = 16;
+  int episodes = 100;  // standard error ~ std / 10 (issue 15 item 4)
   uint64_t rollout_seed = 1000000;
   int max_episode_steps = 0;
 };

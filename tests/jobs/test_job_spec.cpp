@@ -38,6 +38,7 @@ TEST(JobSpec, DefaultsAreThePapers) {
   EXPECT_FLOAT_EQ(s.train.clip_norm, 2.f);
   EXPECT_EQ(s.data.flow_field, "obs_sam");
   EXPECT_DOUBLE_EQ(s.action_ratio, 0.01);
+  EXPECT_EQ(s.decoder.episodes, 100);      // rollouts: a standard error of ~std / 10
   EXPECT_EQ(s.probe.cfg.epochs, 3);        // the authors' probe: 3 epochs ...
   EXPECT_EQ(s.probe.cfg.min_steps, 1500);  // ... of at least 1,500 steps
   EXPECT_EQ(s.probe.fit_windows, 16384);
