@@ -6,7 +6,9 @@
 //   metrics.jsonl, events.out.tfevents.*   scalars (io/run_log.h) named like the authors':
 //                        wm_loss, vq_loss, fm_loss, vq_perp, grad_norm, lr, action_loss, kl,
 //                        loss; probe/acc (or probe/mse), probe/fit_acc, probe/chance;
-//                        distill/loss, distill/lr
+//                        distill/loss, distill/lr; distill/test_mse, distill/test_mse_ratio
+//                        (not bc: every max(1, distill.steps / 20) steps and before the
+//                        first, on 256 fixed test windows; latent_policy.h)
 //   ckpt-<step>.safetensors  stage-1 checkpoints every checkpoint_every steps and at the end
 //   policy.safetensors   the stage-2 policy parameters
 //   summary.textproto    proto/laof/run.proto RunSummary
