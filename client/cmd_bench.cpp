@@ -1,4 +1,5 @@
-// `laof bench nn [--quick] [--threads N]`: learning-core benchmark, one JSON object per line.
+// `laof bench nn [--quick] [--threads N] [--only conv|train] [--figures TEXT]`: learning-core
+// benchmark, one JSON object per line.
 #include <iostream>
 #include <memory>
 #include <string>
@@ -17,6 +18,7 @@ void add_bench(CLI::App& laof, Command& run) {
     bool quick = false;
     int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     std::string only;
+    std::string figures;
   };
   auto o = std::make_shared<Opts>();
   CLI::App& nn = *bench.add_subcommand("nn", "learning-core benchmark: convolutions and training");
@@ -26,11 +28,15 @@ void add_bench(CLI::App& laof, Command& run) {
       ->check(at_least(1));
   nn.add_option("--only", o->only, "only the convolution or the training part (default: both)")
       ->check(CLI::IsMember({"conv", "train"}));
+  nn.add_option("--figures", o->figures,
+                "only the training figures whose label method/width/image/batch (e.g. "
+                "laof/0.25/32/32; the regime's end in /regime) contains this text")
+      ->type_name("TEXT");
   nn.callback([&run, o] {
     run = [o] {
       if (o->only.empty() || o->only == "conv") bench::run_conv_bench(std::cout, o->quick);
       if (o->only.empty() || o->only == "train")
-        bench::run_train_bench(std::cout, o->quick, o->threads);
+        bench::run_train_bench(std::cout, o->quick, o->threads, o->figures);
       return 0;
     };
   });

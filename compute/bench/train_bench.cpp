@@ -12,6 +12,7 @@
 #include "methods/trainer.h"
 #include "nn/kernels/flops.h"
 #include "nn/rng.h"
+#include "nn/tensor.h"
 
 namespace laof::bench {
 namespace {
@@ -36,19 +37,34 @@ bool reset_peak_rss() {
   return static_cast<bool>(f.flush());
 }
 
-double peak_rss_mib() {
+// A "VmHWM:" / "VmRSS:" line of /proc/self/status in MiB; -1 when absent.
+double status_mib(const char* key) {
   std::ifstream f("/proc/self/status");
   std::string line;
+  const std::string k(key);
   while (std::getline(f, line))
-    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+    if (line.rfind(k, 0) == 0) return std::stod(line.substr(k.size())) / 1024.0;
   return -1.0;
 }
+double peak_rss_mib() {
+  return status_mib("VmHWM:");
+}
+
+constexpr double kMiB = 1024.0 * 1024.0;
+
+// The memory of one step alone (see the header): measured around each timed step, the
+// largest over the timed steps is reported.
+struct StepMemory {
+  double tensor_peak_mib = 0;  // high-water of live tensor storage during the step
+  double vmhwm_mib = -1;       // the process's peak resident set during the step
+  double vmhwm_rise_mib = -1;  // that minus the resident set when the step began
+};
 
 struct Figure {
   methods::Method method;
   float width;
   int batch;
-  double pytorch;       // samples/s quoted in issue 2; 0: none measured
+  double pytorch;       // reference samples/s (see the header); 0: none measured
   int image = 64;       // frame size
   bool regime = false;  // the benchmark regime of deploy/jobs/fish32.textproto (issue 19)
 };
@@ -70,9 +86,17 @@ methods::ModelConfig model_of(const Figure& f) {
   return c;
 }
 
+// "laof/0.25/64/32" (method/width/image/batch), "/regime" appended for the regime's figures.
+std::string label(const Figure& f) {
+  char w[16];
+  std::snprintf(w, sizeof w, "%g", static_cast<double>(f.width));
+  return std::string(methods::method_name(f.method)) + "/" + w + "/" + std::to_string(f.image) +
+         "/" + std::to_string(f.batch) + (f.regime ? "/regime" : "");
+}
+
 }  // namespace
 
-void run_train_bench(std::ostream& out, bool quick, int threads) {
+void run_train_bench(std::ostream& out, bool quick, int threads, const std::string& filter) {
   // The roofline of this run: the SGEMM rate on the same thread count, measured now.
   const double gemm = sgemm_gflops_median(1024, quick ? 3 : 7, threads);
   const std::vector<Figure> figs = {
@@ -80,12 +104,18 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
       {methods::Method::kLapo, 1.f, 32, 14.4},
       {methods::Method::kLaof, 0.25f, 64, 13.0},
       {methods::Method::kLapo, 0.25f, 64, 23.0},
+      // Where the science runs (issue 16): width 1/4 at batch 32, 64 px and 32 px.
+      {methods::Method::kLaof, 0.25f, 32, 0.0},
+      {methods::Method::kLapo, 0.25f, 32, 0.0},
+      {methods::Method::kLaof, 0.25f, 32, 0.0, 32},
+      {methods::Method::kLapo, 0.25f, 32, 0.0, 32},
       // The benchmark regime (deploy/jobs/fish32.textproto): a table's stage-1 wall time is
       // steps * s_per_step per run (s_per_1000_steps below), plus the probes.
       {methods::Method::kLapo, 0.25f, 32, 0.0, 32, true},
       {methods::Method::kLaof, 0.25f, 32, 0.0, 32, true},
       {methods::Method::kSupervised, 0.25f, 32, 0.0, 32, true}};
   for (const Figure& f : figs) {
+    if (!filter.empty() && label(f).find(filter) == std::string::npos) continue;
     const bool can_reset = reset_peak_rss();
     methods::LatentActionModel model(model_of(f));
     methods::TrainConfig cfg;
@@ -96,12 +126,26 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
     tr.step();  // warm-up: first-touch allocations
     const int steps = quick ? 2 : 5;
     std::vector<double> times;
+    StepMemory mem;
+    double figure_peak_mib = -1;  // VmHWM over the whole figure (construction, warm-up, steps)
     nn::kernels::reset_flops();
     for (int i = 0; i < steps; ++i) {
+      // Memory bookkeeping outside the timed region: reset both high-water marks, step, read.
+      figure_peak_mib = std::max(figure_peak_mib, peak_rss_mib());
+      const double rss0 = can_reset && reset_peak_rss() ? status_mib("VmRSS:") : -1.0;
+      nn::reset_storage_peak();
       const auto t0 = std::chrono::steady_clock::now();
       tr.step();
       times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      mem.tensor_peak_mib =
+          std::max(mem.tensor_peak_mib, static_cast<double>(nn::storage_bytes().peak) / kMiB);
+      if (rss0 >= 0) {
+        const double hwm = peak_rss_mib();
+        mem.vmhwm_mib = std::max(mem.vmhwm_mib, hwm);
+        mem.vmhwm_rise_mib = std::max(mem.vmhwm_rise_mib, hwm - rss0);
+      }
     }
+    figure_peak_mib = std::max(figure_peak_mib, peak_rss_mib());
     // FLOPs the kernels performed (nn/kernels/flops.h), per sample of one step.
     const double flops_per_sample =
         static_cast<double>(nn::kernels::flops_counted()) / (static_cast<double>(steps) * f.batch);
@@ -129,7 +173,10 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
         {"gflops", io::rounded(gflops, 1)},
         {"sgemm_gflops_same_threads", io::rounded(gemm, 1)},
         {"fraction_of_sgemm", io::rounded(gflops / gemm, 3)},
-        {"peak_rss_mib", io::whole_number(can_reset ? peak_rss_mib() : -1.0)}};
+        {"step_tensor_peak_mib", io::rounded(mem.tensor_peak_mib, 1)},
+        {"step_vmhwm_mib", io::whole_number(mem.vmhwm_mib)},
+        {"step_vmhwm_rise_mib", io::whole_number(mem.vmhwm_rise_mib)},
+        {"peak_rss_mib", io::whole_number(can_reset ? figure_peak_mib : -1.0)}};
     out << line.dump() << std::endl;
   }
 }

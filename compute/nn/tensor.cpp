@@ -43,6 +43,8 @@ class BlockCache {
   void* take(size_t bytes) {
     {
       std::lock_guard<std::mutex> lock(mu_);
+      live_ += bytes;
+      peak_ = std::max(peak_, live_);
       auto it = free_.find(bytes);
       if (it != free_.end() && !it->second.empty()) {
         void* p = it->second.back();
@@ -58,6 +60,7 @@ class BlockCache {
   void give(void* p, size_t bytes) {
     {
       std::lock_guard<std::mutex> lock(mu_);
+      live_ -= bytes;
       if (cached_ + bytes <= kMaxCachedBytes) {
         free_[bytes].push_back(p);
         cached_ += bytes;
@@ -66,11 +69,21 @@ class BlockCache {
     }
     std::free(p);
   }
+  StorageBytes bytes() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return {static_cast<int64_t>(live_), static_cast<int64_t>(peak_)};
+  }
+  void reset_peak() {
+    std::lock_guard<std::mutex> lock(mu_);
+    peak_ = live_;
+  }
 
  private:
   std::mutex mu_;
   std::unordered_map<size_t, std::vector<void*>> free_;
   size_t cached_ = 0;
+  size_t live_ = 0;  // bytes handed out by take() and not yet given back
+  size_t peak_ = 0;  // the most live_ has been since the last reset_peak()
 };
 
 BlockCache& cache() {
@@ -78,6 +91,14 @@ BlockCache& cache() {
   return *c;
 }
 }  // namespace
+
+StorageBytes storage_bytes() {
+  return cache().bytes();
+}
+
+void reset_storage_peak() {
+  cache().reset_peak();
+}
 
 Tensor Tensor::empty(Shape s) {
   Tensor t;

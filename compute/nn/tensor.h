@@ -43,6 +43,18 @@ class Tensor {
   std::shared_ptr<float> storage_;
 };
 
+// Owned tensor storage in bytes (all threads together; each block rounded up to 64 bytes,
+// views not counted): `live` is what Tensor::empty has handed out and not yet been released,
+// `peak` the most `live` has been since the last reset_storage_peak() (which sets it to
+// `live`). What the benchmark reports as a step's activation and workspace peak
+// (compute/bench/train_bench.h); blocks kept in the storage cache for reuse are not live.
+struct StorageBytes {
+  int64_t live = 0;
+  int64_t peak = 0;
+};
+StorageBytes storage_bytes();
+void reset_storage_peak();
+
 // Throws std::invalid_argument("<what>: expected shape [..], got [..]") unless t has shape s.
 void check_shape(const Tensor& t, const Shape& s, const char* what);
 
