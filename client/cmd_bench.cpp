@@ -1,4 +1,5 @@
-// `laof bench nn [--quick] [--threads N] [--only conv|train] [--figures TEXT]`: learning-core
+// `laof bench nn [--quick] [--threads N] [--only conv|train] [--figures TEXT]
+// [--steps N]`: learning-core
 // benchmark, one JSON object per line.
 #include <iostream>
 #include <memory>
@@ -19,6 +20,7 @@ void add_bench(CLI::App& laof, Command& run) {
     int threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
     std::string only;
     std::string figures;
+    int steps = 0;
   };
   auto o = std::make_shared<Opts>();
   CLI::App& nn = *bench.add_subcommand("nn", "learning-core benchmark: convolutions and training");
@@ -32,11 +34,14 @@ void add_bench(CLI::App& laof, Command& run) {
                 "only the training figures whose label method/width/image/batch (e.g. "
                 "laof/0.25/32/32; the regime's end in /regime) contains this text")
       ->type_name("TEXT");
+  nn.add_option("--steps", o->steps, "timed steps per training figure (default: 2 quick, else 5)")
+      ->type_name("N")
+      ->check(at_least(1));
   nn.callback([&run, o] {
     run = [o] {
       if (o->only.empty() || o->only == "conv") bench::run_conv_bench(std::cout, o->quick);
       if (o->only.empty() || o->only == "train")
-        bench::run_train_bench(std::cout, o->quick, o->threads, o->figures);
+        bench::run_train_bench(std::cout, o->quick, o->threads, o->figures, o->steps);
       return 0;
     };
   });

@@ -96,7 +96,8 @@ std::string label(const Figure& f) {
 
 }  // namespace
 
-void run_train_bench(std::ostream& out, bool quick, int threads, const std::string& filter) {
+void run_train_bench(std::ostream& out, bool quick, int threads, const std::string& filter,
+                     int steps_wanted) {
   // The roofline of this run: the SGEMM rate on the same thread count, measured now.
   const double gemm = sgemm_gflops_median(1024, quick ? 3 : 7, threads);
   const std::vector<Figure> figs = {
@@ -124,7 +125,7 @@ void run_train_bench(std::ostream& out, bool quick, int threads, const std::stri
     cfg.micro_shards = f.regime ? 4 : std::max(1, threads);
     methods::Trainer tr(model, cfg, random_frames(f.image));
     tr.step();  // warm-up: first-touch allocations
-    const int steps = quick ? 2 : 5;
+    const int steps = steps_wanted > 0 ? steps_wanted : quick ? 2 : 5;
     std::vector<double> times;
     StepMemory mem;
     double figure_peak_mib = -1;  // VmHWM over the whole figure (construction, warm-up, steps)
