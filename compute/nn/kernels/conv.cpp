@@ -10,6 +10,9 @@
 #include <Eigen/Core>
 #pragma GCC diagnostic pop
 #include <algorithm>
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 
 #include "nn/kernels/conv_detail.h"
 #include "nn/kernels/flops.h"
@@ -28,10 +31,75 @@ inline void valid_range(int W, int OW, int s, int p, int v, int& lo, int& hi) {
   hi = std::max(hi, lo);
 }
 
+#if defined(__AVX512F__)
+// Rows of at most 16 outputs at stride 1 (the 8x8 and 4x4 levels of the U-Net and IMPALA):
+// one masked load and store per output row instead of three library calls of a few floats.
+// Masked-off lanes are neither read nor written (no fault), so src may point before the row.
+inline __mmask16 bits(int lo, int hi) {  // lanes [lo, hi), 0 <= lo <= hi <= 16
+  return static_cast<__mmask16>(((1u << hi) - 1u) & ~((1u << lo) - 1u));
+}
+
+void im2col_narrow(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, long ld) {
+  const int k = g.k, p = g.pad, H = g.h, W = g.w;
+  const __mmask16 row = bits(0, OW);
+  const __m512 zero = _mm512_setzero_ps();
+  for (int c = 0; c < g.c_in; ++c) {
+    for (int u = 0; u < k; ++u) {
+      for (int v = 0; v < k; ++v) {
+        float* dst = col + (static_cast<long>(c * k + u) * k + v) * ld;
+        int jlo, jhi;
+        valid_range(W, OW, 1, p, v, jlo, jhi);
+        const __mmask16 valid = bits(jlo, jhi);
+        for (int i = 0; i < OH; ++i, dst += OW) {
+          const int si = i + u - p;
+          if (si < 0 || si >= H) {
+            _mm512_mask_storeu_ps(dst, row, zero);
+            continue;
+          }
+          const float* src = x + (static_cast<long>(c) * H + si) * W + (v - p);
+          _mm512_mask_storeu_ps(dst, row, _mm512_maskz_loadu_ps(valid, src));
+        }
+      }
+    }
+  }
+}
+
+// The adjoint of im2col_narrow: per output row one masked dst[j] += src[j] over the valid j,
+// the same single addition per element and tap, in the same tap order, as col2im_add.
+void col2im_add_narrow(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, float* dx) {
+  const int k = g.k, p = g.pad, H = g.h, W = g.w;
+  for (int c = 0; c < g.c_in; ++c) {
+    for (int u = 0; u < k; ++u) {
+      for (int v = 0; v < k; ++v) {
+        const float* row = col + (static_cast<long>(c * k + u) * k + v) * ld;
+        int jlo, jhi;
+        valid_range(W, OW, 1, p, v, jlo, jhi);
+        const __mmask16 valid = bits(jlo, jhi);
+        for (int i = 0; i < OH; ++i) {
+          const int si = i + u - p;
+          if (si < 0 || si >= H) continue;
+          const float* src = row + static_cast<long>(i) * OW;
+          float* dst = dx + (static_cast<long>(c) * H + si) * W + (v - p);
+          const __m512 sum =
+              _mm512_add_ps(_mm512_maskz_loadu_ps(valid, dst), _mm512_maskz_loadu_ps(valid, src));
+          _mm512_mask_storeu_ps(dst, valid, sum);
+        }
+      }
+    }
+  }
+}
+#endif
+
 }  // namespace
 
 void im2col(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, long ld) {
   const int k = g.k, s = g.stride, p = g.pad, H = g.h, W = g.w;
+#if defined(__AVX512F__)
+  if (s == 1 && OW <= 16) {
+    im2col_narrow(x, g, OH, OW, col, ld);
+    return;
+  }
+#endif
   for (int c = 0; c < g.c_in; ++c) {
     for (int u = 0; u < k; ++u) {
       for (int v = 0; v < k; ++v) {
@@ -62,6 +130,12 @@ void im2col(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, lon
 // Adjoint of im2col: dx[c, i*s+u-p, j*s+v-p] += col[(c*k+u)*k+v][i*OW+j].
 void col2im_add(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, float* dx) {
   const int k = g.k, s = g.stride, p = g.pad, H = g.h, W = g.w;
+#if defined(__AVX512F__)
+  if (s == 1 && OW <= 16) {
+    col2im_add_narrow(col, ld, g, OH, OW, dx);
+    return;
+  }
+#endif
   for (int c = 0; c < g.c_in; ++c) {
     for (int u = 0; u < k; ++u) {
       for (int v = 0; v < k; ++v) {

@@ -6,6 +6,43 @@
 #include <vector>
 
 namespace laof::nn {
+namespace pool_detail {
+
+// The first maximum of a window in row-major scan order: the first element, then each later
+// one that is strictly greater (so a NaN never replaces a number, as in the scan it replaces).
+// Written as selects, not branches: the comparisons of pooled activations are unpredictable.
+struct Window {
+  float best;
+  int idx;
+};
+
+inline void take(Window& m, const float* xp, int at) {
+  const float val = xp[at];
+  const bool gt = val > m.best;
+  m.best = gt ? val : m.best;
+  m.idx = gt ? at : m.idx;
+}
+
+// A window with ulo..uhi x vlo..vhi inside the plane (uhi > ulo, vhi > vlo).
+inline Window window_max_any(const float* xp, int w, int ulo, int uhi, int vlo, int vhi) {
+  Window m{xp[ulo * w + vlo], ulo * w + vlo};
+  for (int u = ulo; u < uhi; ++u)
+    for (int v = u == ulo ? vlo + 1 : vlo; v < vhi; ++v) take(m, xp, u * w + v);
+  return m;
+}
+
+// A K x K window entirely inside the plane.
+template <int K>
+inline Window window_max(const float* xp, int w, int ulo, int vlo) {
+  const int at = ulo * w + vlo;
+  Window m{xp[at], at};
+  for (int v = 1; v < K; ++v) take(m, xp, at + v);
+  for (int u = 1; u < K; ++u)
+    for (int v = 0; v < K; ++v) take(m, xp, at + u * w + v);
+  return m;
+}
+
+}  // namespace pool_detail
 
 Var max_pool2d(Graph& g, Var x, int k, int stride, int pad) {
   const Tensor& xv = g.value(x);
@@ -13,6 +50,7 @@ Var max_pool2d(Graph& g, Var x, int k, int stride, int pad) {
     throw std::invalid_argument("max_pool2d: x must be NCHW, got " + to_string(xv.shape()));
   if (k <= 0 || stride <= 0 || pad < 0 || 2 * pad > k)
     throw std::invalid_argument("max_pool2d: bad k/stride/pad");
+  using namespace pool_detail;
   const int n = xv.dim(0), c = xv.dim(1), h = xv.dim(2), w = xv.dim(3);
   const int oh = (h + 2 * pad - k) / stride + 1, ow = (w + 2 * pad - k) / stride + 1;
   if (oh <= 0 || ow <= 0) throw std::invalid_argument("max_pool2d: input too small");
@@ -26,20 +64,16 @@ Var max_pool2d(Graph& g, Var x, int k, int stride, int pad) {
     int* ap = rg ? argmax->data() + plane * oh * ow : nullptr;
     for (int i = 0; i < oh; ++i) {
       const int r0 = i * stride - pad;
+      const int ulo = std::max(r0, 0), uhi = std::min(r0 + k, h);
       for (int j = 0; j < ow; ++j) {
         const int c0 = j * stride - pad;
-        float best = -std::numeric_limits<float>::infinity();
-        int best_idx = -1;
-        for (int u = std::max(r0, 0); u < std::min(r0 + k, h); ++u)
-          for (int v = std::max(c0, 0); v < std::min(c0 + k, w); ++v) {
-            const float val = xp[u * w + v];
-            if (best_idx < 0 || val > best) {
-              best = val;
-              best_idx = u * w + v;
-            }
-          }
-        yp[i * ow + j] = best;
-        if (ap) ap[i * ow + j] = best_idx;
+        const int vlo = std::max(c0, 0), vhi = std::min(c0 + k, w);
+        Window m = k == 3 && uhi - ulo == 3 && vhi - vlo == 3 ? window_max<3>(xp, w, ulo, vlo)
+                   : k == 2 && uhi - ulo == 2 && vhi - vlo == 2
+                       ? window_max<2>(xp, w, ulo, vlo)
+                       : window_max_any(xp, w, ulo, uhi, vlo, vhi);
+        yp[i * ow + j] = m.best;
+        if (ap) ap[i * ow + j] = m.idx;
       }
     }
   }
