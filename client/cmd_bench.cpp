@@ -32,7 +32,7 @@ void add_bench(CLI::App& laof, Command& run) {
       ->check(CLI::IsMember({"conv", "train"}));
   nn.add_option("--figures", o->figures,
                 "only the training figures whose label method/width/image/batch (e.g. "
-                "laof/0.25/32/32; the regime's end in /regime) contains this text")
+                "laof/0.25/32/32; the regime's: regime/laof) contains this text")
       ->type_name("TEXT");
   nn.add_option("--steps", o->steps, "timed steps per training figure (default: 2 quick, else 5)")
       ->type_name("N")

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -50,6 +51,14 @@ double peak_rss_mib() {
   return status_mib("VmHWM:");
 }
 
+// CPU time of all the process's threads so far: what a step costs in work, less sensitive to
+// other tenants of a shared machine than the wall time (but not immune: shared caches).
+double process_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
 constexpr double kMiB = 1024.0 * 1024.0;
 
 // The memory of one step alone (see the header): measured around each timed step, the
@@ -86,12 +95,13 @@ methods::ModelConfig model_of(const Figure& f) {
   return c;
 }
 
-// "laof/0.25/64/32" (method/width/image/batch), "/regime" appended for the regime's figures.
+// "laof/0.25/64/32" (method/width/image/batch); the regime's figures "regime/laof".
 std::string label(const Figure& f) {
   char w[16];
   std::snprintf(w, sizeof w, "%g", static_cast<double>(f.width));
-  return std::string(methods::method_name(f.method)) + "/" + w + "/" + std::to_string(f.image) +
-         "/" + std::to_string(f.batch) + (f.regime ? "/regime" : "");
+  const std::string method = methods::method_name(f.method);
+  if (f.regime) return "regime/" + method;
+  return method + "/" + w + "/" + std::to_string(f.image) + "/" + std::to_string(f.batch);
 }
 
 }  // namespace
@@ -126,7 +136,7 @@ void run_train_bench(std::ostream& out, bool quick, int threads, const std::stri
     methods::Trainer tr(model, cfg, random_frames(f.image));
     tr.step();  // warm-up: first-touch allocations
     const int steps = steps_wanted > 0 ? steps_wanted : quick ? 2 : 5;
-    std::vector<double> times;
+    std::vector<double> times, cpu_times;
     StepMemory mem;
     double figure_peak_mib = -1;  // VmHWM over the whole figure (construction, warm-up, steps)
     nn::kernels::reset_flops();
@@ -135,9 +145,11 @@ void run_train_bench(std::ostream& out, bool quick, int threads, const std::stri
       figure_peak_mib = std::max(figure_peak_mib, peak_rss_mib());
       const double rss0 = can_reset && reset_peak_rss() ? status_mib("VmRSS:") : -1.0;
       nn::reset_storage_peak();
+      const double c0 = process_cpu_s();
       const auto t0 = std::chrono::steady_clock::now();
       tr.step();
       times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      cpu_times.push_back(process_cpu_s() - c0);
       mem.tensor_peak_mib =
           std::max(mem.tensor_peak_mib, static_cast<double>(nn::storage_bytes().peak) / kMiB);
       if (rss0 >= 0) {
@@ -151,7 +163,9 @@ void run_train_bench(std::ostream& out, bool quick, int threads, const std::stri
     const double flops_per_sample =
         static_cast<double>(nn::kernels::flops_counted()) / (static_cast<double>(steps) * f.batch);
     std::sort(times.begin(), times.end());
+    std::sort(cpu_times.begin(), cpu_times.end());
     const double med = times[times.size() / 2];
+    const double cpu_med = cpu_times[cpu_times.size() / 2];
     const double sps = f.batch / med;
     const double gflops = flops_per_sample * sps * 1e-9;
     const io::Json line = {
@@ -166,6 +180,7 @@ void run_train_bench(std::ostream& out, bool quick, int threads, const std::stri
         {"steps", steps},
         {"stat", "median"},
         {"s_per_step", io::rounded(med, 4)},
+        {"cpu_s_per_step", io::rounded(cpu_med, 4)},
         {"s_per_1000_steps", io::rounded(1000.0 * med, 1)},
         {"samples_per_s", io::rounded(sps, 2)},
         {"pytorch_reference_samples_per_s", io::rounded(f.pytorch, 1)},

@@ -2,7 +2,7 @@
 // Benchmark of full stage-1 training steps (not a test: timings depend on the machine).
 // Prints one JSON object per line, all measured in this run:
 //   {"figure":"train_step","method":"laof","width":1,"batch":32,"micro_shards":M,"threads":T,
-//    "steps":N,"stat":"median","s_per_step":..,"samples_per_s":..,
+//    "steps":N,"stat":"median","s_per_step":..,"cpu_s_per_step":..,"samples_per_s":..,
 //    "pytorch_reference_samples_per_s":..,"ratio_to_pytorch":..,"gflop_per_sample":..,
 //    "gflops":..,"sgemm_gflops_same_threads":..,"fraction_of_sgemm":..,
 //    "step_tensor_peak_mib":..,"step_vmhwm_mib":..,"step_vmhwm_rise_mib":..,"peak_rss_mib":..}
@@ -12,6 +12,8 @@
 // ("train_step_regime32", below). The PyTorch numbers are the ones quoted in issue 2 (PyTorch
 // 1.13 CPU on this machine kind), not measured by this run; 0 where none was quoted
 // (deploy/bench/torch_step.py measures them).
+// cpu_s_per_step: the median over the timed steps of the process's CPU time (all threads) during
+// the step, the work a step costs; on a shared machine it swings less than s_per_step.
 // gflop_per_sample: the FLOPs the kernels performed in the timed steps (nn/kernels/flops.h:
 // convolutions, transposed convolutions, the broadcast latent as computed, linears; forward and
 // backward) per sample; gflops = gflop_per_sample * samples_per_s; fraction_of_sgemm divides it
@@ -36,8 +38,8 @@
 
 namespace laof::bench {
 // filter: only the figures whose label "method/width/image/batch" ("laof/0.25/64/32"; the
-// regime's end in "/regime") contains it; empty: all. steps: timed steps per figure (0: 2 when
-// quick, else 5).
+// regime's are "regime/lapo", "regime/laof", "regime/supervised") contains it; empty: all. steps:
+// timed steps per figure (0: 2 when quick, else 5).
 void run_train_bench(std::ostream& out, bool quick, int threads, const std::string& filter = "",
                      int steps = 0);
 }  // namespace laof::bench
