@@ -64,27 +64,31 @@ void im2col_narrow(const float* x, const Conv2dGeom& g, int OH, int OW, float* c
   }
 }
 
-// The adjoint of im2col_narrow: per output row one masked dst[j] += src[j] over the valid j,
-// the same single addition per element and tap, in the same tap order, as col2im_add.
+// The adjoint of im2col_narrow for input rows of at most 16 (W <= 16): each row of dx is held
+// in a register while every tap (u, v) adds its shifted col row into it, in the (u, v) order of
+// col2im_add's loops, so each element receives the same additions in the same order (a masked
+// add leaves the lanes a tap does not reach untouched), then the row is stored once.
 void col2im_add_narrow(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, float* dx) {
   const int k = g.k, p = g.pad, H = g.h, W = g.w;
+  const __mmask16 row = bits(0, W);
   for (int c = 0; c < g.c_in; ++c) {
-    for (int u = 0; u < k; ++u) {
-      for (int v = 0; v < k; ++v) {
-        const float* row = col + (static_cast<long>(c * k + u) * k + v) * ld;
-        int jlo, jhi;
-        valid_range(W, OW, 1, p, v, jlo, jhi);
-        const __mmask16 valid = bits(jlo, jhi);
-        for (int i = 0; i < OH; ++i) {
-          const int si = i + u - p;
-          if (si < 0 || si >= H) continue;
-          const float* src = row + static_cast<long>(i) * OW;
-          float* dst = dx + (static_cast<long>(c) * H + si) * W + (v - p);
-          const __m512 sum =
-              _mm512_add_ps(_mm512_maskz_loadu_ps(valid, dst), _mm512_maskz_loadu_ps(valid, src));
-          _mm512_mask_storeu_ps(dst, valid, sum);
+    for (int si = 0; si < H; ++si) {
+      float* dst = dx + (static_cast<long>(c) * H + si) * W;
+      __m512 acc = _mm512_maskz_loadu_ps(row, dst);
+      for (int u = 0; u < k; ++u) {
+        const int i = si - u + p;  // the output row whose tap u reads input row si
+        if (i < 0 || i >= OH) continue;
+        for (int v = 0; v < k; ++v) {
+          int jlo, jhi;
+          valid_range(W, OW, 1, p, v, jlo, jhi);
+          // Lane q = j + v - p of dst takes col[(c,u,v)][i*OW + j] for j in [jlo, jhi).
+          const __mmask16 lanes = bits(jlo + v - p, jhi + v - p);
+          const float* src =
+              col + (static_cast<long>(c * k + u) * k + v) * ld + static_cast<long>(i) * OW + p - v;
+          acc = _mm512_mask_add_ps(acc, lanes, acc, _mm512_maskz_loadu_ps(lanes, src));
         }
       }
+      _mm512_mask_storeu_ps(dst, row, acc);
     }
   }
 }
@@ -131,7 +135,7 @@ void im2col(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, lon
 void col2im_add(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, float* dx) {
   const int k = g.k, s = g.stride, p = g.pad, H = g.h, W = g.w;
 #if defined(__AVX512F__)
-  if (s == 1 && OW <= 16) {
+  if (s == 1 && OW <= 16 && W <= 16) {
     col2im_add_narrow(col, ld, g, OH, OW, dx);
     return;
   }
