@@ -3,9 +3,64 @@
 #include <cmath>
 #include <memory>
 #include <stdexcept>
+#include <type_traits>
 #include <vector>
 
 namespace laof::nn {
+namespace norm_detail {
+
+// Per-channel sums over a shard, G channels at a time: channel ch0 + g of x [n, c, hw] is
+// summed over b, then i, in that order (the order of one channel alone), into its own double;
+// the G sums are independent chains, so they run side by side instead of one add latency per
+// element. kind 0: sum of x; kind 1: sum of (x - mean[g])^2; kind 2: sum of dy (a) and of
+// dy * xhat (b), with x = dy, y = xhat.
+template <int G, int kKind>
+void channel_sums(const float* x, const float* y, int n, int c, int64_t hw, int ch0,
+                  const double* mean, double* a, double* b) {
+  double sa[G] = {}, sb[G] = {};
+  for (int bi = 0; bi < n; ++bi) {
+    const int64_t base = (static_cast<int64_t>(bi) * c + ch0) * hw;
+    const float* p = x + base;
+    const float* q = y == nullptr ? nullptr : y + base;
+    for (int64_t i = 0; i < hw; ++i) {
+      for (int g = 0; g < G; ++g) {
+        const float v = p[g * hw + i];
+        if constexpr (kKind == 0) {
+          sa[g] += v;
+        } else if constexpr (kKind == 1) {
+          const double d = v - mean[g];
+          sa[g] += d * d;
+        } else {
+          sa[g] += v;
+          sb[g] += static_cast<double>(v) * q[g * hw + i];
+        }
+      }
+    }
+  }
+  for (int g = 0; g < G; ++g) {
+    a[g] = sa[g];
+    if (b != nullptr) b[g] = sb[g];
+  }
+}
+
+// channel_sums for channels [0, c), in groups of 8, then 4, 2, 1; a and b are [c].
+template <int kKind>
+void all_channel_sums(const float* x, const float* y, int n, int c, int64_t hw, const double* mean,
+                      double* a, double* b) {
+  int ch = 0;
+  auto run = [&](auto group) {
+    constexpr int G = decltype(group)::value;
+    for (; ch + G <= c; ch += G)
+      channel_sums<G, kKind>(x, y, n, c, hw, ch, mean == nullptr ? nullptr : mean + ch, a + ch,
+                             b == nullptr ? nullptr : b + ch);
+  };
+  run(std::integral_constant<int, 8>{});
+  run(std::integral_constant<int, 4>{});
+  run(std::integral_constant<int, 2>{});
+  run(std::integral_constant<int, 1>{});
+}
+
+}  // namespace norm_detail
 
 Var batch_norm2d(Graph& g, Var x, Var gamma, Var beta, const float* running_mean,
                  const float* running_var, float* stats_out, float eps) {
@@ -25,28 +80,21 @@ Var batch_norm2d(Graph& g, Var x, Var gamma, Var beta, const float* running_mean
   Tensor y = Tensor::empty(xv.shape());
   const float* gm = g.value(gamma).data();
   const float* bt = g.value(beta).data();
+  std::vector<double> mean(train ? static_cast<size_t>(c) : 0), ss(mean.size());
+  if (train) {
+    norm_detail::all_channel_sums<0>(xv.data(), nullptr, n, c, hw, nullptr, mean.data(), nullptr);
+    for (int ch = 0; ch < c; ++ch) mean[static_cast<size_t>(ch)] /= static_cast<double>(m);
+    norm_detail::all_channel_sums<1>(xv.data(), nullptr, n, c, hw, mean.data(), ss.data(), nullptr);
+  }
   for (int ch = 0; ch < c; ++ch) {
     float mu, var;
     if (train) {
-      double s = 0.0;
-      for (int b = 0; b < n; ++b) {
-        const float* p = xv.data() + (static_cast<int64_t>(b) * c + ch) * hw;
-        for (int64_t i = 0; i < hw; ++i) s += p[i];
-      }
-      const double mean = s / static_cast<double>(m);
-      double ss = 0.0;
-      for (int b = 0; b < n; ++b) {
-        const float* p = xv.data() + (static_cast<int64_t>(b) * c + ch) * hw;
-        for (int64_t i = 0; i < hw; ++i) {
-          const double d = p[i] - mean;
-          ss += d * d;
-        }
-      }
-      mu = static_cast<float>(mean);
-      var = static_cast<float>(ss / static_cast<double>(m));
+      const size_t sc = static_cast<size_t>(ch);
+      mu = static_cast<float>(mean[sc]);
+      var = static_cast<float>(ss[sc] / static_cast<double>(m));
       if (stats_out) {
         stats_out[ch] += mu;
-        stats_out[c + ch] += static_cast<float>(ss / static_cast<double>(m - 1));
+        stats_out[c + ch] += static_cast<float>(ss[sc] / static_cast<double>(m - 1));
       }
     } else {
       mu = running_mean[ch];
@@ -72,15 +120,12 @@ Var batch_norm2d(Graph& g, Var x, Var gamma, Var beta, const float* running_mean
                     float* dx = gr.requires_grad(x) ? gr.grad(x).data() : nullptr;
                     float* dg = gr.requires_grad(gamma) ? gr.grad(gamma).data() : nullptr;
                     float* db = gr.requires_grad(beta) ? gr.grad(beta).data() : nullptr;
+                    std::vector<double> sums(static_cast<size_t>(2 * c));
+                    norm_detail::all_channel_sums<2>(dy, xhat.data(), n, c, hw, nullptr,
+                                                     sums.data(), sums.data() + c);
                     for (int ch = 0; ch < c; ++ch) {
-                      double sdy = 0.0, sdyx = 0.0;
-                      for (int b = 0; b < n; ++b) {
-                        const int64_t base = (static_cast<int64_t>(b) * c + ch) * hw;
-                        for (int64_t i = 0; i < hw; ++i) {
-                          sdy += dy[base + i];
-                          sdyx += static_cast<double>(dy[base + i]) * xhat[base + i];
-                        }
-                      }
+                      const double sdy = sums[static_cast<size_t>(ch)];
+                      const double sdyx = sums[static_cast<size_t>(c + ch)];
                       if (dg) dg[ch] += static_cast<float>(sdyx);
                       if (db) db[ch] += static_cast<float>(sdy);
                       if (!dx) continue;
