@@ -67,6 +67,13 @@ Tensor& Graph::grad(Var v) {
   return n.grad;
 }
 
+Tensor& Graph::grad_to_add(Var v, bool* fresh) {
+  Node& n = node(v);
+  *fresh = !n.grad.defined();
+  if (*fresh) n.grad = Tensor::empty(n.value.shape());
+  return n.grad;
+}
+
 bool Graph::has_grad(Var v) const {
   return node(v).grad.defined();
 }

@@ -52,6 +52,11 @@ class Graph {
   // Gradient of v: allocated (zeros) on first call; for params a view into `grads`.
   Tensor& grad(Var v);
   bool has_grad(Var v) const;
+  // For a backward closure that adds into EVERY element of v's gradient: the gradient, and
+  // *fresh = true when it did not exist yet, in which case it is allocated uninitialised and
+  // the closure must store 0.f + value instead of adding (add_into below): bit for bit what
+  // adding into zeros gives (0 + -0 is +0), without the zero-fill and the read.
+  Tensor& grad_to_add(Var v, bool* fresh);
 
   // Records an op's output. If requires_grad, `backward(graph, self)` is called during
   // backward() when the output received a gradient (read it with grad(self)).
@@ -83,5 +88,15 @@ class Graph {
   Mode mode_;
   std::vector<Node> nodes_;
 };
+
+// dst[i] += value(i) for i in [0, n), or dst[i] = 0.f + value(i) when fresh (grad_to_add).
+template <class Value>
+inline void add_into(float* dst, bool fresh, int64_t n, const Value& value) {
+  if (fresh) {
+    for (int64_t i = 0; i < n; ++i) dst[i] = 0.f + value(i);
+  } else {
+    for (int64_t i = 0; i < n; ++i) dst[i] += value(i);
+  }
+}
 
 }  // namespace laof::nn

@@ -15,8 +15,10 @@ Var relu(Graph& g, Var x) {
   return g.record(std::move(y), g.requires_grad(x), [x](Graph& gr, Var self) {
     const float* yv = gr.value(self).data();
     const float* dy = gr.grad(self).data();
-    float* dx = gr.grad(x).data();
-    for (int64_t i = 0, n = gr.value(self).size(); i < n; ++i) dx[i] += yv[i] > 0.f ? dy[i] : 0.f;
+    bool fresh;
+    float* dx = gr.grad_to_add(x, &fresh).data();
+    add_into(dx, fresh, gr.value(self).size(),
+             [&](int64_t i) { return yv[i] > 0.f ? dy[i] : 0.f; });
   });
 }
 
@@ -25,10 +27,12 @@ Var tanh_op(Graph& g, Var x) {
   Tensor y = Tensor::empty(xv.shape());
   for (int64_t i = 0, n = xv.size(); i < n; ++i) y[i] = std::tanh(xv[i]);
   return g.record(std::move(y), g.requires_grad(x), [x](Graph& gr, Var self) {
-    const Tensor& yv = gr.value(self);
+    const float* yv = gr.value(self).data();
     const float* dy = gr.grad(self).data();
-    float* dx = gr.grad(x).data();
-    for (int64_t i = 0, n = yv.size(); i < n; ++i) dx[i] += dy[i] * (1.f - yv[i] * yv[i]);
+    bool fresh;
+    float* dx = gr.grad_to_add(x, &fresh).data();
+    add_into(dx, fresh, gr.value(self).size(),
+             [&](int64_t i) { return dy[i] * (1.f - yv[i] * yv[i]); });
   });
 }
 
@@ -38,8 +42,9 @@ Var scale(Graph& g, Var x, float a, float b) {
   for (int64_t i = 0, n = xv.size(); i < n; ++i) y[i] = a * xv[i] + b;
   return g.record(std::move(y), g.requires_grad(x), [x, a](Graph& gr, Var self) {
     const float* dy = gr.grad(self).data();
-    float* dx = gr.grad(x).data();
-    for (int64_t i = 0, n = gr.value(self).size(); i < n; ++i) dx[i] += a * dy[i];
+    bool fresh;
+    float* dx = gr.grad_to_add(x, &fresh).data();
+    add_into(dx, fresh, gr.value(self).size(), [&](int64_t i) { return a * dy[i]; });
   });
 }
 
@@ -55,13 +60,14 @@ Var add_sub(Graph& g, Var x, Var y, float sign, const char* what) {
   return g.record(std::move(out), g.any_requires_grad({x, y}), [x, y, sign](Graph& gr, Var self) {
     const float* dy = gr.grad(self).data();
     const int64_t n = gr.value(self).size();
+    bool fresh;
     if (gr.requires_grad(x)) {
-      float* dx = gr.grad(x).data();
-      for (int64_t i = 0; i < n; ++i) dx[i] += dy[i];
+      float* dx = gr.grad_to_add(x, &fresh).data();
+      add_into(dx, fresh, n, [&](int64_t i) { return dy[i]; });
     }
     if (gr.requires_grad(y)) {
-      float* dz = gr.grad(y).data();
-      for (int64_t i = 0; i < n; ++i) dz[i] += sign * dy[i];
+      float* dz = gr.grad_to_add(y, &fresh).data();
+      add_into(dz, fresh, n, [&](int64_t i) { return sign * dy[i]; });
     }
   });
 }
@@ -114,11 +120,11 @@ Var concat_channels(Graph& g, const std::vector<Var>& xs) {
     for (Var v : xs) {
       const int64_t chunk = gr.value(v).dim(1) * inner;
       if (gr.requires_grad(v)) {
-        float* dx = gr.grad(v).data();
+        bool fresh;  // every chunk of v's gradient is written
+        float* dx = gr.grad_to_add(v, &fresh).data();
         for (int b = 0; b < n; ++b) {
           const float* src = dy + b * out_stride + off * inner;
-          float* dst = dx + b * chunk;
-          for (int64_t i = 0; i < chunk; ++i) dst[i] += src[i];
+          add_into(dx + b * chunk, fresh, chunk, [&](int64_t i) { return src[i]; });
         }
       }
       off += gr.value(v).dim(1);
