@@ -117,7 +117,8 @@ Var batch_norm2d(Graph& g, Var x, Var gamma, Var beta, const float* running_mean
                   [x, gamma, beta, xhat, inv_std, n, c, hw, m, train](Graph& gr, Var self) {
                     const float* dy = gr.grad(self).data();
                     const float* gm2 = gr.value(gamma).data();
-                    float* dx = gr.requires_grad(x) ? gr.grad(x).data() : nullptr;
+                    bool fresh = false;  // every element of dx is written below
+                    float* dx = gr.requires_grad(x) ? gr.grad_to_add(x, &fresh).data() : nullptr;
                     float* dg = gr.requires_grad(gamma) ? gr.grad(gamma).data() : nullptr;
                     float* db = gr.requires_grad(beta) ? gr.grad(beta).data() : nullptr;
                     std::vector<double> sums(static_cast<size_t>(2 * c));
@@ -134,11 +135,13 @@ Var batch_norm2d(Graph& g, Var x, Var gamma, Var beta, const float* running_mean
                       const float mdyx = static_cast<float>(sdyx / static_cast<double>(m));
                       for (int b = 0; b < n; ++b) {
                         const int64_t base = (static_cast<int64_t>(b) * c + ch) * hw;
+                        const float* dyb = dy + base;
+                        const float* xhb = xhat.data() + base;
                         if (train) {
-                          for (int64_t i = 0; i < hw; ++i)
-                            dx[base + i] += k * (dy[base + i] - mdy - xhat[base + i] * mdyx);
+                          add_into(dx + base, fresh, hw,
+                                   [&](int64_t i) { return k * (dyb[i] - mdy - xhb[i] * mdyx); });
                         } else {
-                          for (int64_t i = 0; i < hw; ++i) dx[base + i] += k * dy[base + i];
+                          add_into(dx + base, fresh, hw, [&](int64_t i) { return k * dyb[i]; });
                         }
                       }
                     }
