@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 #pragma GCC diagnostic pop
 #include <algorithm>
+#include <cstring>
 #if defined(__AVX512F__)
 #include <immintrin.h>
 #endif
@@ -339,9 +340,16 @@ void conv2d_forward(const Conv2dGeom& g, const float* x, const float* w, const f
 }
 
 void conv2d_backward(const Conv2dGeom& g, const float* x, const float* w, const float* dy,
-                     float* dx, float* dw, float* db) {
+                     float* dx, float* dw, float* db, bool dx_uninitialised) {
   add_flops(conv_flops(g, g.c_in) * ((dx != nullptr ? 1u : 0u) + (dw != nullptr ? 1u : 0u)));
   const long os = static_cast<long>(g.c_in) * g.k * g.k;
+  if (dx != nullptr && dx_uninitialised) {
+    if (detail::simd_backward_data_overwrite(g, detail::WeightView{w, os}, dy, dx)) {
+      dx = nullptr;  // done
+    } else {
+      std::memset(dx, 0, static_cast<size_t>(g.n) * g.c_in * g.h * g.w * sizeof(float));
+    }
+  }
   detail::conv_backward_impl(g, x, detail::WeightView{w, os}, dy, dx, dw, os, db);
 }
 

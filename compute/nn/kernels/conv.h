@@ -56,8 +56,10 @@ void conv2d_forward(const Conv2dGeom& g, const float* x, const float* w, const f
 //   db[o]       += sum_{n,i,j} dy[n,o,i,j]
 // Shapes: dx like x [n,c_in,h,w], dw like w [c_out,c_in,k,k], db [c_out]. Any of dx, dw, db may be
 // null and is then skipped; x is only read when dw is non-null, w only when dx is non-null.
+// dx_uninitialised: dx holds no values yet; it is then written as if zero-filled first (bit for
+// bit), without the zero-fill where the kernel can overwrite it.
 void conv2d_backward(const Conv2dGeom& g, const float* x, const float* w, const float* dy,
-                     float* dx, float* dw, float* db);
+                     float* dx, float* dw, float* db, bool dx_uninitialised = false);
 
 // 2 * n * c_out * out_h * out_w * c_in * k * k for `c_in` of the input channels: one dense pass
 // (the FLOP counts of flops.h).

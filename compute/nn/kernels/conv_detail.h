@@ -71,6 +71,10 @@ void simd_forward(const Conv2dGeom& g, const float* x, WeightView w, const float
                   bool accumulate);
 void simd_backward(const Conv2dGeom& g, const float* x, WeightView w, const float* dy, float* dx,
                    float* dw, long dw_os);
+// The data gradient written over an uninitialised dx (dx = 0 + the gradient: bit for bit what
+// zero-filling dx and accumulating gives) when the direct driver computes it for g; returns
+// false and leaves dx alone otherwise (then the caller zero-fills and accumulates).
+bool simd_backward_data_overwrite(const Conv2dGeom& g, WeightView w, const float* dy, float* dx);
 // ConvTranspose2x2 on the same engines; requires simd_available() && simd_transpose_ok(h, w)
 // (h*w a multiple of 16). Backward handles dx and dw (db is done by the caller).
 bool simd_transpose_ok(int h, int w);

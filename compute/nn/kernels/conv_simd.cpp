@@ -68,6 +68,12 @@ void simd_forward(const Conv2dGeom& g, const float* x, WeightView w, const float
   }
 }
 
+bool simd_backward_data_overwrite(const Conv2dGeom& g, WeightView w, const float* dy, float* dx) {
+  if (!simd::direct_ok(g)) return false;
+  simd::direct_backward_data(g, w, dy, dx, false);
+  return true;
+}
+
 void simd_backward(const Conv2dGeom& g, const float* x, WeightView w, const float* dy, float* dx,
                    float* dw, long dw_os) {
   if (simd::direct_ok(g)) {
@@ -86,6 +92,9 @@ bool simd_available() {
   return false;
 }
 bool simd_transpose_ok(int, int) {
+  return false;
+}
+bool simd_backward_data_overwrite(const Conv2dGeom&, WeightView, const float*, float*) {
   return false;
 }
 void simd_conv_transpose2x2_forward(int, int, int, int, int, const float*, const float*,

@@ -207,7 +207,8 @@ void direct_forward(const Conv2dGeom& g, const float* x, WeightView w, const flo
 }
 
 // dx = full correlation of dy (padded by k-1-pad) with the flipped, transposed kernel.
-void direct_backward_data(const Conv2dGeom& g, WeightView w, const float* dy, float* dx) {
+void direct_backward_data(const Conv2dGeom& g, WeightView w, const float* dy, float* dx,
+                          bool accumulate) {
   const int k = g.k, kk = k * k;
   const PadPlan p = make_pad_plan(g.c_out, g.out_h(), g.out_w(), k, k - 1 - g.pad);
   const long dys = static_cast<long>(g.c_out) * g.out_h() * g.out_w();
@@ -217,7 +218,7 @@ void direct_backward_data(const Conv2dGeom& g, WeightView w, const float* dy, fl
     const int o = t / kk, uv = t % kk;
     return w.w[o * w.os + c * kk + (kk - 1 - uv)];
   };
-  direct_correlate(p, g.n, dy, dys, g.c_in, wval, dx, dxs, nullptr, true);
+  direct_correlate(p, g.n, dy, dys, g.c_in, wval, dx, dxs, nullptr, accumulate);
 }
 
 void direct_backward_weight(const Conv2dGeom& g, const float* x, const float* dy, float* dw,

@@ -19,8 +19,10 @@ namespace laof::nn::kernels::detail::simd {
 bool direct_ok(const Conv2dGeom& g);
 void direct_forward(const Conv2dGeom& g, const float* x, WeightView w, const float* b, float* y,
                     bool accumulate);
-// dx += the data gradient.
-void direct_backward_data(const Conv2dGeom& g, WeightView w, const float* dy, float* dx);
+// dx += the data gradient; accumulate false: dx = 0 + the data gradient (dx need not hold
+// values: each element is written once, from a +0 accumulator, as accumulating into zeros).
+void direct_backward_data(const Conv2dGeom& g, WeightView w, const float* dy, float* dx,
+                          bool accumulate = true);
 // dw[o*dw_os + t] += the weight gradient.
 void direct_backward_weight(const Conv2dGeom& g, const float* x, const float* dy, float* dw,
                             long dw_os);

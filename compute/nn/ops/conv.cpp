@@ -30,8 +30,10 @@ Var conv2d(Graph& g, Var x, Var w, Var b, int stride, int pad) {
   kernels::conv2d_forward(geo, xv.data(), wv.data(), bias_ptr(g, b, geo.c_out), y.data());
   return g.record(
       std::move(y), g.any_requires_grad({x, w, b}), [x, w, b, geo](Graph& gr, Var self) {
+        bool fresh = false;  // a new dx is written by the kernel without a zero-fill
+        float* dx = gr.requires_grad(x) ? gr.grad_to_add(x, &fresh).data() : nullptr;
         kernels::conv2d_backward(geo, gr.value(x).data(), gr.value(w).data(), gr.grad(self).data(),
-                                 grad_ptr(gr, x), grad_ptr(gr, w), grad_ptr(gr, b));
+                                 dx, grad_ptr(gr, w), grad_ptr(gr, b), fresh);
       });
 }
 
