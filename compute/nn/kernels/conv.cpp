@@ -93,6 +93,61 @@ void col2im_add_narrow(const float* col, long ld, const Conv2dGeom& g, int OH, i
     }
   }
 }
+
+// Same-size stride-1 planes whose rows divide a vector (W in {1, 2, 4, 8, 16}, H*W a multiple
+// of 16: the 8x8 and 4x4 levels): 16 / W whole rows per vector, and a tap's 16 values are 16
+// consecutive floats of the col row, masked where the row or the column falls outside.
+constexpr int kMaxWholeRowsK = 16;  // the column masks of the taps are kept in an array
+
+bool whole_rows_ok(const Conv2dGeom& g, int OH, int OW) {
+  return g.stride == 1 && g.k <= kMaxWholeRowsK && OH == g.h && OW == g.w && g.w <= 16 &&
+         16 % g.w == 0 && (g.h * g.w) % 16 == 0;
+}
+
+// Lanes L of a vector of rows [r0, r0 + 16/W) whose row r0 + L/W is in [0, H).
+inline __mmask16 row_lanes(int r0, int H, int W) {
+  const int R = 16 / W;
+  return bits(std::clamp(-r0, 0, R) * W, std::clamp(H - r0, 0, R) * W);
+}
+
+// Lanes L whose column L % W + dc is in [0, W).
+inline __mmask16 column_lanes(int W, int dc) {
+  unsigned m = 0;
+  for (int L = 0; L < 16; ++L) {
+    const int c = L % W + dc;
+    if (c >= 0 && c < W) m |= 1u << L;
+  }
+  return static_cast<__mmask16>(m);
+}
+
+// col2im_add there: 16 / W rows of dx per register, every tap (u, v) added in col2im_add's
+// order where it reaches (output row and column inside the output), stored once. (The same
+// layout for im2col measured slower than im2col_narrow on this machine: its 64-byte masked
+// loads from the plane at column offsets v - p split cache lines.)
+void col2im_add_whole_rows(const float* col, long ld, const Conv2dGeom& g, int OH, int OW,
+                           float* dx) {
+  const int k = g.k, p = g.pad, H = g.h, W = g.w, R = 16 / W;
+  __mmask16 cols_of[kMaxWholeRowsK];
+  for (int v = 0; v < k; ++v) cols_of[v] = column_lanes(W, p - v);
+  for (int c = 0; c < g.c_in; ++c) {
+    for (int si = 0; si < H; si += R) {
+      float* dst = dx + (static_cast<long>(c) * H + si) * W;
+      __m512 acc = _mm512_loadu_ps(dst);
+      for (int u = 0; u < k; ++u) {
+        const int i0 = si - u + p;  // the output row of lane 0
+        const __mmask16 rows = row_lanes(i0, OH, W);
+        if (rows == 0) continue;
+        for (int v = 0; v < k; ++v) {
+          const __mmask16 lanes = rows & cols_of[v];
+          const float* src = col + (static_cast<long>(c * k + u) * k + v) * ld +
+                             static_cast<long>(i0) * OW + (p - v);
+          acc = _mm512_mask_add_ps(acc, lanes, acc, _mm512_maskz_loadu_ps(lanes, src));
+        }
+      }
+      _mm512_storeu_ps(dst, acc);
+    }
+  }
+}
 #endif
 
 }  // namespace
@@ -136,6 +191,10 @@ void im2col(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, lon
 void col2im_add(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, float* dx) {
   const int k = g.k, s = g.stride, p = g.pad, H = g.h, W = g.w;
 #if defined(__AVX512F__)
+  if (whole_rows_ok(g, OH, OW)) {
+    col2im_add_whole_rows(col, ld, g, OH, OW, dx);
+    return;
+  }
   if (s == 1 && OW <= 16 && W <= 16) {
     col2im_add_narrow(col, ld, g, OH, OW, dx);
     return;
