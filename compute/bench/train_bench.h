@@ -24,7 +24,9 @@
 //     nn/tensor.h: every activation, gradient and workspace tensor of all shards on all
 //     threads at once) during the step, reset just before it. Excludes the flat parameter,
 //     optimizer and per-shard gradient buffers (std::vector, alive across steps) and the
-//     blocks the storage cache keeps for reuse between steps.
+//     blocks the storage cache keeps for reuse between steps. With shards running at once on
+//     several threads it depends on how their phases overlap, so it varies between runs (LAOF
+//     32 px: 125-157 MiB seen); threads 1 gives the one-shard-at-a-time peak.
 //   step_vmhwm_mib: the process's peak resident set during the step (VmHWM of
 //     /proc/self/status after resetting it through /proc/self/clear_refs just before the
 //     step): everything resident, including the model, the optimizer and the storage cache,
