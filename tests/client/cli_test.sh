@@ -46,7 +46,7 @@ case $mode in
     help "$laof" "" demo bench dataset flow train cca report submit status watch workers cancel \
       results logs
     help "$laof" "bench" nn env flow service
-    help "$laof" "bench nn" --quick --threads --only
+    help "$laof" "bench nn" --quick --threads --only --figures --steps
     help "$laof" "bench env" --tasks --levels
     help "$laof" "bench flow" --estimators --scale --seconds
     help "$laof" "bench service" --workers --model --micro-shards --no-ddsperf --domain
@@ -79,6 +79,7 @@ case $mode in
     error "$laof" "frob" frob
     error "$laof" "bench nn --bogus" --bogus
     error "$laof" "bench nn --threads abc" --threads abc
+    error "$laof" "bench nn --steps 0" --steps 0
     error "$laof" "dataset generate --env fish --episodes 1 --seed 1 --out /nonexistent --threads abc" \
       --threads abc
     error "$laof" "dataset generate --env fish --episodes 1 --seed 1 --out /nonexistent --obs-size 6x" \
