@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -12,6 +13,7 @@
 #include "methods/trainer.h"
 #include "nn/kernels/flops.h"
 #include "nn/rng.h"
+#include "nn/tensor.h"
 
 namespace laof::bench {
 namespace {
@@ -36,19 +38,42 @@ bool reset_peak_rss() {
   return static_cast<bool>(f.flush());
 }
 
-double peak_rss_mib() {
+// A "VmHWM:" / "VmRSS:" line of /proc/self/status in MiB; -1 when absent.
+double status_mib(const char* key) {
   std::ifstream f("/proc/self/status");
   std::string line;
+  const std::string k(key);
   while (std::getline(f, line))
-    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+    if (line.rfind(k, 0) == 0) return std::stod(line.substr(k.size())) / 1024.0;
   return -1.0;
 }
+double peak_rss_mib() {
+  return status_mib("VmHWM:");
+}
+
+// CPU time of all the process's threads so far: what a step costs in work, less sensitive to
+// other tenants of a shared machine than the wall time (but not immune: shared caches).
+double process_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+constexpr double kMiB = 1024.0 * 1024.0;
+
+// The memory of one step alone (see the header): measured around each timed step, the
+// largest over the timed steps is reported.
+struct StepMemory {
+  double tensor_peak_mib = 0;  // high-water of live tensor storage during the step
+  double vmhwm_mib = -1;       // the process's peak resident set during the step
+  double vmhwm_rise_mib = -1;  // that minus the resident set when the step began
+};
 
 struct Figure {
   methods::Method method;
   float width;
   int batch;
-  double pytorch;       // samples/s quoted in issue 2; 0: none measured
+  double pytorch;       // reference samples/s (see the header); 0: none measured
   int image = 64;       // frame size
   bool regime = false;  // the benchmark regime of deploy/jobs/fish32.textproto (issue 19)
 };
@@ -70,9 +95,19 @@ methods::ModelConfig model_of(const Figure& f) {
   return c;
 }
 
+// "laof/0.25/64/32" (method/width/image/batch); the regime's figures "regime/laof".
+std::string label(const Figure& f) {
+  char w[16];
+  std::snprintf(w, sizeof w, "%g", static_cast<double>(f.width));
+  const std::string method = methods::method_name(f.method);
+  if (f.regime) return "regime/" + method;
+  return method + "/" + w + "/" + std::to_string(f.image) + "/" + std::to_string(f.batch);
+}
+
 }  // namespace
 
-void run_train_bench(std::ostream& out, bool quick, int threads) {
+void run_train_bench(std::ostream& out, bool quick, int threads, const std::string& filter,
+                     int steps_wanted) {
   // The roofline of this run: the SGEMM rate on the same thread count, measured now.
   const double gemm = sgemm_gflops_median(1024, quick ? 3 : 7, threads);
   const std::vector<Figure> figs = {
@@ -80,12 +115,18 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
       {methods::Method::kLapo, 1.f, 32, 14.4},
       {methods::Method::kLaof, 0.25f, 64, 13.0},
       {methods::Method::kLapo, 0.25f, 64, 23.0},
+      // Where the science runs (issue 16): width 1/4 at batch 32, 64 px and 32 px.
+      {methods::Method::kLaof, 0.25f, 32, 0.0},
+      {methods::Method::kLapo, 0.25f, 32, 0.0},
+      {methods::Method::kLaof, 0.25f, 32, 0.0, 32},
+      {methods::Method::kLapo, 0.25f, 32, 0.0, 32},
       // The benchmark regime (deploy/jobs/fish32.textproto): a table's stage-1 wall time is
       // steps * s_per_step per run (s_per_1000_steps below), plus the probes.
       {methods::Method::kLapo, 0.25f, 32, 0.0, 32, true},
       {methods::Method::kLaof, 0.25f, 32, 0.0, 32, true},
       {methods::Method::kSupervised, 0.25f, 32, 0.0, 32, true}};
   for (const Figure& f : figs) {
+    if (!filter.empty() && label(f).find(filter) == std::string::npos) continue;
     const bool can_reset = reset_peak_rss();
     methods::LatentActionModel model(model_of(f));
     methods::TrainConfig cfg;
@@ -94,19 +135,37 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
     cfg.micro_shards = f.regime ? 4 : std::max(1, threads);
     methods::Trainer tr(model, cfg, random_frames(f.image));
     tr.step();  // warm-up: first-touch allocations
-    const int steps = quick ? 2 : 5;
-    std::vector<double> times;
+    const int steps = steps_wanted > 0 ? steps_wanted : quick ? 2 : 5;
+    std::vector<double> times, cpu_times;
+    StepMemory mem;
+    double figure_peak_mib = -1;  // VmHWM over the whole figure (construction, warm-up, steps)
     nn::kernels::reset_flops();
     for (int i = 0; i < steps; ++i) {
+      // Memory bookkeeping outside the timed region: reset both high-water marks, step, read.
+      figure_peak_mib = std::max(figure_peak_mib, peak_rss_mib());
+      const double rss0 = can_reset && reset_peak_rss() ? status_mib("VmRSS:") : -1.0;
+      nn::reset_storage_peak();
+      const double c0 = process_cpu_s();
       const auto t0 = std::chrono::steady_clock::now();
       tr.step();
       times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      cpu_times.push_back(process_cpu_s() - c0);
+      mem.tensor_peak_mib =
+          std::max(mem.tensor_peak_mib, static_cast<double>(nn::storage_bytes().peak) / kMiB);
+      if (rss0 >= 0) {
+        const double hwm = peak_rss_mib();
+        mem.vmhwm_mib = std::max(mem.vmhwm_mib, hwm);
+        mem.vmhwm_rise_mib = std::max(mem.vmhwm_rise_mib, hwm - rss0);
+      }
     }
+    figure_peak_mib = std::max(figure_peak_mib, peak_rss_mib());
     // FLOPs the kernels performed (nn/kernels/flops.h), per sample of one step.
     const double flops_per_sample =
         static_cast<double>(nn::kernels::flops_counted()) / (static_cast<double>(steps) * f.batch);
     std::sort(times.begin(), times.end());
+    std::sort(cpu_times.begin(), cpu_times.end());
     const double med = times[times.size() / 2];
+    const double cpu_med = cpu_times[cpu_times.size() / 2];
     const double sps = f.batch / med;
     const double gflops = flops_per_sample * sps * 1e-9;
     const io::Json line = {
@@ -121,6 +180,7 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
         {"steps", steps},
         {"stat", "median"},
         {"s_per_step", io::rounded(med, 4)},
+        {"cpu_s_per_step", io::rounded(cpu_med, 4)},
         {"s_per_1000_steps", io::rounded(1000.0 * med, 1)},
         {"samples_per_s", io::rounded(sps, 2)},
         {"pytorch_reference_samples_per_s", io::rounded(f.pytorch, 1)},
@@ -129,7 +189,10 @@ void run_train_bench(std::ostream& out, bool quick, int threads) {
         {"gflops", io::rounded(gflops, 1)},
         {"sgemm_gflops_same_threads", io::rounded(gemm, 1)},
         {"fraction_of_sgemm", io::rounded(gflops / gemm, 3)},
-        {"peak_rss_mib", io::whole_number(can_reset ? peak_rss_mib() : -1.0)}};
+        {"step_tensor_peak_mib", io::rounded(mem.tensor_peak_mib, 1)},
+        {"step_vmhwm_mib", io::whole_number(mem.vmhwm_mib)},
+        {"step_vmhwm_rise_mib", io::whole_number(mem.vmhwm_rise_mib)},
+        {"peak_rss_mib", io::whole_number(can_reset ? figure_peak_mib : -1.0)}};
     out << line.dump() << std::endl;
   }
 }

@@ -10,6 +10,10 @@
 #include <Eigen/Core>
 #pragma GCC diagnostic pop
 #include <algorithm>
+#include <cstring>
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 
 #include "nn/kernels/conv_detail.h"
 #include "nn/kernels/flops.h"
@@ -28,10 +32,134 @@ inline void valid_range(int W, int OW, int s, int p, int v, int& lo, int& hi) {
   hi = std::max(hi, lo);
 }
 
+#if defined(__AVX512F__)
+// Rows of at most 16 outputs at stride 1 (the 8x8 and 4x4 levels of the U-Net and IMPALA):
+// one masked load and store per output row instead of three library calls of a few floats.
+// Masked-off lanes are neither read nor written (no fault), so src may point before the row.
+inline __mmask16 bits(int lo, int hi) {  // lanes [lo, hi), 0 <= lo <= hi <= 16
+  return static_cast<__mmask16>(((1u << hi) - 1u) & ~((1u << lo) - 1u));
+}
+
+void im2col_narrow(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, long ld) {
+  const int k = g.k, p = g.pad, H = g.h, W = g.w;
+  const __mmask16 row = bits(0, OW);
+  const __m512 zero = _mm512_setzero_ps();
+  for (int c = 0; c < g.c_in; ++c) {
+    for (int u = 0; u < k; ++u) {
+      for (int v = 0; v < k; ++v) {
+        float* dst = col + (static_cast<long>(c * k + u) * k + v) * ld;
+        int jlo, jhi;
+        valid_range(W, OW, 1, p, v, jlo, jhi);
+        const __mmask16 valid = bits(jlo, jhi);
+        for (int i = 0; i < OH; ++i, dst += OW) {
+          const int si = i + u - p;
+          if (si < 0 || si >= H) {
+            _mm512_mask_storeu_ps(dst, row, zero);
+            continue;
+          }
+          const float* src = x + (static_cast<long>(c) * H + si) * W + (v - p);
+          _mm512_mask_storeu_ps(dst, row, _mm512_maskz_loadu_ps(valid, src));
+        }
+      }
+    }
+  }
+}
+
+// The adjoint of im2col_narrow for input rows of at most 16 (W <= 16): each row of dx is held
+// in a register while every tap (u, v) adds its shifted col row into it, in the (u, v) order of
+// col2im_add's loops, so each element receives the same additions in the same order (a masked
+// add leaves the lanes a tap does not reach untouched), then the row is stored once.
+void col2im_add_narrow(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, float* dx) {
+  const int k = g.k, p = g.pad, H = g.h, W = g.w;
+  const __mmask16 row = bits(0, W);
+  for (int c = 0; c < g.c_in; ++c) {
+    for (int si = 0; si < H; ++si) {
+      float* dst = dx + (static_cast<long>(c) * H + si) * W;
+      __m512 acc = _mm512_maskz_loadu_ps(row, dst);
+      for (int u = 0; u < k; ++u) {
+        const int i = si - u + p;  // the output row whose tap u reads input row si
+        if (i < 0 || i >= OH) continue;
+        for (int v = 0; v < k; ++v) {
+          int jlo, jhi;
+          valid_range(W, OW, 1, p, v, jlo, jhi);
+          // Lane q = j + v - p of dst takes col[(c,u,v)][i*OW + j] for j in [jlo, jhi).
+          const __mmask16 lanes = bits(jlo + v - p, jhi + v - p);
+          const float* src =
+              col + (static_cast<long>(c * k + u) * k + v) * ld + static_cast<long>(i) * OW + p - v;
+          acc = _mm512_mask_add_ps(acc, lanes, acc, _mm512_maskz_loadu_ps(lanes, src));
+        }
+      }
+      _mm512_mask_storeu_ps(dst, row, acc);
+    }
+  }
+}
+
+// Same-size stride-1 planes whose rows divide a vector (W in {1, 2, 4, 8, 16}, H*W a multiple
+// of 16: the 8x8 and 4x4 levels): 16 / W whole rows per vector, and a tap's 16 values are 16
+// consecutive floats of the col row, masked where the row or the column falls outside.
+constexpr int kMaxWholeRowsK = 16;  // the column masks of the taps are kept in an array
+
+bool whole_rows_ok(const Conv2dGeom& g, int OH, int OW) {
+  return g.stride == 1 && g.k <= kMaxWholeRowsK && OH == g.h && OW == g.w && g.w <= 16 &&
+         16 % g.w == 0 && (g.h * g.w) % 16 == 0;
+}
+
+// Lanes L of a vector of rows [r0, r0 + 16/W) whose row r0 + L/W is in [0, H).
+inline __mmask16 row_lanes(int r0, int H, int W) {
+  const int R = 16 / W;
+  return bits(std::clamp(-r0, 0, R) * W, std::clamp(H - r0, 0, R) * W);
+}
+
+// Lanes L whose column L % W + dc is in [0, W).
+inline __mmask16 column_lanes(int W, int dc) {
+  unsigned m = 0;
+  for (int L = 0; L < 16; ++L) {
+    const int c = L % W + dc;
+    if (c >= 0 && c < W) m |= 1u << L;
+  }
+  return static_cast<__mmask16>(m);
+}
+
+// col2im_add there: 16 / W rows of dx per register, every tap (u, v) added in col2im_add's
+// order where it reaches (output row and column inside the output), stored once. (The same
+// layout for im2col measured slower than im2col_narrow on this machine: its 64-byte masked
+// loads from the plane at column offsets v - p split cache lines.)
+void col2im_add_whole_rows(const float* col, long ld, const Conv2dGeom& g, int OH, int OW,
+                           float* dx) {
+  const int k = g.k, p = g.pad, H = g.h, W = g.w, R = 16 / W;
+  __mmask16 cols_of[kMaxWholeRowsK];
+  for (int v = 0; v < k; ++v) cols_of[v] = column_lanes(W, p - v);
+  for (int c = 0; c < g.c_in; ++c) {
+    for (int si = 0; si < H; si += R) {
+      float* dst = dx + (static_cast<long>(c) * H + si) * W;
+      __m512 acc = _mm512_loadu_ps(dst);
+      for (int u = 0; u < k; ++u) {
+        const int i0 = si - u + p;  // the output row of lane 0
+        const __mmask16 rows = row_lanes(i0, OH, W);
+        if (rows == 0) continue;
+        for (int v = 0; v < k; ++v) {
+          const __mmask16 lanes = rows & cols_of[v];
+          const float* src = col + (static_cast<long>(c * k + u) * k + v) * ld +
+                             static_cast<long>(i0) * OW + (p - v);
+          acc = _mm512_mask_add_ps(acc, lanes, acc, _mm512_maskz_loadu_ps(lanes, src));
+        }
+      }
+      _mm512_storeu_ps(dst, acc);
+    }
+  }
+}
+#endif
+
 }  // namespace
 
 void im2col(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, long ld) {
   const int k = g.k, s = g.stride, p = g.pad, H = g.h, W = g.w;
+#if defined(__AVX512F__)
+  if (s == 1 && OW <= 16) {
+    im2col_narrow(x, g, OH, OW, col, ld);
+    return;
+  }
+#endif
   for (int c = 0; c < g.c_in; ++c) {
     for (int u = 0; u < k; ++u) {
       for (int v = 0; v < k; ++v) {
@@ -62,6 +190,16 @@ void im2col(const float* x, const Conv2dGeom& g, int OH, int OW, float* col, lon
 // Adjoint of im2col: dx[c, i*s+u-p, j*s+v-p] += col[(c*k+u)*k+v][i*OW+j].
 void col2im_add(const float* col, long ld, const Conv2dGeom& g, int OH, int OW, float* dx) {
   const int k = g.k, s = g.stride, p = g.pad, H = g.h, W = g.w;
+#if defined(__AVX512F__)
+  if (whole_rows_ok(g, OH, OW)) {
+    col2im_add_whole_rows(col, ld, g, OH, OW, dx);
+    return;
+  }
+  if (s == 1 && OW <= 16 && W <= 16) {
+    col2im_add_narrow(col, ld, g, OH, OW, dx);
+    return;
+  }
+#endif
   for (int c = 0; c < g.c_in; ++c) {
     for (int u = 0; u < k; ++u) {
       for (int v = 0; v < k; ++v) {
@@ -261,9 +399,16 @@ void conv2d_forward(const Conv2dGeom& g, const float* x, const float* w, const f
 }
 
 void conv2d_backward(const Conv2dGeom& g, const float* x, const float* w, const float* dy,
-                     float* dx, float* dw, float* db) {
+                     float* dx, float* dw, float* db, bool dx_uninitialised) {
   add_flops(conv_flops(g, g.c_in) * ((dx != nullptr ? 1u : 0u) + (dw != nullptr ? 1u : 0u)));
   const long os = static_cast<long>(g.c_in) * g.k * g.k;
+  if (dx != nullptr && dx_uninitialised) {
+    if (detail::simd_backward_data_overwrite(g, detail::WeightView{w, os}, dy, dx)) {
+      dx = nullptr;  // done
+    } else {
+      std::memset(dx, 0, static_cast<size_t>(g.n) * g.c_in * g.h * g.w * sizeof(float));
+    }
+  }
   detail::conv_backward_impl(g, x, detail::WeightView{w, os}, dy, dx, dw, os, db);
 }
 
