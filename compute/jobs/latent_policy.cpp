@@ -147,6 +147,16 @@ void Distiller::prepare_test(Pool pool, uint64_t stream, int n) {
   test_variance_ = latent_variance(test_latents_);
 }
 
+bool Distiller::curve_point(int64_t done, int64_t steps) {
+  const int64_t every = std::max<int64_t>(1, steps / 20);
+  return done % every == 0 || done == steps;
+}
+
+std::vector<std::pair<std::string, double>> Distiller::curve_scalars() const {
+  const DistillTestScore t = test_score();
+  return {{"distill/test_mse", t.mse}, {"distill/test_mse_ratio", t.ratio}};
+}
+
 DistillTestScore Distiller::test_score() const {
   if (test_batches_.empty()) throw std::logic_error("Distiller::test_score before prepare_test");
   double sum = 0.0;

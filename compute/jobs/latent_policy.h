@@ -99,8 +99,17 @@ class Distiller {
   // Fixes the test set: n windows of `pool` (windows of step 0, stream `stream`) and their IDM
   // latents. Not for bc (it has no latent target).
   void prepare_test(Pool pool, uint64_t stream, int n);
+  // The test set of the stage-2 curve (`laof train` and the service's evaluation jobs alike):
+  // kTestCurveWindows windows of the test pool drawn with kTestCurveStream.
+  static constexpr uint64_t kTestCurveStream = 0x6576616cULL;
+  static constexpr int kTestCurveWindows = 256;
   // The current policy on the prepared test set (eval mode); throws before prepare_test.
   DistillTestScore test_score() const;
+  // Whether the curve has a point after `done` of `steps` steps: before the first, every
+  // max(1, steps / 20) steps and after the last.
+  static bool curve_point(int64_t done, int64_t steps);
+  // The curve's scalars of the current policy: distill/test_mse, distill/test_mse_ratio.
+  std::vector<std::pair<std::string, double>> curve_scalars() const;
   // The prepared test latents, one [<=64, D] tensor per chunk of windows.
   const std::vector<nn::Tensor>& test_latents() const { return test_latents_; }
   // bc: accuracy of argmax pi(o_t) against a_t (discrete) or the MSE to a_t (continuous) on

@@ -247,6 +247,9 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
                {"vq/dead_codes", p.dead_codes()}})
         scalars.push_back(kv);
     log.log(step, scalars);
+    // The collapse flag: one distinct latent over every scored window, after training began.
+    const bool collapsed = run.model.quantised() && step > 0 && p.distinct_latents() <= 1;
+    if (collapsed && sum.codebook_collapsed_at() == 0) sum.set_codebook_collapsed_at(step);
     say("  probe at step " + std::to_string(step) + (step == 0 ? " (floor: random-init IDM)" : "") +
         ": held-out " + fmt(f, p.held_out()) + " on " + std::to_string(p.n_held_out()) +
         " test windows (fit on " + std::to_string(p.n_fit()) +
@@ -257,7 +260,11 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
                    fmt("%.1f", p.codes_per_slot()) + " codes per slot, " +
                    std::to_string(p.dead_codes()) + " dead codes"
              : std::string()) +
-        " (" + fmt("%.1f", seconds_since(t0)) + " s)");
+        " (" + fmt("%.1f", seconds_since(t0)) + " s)" +
+        (collapsed ? "\n  WARNING: the codebook has collapsed: one quantised latent for all " +
+                         std::to_string(p.n_held_out()) +
+                         " scored windows (summary codebook_collapsed_at)"
+                   : std::string()));
   };
 
   auto run_stage1 = [&] {
@@ -333,7 +340,8 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
     Distiller dist(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s, threads);
     // Not bc: the policy is scored against the latent's variance on fixed test windows.
     const bool score_test = !bc && run.data->windows(Pool::kTest) > 0;
-    if (score_test) dist.prepare_test(Pool::kTest, 0x6576616cULL, 256);
+    if (score_test)
+      dist.prepare_test(Pool::kTest, Distiller::kTestCurveStream, Distiller::kTestCurveWindows);
     if (!o.policy_checkpoint.empty()) {
       nn::TrainingState st = nn::load_checkpoint(o.policy_checkpoint, dist.policy().store);
       if (st.step != s.distill.steps)
@@ -351,12 +359,10 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
               : "latent policy, ") +
           std::to_string(s.distill.steps) + " steps of " + std::to_string(s.distill.batch_size));
       TailMean dl(s.distill.steps);
-      // The test-MSE ratio curve: every max(1, steps / 20) steps (and before the first).
-      const int64_t curve_every = std::max<int64_t>(1, s.distill.steps / 20);
+      // The test-MSE ratio curve (Distiller::curve_point).
       auto curve_point = [&](int64_t done) {
-        if (!score_test || (done % curve_every != 0 && done != s.distill.steps)) return;
-        const DistillTestScore t = dist.test_score();
-        log.log(s.steps + done, {{"distill/test_mse", t.mse}, {"distill/test_mse_ratio", t.ratio}});
+        if (score_test && Distiller::curve_point(done, s.distill.steps))
+          log.log(s.steps + done, dist.curve_scalars());
       };
       curve_point(0);
       for (int64_t step = 0; step < s.distill.steps; ++step) {

@@ -80,6 +80,11 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
   batch_ = ShardedStep(n_shards_, static_cast<int64_t>(dist_->params().size()), 0,
                        jobs::Distiller::kMetrics);
   log_ = std::make_unique<io::RunLog>(dir_);
+  // The stage-2 test curve, as `laof train` logs it (jobs::Distiller::curve_point).
+  score_test_ = run_->data && run_->data->windows(jobs::Pool::kTest) > 0;
+  if (score_test_)
+    dist_->prepare_test(jobs::Pool::kTest, jobs::Distiller::kTestCurveStream,
+                        jobs::Distiller::kTestCurveWindows);
   if (j.policy_checkpoint_step > 0) {
     const std::string path = dir_ + "/" + j.policy_checkpoint_file;
     nn::TrainingState p = nn::load_checkpoint(path, dist_->policy().store);
@@ -94,6 +99,7 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
     for (const auto& [step, loss] : logged_losses(dir_ + "/metrics.jsonl"))
       if (step <= resumed_from_) loss_tail_.add(step, loss);
   }
+  if (score_test_ && resumed_from_ == 0) log_->log(run_->setup.steps, dist_->curve_scalars());
 }
 
 TaskKind EvaluationDriver::task_kind() const {
@@ -148,6 +154,8 @@ void EvaluationDriver::batch_done(Outbox& out) {
   loss_tail_.add(done, m.loss);
   // Named and numbered as `laof train` logs them (after the stage-1 steps).
   log_->log(run_->setup.steps + done, {{"distill/loss", m.loss}, {"distill/lr", m.lr}});
+  if (score_test_ && jobs::Distiller::curve_point(done, steps_))
+    log_->log(run_->setup.steps + done, dist_->curve_scalars());
   const int64_t every = run_->setup.checkpoint_every;
   if (done == steps_ || (every > 0 && done % every == 0)) {
     const std::string file = "policy-" + std::to_string(done) + ".safetensors";

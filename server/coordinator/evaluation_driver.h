@@ -70,6 +70,7 @@ class EvaluationDriver : public JobDriver {
   double batch_size_ = 0;
   ShardedStep batch_;
   bool in_stage3_ = false;
+  bool score_test_ = false;  // the test set of the stage-2 curve is prepared (test windows exist)
   float last_loss_ = 0.f;
   jobs::TailMean loss_tail_{0};  // distill_loss, as `laof train` reports it
   int64_t resumed_from_ = 0, timed_steps_ = 0;

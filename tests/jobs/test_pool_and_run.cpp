@@ -148,6 +148,10 @@ TEST(Run, EveryMethodRunsAWholeJobOnADataset) {
       EXPECT_GE(p.codes_per_slot(), p.min_codes_per_slot()) << m;
       EXPECT_LE(p.dead_codes(), 2 * 64) << m;
     }
+    // The collapse flag (issue 19) says what the probe saw: set at this probe's step exactly
+    // when the quantised latent took one value over the scored windows.
+    EXPECT_EQ(s.codebook_collapsed_at(), p.distinct_latents() == 1 ? p.step() : 0)
+        << m << ": " << p.distinct_latents();
     EXPECT_EQ(s.rollout().episodes(), 2) << m;
     std::filesystem::remove_all(o.out_dir);
   }

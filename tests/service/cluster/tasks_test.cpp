@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <functional>
+#include <sstream>
 #include <thread>
 
 #include "cluster.h"
@@ -279,6 +280,20 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   EXPECT_EQ(remote.rollout().episodes(), 2);
   // The workers distilled the policy, not the evaluation task.
   EXPECT_EQ(io::read_file(c.dir() + "/eval/metrics.jsonl").find("distill/loss"), std::string::npos);
+  // Issue 15: the coordinator logs stage 2's test-MSE ratio curve as `laof train` does, point
+  // for point (the distributed stage 2 is bitwise the local one).
+  const auto curve = [](const std::string& path) {
+    std::string lines;
+    std::istringstream in(io::read_file(path));
+    for (std::string l; std::getline(in, l);)
+      if (l.find("distill/test_mse_ratio") != std::string::npos) lines += l + "\n";
+    return lines;
+  };
+  const std::string remote_curve = curve(c.dir() + "/state/jobs/" + ev + "/metrics.jsonl");
+  EXPECT_FALSE(remote_curve.empty());
+  EXPECT_EQ(remote_curve, curve(c.dir() + "/eval-local/metrics.jsonl"));
+  EXPECT_GT(local.distill_test_variance(), 0.0);
+  EXPECT_EQ(remote.distill_test_mse_ratio(), local.distill_test_mse_ratio());
   // A training job with all three stages: stage 1, then the same stages 2-3 in <job>/eval.
   std::vector<std::string> all = tov;
   // Without a shared out_dir it is refused, with the reason.
