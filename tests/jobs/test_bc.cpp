@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -37,25 +38,32 @@ constexpr int kSize = 8;
 
 // 24 trajectories of 40 frames of 8 px noise in which the quadrant a_t (0..3: top-left,
 // top-right, bottom-left, bottom-right) of frame t is painted white: o_t shows its action.
+// The trajectories whose group ("demo<k>") is in `shifted` get the label a_t + 1 mod 4
+// instead: labels that contradict their frames.
+void write_visible(const std::string& d, const std::set<std::string>& shifted) {
+  fs::create_directories(d);
+  std::vector<data::Trajectory> ts;
+  for (int k = 1; k <= 24; ++k) {
+    data::Trajectory t = data::test::make_trajectory(k, 40, kSize, kSize, false, false, 5);
+    const bool shift = shifted.count("demo" + std::to_string(k)) > 0;
+    for (int i = 0; i < t.T; ++i) {
+      const int a = static_cast<int>(t.ta[static_cast<size_t>(i)] % 4);
+      t.ta[static_cast<size_t>(i)] = shift ? (a + 1) % 4 : a;
+      uint8_t* f = t.obs.data() + static_cast<size_t>(i) * kSize * kSize * 3;
+      for (int y = 0; y < kSize / 2; ++y)
+        for (int x = 0; x < kSize / 2; ++x)
+          for (int c = 0; c < 3; ++c)
+            f[((y + kSize / 2 * (a / 2)) * kSize + x + kSize / 2 * (a % 2)) * 3 + c] = 255;
+    }
+    ts.push_back(std::move(t));
+  }
+  data::write_trajectory_file(d + "/visible.hdf5", {}, ts);
+}
+
 const std::string& visible_dataset() {
   static const std::string dir = [] {
     const std::string d = test::temp_dir("bc_visible");
-    fs::create_directories(d);
-    std::vector<data::Trajectory> ts;
-    for (int k = 1; k <= 24; ++k) {
-      data::Trajectory t = data::test::make_trajectory(k, 40, kSize, kSize, false, false, 5);
-      for (int i = 0; i < t.T; ++i) {
-        const int a = static_cast<int>(t.ta[static_cast<size_t>(i)] % 4);
-        t.ta[static_cast<size_t>(i)] = a;
-        uint8_t* f = t.obs.data() + static_cast<size_t>(i) * kSize * kSize * 3;
-        for (int y = 0; y < kSize / 2; ++y)
-          for (int x = 0; x < kSize / 2; ++x)
-            for (int c = 0; c < 3; ++c)
-              f[((y + kSize / 2 * (a / 2)) * kSize + x + kSize / 2 * (a % 2)) * 3 + c] = 255;
-      }
-      ts.push_back(std::move(t));
-    }
-    data::write_trajectory_file(d + "/visible.hdf5", {}, ts);
+    write_visible(d, {});
     return d;
   }();
   return dir;
@@ -108,6 +116,48 @@ TEST(Bc, ShardedStepsAreBitwiseIndependentOfThreads) {
     // The head is the action space: 4 outputs.
     EXPECT_EQ(one.policy().head.out, 4);
   }
+}
+
+// BC on the labelled subset only (issue 15 item 1) learns from that subset alone. Every other
+// training trajectory's labels are shifted (a + 1 mod 4, contradicting its frames): at
+// action_ratio 0.25 BC still reads the true action on the test split; on every window (ratio
+// 1) it learns the shifted labels of the majority, so the shift is what the first run avoided.
+TEST(Bc, LearnsFromTheLabelledSubsetOnly) {
+  const double ratio = 0.25;
+  std::set<std::string> labelled, test_split, train_split;
+  {
+    TrainingRun run(training_setup(parse_spec(bc_spec_text(visible_dataset(), ratio, 1))));
+    const data::Dataset& ds = run.data->dataset();
+    const auto train = ds.trajectories(run.setup.data.train_split);
+    for (size_t i : run.data->labelled_trajectories()) labelled.insert(train[i].group);
+    for (const auto& r : train) train_split.insert(r.group);
+    for (const auto& r : ds.trajectories(run.setup.data.test_split)) test_split.insert(r.group);
+  }
+  ASSERT_FALSE(labelled.empty());
+  ASSERT_LT(labelled.size(), train_split.size() / 2);
+  ASSERT_FALSE(test_split.empty());
+  std::set<std::string> shifted;
+  for (const std::string& g : train_split)
+    if (!labelled.count(g)) shifted.insert(g);
+  const std::string dir = test::temp_dir("bc_shifted");
+  write_visible(dir, shifted);
+  const auto held_out = [&](double r) {
+    TrainingRun run(training_setup(parse_spec(bc_spec_text(dir, r, 300))));
+    std::set<std::string> now;
+    const auto train = run.data->dataset().trajectories(run.setup.data.train_split);
+    for (size_t i : run.data->labelled_trajectories()) now.insert(train[i].group);
+    EXPECT_EQ(now, r < 1 ? labelled : train_split) << "the same split and subset";
+    Distiller bc(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, run.setup, 2);
+    for (int i = 0; i < 300; ++i) bc.step();
+    return bc.action_score(Pool::kTest, 0, 7).score;
+  };
+  const double subset = held_out(ratio), all = held_out(1.0);
+  std::printf(
+      "bc with the other trajectories' labels shifted: held-out accuracy %.3f on the "
+      "labelled subset (%zu of %zu trajectories), %.3f on every window\n",
+      subset, labelled.size(), train_split.size(), all);
+  EXPECT_GT(subset, 0.9);
+  EXPECT_LT(all, 0.5);
 }
 
 // A whole job as `laof train` runs it: no stage 1, a held-out accuracy, rollouts of the BC
