@@ -90,7 +90,6 @@ void RangeOwner::on_command(const AssignMsg& a) {
         ++r->step;
         r->reducer.reset();
         r->slices.clear();
-        r->reported = false;
         // The state first: on the same writer as the next step's sums, so the coordinator has
         // it before it can finish that step. After the last step nobody needs the range.
         if (r->step >= r->total_steps) {
@@ -168,14 +167,14 @@ void RangeOwner::on_slice(const ChunkView& c) {
   if (!it->second.complete()) return;
   TensorAssembly done = std::move(it->second);
   r->slices.erase(it);
-  r->reducer.put(shard, done.data(), {});  // a duplicate shard changes nothing
-  if (!r->reducer.complete() || r->reported) return;
+  // A duplicate shard changes nothing; the put that completes the shards sends the sum (once:
+  // every slice of a complete step returns above).
+  if (!r->reducer.put(shard, done.data(), {}) || !r->reducer.complete()) return;
   const nn::ShardBuffers& sum = r->reducer.reduce();
   TensorHeader h{r->job, self_, r->step, r->epoch, kRangeSumTask, {}, ""};
   h.metrics = {nn::sum_squares(sum.grads.data(), r->span.size())};
   h.range = r->index;
   to_coordinator_(h, {});
-  r->reported = true;
 }
 
 void RangeOwner::publish(Range& r) {

@@ -72,7 +72,6 @@ class RangeOwner {
     nn::RangeOptimizer opt;
     ShardReducer reducer;
     std::map<std::pair<int64_t, std::string>, TensorAssembly> slices;  // (task, sender)
-    bool reported = false;                                             // S_r of this step sent
   };
   Range* find(const std::string& job, int64_t range, int64_t epoch);
   // Takes the handed-over state once it is complete: the range is active and published.

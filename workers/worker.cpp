@@ -552,6 +552,8 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
       throw std::invalid_argument(std::to_string(spans.size()) +
                                   " range owners for reduce_ranges " +
                                   std::to_string(c.run->setup.train.reduce_ranges));
+    // (Evicted here, not in grad_writer: the pointers below must stay valid.)
+    if (grad_writers_.size() + a.owners.size() > kMaxGradWriters) grad_writers_.clear();
     for (const std::string& o : a.owners) to_owner.push_back(&grad_writer(o));
   }
   // Up to `threads` tasks at once, one thread each; each result is sent as soon as it is in.

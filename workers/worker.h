@@ -122,6 +122,7 @@ class Worker {
     Entity publisher, writer;
   };
   std::map<std::string, GradWriter> grad_writers_;
+  static constexpr size_t kMaxGradWriters = 4096;
   RangeOwner owner_;
   struct PeerRange {
     int64_t epoch = 0, step = 0;

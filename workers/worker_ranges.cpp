@@ -103,7 +103,6 @@ std::vector<float> Worker::gather_range_params(const AssignMsg& a,
 const Entity& Worker::grad_writer(const std::string& owner) {
   auto it = grad_writers_.find(owner);
   if (it == grad_writers_.end()) {
-    if (grad_writers_.size() >= 4096) grad_writers_.clear();
     GradWriter g;
     g.publisher = make_publisher(participant_, worker_partition(args_.ns, owner));
     g.writer = make_writer(g.publisher.get(), topics_.grad_range, Profile::kBulk);

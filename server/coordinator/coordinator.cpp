@@ -326,11 +326,8 @@ void Coordinator::on_chunk(const ChunkView& c) {
     return;
   }
   job.late.erase(c.worker_id);  // it answers again
-  if (task == JobDriver::kBatchPart) {
-    if (!job.sched.idle() || !job.driver->batch_ready()) return;  // (the tasks finish it)
-  } else if (task < 0 || !job.sched.complete(task)) {
-    return;
-  }
+  // kBatchPart (a range owner's sum) goes on to the batch checks below, like a task.
+  if (task != JobDriver::kBatchPart && (task < 0 || !job.sched.complete(task))) return;
   // A task record is one fdatasync; only task-by-task jobs (evaluation, flow, datasets) read
   // them back. A stepwise job (training, distillation) resumes from its last checkpoint and
   // redoes the step in flight, so its durable point is the step record below (issue 14: no

@@ -7,6 +7,23 @@
 #include "transport/task_ids.h"
 
 namespace laof::service {
+namespace {
+// A range command of `kind` for worker `w`: range r is owners[r]'s, `tasks` are w's ranges.
+AssignMsg owner_command(TaskKind kind, const std::string& w, const std::vector<std::string>& owners,
+                        int64_t epoch, const std::string& job_id, int64_t step) {
+  AssignMsg a;
+  a.worker_id = w;
+  a.job_id = job_id;
+  a.kind = kind;
+  a.step = step;
+  a.attempt = epoch;
+  a.epoch = epoch;
+  a.owners = owners;
+  for (size_t r = 0; r < owners.size(); ++r)
+    if (owners[r] == w) a.tasks.push_back(static_cast<int64_t>(r));
+  return a;
+}
+}  // namespace
 
 RangeOwners::RangeOwners(int ranges, int64_t param_floats)
     : spans_(nn::flat_ranges(param_floats, ranges)), params_(param_floats) {}
@@ -43,19 +60,10 @@ std::vector<std::string> RangeOwners::seed(const std::vector<std::string>& worke
   const int64_t epoch = out.next_attempt();
   std::vector<std::string> failed;
   for (const std::string& w : ids) {
-    AssignMsg a;
-    a.worker_id = w;
-    a.job_id = job_id;
-    a.kind = TaskKind::kOwnRanges;
-    a.step = step;
-    a.attempt = epoch;
+    AssignMsg a = owner_command(TaskKind::kOwnRanges, w, owners, epoch, job_id, step);
+    if (a.tasks.empty()) continue;
     a.spec_text = spec_text;
     a.param_floats = static_cast<uint64_t>(params_);
-    a.epoch = epoch;
-    a.owners = owners;
-    for (size_t r = 0; r < owners.size(); ++r)
-      if (owners[r] == w) a.tasks.push_back(static_cast<int64_t>(r));
-    if (a.tasks.empty()) continue;
     try {
       out.send_assign(w, a);
       for (int64_t r : a.tasks) {
@@ -142,17 +150,8 @@ std::vector<std::string> RangeOwners::command(TaskKind kind, const std::vector<s
   ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
   for (const std::string& w : ids) {
     if (std::find(skip.begin(), skip.end(), w) != skip.end()) continue;
-    AssignMsg a;
-    a.worker_id = w;
-    a.job_id = job_id;
-    a.kind = kind;
-    a.step = step;
-    a.attempt = epoch;
-    a.epoch = epoch;
-    a.owners = owners;
+    AssignMsg a = owner_command(kind, w, owners, epoch, job_id, step);
     a.grad_norm = norm;
-    for (size_t r = 0; r < owners.size(); ++r)
-      if (owners[r] == w) a.tasks.push_back(static_cast<int64_t>(r));
     try {
       out.send_assign(w, a);
     } catch (const std::exception&) {

@@ -35,19 +35,24 @@ TrainingDriver::TrainingDriver(const proto::JobSpec& spec, const std::string& sp
                ? ShardedStep(n_shards_, run_->trainer.state_floats(), 0, methods::kNumRoundMetrics)
                : ShardedStep(n_shards_, ranged_ ? 0 : n_params_, n_stats_, methods::kNumMetrics);
   if (j.checkpoint_step > 0) {
-    const std::string path = dir_ + "/" + j.checkpoint_file;
-    nn::TrainingState st = nn::load_checkpoint(path, store);
-    if (!st.has_optimizer || st.step != j.checkpoint_step)
-      throw std::runtime_error(path + ": checkpoint does not hold step " +
-                               std::to_string(j.checkpoint_step) + " with optimizer state");
-    run_->trainer.params() = std::move(st.params);
-    run_->trainer.buffers() = std::move(st.buffers);
-    run_->trainer.optimizer() = std::move(st.optimizer);
-    run_->trainer.set_steps_done(st.step);
-    resumed_from_ = st.step;
-    checkpoint_step_ = st.step;
+    checkpoint_step_ = j.checkpoint_step;
     checkpoint_file_ = j.checkpoint_file;
+    restore_checkpoint();
+    resumed_from_ = checkpoint_step_;
   }
+}
+
+void TrainingDriver::restore_checkpoint() {
+  const std::string path = dir_ + "/" + checkpoint_file_;
+  nn::TrainingState st = nn::load_checkpoint(path, run_->model.store());
+  if (!st.has_optimizer || st.step != checkpoint_step_)
+    throw std::runtime_error(path + ": checkpoint does not hold step " +
+                             std::to_string(checkpoint_step_) + " with optimizer state");
+  methods::Trainer& t = run_->trainer;
+  t.params() = std::move(st.params);
+  t.buffers() = std::move(st.buffers);
+  t.optimizer() = std::move(st.optimizer);
+  t.set_steps_done(st.step);
 }
 
 std::vector<int64_t> TrainingDriver::next_batch() {
@@ -56,10 +61,7 @@ std::vector<int64_t> TrainingDriver::next_batch() {
   if (ranged_ && progress() >= total()) return {};
   step_ = run_->trainer.steps_done();
   step_start_ = Clock::now();
-  if (ranged_) {
-    applied_ = false;
-    owners_.begin_step(step_);
-  }
+  if (ranged_) owners_.begin_step(step_);
   if (!local_) return batch_.begin(step_);
   state_ = run_->trainer.state();  // what every replica of the round starts from
   return batch_.begin(run_->trainer.round_of(step_));
@@ -116,7 +118,7 @@ void TrainingDriver::batch_done(Outbox& out) {
   if (ranged_) {
     const float norm = owners_.norm();
     m = run_->trainer.apply_elsewhere(sum, norm);
-    applied_ = true;
+    owners_.begin_step(batch_.step() + 1);  // this step's sums are used up
     const std::vector<std::string> failed = owners_.apply(job_id_, batch_.step(), norm, out);
     if (!failed.empty()) {  // that owner cannot go on: the job rolls back
       spdlog::warn("job {}: apply_ranges could not be sent to {}; rolling back", job_id_,
@@ -203,11 +205,7 @@ void TrainingDriver::roll_back() {
   methods::Trainer& t = run_->trainer;
   const nn::ParamStore& store = run_->model.store();
   if (checkpoint_step_ > 0) {
-    nn::TrainingState st = nn::load_checkpoint(dir_ + "/" + checkpoint_file_, store);
-    t.params() = std::move(st.params);
-    t.buffers() = std::move(st.buffers);
-    t.optimizer() = std::move(st.optimizer);
-    t.set_steps_done(st.step);
+    restore_checkpoint();
   } else {
     t.params() = store.init_params(t.config().seed);
     t.buffers() = store.init_buffers(t.config().seed);

@@ -50,7 +50,7 @@ class TrainingDriver : public JobDriver {
   std::vector<int64_t> next_batch() override;
   void dispatch(const std::string& worker, const std::vector<int64_t>& tasks, Outbox& out) override;
   int64_t on_chunk(const ChunkView& c) override;
-  bool batch_ready() const override { return !ranged_ || (owners_.sums_complete() && !applied_); }
+  bool batch_ready() const override { return !ranged_ || owners_.sums_complete(); }
   std::vector<std::string> awaiting_from() const override { return owners_.missing_sums(); }
   void batch_done(Outbox& out) override;
   std::vector<std::string> prepare(const std::vector<std::string>& workers, Outbox& out) override;
@@ -67,6 +67,9 @@ class TrainingDriver : public JobDriver {
   // What a checkpoint holds: parameters, buffers, optimizer state and the steps done.
   nn::TrainingState training_state() const;
   void write_checkpoint(int64_t done);
+  // Parameters, buffers, optimizer and steps from checkpoint_file_, which must hold
+  // checkpoint_step_ steps with optimizer state (throws naming the file).
+  void restore_checkpoint();
   // The sharded reduction: an owner's state report is complete (install it; checkpoint or
   // final), and the rollback after a lost owner.
   void take_owner_state();
@@ -91,7 +94,6 @@ class TrainingDriver : public JobDriver {
   // The sharded reduction (reduce_ranges > 1).
   bool ranged_ = false;
   RangeOwners owners_;
-  bool applied_ = false;    // this batch's step was applied (its sums are used up)
   bool final_in_ = false;   // the owners' state after the last step is in
   bool roll_back_ = false;  // an owner was lost: roll back before the next batch
   int64_t rollbacks_ = 0;
