@@ -96,6 +96,10 @@ TEST(Cluster, WorkerKilledMidJob) {
   c.start_coordinator();
   c.start_worker("w1");
   c.start_worker("w2");
+  // Both in the pool before the job (with faster steps the job once ended on w1 alone before
+  // w2 joined, and w2 was never lost); the loss is awaited, since the job may end on w1
+  // before w2's lease runs out.
+  c.wait_workers(2);
   const std::string job = c.submit("tiny.textproto", ov);
   c.wait_job(
       job, [](const JobStatusMsg& s) { return running_at_least(s, 10); }, 60s);
@@ -104,7 +108,7 @@ TEST(Cluster, WorkerKilledMidJob) {
   ASSERT_EQ(st.state, JobState::kDone) << st.message;
   EXPECT_LT(st.step, 1000);
   EXPECT_EQ(c.result_sha(job), expect);
-  EXPECT_NE(c.log("coordinator").find("worker w2 lost"), std::string::npos) << c.log("coordinator");
+  c.wait_log("coordinator", "worker w2 lost");
 }
 
 // Local SGD (sync_every 4): rounds of replicas averaged in shard order give the same final
