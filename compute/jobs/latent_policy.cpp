@@ -46,6 +46,13 @@ nn::Tensor idm_latents(const methods::LatentActionModel& model, const std::vecto
   return g.value(model.idm_latent(g, b));
 }
 
+IdmActivations idm_activations(const methods::LatentActionModel& model,
+                               const std::vector<float>& params, const std::vector<float>& buffers,
+                               const methods::Batch& b) {
+  nn::Graph g(model.store(), params.data(), nullptr, buffers.data(), nullptr, nn::Mode::kEval);
+  return {g.value(model.idm_features(g, b)), g.value(model.idm_trunk(g, b))};
+}
+
 Distiller::Distiller(const methods::LatentActionModel& model, const std::vector<float>& idm_params,
                      const std::vector<float>& idm_buffers, BatchData& data, const TrainingSetup& s,
                      int threads)

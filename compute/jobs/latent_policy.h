@@ -60,6 +60,14 @@ int action_outputs(const methods::ModelConfig& cfg);
 // The frozen IDM's continuous latents of a batch: [B, D] (eval mode, single-threaded).
 nn::Tensor idm_latents(const methods::LatentActionModel& model, const std::vector<float>& params,
                        const std::vector<float>& buffers, const methods::Batch& b);
+// The frozen IDM's features (the latent head's input, [B, impala_features]) and trunk (the
+// features' input, [B, c*h*w]), both after their ReLUs (eval mode, single-threaded).
+struct IdmActivations {
+  nn::Tensor features, trunk;
+};
+IdmActivations idm_activations(const methods::LatentActionModel& model,
+                               const std::vector<float>& params, const std::vector<float>& buffers,
+                               const methods::Batch& b);
 
 // The mean over rows and dimensions of (z - the mean row of z)^2 for z [N, D]: the MSE of always
 // predicting the mean latent. Throws on an empty z.

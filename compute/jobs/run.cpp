@@ -104,12 +104,59 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
   return r;
 }
 
+namespace {
+// The mean over the d columns of x [n, d] of each column's standard deviation (0 for n < 2).
+double mean_column_std(const std::vector<float>& x, int n, int d) {
+  if (n < 2 || d <= 0) return 0.0;
+  double total = 0.0;
+  for (int j = 0; j < d; ++j) {
+    double mean = 0.0, sq = 0.0;
+    for (int i = 0; i < n; ++i) mean += x[static_cast<size_t>(i) * d + j];
+    mean /= n;
+    for (int i = 0; i < n; ++i) {
+      const double t = x[static_cast<size_t>(i) * d + j] - mean;
+      sq += t * t;
+    }
+    total += std::sqrt(sq / (n - 1));
+  }
+  return total / d;
+}
+
+// Per unit (column of [B, U] batches): does it take more than one value over all rows seen?
+class ConstantUnits {
+ public:
+  void add(const nn::Tensor& h) {
+    const int64_t u = h.dim(1);
+    if (first_.empty()) {
+      first_.assign(h.data(), h.data() + u);
+      varies_.assign(static_cast<size_t>(u), 0);
+    }
+    for (int64_t i = 0; i < h.size(); ++i)
+      if (h.data()[i] != first_[static_cast<size_t>(i % u)])
+        varies_[static_cast<size_t>(i % u)] = 1;
+  }
+  int units() const { return static_cast<int>(first_.size()); }
+  int constant() const { return static_cast<int>(std::count(varies_.begin(), varies_.end(), 0)); }
+
+ private:
+  std::vector<float> first_;
+  std::vector<char> varies_;
+};
+}  // namespace
+
 proto::ProbePoint probe_latent(TrainingRun& run, int64_t step) {
   const TrainingSetup& s = run.setup;
   const int d = s.model.latent_dim();
   const bool discrete = s.model.action_dim == 0;
-  auto add = [&](methods::ProbeSet& set, const methods::Batch& b) {
+  ConstantUnits features, trunk;  // over the scored windows
+  auto add = [&](methods::ProbeSet& set, const methods::Batch& b, bool scored) {
     const nn::Tensor lat = idm_latents(run.model, run.trainer.params(), run.trainer.buffers(), b);
+    if (scored) {
+      const IdmActivations a =
+          idm_activations(run.model, run.trainer.params(), run.trainer.buffers(), b);
+      features.add(a.features);
+      trunk.add(a.trunk);
+    }
     set.latents.insert(set.latents.end(), lat.data(), lat.data() + lat.size());
     set.labels.insert(set.labels.end(), b.actions.begin(), b.actions.end());
     if (b.actions_cont.defined())
@@ -121,11 +168,11 @@ proto::ProbePoint probe_latent(TrainingRun& run, int64_t step) {
   int num_actions = s.model.num_actions;
   if (run.data) {
     auto read_all = [&](methods::ProbeSet& set, Pool pool, const std::vector<data::Window>& w) {
-      for (size_t start = 0; start < w.size(); start += 256)
-        add(set, run.data->read(pool, std::vector<data::Window>(
-                                          w.begin() + static_cast<std::ptrdiff_t>(start),
-                                          w.begin() + static_cast<std::ptrdiff_t>(
-                                                          std::min(w.size(), start + 256)))));
+      for (size_t start = 0; start < w.size(); start += 256) {
+        const auto first = w.begin() + static_cast<std::ptrdiff_t>(start);
+        const auto last = w.begin() + static_cast<std::ptrdiff_t>(std::min(w.size(), start + 256));
+        add(set, run.data->read(pool, std::vector<data::Window>(first, last)), &set == &score);
+      }
     };
     read_all(fit, Pool::kAll, run.data->probe_fit_windows(s.probe.fit_windows, 0x666974ULL));
     read_all(score, Pool::kTest,
@@ -139,9 +186,9 @@ proto::ProbePoint probe_latent(TrainingRun& run, int64_t step) {
     const methods::BatchSource score_src =
         methods::rolling_noise(s.image_size, nn::hash_u64(s.data_seed, 0x70726f6265ULL));
     for (int done = 0; done < n_fit; done += 256)
-      add(fit, fit_src(0, done / 256, std::min(256, n_fit - done)));
+      add(fit, fit_src(0, done / 256, std::min(256, n_fit - done)), false);
     for (int done = 0; done < n_score; done += 256)
-      add(score, score_src(0, done / 256, std::min(256, n_score - done)));
+      add(score, score_src(0, done / 256, std::min(256, n_score - done)), true);
     num_actions = 4;
   }
   methods::ProbeConfig authors_cfg = s.probe.cfg;
@@ -161,6 +208,10 @@ proto::ProbePoint probe_latent(TrainingRun& run, int64_t step) {
   p.set_n_fit(r.n_fit);
   p.set_n_held_out(r.n_score);
   p.set_authors(authors.score);
+  p.set_latent_std(mean_column_std(score.latents, score.n, d));
+  p.set_constant_features(features.constant());
+  p.set_constant_trunk_units(trunk.constant());
+  p.set_trunk_units(trunk.units());
   if (run.model.quantised()) {
     nn::Tensor z = nn::Tensor::empty({score.n, d});
     std::copy(score.latents.begin(), score.latents.end(), z.data());
@@ -238,7 +289,10 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
         {discrete ? "probe/acc" : "probe/mse", p.held_out()},
         {discrete ? "probe/fit_acc" : "probe/fit_mse", p.fit()},
         {discrete ? "probe/authors_acc" : "probe/authors_mse", p.authors()},
-        {"probe/chance", p.chance()}};
+        {"probe/chance", p.chance()},
+        {"probe/latent_std", p.latent_std()},
+        {"probe/constant_features", p.constant_features()},
+        {"probe/constant_trunk_units", p.constant_trunk_units()}};
     if (run.model.quantised())
       for (const auto& kv : std::vector<std::pair<std::string, double>>{
                {"vq/distinct_latents", p.distinct_latents()},
@@ -260,7 +314,10 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
                    fmt("%.1f", p.codes_per_slot()) + " codes per slot, " +
                    std::to_string(p.dead_codes()) + " dead codes"
              : std::string()) +
-        " (" + fmt("%.1f", seconds_since(t0)) + " s)" +
+        "; IDM: latent std " + fmt("%.3g", p.latent_std()) + ", constant units " +
+        std::to_string(p.constant_features()) + "/" + std::to_string(s.model.impala_features) +
+        " features, " + std::to_string(p.constant_trunk_units()) + "/" +
+        std::to_string(p.trunk_units()) + " trunk" + " (" + fmt("%.1f", seconds_since(t0)) + " s)" +
         (collapsed ? "\n  WARNING: the codebook has collapsed: one quantised latent for all " +
                          std::to_string(p.n_held_out()) +
                          " scored windows (summary codebook_collapsed_at)"

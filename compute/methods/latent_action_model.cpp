@@ -179,12 +179,20 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
                 {d, 192, 128, 64, cfg_.action_dim > 0 ? cfg_.action_dim : cfg_.num_actions});
 }
 
-nn::Var LatentActionModel::idm_features(nn::Graph& g, const Batch& b) const {
-  if (traits_.flow_input) return idm_(g, g.constant(b.flow));
+nn::Var LatentActionModel::idm_input(nn::Graph& g, const Batch& b) const {
+  if (traits_.flow_input) return g.constant(b.flow);
   nn::Var ot = g.constant(b.obs_t);
   nn::Var ot1 = g.constant(b.obs_t1);
   nn::Var second = traits_.como_input ? nn::sub(g, ot1, ot) : ot1;
-  return idm_(g, nn::concat_channels(g, {ot, second}));
+  return nn::concat_channels(g, {ot, second});
+}
+
+nn::Var LatentActionModel::idm_features(nn::Graph& g, const Batch& b) const {
+  return idm_(g, idm_input(g, b));
+}
+
+nn::Var LatentActionModel::idm_trunk(nn::Graph& g, const Batch& b) const {
+  return idm_.trunk(g, idm_input(g, b));
 }
 
 nn::Var LatentActionModel::idm_latent(nn::Graph& g, const Batch& b) const {

@@ -144,6 +144,11 @@ class LatentActionModel {
   LossTerms loss(nn::Graph& g, const Batch& b, nn::CounterRng* noise = nullptr) const;
   // The IDM's continuous latent (pre-quantisation z, or mu for a gaussian latent): [B, D].
   nn::Var idm_latent(nn::Graph& g, const Batch& b) const;
+  // The IDM encoder's features, the latent head's input (after the encoder's last ReLU):
+  // [B, impala_features].
+  nn::Var idm_features(nn::Graph& g, const Batch& b) const;
+  // The IDM encoder's trunk, the features' input (nn::ImpalaEncoder::trunk): [B, c*h*w].
+  nn::Var idm_trunk(nn::Graph& g, const Batch& b) const;
   // VQ perplexity of the code counts inside a (reduced) stats buffer; 0 for gaussian.
   float perplexity(const float* stats) const;
   // True when the model quantises its latent (vq latent, not `supervised`).
@@ -153,8 +158,7 @@ class LatentActionModel {
   std::vector<int> code_indices(const float* buffers, const nn::Tensor& z) const;
 
  private:
-  nn::Var idm_features(nn::Graph& g, const Batch& b) const;
-
+  nn::Var idm_input(nn::Graph& g, const Batch& b) const;  // [B, 6 or 3, H, W]
   ModelConfig cfg_;
   MethodTraits traits_;
   nn::ParamStore store_;

@@ -8,6 +8,7 @@
 #include "jobs/run.h"
 #include "jobs_test_util.h"
 #include "methods/latent_action_model.h"
+#include "nn/checkpoint.h"
 
 namespace laof::jobs {
 namespace {
@@ -152,9 +153,51 @@ TEST(Run, EveryMethodRunsAWholeJobOnADataset) {
     // when the quantised latent took one value over the scored windows.
     EXPECT_EQ(s.codebook_collapsed_at(), p.distinct_latents() == 1 ? p.step() : 0)
         << m << ": " << p.distinct_latents();
+    // The IDM's spread: a live trunk, a latent that moves.
+    EXPECT_EQ(p.trunk_units(), 8 * 2 * 2) << m << ": the last stage's [c, h, w] flattened";
+    EXPECT_LT(p.constant_trunk_units(), p.trunk_units()) << m;
+    EXPECT_LT(p.constant_features(), 32) << m;
+    EXPECT_GT(p.latent_std(), 0.0) << m;
     EXPECT_EQ(s.rollout().episodes(), 2) << m;
     std::filesystem::remove_all(o.out_dir);
   }
+}
+
+// The collapse seen on fish seed 3 (issue 19): every unit of the IDM's trunk constant, so the
+// latent is one point and no codebook restart can split it. Here the trunk is killed by hand
+// (every stage weight and bias zero) and the probe must say so in every figure it reports.
+TEST(Run, ADeadIdmTrunkReadsAsOneConstantLatent) {
+  proto::JobSpec spec = tiny_job("lapo", 2);
+  spec.mutable_training()->mutable_distill()->set_steps(0);
+  RunOptions a;
+  a.out_dir = test::temp_dir("dead_trunk_a");
+  const proto::RunSummary live = run_training_job(spec, a);
+  TrainingRun run(training_setup(spec));
+  nn::TrainingState st = nn::load_checkpoint(a.out_dir + "/ckpt-2.safetensors", run.model.store());
+  int zeroed = 0;
+  for (const nn::Slot& slot : run.model.store().params.slots())
+    if (slot.name.rfind("idm.stage", 0) == 0) {
+      std::fill_n(st.params.begin() + slot.offset, slot.size, 0.f);
+      ++zeroed;
+    }
+  ASSERT_GT(zeroed, 0);
+  const std::string dead_ckpt = a.out_dir + "/dead.safetensors";
+  nn::save_checkpoint(dead_ckpt, run.model.store(), st);
+  RunOptions b;
+  b.out_dir = test::temp_dir("dead_trunk_b");
+  b.stage1_checkpoint = dead_ckpt;
+  const proto::RunSummary dead = run_training_job(spec, b);
+  ASSERT_EQ(dead.probe_size(), 1);
+  const proto::ProbePoint& p = dead.probe(0);
+  EXPECT_EQ(p.latent_std(), 0.0);
+  EXPECT_EQ(p.constant_trunk_units(), p.trunk_units());
+  EXPECT_EQ(p.constant_features(), 32);
+  EXPECT_EQ(p.distinct_latents(), 1);
+  EXPECT_EQ(dead.codebook_collapsed_at(), p.step());
+  // The live run it came from: neither figure at its limit.
+  EXPECT_GT(live.probe(0).latent_std(), 0.0);
+  EXPECT_LT(live.probe(0).constant_trunk_units(), live.probe(0).trunk_units());
+  for (const auto& dir : {a.out_dir, b.out_dir}) std::filesystem::remove_all(dir);
 }
 
 // A task whose answer is known and visible (rolling noise: o_t+1 is o_t shifted one pixel in

@@ -35,9 +35,13 @@ ImpalaEncoder::ImpalaEncoder(ParamStore& s, const std::string& name, int in_chan
   fc = Linear(s, name + ".fc", c * h * w, features);
 }
 
-Var ImpalaEncoder::operator()(Graph& g, Var x) const {
+Var ImpalaEncoder::trunk(Graph& g, Var x) const {
   for (const auto& st : stages) x = st(g, x);
-  return relu(g, fc(g, relu(g, flatten(g, x))));
+  return relu(g, flatten(g, x));
+}
+
+Var ImpalaEncoder::operator()(Graph& g, Var x) const {
+  return relu(g, fc(g, trunk(g, x)));
 }
 
 }  // namespace laof::nn

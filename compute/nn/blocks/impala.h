@@ -35,7 +35,9 @@ struct ImpalaEncoder {
   ImpalaEncoder() = default;
   ImpalaEncoder(ParamStore& s, const std::string& name, int in_channels,
                 const std::vector<int>& channels, int height, int width, int features_);
-  Var operator()(Graph& g, Var x) const;
+  Var operator()(Graph& g, Var x) const;  // relu(fc(trunk(x)))
+  // The stages, flattened, after the ReLU that feeds fc: [N, c*h*w] (the last stage's shape).
+  Var trunk(Graph& g, Var x) const;
 };
 
 }  // namespace laof::nn
