@@ -30,6 +30,20 @@ ActionStage::ActionStage(const methods::LatentActionModel& model,
       out_dim_(action_outputs(s.model)) {}
 
 DecoderResult ActionStage::train_decoder() {
+  return fit(
+      [&](const methods::Batch& b) { return idm_latents(model_, idm_params_, idm_buffers_, b); });
+}
+
+DecoderResult ActionStage::train_decoder_on_policy(const LatentPolicy& policy,
+                                                   const std::vector<float>& policy_params) {
+  return fit([&](const methods::Batch& b) {
+    nn::Graph g(policy.store, policy_params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+    return g.value(policy(g, g.constant(b.obs_t), b.instruction));
+  });
+}
+
+DecoderResult ActionStage::fit(const std::function<nn::Tensor(const methods::Batch&)>& latent) {
+  params_ = store_.init_params(nn::hash_u64(setup_.train.seed, kDecoderStream));
   const std::vector<data::Window> w =
       data_.windows_up_to(Pool::kLabelled, kMaxDecoderWindows, kDecoderStream);
   const int d = setup_.model.latent_dim();
@@ -40,7 +54,11 @@ DecoderResult ActionStage::train_decoder() {
   for (int start = 0; start < n; start += 64) {
     const std::vector<data::Window> part(w.begin() + start, w.begin() + std::min(n, start + 64));
     const methods::Batch b = data_.read(Pool::kLabelled, part);
-    const nn::Tensor lat = idm_latents(model_, idm_params_, idm_buffers_, b);
+    const nn::Tensor lat = latent(b);
+    if (lat.rank() != 2 || lat.dim(0) != b.size() || lat.dim(1) != d)
+      throw std::logic_error("ActionStage: a latent of shape " + nn::to_string(lat.shape()) +
+                             " for a batch of " + std::to_string(b.size()) + " (want [B, " +
+                             std::to_string(d) + "])");
     std::copy(lat.data(), lat.data() + lat.size(), z.begin() + static_cast<int64_t>(start) * d);
     y.insert(y.end(), b.actions.begin(), b.actions.end());
     if (b.actions_cont.defined())

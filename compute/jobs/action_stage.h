@@ -3,16 +3,21 @@
 // state -> action policy, and rollouts in the dataset's environment.
 //
 //   decoder  d(z) = Mlp_D-192-128-64-n(z)   (reference-facts.md; n actions or action dims)
-//            trained on (z_t, a_t), z_t = the frozen IDM's continuous latent of every window
-//            of the labelled subset (latent_policy.h idm_latents), inputs standardised with
-//            the subset's mean and std; cross-entropy (discrete) or MSE (continuous); AdamW
-//            `decoder.lr`, batches of `decoder.batch_size` drawn with the counter RNG.
+//            trained on (z_t, a_t) over every window of the labelled subset, inputs
+//            standardised with the subset's mean and std; cross-entropy (discrete) or MSE
+//            (continuous); AdamW `decoder.lr`, batches of `decoder.batch_size` drawn with the
+//            counter RNG. z_t is one of (`decoder.input`)
+//              idm     the frozen IDM's continuous latent of (o_t, o_t+1) (latent_policy.h
+//                      idm_latents): train_decoder()
+//              policy  the latent policy's output pi(o_t), what the decoder reads at rollout
+//                      (the paper, Sec. 4.1): train_decoder_on_policy()
 //   policy   a_t = argmax d(pi(o_t))  (discrete)  or  clip(d(pi(o_t)), -1, 1)  (continuous)
 //   rollouts jobs/rollout.h (run_rollouts with scores d(pi(o_t)))
-// Deviations from the paper: PROCGEN's stage 3 was PPO (out of scope); LIBERO's action decoder
-// reads the policy's latent, ours reads the IDM's latent at training time and the policy's at
-// rollout (the policy was distilled to match it); no instruction embedding for `reach` yet.
+// Deviations from the paper: PROCGEN's stage 3 was PPO (not built); with input idm the decoder
+// is fitted on the IDM's latent and fed the policy's at rollout (the policy was distilled to
+// match it); no instruction embedding for `reach` in the decoder.
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -32,12 +37,17 @@ class ActionStage {
  public:
   ActionStage(const methods::LatentActionModel& model, const std::vector<float>& idm_params,
               const std::vector<float>& idm_buffers, BatchData& data, const TrainingSetup& s);
-  DecoderResult train_decoder();
+  DecoderResult train_decoder();  // on the IDM's latents
+  // On the policy's latents pi(o_t) with these parameters (the paper's decoder).
+  DecoderResult train_decoder_on_policy(const LatentPolicy& policy,
+                                        const std::vector<float>& policy_params);
   // Rolls out argmax d(pi(o_t)) with the stage-2 policy parameters.
   RolloutResult rollout(const LatentPolicy& policy, const std::vector<float>& policy_params,
                         int threads = 1);
 
  private:
+  // Fits the decoder on the labelled subset, z_t = latent(batch of labelled windows).
+  DecoderResult fit(const std::function<nn::Tensor(const methods::Batch&)>& latent);
   nn::Tensor decode(const nn::Tensor& z) const;  // [B,D] -> [B,n] (standardises z)
 
   const methods::LatentActionModel& model_;

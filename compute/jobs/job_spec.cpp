@@ -406,6 +406,11 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
   s.decoder.episodes = or_default(dec.episodes(), 100);
   s.decoder.rollout_seed = dec.rollout_seed() == 0 ? 1000000 : dec.rollout_seed();
   s.decoder.max_episode_steps = dec.max_episode_steps();
+  const std::string input = dec.input().empty() ? "idm" : dec.input();
+  require(input == "idm" || input == "policy" || input == "both",
+          "decoder.input: '" + input + "' is not one of idm, policy, both");
+  s.decoder.fit_idm = input != "policy";
+  s.decoder.fit_policy = input != "idm";
   require(s.decoder.steps > 0 && s.decoder.lr > 0.f && s.decoder.batch_size > 0 &&
               s.decoder.episodes > 0 && s.decoder.episodes <= 100000 &&
               s.decoder.max_episode_steps >= 0,

@@ -69,6 +69,8 @@ struct DecoderSetup {  // stage 3
   int episodes = 100;  // standard error ~ std / 10 (issue 15 item 4)
   uint64_t rollout_seed = 1000000;
   int max_episode_steps = 0;
+  bool fit_idm = true;      // decoder.input "idm" or "both"
+  bool fit_policy = false;  // decoder.input "policy" or "both"
 };
 
 struct TrainingSetup {

@@ -101,6 +101,9 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
   dec.set_episodes(s.decoder.episodes);
   dec.set_rollout_seed(s.decoder.rollout_seed);
   dec.set_max_episode_steps(s.decoder.max_episode_steps);
+  dec.set_input(s.decoder.fit_idm && s.decoder.fit_policy ? "both"
+                : s.decoder.fit_policy                    ? "policy"
+                                                          : "idm");
   return r;
 }
 
@@ -464,41 +467,64 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       say("stage 3 skipped: no labelled data (action_ratio 0)");
     } else {
       const auto t3 = Clock::now();
-      RolloutResult rr;
+      auto report = [&](proto::RolloutSummary& ro, const RolloutResult& rr,
+                        const std::string& who) {
+        ro.set_episodes(rr.episodes);
+        ro.set_mean_return(rr.mean_return);
+        ro.set_std_return(rr.std_return);
+        ro.set_normalised_return(rr.normalised_return);
+        ro.set_success_rate(rr.success_rate);
+        ro.set_random_return(rr.random_return);
+        ro.set_expert_return(rr.expert_return);
+        ro.set_mean_return_se(rr.mean_return_se);
+        ro.set_normalised_return_se(rr.normalised_return_se);
+        ro.set_success_rate_se(rr.success_rate_se);
+        ro.set_group_size(kRolloutGroup);
+        say("  rollouts" + who + " (" + std::to_string(rr.episodes) +
+            " episodes, seeds in groups of " + std::to_string(kRolloutGroup) +
+            "; mean +- standard error): return " + fmt("%.2f", rr.mean_return) + " +- " +
+            fmt("%.2f", rr.mean_return_se) + " (std " + fmt("%.2f", rr.std_return) +
+            "), normalised " + fmt("%.3f", rr.normalised_return) + " +- " +
+            fmt("%.3f", rr.normalised_return_se) + " (random " + fmt("%.2f", rr.random_return) +
+            ", expert " + fmt("%.2f", rr.expert_return) + "), success " +
+            fmt("%.2f", rr.success_rate) + " +- " + fmt("%.2f", rr.success_rate_se));
+      };
       if (bc) {
         say("stage 3: the bc policy's own actions (no decoder); " +
             std::to_string(s.decoder.episodes) + " rollouts");
-        rr = rollout_policy(dist.policy(), dist.params(), *run.data, s, threads);
+        report(*sum.mutable_rollout(),
+               rollout_policy(dist.policy(), dist.params(), *run.data, s, threads), "");
       } else {
-        ActionStage act(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s);
-        const DecoderResult dr = act.train_decoder();
-        sum.set_decoder_train_score(dr.train_score);
-        say("stage 3: action decoder on " + std::to_string(dr.labelled_windows) +
-            " labelled windows (" + (discrete ? "accuracy " : "MSE ") +
-            fmt("%.3f", dr.train_score) + " on them); " + std::to_string(s.decoder.episodes) +
-            " rollouts");
-        rr = act.rollout(dist.policy(), dist.params(), threads);
+        // One decoder per input asked for (decoder.input); the first reported is the summary's
+        // rollout.
+        bool first = true;
+        for (const bool on_policy : {false, true}) {
+          if (!(on_policy ? s.decoder.fit_policy : s.decoder.fit_idm)) continue;
+          ActionStage act(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s);
+          const DecoderResult dr = on_policy
+                                       ? act.train_decoder_on_policy(dist.policy(), dist.params())
+                                       : act.train_decoder();
+          const std::string who = on_policy ? "fitted on pi(o_t)" : "fitted on the IDM's latent";
+          say("stage 3: action decoder " + who + " on " + std::to_string(dr.labelled_windows) +
+              " labelled windows (" + (discrete ? "accuracy " : "MSE ") +
+              fmt("%.3f", dr.train_score) + " on them); " + std::to_string(s.decoder.episodes) +
+              " rollouts");
+          const RolloutResult rr = act.rollout(dist.policy(), dist.params(), threads);
+          if (on_policy) {
+            sum.set_decoder_policy_train_score(dr.train_score);
+            report(*sum.mutable_rollout_policy_decoder(), rr, " (decoder " + who + ")");
+          }
+          if (first) {
+            sum.set_decoder_train_score(dr.train_score);
+            if (on_policy)
+              *sum.mutable_rollout() = sum.rollout_policy_decoder();
+            else
+              report(*sum.mutable_rollout(), rr, " (decoder " + who + ")");
+          }
+          first = false;
+        }
       }
-      proto::RolloutSummary& ro = *sum.mutable_rollout();
-      ro.set_episodes(rr.episodes);
-      ro.set_mean_return(rr.mean_return);
-      ro.set_std_return(rr.std_return);
-      ro.set_normalised_return(rr.normalised_return);
-      ro.set_success_rate(rr.success_rate);
-      ro.set_random_return(rr.random_return);
-      ro.set_expert_return(rr.expert_return);
-      ro.set_mean_return_se(rr.mean_return_se);
-      ro.set_normalised_return_se(rr.normalised_return_se);
-      ro.set_success_rate_se(rr.success_rate_se);
-      ro.set_group_size(kRolloutGroup);
       sum.set_stage3_seconds(seconds_since(t3));
-      say("  rollouts (" + std::to_string(rr.episodes) + " episodes, seeds in groups of " +
-          std::to_string(kRolloutGroup) + "; mean +- standard error): return " +
-          fmt("%.2f", rr.mean_return) + " +- " + fmt("%.2f", rr.mean_return_se) + " (std " +
-          fmt("%.2f", rr.std_return) + "), normalised " + fmt("%.3f", rr.normalised_return) +
-          " +- " + fmt("%.3f", rr.normalised_return_se) + " (random " +
-          fmt("%.2f", rr.random_return) + ", expert " + fmt("%.2f", rr.expert_return) +
-          "), success " + fmt("%.2f", rr.success_rate) + " +- " + fmt("%.2f", rr.success_rate_se));
     }
   }
   sum.set_wall_seconds(seconds_since(t_start));

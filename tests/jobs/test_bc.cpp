@@ -2,7 +2,8 @@
 // the true action of o_t, the upper bound of stage 3. Its loss is the existing cross-entropy
 // (finite-difference checked in tests/nn/test_ops_gradcheck.cpp), so the tests here check what
 // is new: it learns an action that o_t shows, its step is bitwise independent of the threads,
-// a whole `laof train` job runs without stage 1 and rolls out, and bad specs are refused.
+// a whole `laof train` job runs without stage 1 and rolls out, and bad specs are refused. Also
+// the paper's stage-3 decoder (decoder.input policy, issue 15 item 3), on the same data.
 // GCC 12 at -O3 reports a null dereference inside make_trajectory's vector::resize that cannot
 // happen (see tests/data/paper_layout_util.h); the warning is off for this file.
 #pragma GCC diagnostic ignored "-Wnull-dereference"
@@ -19,6 +20,7 @@
 #include "common/error_of.h"
 #include "data/trajectory_file.h"
 #include "data_test_util.h"
+#include "jobs/action_stage.h"
 #include "jobs/dataset_batches.h"
 #include "jobs/latent_policy.h"
 #include "jobs/run.h"
@@ -215,6 +217,75 @@ TEST(Bc, SpecErrorsNameTheReason) {
                                 "\" } model { method: \"bc\" } distill { steps: 10 } }"));
   EXPECT_EQ(s.action_ratio, 1.0);
   EXPECT_EQ(s.steps, 0);
+}
+
+// The paper's decoder is fitted on the latent policy's pi(o_t), the current one on the IDM's
+// latent. The known answer: o_t shows its action (a painted quadrant), the IDM is dead (every
+// trunk weight zero: one latent for every window) and the policy is its random init. Fitted on
+// the IDM's latent the decoder can only guess the majority action; fitted on pi(o_t), whose
+// random features still tell the four quadrants apart, it reads the action.
+TEST(Decoder, ThePapersDecoderIsFittedOnThePolicysLatent) {
+  const std::string dir = visible_dataset();
+  TrainingRun run(training_setup(parse_spec(
+      "name: \"d\" training { data { dataset_dir: \"" + dir +
+      "\" test_fraction: 0.25 split_seed: 1 } model { method: \"lapo\" image_size: 8 "
+      "impala_channels: [8, 16, 16] impala_features: 64 unet_base: 4 } steps: 1 batch_size: 32 "
+      "micro_shards: 4 action_ratio: 1 distill { steps: 1 } decoder { steps: 400 } }")));
+  std::vector<float> dead = run.trainer.params();
+  for (const nn::Slot& slot : run.model.store().params.slots())
+    if (slot.name.rfind("idm.stage", 0) == 0)
+      std::fill_n(dead.begin() + slot.offset, slot.size, 0.f);
+  Distiller policy(run.model, dead, run.trainer.buffers(), *run.data, run.setup, 1);
+  ActionStage on_idm(run.model, dead, run.trainer.buffers(), *run.data, run.setup);
+  ActionStage on_policy(run.model, dead, run.trainer.buffers(), *run.data, run.setup);
+  const DecoderResult a = on_idm.train_decoder();
+  const DecoderResult b = on_policy.train_decoder_on_policy(policy.policy(), policy.params());
+  std::printf("decoder train accuracy: %.3f on the dead IDM's latent, %.3f on pi(o_t)\n",
+              a.train_score, b.train_score);
+  EXPECT_EQ(a.labelled_windows, run.data->windows(Pool::kLabelled));
+  EXPECT_LT(a.train_score, 0.4);  // four actions drawn uniformly: the majority is about 0.25
+  EXPECT_GT(b.train_score, 0.9);
+  // Fitting again starts from the same initial weights: the same answer.
+  EXPECT_EQ(on_policy.train_decoder_on_policy(policy.policy(), policy.params()).train_score,
+            b.train_score);
+}
+
+// decoder.input through a whole job: "both" reports each decoder's rollouts, "policy" alone
+// makes the paper's decoder the summary's rollout, anything else is refused by name.
+TEST(Decoder, InputBothReportsEachDecoder) {
+  auto spec = [](const std::string& input) {
+    return parse_spec("name: \"t\" training { data { dataset_dir: \"" + test::tiny_fish() +
+                      "\" } model { method: \"lapo\" image_size: 16 impala_channels: [4, 8, 8] "
+                      "impala_features: 32 unet_base: 4 } steps: 2 batch_size: 16 "
+                      "micro_shards: 4 action_ratio: 0.1 probe { steps: 20 fit_windows: 256 } "
+                      "distill { steps: 4 } decoder { steps: 20 episodes: 2 max_episode_steps: "
+                      "10 input: \"" +
+                      input + "\" } }");
+  };
+  RunOptions o;
+  o.out_dir = test::temp_dir("decoder_both");
+  const proto::RunSummary both = run_training_job(spec("both"), o);
+  EXPECT_EQ(both.resolved_spec().training().decoder().input(), "both");
+  EXPECT_EQ(both.rollout().episodes(), 2);
+  EXPECT_EQ(both.rollout_policy_decoder().episodes(), 2);
+  RunOptions p = o;
+  p.out_dir = test::temp_dir("decoder_policy");
+  const proto::RunSummary policy = run_training_job(spec("policy"), p);
+  EXPECT_EQ(policy.rollout().mean_return(), both.rollout_policy_decoder().mean_return());
+  EXPECT_EQ(policy.decoder_train_score(), both.decoder_policy_train_score());
+  EXPECT_EQ(policy.params_sha256(), both.params_sha256());
+  RunOptions i = o;
+  i.out_dir = test::temp_dir("decoder_idm");
+  const proto::RunSummary idm = run_training_job(spec(""), i);
+  EXPECT_EQ(idm.resolved_spec().training().decoder().input(), "idm");
+  EXPECT_EQ(idm.rollout().mean_return(), both.rollout().mean_return());
+  EXPECT_EQ(idm.decoder_train_score(), both.decoder_train_score());
+  EXPECT_FALSE(idm.has_rollout_policy_decoder());
+  EXPECT_NE(error_of([&] {
+              training_setup(spec("latent"));
+            }).find("decoder.input: 'latent' is not one of idm, policy, both"),
+            std::string::npos);
+  for (const auto& d : {o.out_dir, p.out_dir, i.out_dir}) fs::remove_all(d);
 }
 
 }  // namespace
