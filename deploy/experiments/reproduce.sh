@@ -29,7 +29,9 @@
 # The table goes to stdout and DIR/<table>.md (default "table"); rows use the finished seeds
 #   only and list them, so a partial sweep still prints what it has. Exit status 1 if a run
 #   failed (the others still run). Under the table: the paired per-seed differences
-#   laof - lapo, como_flow - como, laof_action - laom_action for the methods run.
+#   laof - lapo, como_flow - como, laof_action - laom_action for the methods run. A seed whose
+#   codebook collapsed (summary codebook_collapsed_at: one latent over every scored window) is
+#   marked "(collapsed)" in the per-seed column.
 # --smoke: a tiny end-to-end check (8 short episodes, 20 steps, one seed; ~3-10 s) for CI.
 # LAOF_REPO: the checkout whose deploy/jobs specs to use (set when running a copy of this file,
 #   as paper-tables.sh does).
@@ -219,7 +221,7 @@ fi
         echo "| $m | $r | not allowed (no labels) | | | | | | | | |"
         continue
       fi
-      vals="" fits="" ch="" ret="" wall="" auth="" codes="" done_seeds=""
+      vals="" fits="" ch="" ret="" wall="" auth="" codes="" coll="" done_seeds=""
       for s in $seeds; do
         f="$out/$(run_name "$m" "$r" "$s")/summary.textproto"
         [ -f "$f" ] || continue
@@ -228,6 +230,7 @@ fi
         fits+="$(floor_field "$f") "
         auth+="$(field "$f" authors 0) "
         codes+="$(field "$f" distinct_latents 0) "
+        coll+="$(field "$f" codebook_collapsed_at 0) "
         ch+="$(field "$f" chance 0) "
         if [ $continuous = 1 ]; then ret+="$(rollout_field "$f" success_rate) "
         else ret+="$(rollout_field "$f" normalised_return) "; fi
@@ -238,7 +241,7 @@ fi
         continue
       fi
       awk -v m="$m" -v rr="$r" -v a="$vals" -v f="$fits" -v c="$ch" -v r="$ret" -v w="$wall" \
-          -v s="$done_seeds" -v cont="$continuous" -v au="$auth" -v dl="$codes" '
+          -v s="$done_seeds" -v cont="$continuous" -v au="$auth" -v dl="$codes" -v co="$coll" '
         function stats(str, out,   n, i, x, mu, v, k) {
           n = split(str, x, " "); k = 0; mu = 0
           for (i = 1; i <= n; i++) if (x[i] != "" && x[i] != "nan") { mu += x[i]; k++ }
@@ -251,8 +254,9 @@ fi
         BEGIN {
           stats(a, A); stats(f, F); stats(c, C); stats(r, R); stats(w, W); stats(au, U); stats(dl, L)
           pf = cont ? "%.4f" : "%.3f"
-          n = split(a, x, " "); per = ""
-          for (i = 1; i <= n; i++) per = per (i > 1 ? " / " : "") sprintf(pf, x[i])
+          n = split(a, x, " "); split(co, cx, " "); per = ""
+          for (i = 1; i <= n; i++)
+            per = per (i > 1 ? " / " : "") sprintf(pf, x[i]) (cx[i] > 0 ? " (collapsed)" : "")
           printf "| %s | %s | %s +- %s | %s | %s | %s | %s | %s | %s +- %s | %.0f | %s |\n", m, rr,
                  num(A["mean"], pf), num(A["std"], pf), per, num(F["mean"], pf),
                  num(U["mean"], pf), cont ? "-" : num(C["mean"], "%.3f"),
