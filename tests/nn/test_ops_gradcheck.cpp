@@ -12,6 +12,7 @@
 #include "nn/ops/loss.h"
 #include "nn/ops/norm.h"
 #include "nn/ops/pool.h"
+#include "nn/ops/ppo.h"
 
 namespace laof::nn {
 namespace {
@@ -260,6 +261,51 @@ TEST(OpGrad, KlKnownValue) {
   Var mu = g.constant(Tensor::full({2, 3}, 1.f));
   Var lv = g.constant(Tensor::zeros({2, 3}));
   EXPECT_NEAR(g.value(kl_standard_normal(g, mu, lv))[0], 1.5f, 1e-6f);
+}
+
+// PPO's fused loss, policy rows on both sides of the clip (ratios 0.61-1.65, none near the
+// kinks at 0.8 and 1.2: the clipped rows have no policy gradient, the others do) and with and
+// without the entropy bonus.
+TEST(OpGrad, PpoLoss) {
+  const Tensor z = random_tensor({6, 4}, 90, -2.f, 2.f);
+  const Tensor v = random_tensor({6, 1}, 91);
+  const std::vector<float> lp = log_softmax_rows(z);
+  PpoTargets t;
+  t.actions = {0, 3, 1, 2, 2, 1};
+  const float log_ratio[6] = {0.f, -0.5f, 0.5f, -0.05f, -0.4f, 0.4f};
+  t.advantages = {1.f, -0.7f, -1.2f, -0.3f, 0.9f, 0.8f};  // rows 1 and 5 are clipped
+  t.returns = {0.5f, -1.f, 2.f, 0.f, 0.3f, -0.2f};
+  for (int r = 0; r < 6; ++r)
+    t.old_logp.push_back(lp[static_cast<size_t>(r) * 4 + t.actions[static_cast<size_t>(r)]] -
+                         log_ratio[r]);
+  for (float ent : {0.f, 0.05f}) {
+    const PpoLossConfig c{0.2f, 0.5f, ent};
+    EXPECT_EQ(0, check_op(
+                     {z, v},
+                     [&t, c](Graph& g, const std::vector<Var>& x) {
+                       return ppo_loss(g, x[0], x[1], t, c);
+                     },
+                     "ppo_loss"));
+  }
+}
+
+// One row, two equal logits, acted on by the same policy (ratio 1): loss = -A + vf_coef *
+// 0.5 (v - R)^2 - ent_coef * ln 2, nothing clipped, no KL.
+TEST(OpGrad, PpoLossKnownValue) {
+  ParamStore store;
+  std::vector<float> none;
+  Graph g(store, none.data(), nullptr, none.data(), nullptr, Mode::kEval);
+  const Var z = g.constant(Tensor::zeros({1, 2}));
+  const Var v = g.constant(Tensor::full({1, 1}, 1.5f));
+  PpoTargets t{{1}, {std::log(0.5f)}, {2.f}, {0.5f}};
+  PpoLossStats st;
+  const float loss = g.value(ppo_loss(g, z, v, t, PpoLossConfig{0.2f, 0.5f, 0.01f}, &st))[0];
+  EXPECT_NEAR(loss, -2.f + 0.5f * 0.5f * 1.f - 0.01f * std::log(2.f), 1e-6f);
+  EXPECT_NEAR(st.entropy, std::log(2.0), 1e-6);
+  EXPECT_NEAR(st.approx_kl, 0.0, 1e-7);
+  EXPECT_EQ(st.clip_fraction, 0.0);
+  t.actions = {2};
+  EXPECT_THROW(ppo_loss(g, z, v, t, PpoLossConfig{}), std::invalid_argument);
 }
 
 }  // namespace
