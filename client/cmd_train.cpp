@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "jobs/job_spec.h"
+#include "jobs/ppo.h"
 #include "jobs/run.h"
 #include "options.h"
 
@@ -26,6 +27,39 @@ struct TrainOptions {
   bool quiet = false;
 };
 
+// A ppo job (jobs/ppo.h): PPO from a stage-2 policy or from scratch, in this process.
+int train_ppo(const proto::JobSpec& spec, const TrainOptions& opts, const std::string& file) {
+  if (!opts.from.empty())
+    throw std::invalid_argument(file +
+                                ": --from-checkpoint is for training jobs; a ppo job names "
+                                "its policy in policy_checkpoint");
+  try {
+    (void)jobs::ppo_config(spec);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(file + ": " + e.what());
+  }
+  jobs::PpoRunOptions o;
+  o.out_dir = opts.out.empty() ? "runs/" + spec.name() : opts.out;
+  o.threads = opts.threads;
+  if (!opts.quiet)
+    o.progress = [](const std::string& line) {
+      std::printf("%s\n", line.c_str());
+      std::fflush(stdout);
+    };
+  const proto::PpoSummary s = jobs::run_ppo_job(spec, o);
+  std::printf(
+      "\n%s: ppo %s, %lld environment steps in %.1f s; greedy normalised return %.3f +- %.3f "
+      "before, %.3f +- %.3f after (%d episodes each; return %.2f -> %.2f); training episodes "
+      "in the last tenth: return %.2f\nparams sha256 %s\nsummary: %s/summary.textproto\n",
+      o.out_dir.c_str(), s.fine_tuned() ? "fine-tuned" : "from scratch",
+      static_cast<long long>(s.env_steps()), s.wall_seconds(), s.eval_start().normalised_return(),
+      s.eval_start().normalised_return_se(), s.eval_end().normalised_return(),
+      s.eval_end().normalised_return_se(), s.eval_end().episodes(), s.eval_start().mean_return(),
+      s.eval_end().mean_return(), s.train_return_last(), s.params_sha256().c_str(),
+      o.out_dir.c_str());
+  return 0;
+}
+
 int train(const TrainOptions& opts) {
   const std::string& file = opts.file;
   const std::vector<std::string>& overrides = opts.overrides;
@@ -39,9 +73,10 @@ int train(const TrainOptions& opts) {
   // override makes the name (and the default run directory) "<stem>-<method>".
   if (spec.name().empty()) spec.set_name(std::filesystem::path(file).stem().string());
   jobs::apply_overrides(spec, overrides);
+  if (spec.has_ppo()) return train_ppo(spec, opts, file);
   if (!spec.has_training())
     throw std::invalid_argument(file + ": not a training job (kind: " + jobs::job_kind(spec) +
-                                "); `laof train` runs training jobs");
+                                "); `laof train` runs training and ppo jobs");
   // Check the spec before anything runs, so that its errors name the file.
   try {
     (void)jobs::training_setup(spec);
@@ -114,7 +149,8 @@ int train(const TrainOptions& opts) {
 void add_train(CLI::App& laof, Command& run) {
   auto o = std::make_shared<TrainOptions>();
   CLI::App& t = *laof.add_subcommand(
-      "train", "run a training job (all three stages) in this process, as the workers do");
+      "train",
+      "run a training job (all three stages) or a ppo job in this process, as the workers do");
   t.add_option("JOB.textproto", o->file, "the job spec")->required();
   t.add_option("key=value", o->overrides, "overrides of spec fields, e.g. steps=3000")
       ->default_str("")

@@ -168,7 +168,8 @@ void apply_overrides(proto::JobSpec& spec, const std::vector<std::string>& kv) {
                         : spec.has_flow()    ? static_cast<pb::Message*>(spec.mutable_flow())
                         : spec.has_evaluation()
                             ? static_cast<pb::Message*>(spec.mutable_evaluation())
-                            : nullptr;
+                        : spec.has_ppo() ? static_cast<pb::Message*>(spec.mutable_ppo())
+                                         : nullptr;
     const pb::FieldDescriptor* f = nullptr;
     if (kind != nullptr && kind->GetDescriptor()->FindFieldByName(first) != nullptr)
       f = apply_one(*kind, key, value, item);
@@ -195,6 +196,8 @@ const char* job_kind(const proto::JobSpec& spec) {
       return "flow";
     case proto::JobSpec::kEvaluation:
       return "evaluation";
+    case proto::JobSpec::kPpo:
+      return "ppo";
     default:
       return "none";
   }

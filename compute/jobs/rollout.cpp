@@ -143,6 +143,22 @@ RolloutResult run_rollouts(BatchData& data, const TrainingSetup& s, const Action
   return r;
 }
 
+proto::RolloutSummary rollout_summary(const RolloutResult& r) {
+  proto::RolloutSummary ro;
+  ro.set_episodes(r.episodes);
+  ro.set_mean_return(r.mean_return);
+  ro.set_std_return(r.std_return);
+  ro.set_normalised_return(r.normalised_return);
+  ro.set_success_rate(r.success_rate);
+  ro.set_random_return(r.random_return);
+  ro.set_expert_return(r.expert_return);
+  ro.set_mean_return_se(r.mean_return_se);
+  ro.set_normalised_return_se(r.normalised_return_se);
+  ro.set_success_rate_se(r.success_rate_se);
+  ro.set_group_size(kRolloutGroup);
+  return ro;
+}
+
 RolloutResult rollout_policy(const LatentPolicy& policy, const std::vector<float>& params,
                              BatchData& data, const TrainingSetup& s, int threads) {
   return run_rollouts(

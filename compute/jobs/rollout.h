@@ -20,6 +20,7 @@
 
 #include "jobs/dataset_batches.h"
 #include "jobs/latent_policy.h"
+#include "laof/run.pb.h"
 
 namespace laof::jobs {
 
@@ -55,6 +56,9 @@ using ActionScores =
 // `act` is called from up to `threads` threads at once (one group each).
 RolloutResult run_rollouts(BatchData& data, const TrainingSetup& s, const ActionScores& act,
                            int threads = 1);
+
+// The result as the summaries store it (group_size kRolloutGroup).
+proto::RolloutSummary rollout_summary(const RolloutResult& r);
 
 // Rolls out a policy whose head is the action space (behaviour cloning): scores = pi(o_t).
 RolloutResult rollout_policy(const LatentPolicy& policy, const std::vector<float>& params,

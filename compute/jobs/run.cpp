@@ -19,6 +19,7 @@
 #include "jobs/latent_policy.h"
 #include "jobs/rollout.h"
 #include "jobs/tail_mean.h"
+#include "jobs/text.h"
 #include "methods/codebook_use.h"
 #include "methods/probe.h"
 #include "methods/synthetic.h"
@@ -32,15 +33,6 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-std::string fmt(const char* f, double a) {
-  char b[64];
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wformat-nonliteral"
-  std::snprintf(b, sizeof b, f, a);  // f: one of the literals below
-#pragma GCC diagnostic pop
-  return b;
 }
 
 }  // namespace
@@ -469,17 +461,7 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       const auto t3 = Clock::now();
       auto report = [&](proto::RolloutSummary& ro, const RolloutResult& rr,
                         const std::string& who) {
-        ro.set_episodes(rr.episodes);
-        ro.set_mean_return(rr.mean_return);
-        ro.set_std_return(rr.std_return);
-        ro.set_normalised_return(rr.normalised_return);
-        ro.set_success_rate(rr.success_rate);
-        ro.set_random_return(rr.random_return);
-        ro.set_expert_return(rr.expert_return);
-        ro.set_mean_return_se(rr.mean_return_se);
-        ro.set_normalised_return_se(rr.normalised_return_se);
-        ro.set_success_rate_se(rr.success_rate_se);
-        ro.set_group_size(kRolloutGroup);
+        ro = rollout_summary(rr);
         say("  rollouts" + who + " (" + std::to_string(rr.episodes) +
             " episodes, seeds in groups of " + std::to_string(kRolloutGroup) +
             "; mean +- standard error): return " + fmt("%.2f", rr.mean_return) + " +- " +

@@ -157,6 +157,10 @@ void check_spec(const proto::JobSpec& spec) {
           "model.method bc is not run by the service yet (no stage 1 to distribute); run it "
           "with `laof train`");
   };
+  if (spec.has_ppo())
+    throw std::invalid_argument(
+        "ppo jobs are not run by the service yet (no rollout shards over the pool); run them "
+        "with `laof train`");
   if (spec.has_evaluation()) {
     const jobs::TrainingSetup s = jobs::training_setup(jobs::evaluation_training_spec(spec));
     not_bc(s);

@@ -1,5 +1,5 @@
 // What the coordinator refuses at submission (coordinator/job_setup.h check_spec) before any
-// task runs: here, the methods the service does not run.
+// task runs: here, the methods and job kinds the service does not run.
 #include <gtest/gtest.h>
 
 #include <stdexcept>
@@ -38,6 +38,14 @@ TEST(CheckSpec, BehaviourCloningIsRefusedNamingTheMethod) {
   EXPECT_EQ(refusal("training { data { dataset_dir: \"/data/fish32\" } model { method: \"lapo\" "
                     "image_size: 32 } steps: 10 distill { steps: 10 } out_dir: \"/runs/bc\" }"),
             "");
+}
+
+// PPO jobs run in `laof train` only for now: refused by name, not as a spec without a kind.
+TEST(CheckSpec, PpoJobsAreRefusedNamingTheKind) {
+  EXPECT_NE(refusal("ppo { training { data { dataset_dir: \"/data/chase32\" } model { method: "
+                    "\"lapo\" image_size: 32 } } env_steps: 1000 }")
+                .find("ppo jobs are not run by the service yet"),
+            std::string::npos);
 }
 
 }  // namespace

@@ -1,0 +1,230 @@
+// PPO (jobs/ppo.h, issue 15 item 5). Its loss is finite-difference checked with the other ops
+// (tests/nn/test_ops_gradcheck.cpp); here: GAE by hand, the known answer (a bandit whose best
+// action the frame shows: PPO must find it), bitwise independence of the thread count, loading
+// a stage-2 policy by slot name, and a whole job in a task environment.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "common/error_of.h"
+#include "jobs/latent_policy.h"
+#include "jobs/ppo.h"
+#include "jobs/run.h"
+#include "jobs_test_util.h"
+#include "nn/ops/loss.h"
+#include "nn/rng.h"
+
+namespace laof::jobs {
+namespace {
+
+using laof::test::error_of;
+namespace fs = std::filesystem;
+
+test::TinyFishCleanup cleanup;
+
+constexpr int kSize = 8, kActions = 4, kLength = 8;
+
+// The frame is one of four colours, drawn anew every step; the action equal to the colour's
+// index earns 1, any other 0. Episodes of kLength steps: the best return is 8, a uniform
+// policy's 2.
+class ColourBandit : public PpoEnv {
+ public:
+  void reset(uint64_t seed) override {
+    seed_ = seed;
+    t_ = 0;
+    ret_ = 0;
+    draw();
+  }
+  void observe(float* chw) const override { paint(colour_, chw); }
+  static void paint(int colour, float* chw) {
+    static const float rgb[kActions][3] = {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {1, 1, 1}};
+    for (int c = 0; c < 3; ++c)
+      for (int i = 0; i < kSize * kSize; ++i) chw[c * kSize * kSize + i] = rgb[colour][c];
+  }
+  Step step(int action) override {
+    const float r = action == colour_ ? 1.f : 0.f;
+    ret_ += r;
+    ++t_;
+    draw();
+    return {r, t_ >= kLength};
+  }
+  double episode_return() const override { return ret_; }
+
+ private:
+  void draw() {
+    nn::CounterRng rng(seed_, {static_cast<uint64_t>(t_)});
+    colour_ = static_cast<int>(rng.uniform_index(kActions));
+  }
+  uint64_t seed_ = 0;
+  int t_ = 0, colour_ = 0;
+  double ret_ = 0;
+};
+
+methods::ModelConfig tiny_model() {
+  methods::ModelConfig m;
+  m.image_size = kSize;
+  m.impala_channels = {4, 8, 8};
+  m.impala_features = 32;
+  m.num_actions = kActions;
+  return m;
+}
+
+PpoConfig tiny_config(int64_t iterations) {
+  PpoConfig c;
+  c.iterations = iterations;
+  c.envs = 16;
+  c.horizon = 32;
+  c.minibatches = 4;
+  c.micro_shards = 4;
+  c.lr = 3e-3f;
+  return c;
+}
+
+PpoEnvFactory bandits() {
+  return [] { return std::unique_ptr<PpoEnv>(new ColourBandit); };
+}
+
+TEST(Ppo, GaeByHand) {
+  // gamma 0.5, lambda 1: the discounted reward-to-go minus the value, cut at the done flag.
+  const float r[4] = {1, 0, 2, 1}, v[4] = {0.5f, 0.25f, 1, 0};
+  const char done[4] = {0, 1, 0, 0};
+  float adv[4], ret[4];
+  gae(r, v, done, 4, 4.f, 0.5f, 1.f, adv, ret);
+  // Returns: t=3: 1 + 0.5 * 4 = 3; t=2: 2 + 0.5 * 3 = 3.5; t=1: 0 (done); t=0: 1 + 0.5 * 0 = 1.
+  const float want[4] = {1.f, 0.f, 3.5f, 3.f};
+  for (int t = 0; t < 4; ++t) {
+    EXPECT_FLOAT_EQ(ret[t], want[t]) << t;
+    EXPECT_FLOAT_EQ(adv[t], want[t] - v[t]) << t;
+  }
+  // lambda 0: the one-step TD error.
+  gae(r, v, done, 4, 4.f, 0.5f, 0.f, adv, ret);
+  EXPECT_FLOAT_EQ(adv[0], 1.f + 0.5f * 0.25f - 0.5f);
+  EXPECT_FLOAT_EQ(adv[1], 0.f - 0.25f);
+  EXPECT_FLOAT_EQ(adv[3], 1.f + 0.5f * 4.f - 0.f);
+}
+
+// The known answer: the frame shows which action pays. From the near-uniform initial policy
+// (return about 2 of 8) PPO must reach nearly every reward.
+TEST(Ppo, LearnsTheActionTheFrameShows) {
+  Ppo ppo(tiny_model(), kActions, tiny_config(30), bandits(), 2);
+  PpoIteration first, last;
+  for (int i = 0; i < 30; ++i) {
+    const PpoIteration it = ppo.iterate();
+    if (i == 0) first = it;
+    last = it;
+  }
+  std::printf(
+      "ppo on the colour bandit: episode return %.2f -> %.2f (of 8), entropy %.3f -> %.3f\n",
+      first.mean_episode_return, last.mean_episode_return, first.stats.entropy, last.stats.entropy);
+  EXPECT_EQ(last.env_steps, 30 * 16 * 32);
+  EXPECT_EQ(last.episodes_ended, 16 * 32 / kLength);
+  EXPECT_LT(first.mean_episode_return, 3.0);
+  EXPECT_GT(last.mean_episode_return, 7.0);
+  EXPECT_LT(last.stats.entropy, first.stats.entropy);
+  // The greedy policy reads the colour.
+  nn::Tensor obs = nn::Tensor::empty({kActions, 3, kSize, kSize});
+  for (int c = 0; c < kActions; ++c)
+    ColourBandit::paint(c, obs.data() + static_cast<int64_t>(c) * 3 * kSize * kSize);
+  const std::vector<int> pick = nn::argmax_rows(ppo.logits(obs));
+  for (int c = 0; c < kActions; ++c) EXPECT_EQ(pick[static_cast<size_t>(c)], c) << c;
+}
+
+TEST(Ppo, BitwiseIndependentOfThreads) {
+  Ppo one(tiny_model(), kActions, tiny_config(3), bandits(), 1);
+  Ppo two(tiny_model(), kActions, tiny_config(3), bandits(), 2);
+  for (int i = 0; i < 3; ++i) {
+    const PpoIteration a = one.iterate(), b = two.iterate();
+    EXPECT_EQ(a.loss, b.loss) << i;
+    EXPECT_EQ(a.mean_episode_return, b.mean_episode_return) << i;
+  }
+  EXPECT_TRUE(one.params() == two.params());
+  PpoConfig other = tiny_config(3);
+  other.seed = 2;
+  Ppo three(tiny_model(), kActions, other, bandits(), 2);
+  three.iterate();
+  EXPECT_FALSE(three.params() == one.params()) << "another seed, other actions";
+}
+
+TEST(Ppo, LoadsTheLatentPolicysEncoderAndHeadByName) {
+  const methods::ModelConfig m = tiny_model();
+  const LatentPolicy policy(m, 0);
+  std::vector<float> p = policy.store.init_params(7);
+  Ppo ppo(m, kActions, tiny_config(1), bandits(), 1);
+  const std::vector<float> before = ppo.params();
+  const int n = ppo.load_by_name(policy.store, p);
+  EXPECT_EQ(n, policy.store.params.count()) << "every slot of the policy is in the network";
+  for (const nn::Slot& s : policy.store.params.slots()) {
+    const nn::Slot& t = ppo.net().store.params.slot(ppo.net().store.params.find(s.name));
+    EXPECT_TRUE(std::equal(p.begin() + s.offset, p.begin() + s.offset + s.size,
+                           ppo.params().begin() + t.offset))
+        << s.name;
+  }
+  const nn::Slot& actor = ppo.net().store.params.slot(ppo.net().actor.w);
+  EXPECT_TRUE(std::equal(before.begin() + actor.offset, before.begin() + actor.offset + actor.size,
+                         ppo.params().begin() + actor.offset))
+      << "the new heads keep their init";
+  p.pop_back();
+  EXPECT_NE(error_of([&] { ppo.load_by_name(policy.store, p); }).find("parameters for a layout"),
+            std::string::npos);
+  PpoConfig bad = tiny_config(1);
+  bad.minibatches = 3;
+  EXPECT_NE(error_of([&] {
+              Ppo x(m, kActions, bad, bandits(), 1);
+            }).find("do not split into 3 minibatches"),
+            std::string::npos);
+}
+
+// A whole job in a task environment (fish on the tiny dataset's manifest), from scratch and
+// fine-tuned from a stage-2 policy of the same spec: summaries, logs and refusals.
+TEST(Ppo, RunsAJobFromScratchAndFromAPolicy) {
+  const std::string model =
+      "model { method: \"lapo\" image_size: 16 impala_channels: [4, 8, 8] impala_features: 32 "
+      "unet_base: 4 }";
+  const std::string training = "training { data { dataset_dir: \"" + test::tiny_fish() + "\" } " +
+                               model +
+                               " steps: 2 batch_size: 16 micro_shards: 4 action_ratio: 0.1 "
+                               "probe { steps: 20 fit_windows: 256 } distill { steps: 4 } "
+                               "decoder { steps: 20 episodes: 2 max_episode_steps: 10 } }";
+  RunOptions ro;
+  ro.out_dir = test::temp_dir("ppo_stage2");
+  (void)run_training_job(parse_spec("name: \"t\" " + training), ro);
+  const std::string policy = ro.out_dir + "/policy.safetensors";
+  ASSERT_TRUE(fs::exists(policy));
+  auto job = [&](const std::string& ckpt) {
+    return parse_spec("name: \"p\" ppo { " + training + " policy_checkpoint: \"" + ckpt +
+                      "\" env_steps: 1024 envs: 16 horizon: 32 max_episode_steps: 20 }");
+  };
+  PpoRunOptions a;
+  a.out_dir = test::temp_dir("ppo_scratch");
+  const proto::PpoSummary s = run_ppo_job(job(""), a);
+  EXPECT_FALSE(s.fine_tuned());
+  EXPECT_EQ(s.iterations(), 2);
+  EXPECT_EQ(s.env_steps(), 1024);
+  EXPECT_EQ(s.eval_start().episodes(), 2);
+  EXPECT_EQ(s.eval_end().episodes(), 2);
+  EXPECT_EQ(s.resolved().epochs(), 3);
+  for (const char* f : {"summary.textproto", "spec.textproto", "metrics.jsonl", "ppo.safetensors"})
+    EXPECT_TRUE(fs::exists(a.out_dir + "/" + f)) << f;
+  PpoRunOptions b;
+  b.out_dir = test::temp_dir("ppo_tuned");
+  const proto::PpoSummary t = run_ppo_job(job(policy), b);
+  EXPECT_TRUE(t.fine_tuned());
+  EXPECT_GT(t.slots_loaded(), 2);
+  EXPECT_NE(t.params_sha256(), s.params_sha256());
+  EXPECT_NE(error_of([&] {
+              ppo_config(parse_spec("ppo { " + training + " lr: -1 }"));
+            }).find("lr must be positive"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] {
+              ppo_config(parse_spec("ppo { training { data { synthetic: \"rolling_noise\" } " +
+                                    model + " } }"));
+            }).find("dataset_dir is required"),
+            std::string::npos);
+  for (const auto& d : {ro.out_dir, a.out_dir, b.out_dir}) fs::remove_all(d);
+}
+
+}  // namespace
+}  // namespace laof::jobs
