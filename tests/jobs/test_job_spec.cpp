@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "jobs/job_spec.h"
+#include "jobs/ppo.h"
 #include "jobs/run.h"
 
 namespace laof::jobs {
@@ -201,6 +202,9 @@ TEST(JobSpec, EveryExampleSpecIsValid) {
     const proto::JobSpec spec = parse_spec(read_text(e.path()), e.path().string());
     if (spec.has_training()) {
       EXPECT_NO_THROW(training_setup(spec)) << e.path();
+    }
+    if (spec.has_ppo()) {
+      EXPECT_NO_THROW(ppo_config(spec)) << e.path();
     }
     ++n;
   }
