@@ -65,18 +65,13 @@ DecoderResult ActionStage::fit(const std::function<nn::Tensor(const methods::Bat
       yc.insert(yc.end(), b.actions_cont.data(), b.actions_cont.data() + b.actions_cont.size());
   }
   // Standardisation (the latents' scale is arbitrary; see methods/probe.h).
+  const ColumnMoments cm = column_moments(z.data(), n, d);
   mean_.assign(static_cast<size_t>(d), 0.f);
   inv_std_.assign(static_cast<size_t>(d), 1.f);
   for (int j = 0; j < d; ++j) {
-    double m = 0, v = 0;
-    for (int i = 0; i < n; ++i) m += z[static_cast<size_t>(i) * d + j];
-    m /= n;
-    for (int i = 0; i < n; ++i) {
-      const double e = z[static_cast<size_t>(i) * d + j] - m;
-      v += e * e;
-    }
-    mean_[static_cast<size_t>(j)] = static_cast<float>(m);
-    inv_std_[static_cast<size_t>(j)] = static_cast<float>(1.0 / std::sqrt(v / n + 1e-8));
+    mean_[static_cast<size_t>(j)] = static_cast<float>(cm.mean[static_cast<size_t>(j)]);
+    inv_std_[static_cast<size_t>(j)] =
+        static_cast<float>(1.0 / std::sqrt(cm.var[static_cast<size_t>(j)] + 1e-8));
   }
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < d; ++j) {

@@ -46,6 +46,25 @@ nn::Tensor idm_latents(const methods::LatentActionModel& model, const std::vecto
   return g.value(model.idm_latent(g, b));
 }
 
+ColumnMoments column_moments(const float* x, int n, int d) {
+  ColumnMoments m;
+  m.mean.assign(static_cast<size_t>(d), 0.0);
+  m.var.assign(static_cast<size_t>(d), 0.0);
+  if (n <= 0) return m;
+  for (int j = 0; j < d; ++j) {
+    double mu = 0.0, v = 0.0;
+    for (int i = 0; i < n; ++i) mu += x[static_cast<size_t>(i) * d + j];
+    mu /= n;
+    for (int i = 0; i < n; ++i) {
+      const double e = x[static_cast<size_t>(i) * d + j] - mu;
+      v += e * e;
+    }
+    m.mean[static_cast<size_t>(j)] = mu;
+    m.var[static_cast<size_t>(j)] = v / n;
+  }
+  return m;
+}
+
 IdmActivations idm_activations(const methods::LatentActionModel& model,
                                const std::vector<float>& params, const std::vector<float>& buffers,
                                const methods::Batch& b) {

@@ -69,6 +69,12 @@ IdmActivations idm_activations(const methods::LatentActionModel& model,
                                const std::vector<float>& params, const std::vector<float>& buffers,
                                const methods::Batch& b);
 
+// Per column of x [n, d] (row-major): the mean and the population variance (sum / n).
+struct ColumnMoments {
+  std::vector<double> mean, var;
+};
+ColumnMoments column_moments(const float* x, int n, int d);
+
 // The mean over rows and dimensions of (z - the mean row of z)^2 for z [N, D]: the MSE of always
 // predicting the mean latent. Throws on an empty z.
 double latent_variance(const std::vector<nn::Tensor>& z);

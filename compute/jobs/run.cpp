@@ -103,17 +103,9 @@ namespace {
 // The mean over the d columns of x [n, d] of each column's standard deviation (0 for n < 2).
 double mean_column_std(const std::vector<float>& x, int n, int d) {
   if (n < 2 || d <= 0) return 0.0;
+  const ColumnMoments m = column_moments(x.data(), n, d);
   double total = 0.0;
-  for (int j = 0; j < d; ++j) {
-    double mean = 0.0, sq = 0.0;
-    for (int i = 0; i < n; ++i) mean += x[static_cast<size_t>(i) * d + j];
-    mean /= n;
-    for (int i = 0; i < n; ++i) {
-      const double t = x[static_cast<size_t>(i) * d + j] - mean;
-      sq += t * t;
-    }
-    total += std::sqrt(sq / (n - 1));
-  }
+  for (double v : m.var) total += std::sqrt(v * n / (n - 1));
   return total / d;
 }
 
