@@ -382,7 +382,8 @@ Worker::CachedRun& Worker::cached_run(const AssignMsg& a) {
   if (spec.has_evaluation()) {
     c.run = std::make_unique<jobs::TrainingRun>(
         jobs::training_setup(jobs::evaluation_training_spec(spec)), 1);
-    c.run->load_parameters(spec.evaluation().checkpoint());
+    if (!spec.evaluation().checkpoint().empty())  // empty for bc: no stage 1
+      c.run->load_parameters(spec.evaluation().checkpoint());
     c.dist =
         std::make_unique<jobs::Distiller>(c.run->model, c.run->trainer.params(),
                                           c.run->trainer.buffers(), *c.run->data, c.run->setup, 1);

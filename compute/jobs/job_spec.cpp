@@ -440,12 +440,15 @@ void make_paths_absolute(proto::JobSpec& spec) {
 proto::JobSpec evaluation_training_spec(const proto::JobSpec& e) {
   if (!e.has_evaluation())
     throw std::invalid_argument(std::string("not an evaluation job (kind: ") + job_kind(e) + ")");
-  require(!e.evaluation().checkpoint().empty(), "evaluation.checkpoint is empty");
   require(!e.evaluation().out_dir().empty(), "evaluation.out_dir is empty");
   proto::JobSpec t;
   t.set_name(e.name());
   *t.mutable_training() = e.evaluation().training();
   const TrainingSetup s = training_setup(t);
+  const bool bc = methods::traits(s.model.method).behaviour_cloning;
+  require(!e.evaluation().checkpoint().empty() || bc, "evaluation.checkpoint is empty");
+  require(e.evaluation().checkpoint().empty() || !bc,
+          "evaluation.checkpoint: bc has no stage 1, leave it out");
   require(!s.data.synthetic, "evaluation jobs need a dataset_dir (stages 2 and 3)");
   return t;
 }

@@ -34,7 +34,8 @@ const char* job_kind(const proto::JobSpec& spec);
 // relative to their own working directories. Empty paths stay empty.
 void make_paths_absolute(proto::JobSpec& spec);
 // The training spec inside an evaluation job (name kept), checked like a training job's, with
-// checkpoint and out_dir required; throws std::invalid_argument.
+// out_dir required, and the checkpoint too except for bc (behaviour cloning has no stage 1,
+// so its evaluation job has no checkpoint); throws std::invalid_argument.
 proto::JobSpec evaluation_training_spec(const proto::JobSpec& evaluation);
 // Where an evaluation job's stage-2 policy lives (out_dir/policy.safetensors): the service
 // distils it across workers and writes it there before the final evaluation task reads it.

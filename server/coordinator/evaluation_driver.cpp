@@ -65,11 +65,11 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
       journal_(journal),
       evaluate_(job_id, spec_text, {{TaskKind::kEvaluate, "stage3", {0}, {}}}, j) {
   const proto::JobSpec t = jobs::evaluation_training_spec(spec);  // throws on an invalid spec
-  const std::string& ckpt = spec.evaluation().checkpoint();
-  if (!fs::exists(ckpt))
+  const std::string& ckpt = spec.evaluation().checkpoint();       // empty for bc (no stage 1)
+  if (!ckpt.empty() && !fs::exists(ckpt))
     throw std::invalid_argument("evaluation.checkpoint " + ckpt + " does not exist");
   run_ = std::make_unique<jobs::TrainingRun>(jobs::training_setup(t), 1);
-  run_->load_parameters(ckpt);
+  if (!ckpt.empty()) run_->load_parameters(ckpt);
   const jobs::TrainingSetup& s = run_->setup;
   steps_ = s.distill.steps;
   loss_tail_ = jobs::TailMean(steps_);
@@ -81,7 +81,9 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
                        jobs::Distiller::kMetrics);
   log_ = std::make_unique<io::RunLog>(dir_);
   // The stage-2 test curve, as `laof train` logs it (jobs::Distiller::curve_point).
-  score_test_ = run_->data && run_->data->windows(jobs::Pool::kTest) > 0;
+  // Not for bc, which has no latent to score against.
+  score_test_ = !dist_->behaviour_cloning() && run_->data &&
+                run_->data->windows(jobs::Pool::kTest) > 0;
   if (score_test_)
     dist_->prepare_test(jobs::Pool::kTest, jobs::Distiller::kTestCurveStream,
                         jobs::Distiller::kTestCurveWindows);

@@ -1,5 +1,7 @@
 #include "coordinator/job_setup.h"
 
+#include <google/protobuf/text_format.h>
+
 #include <filesystem>
 #include <stdexcept>
 #include <utility>
@@ -126,6 +128,17 @@ std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::st
                                        const std::string& id, const std::string& dir,
                                        const JournalState& j, Journal& journal) {
   if (spec.has_training()) {
+    if (methods::traits(jobs::training_setup(spec).model.method).behaviour_cloning) {
+      // Behaviour cloning has no stage 1: its stage 2 (on true actions) and stage 3 run as an
+      // evaluation job without a checkpoint, into training.out_dir.
+      proto::JobSpec e;
+      e.set_name(spec.name());
+      *e.mutable_evaluation()->mutable_training() = spec.training();
+      e.mutable_evaluation()->set_out_dir(spec.training().out_dir());
+      std::string etext;
+      google::protobuf::TextFormat::PrintToString(e, &etext);
+      return std::make_unique<EvaluationDriver>(e, etext, id, dir, j, journal);
+    }
     if (spec.training().distill().steps() > 0)
       return std::make_unique<PipelineDriver>(spec, text, id, dir, j, journal);
     return std::make_unique<TrainingDriver>(spec, text, id, dir, j, journal);
@@ -150,27 +163,18 @@ void check_spec(const proto::JobSpec& spec) {
     jobs::generate_options(spec.dataset());
     return;
   }
-  // Behaviour cloning has no stage 1 for the service's pipeline to run; `laof train` runs it.
-  auto not_bc = [](const jobs::TrainingSetup& s) {
-    if (methods::traits(s.model.method).behaviour_cloning)
-      throw std::invalid_argument(
-          "model.method bc is not run by the service yet (no stage 1 to distribute); run it "
-          "with `laof train`");
-  };
   if (spec.has_ppo())
     throw std::invalid_argument(
         "ppo jobs are not run by the service yet (no rollout shards over the pool); run them "
         "with `laof train`");
   if (spec.has_evaluation()) {
     const jobs::TrainingSetup s = jobs::training_setup(jobs::evaluation_training_spec(spec));
-    not_bc(s);
     methods::LatentActionModel probe(s.model);
     return;
   }
   if (!spec.has_training())
     throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
   const jobs::TrainingSetup s = jobs::training_setup(spec);
-  not_bc(s);
   methods::LatentActionModel probe(s.model);  // shape errors surface here
   if (s.distill.steps > 0) {
     // Stages 2-3 run on the workers from stage 1's checkpoint: both must be where every host

@@ -384,6 +384,50 @@ TEST(ClusterTasks, EvaluationJobSurvivesWorkerAndCoordinatorKills) {
   EXPECT_EQ(remote.rollout().mean_return(), local.rollout().mean_return());
 }
 
+// Behaviour cloning (model.method bc, the stage-3 upper bound) as a training job through the
+// service: no stage 1, its stage 2 on true actions sharded over both workers, stage 3 on one,
+// into training.out_dir. The policy, held-out accuracy and rollouts are `laof train`'s bits.
+TEST(ClusterTasks, BehaviourCloningRunsThroughTheServiceWithLaofTrainsBits) {
+  Cluster c;
+  const std::string data = c.dir() + "/fish16";
+  generate_locally(load("fish16-dataset.textproto", {}), data);
+  const auto overrides = [&](const std::string& out) {
+    return std::vector<std::string>{"data.dataset_dir=" + data,
+                                    "model.method=bc",
+                                    "distill.steps=30",
+                                    "distill.lr=0.001",
+                                    "decoder.episodes=2",
+                                    "decoder.max_episode_steps=10",
+                                    "out_dir=" + c.dir() + "/" + out};
+  };
+  c.start_coordinator();
+  c.start_worker("w1", 1);
+  c.start_worker("w2", 1);
+  c.wait_workers(2);
+  const std::string job = c.submit("fish16-train.textproto", overrides("bc"));
+  const JobStatusMsg st = c.wait_done(job, 120s);
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
+  const CliResult r = c.cli({"results", job, "--json"});
+  EXPECT_NE(r.out.find("\"workers\":[\"w1\",\"w2\"]"), std::string::npos) << r.out;
+  proto::RunSummary remote;
+  ASSERT_TRUE(google::protobuf::TextFormat::ParseFromString(
+      io::read_file(c.dir() + "/bc/summary.textproto"), &remote));
+  jobs::RunOptions o;
+  o.out_dir = c.dir() + "/bc-local";
+  const proto::RunSummary local =
+      jobs::run_training_job(load("fish16-train.textproto", overrides("bc-local")), o);
+  EXPECT_EQ(local.method(), "bc");
+  EXPECT_EQ(local.distill_steps(), 30);
+  ASSERT_FALSE(local.policy_sha256().empty());
+  EXPECT_EQ(remote.policy_sha256(), local.policy_sha256());
+  EXPECT_EQ(json_field(r.out, "params_sha256"), local.policy_sha256()) << r.out;
+  EXPECT_EQ(remote.distill_loss(), local.distill_loss());
+  EXPECT_EQ(remote.bc_test_score(), local.bc_test_score());
+  EXPECT_EQ(remote.bc_test_windows(), local.bc_test_windows());
+  EXPECT_EQ(remote.rollout().episodes(), 2);
+  EXPECT_EQ(remote.rollout().mean_return(), local.rollout().mean_return());
+}
+
 // Independent jobs run interleaved on the same pool, each with the result it has alone. Both
 // are submitted before any worker exists, so both are running before either can finish (no
 // race with how fast a tiny job completes).

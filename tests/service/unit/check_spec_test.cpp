@@ -20,24 +20,29 @@ std::string refusal(const std::string& text) {
   }
 }
 
-// Behaviour cloning (model.method bc) has no stage 1 for the pipeline to distribute; it runs
-// in `laof train` only, and the service says so by name, for training and evaluation jobs.
-TEST(CheckSpec, BehaviourCloningIsRefusedNamingTheMethod) {
+// Behaviour cloning (model.method bc) has no stage 1: the service runs its stages 2-3 as an
+// evaluation job without a checkpoint, into training.out_dir, which must be given (and
+// absolute) like any job's with stages 2-3; an evaluation job for bc must not name a
+// stage-1 checkpoint.
+TEST(CheckSpec, BehaviourCloningNeedsAnOutDirAndNoCheckpoint) {
   const std::string training =
       "data { dataset_dir: \"/data/fish32\" } model { method: \"bc\" image_size: 32 } "
       "distill { steps: 10 }";
-  EXPECT_NE(refusal("training { " + training + " out_dir: \"/runs/bc\" }")
-                .find("model.method bc is not run by the service"),
+  EXPECT_EQ(refusal("training { " + training + " out_dir: \"/runs/bc\" }"), "");
+  EXPECT_NE(refusal("training { " + training + " }").find("training.out_dir is required"),
             std::string::npos);
+  EXPECT_EQ(refusal("evaluation { out_dir: \"/runs/bc\" training { " + training + " } }"), "");
   EXPECT_NE(refusal("evaluation { checkpoint: \"/runs/x/final.safetensors\" out_dir: "
                     "\"/runs/bc\" training { " +
                     training + " } }")
-                .find("model.method bc is not run by the service"),
+                .find("bc has no stage 1"),
             std::string::npos);
-  // The same spec with another method is accepted.
-  EXPECT_EQ(refusal("training { data { dataset_dir: \"/data/fish32\" } model { method: \"lapo\" "
-                    "image_size: 32 } steps: 10 distill { steps: 10 } out_dir: \"/runs/bc\" }"),
-            "");
+  // Another method still needs its checkpoint.
+  EXPECT_NE(refusal("evaluation { out_dir: \"/runs/e\" training { data { dataset_dir: "
+                    "\"/data/fish32\" } model { method: \"lapo\" image_size: 32 } steps: 10 "
+                    "distill { steps: 10 } } }")
+                .find("evaluation.checkpoint is empty"),
+            std::string::npos);
 }
 
 // PPO jobs run in `laof train` only for now: refused by name, not as a spec without a kind.
