@@ -143,6 +143,15 @@ nn::Tensor ActionStage::decode(const nn::Tensor& zin) const {
   return gr.value(mlp_(gr, gr.constant(z)));
 }
 
+ActionScore ActionStage::test_score(const LatentPolicy& policy,
+                                    const std::vector<float>& policy_params, int64_t max) {
+  if (mean_.empty()) throw std::logic_error("ActionStage::test_score before train_decoder");
+  return score_actions(data_, Pool::kTest, max, kDecoderStream, [&](const methods::Batch& b) {
+    nn::Graph g(policy.store, policy_params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+    return decode(g.value(policy(g, g.constant(b.obs_t), b.instruction)));
+  });
+}
+
 RolloutResult ActionStage::rollout(const LatentPolicy& policy,
                                    const std::vector<float>& policy_params, int threads) {
   if (mean_.empty()) throw std::logic_error("ActionStage::rollout before train_decoder");

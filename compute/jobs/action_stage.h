@@ -41,6 +41,10 @@ class ActionStage {
   // On the policy's latents pi(o_t) with these parameters (the paper's decoder).
   DecoderResult train_decoder_on_policy(const LatentPolicy& policy,
                                         const std::vector<float>& policy_params);
+  // The composed policy d(pi(o_t)) scored offline on distinct test windows (score_actions,
+  // at most `max`): the number to set beside bc_test_score.
+  ActionScore test_score(const LatentPolicy& policy, const std::vector<float>& policy_params,
+                         int64_t max);
   // Rolls out argmax d(pi(o_t)) with the stage-2 policy parameters.
   RolloutResult rollout(const LatentPolicy& policy, const std::vector<float>& policy_params,
                         int threads = 1);

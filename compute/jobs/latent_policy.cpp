@@ -201,18 +201,17 @@ DistillTestScore Distiller::test_score() const {
   return r;
 }
 
-Distiller::ActionScore Distiller::action_score(Pool pool, int64_t max, uint64_t stream) {
-  if (!bc_) throw std::logic_error("Distiller::action_score: only for bc");
-  const std::vector<data::Window> all = data_.distinct_windows(pool, max, stream);
+ActionScore score_actions(BatchData& data, Pool pool, int64_t max, uint64_t stream,
+                          const std::function<nn::Tensor(const methods::Batch&)>& scores) {
+  const std::vector<data::Window> all = data.distinct_windows(pool, max, stream);
   double sum = 0.0;
   int64_t elements = 0;
   std::vector<int64_t> counts;
   const int64_t n = static_cast<int64_t>(all.size());
   for (int64_t start = 0; start < n; start += 64) {
     const std::vector<data::Window> w(all.begin() + start, all.begin() + std::min(n, start + 64));
-    const methods::Batch b = data_.read(pool, w);
-    nn::Graph g(policy_.store, params_.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
-    const nn::Tensor p = g.value(policy_(g, g.constant(b.obs_t), b.instruction));
+    const methods::Batch b = data.read(pool, w);
+    const nn::Tensor p = scores(b);
     if (b.actions_cont.defined()) {
       for (int64_t i = 0; i < p.size(); ++i)
         sum += (p[i] - b.actions_cont[i]) * (p[i] - b.actions_cont[i]);
@@ -233,6 +232,14 @@ Distiller::ActionScore Distiller::action_score(Pool pool, int64_t max, uint64_t 
   r.score = elements > 0 ? sum / static_cast<double>(elements) : 0.0;
   for (int64_t c : counts) r.chance = std::max(r.chance, static_cast<double>(c) / n);
   return r;
+}
+
+Distiller::ActionScore Distiller::action_score(Pool pool, int64_t max, uint64_t stream) {
+  if (!bc_) throw std::logic_error("Distiller::action_score: only for bc");
+  return score_actions(data_, pool, max, stream, [&](const methods::Batch& b) {
+    nn::Graph g(policy_.store, params_.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+    return g.value(policy_(g, g.constant(b.obs_t), b.instruction));
+  });
 }
 
 }  // namespace laof::jobs

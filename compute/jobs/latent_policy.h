@@ -28,6 +28,7 @@
 // The windows are fixed once (prepare_test) and their latents computed once: the IDM is
 // frozen, so every point of the stage-2 curve scores the same targets.
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <vector>
 
@@ -79,6 +80,17 @@ ColumnMoments column_moments(const float* x, int n, int d);
 // predicting the mean latent. Throws on an empty z.
 double latent_variance(const std::vector<nn::Tensor>& z);
 
+// A state -> action policy scored offline against the true actions of distinct windows of
+// `pool` (at most `max`, all when 0; BatchData::distinct_windows): the accuracy of the
+// argmax of scores(batch) [B, n] against a_t (discrete) or its MSE to a_t (continuous).
+struct ActionScore {
+  double score = 0.0;
+  int64_t windows = 0;
+  double chance = 0.0;  // discrete: the share of the most frequent action in the windows
+};
+ActionScore score_actions(BatchData& data, Pool pool, int64_t max, uint64_t stream,
+                          const std::function<nn::Tensor(const methods::Batch&)>& scores);
+
 struct DistillTestScore {
   double mse = 0.0;       // pi(o_t) against the IDM latent, per element
   double variance = 0.0;  // latent_variance of those latents
@@ -126,13 +138,8 @@ class Distiller {
   std::vector<std::pair<std::string, double>> curve_scalars() const;
   // The prepared test latents, one [<=64, D] tensor per chunk of windows.
   const std::vector<nn::Tensor>& test_latents() const { return test_latents_; }
-  // bc: accuracy of argmax pi(o_t) against a_t (discrete) or the MSE to a_t (continuous) on
-  // distinct windows of `pool` (at most `max`, all when 0; BatchData::distinct_windows).
-  struct ActionScore {
-    double score = 0.0;
-    int64_t windows = 0;
-    double chance = 0.0;  // discrete: the share of the most frequent action in the windows
-  };
+  // bc: score_actions with scores pi(o_t).
+  using ActionScore = jobs::ActionScore;
   ActionScore action_score(Pool pool, int64_t max, uint64_t stream);
   bool behaviour_cloning() const { return bc_; }
 

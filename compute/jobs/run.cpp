@@ -483,6 +483,17 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
               " labelled windows (" + (discrete ? "accuracy " : "MSE ") +
               fmt("%.3f", dr.train_score) + " on them); " + std::to_string(s.decoder.episodes) +
               " rollouts");
+          const ActionScore held_out = run.data->windows(Pool::kTest) > 0
+                                           ? act.test_score(dist.policy(), dist.params(), 16384)
+                                           : ActionScore{};
+          (on_policy ? sum.set_decoder_policy_test_score(held_out.score)
+                     : sum.set_decoder_test_score(held_out.score));
+          sum.set_decoder_test_windows(held_out.windows);
+          sum.set_decoder_test_chance(held_out.chance);
+          if (held_out.windows > 0)
+            say("  composed policy on " + std::to_string(held_out.windows) + " test windows: " +
+                (discrete ? "accuracy " : "MSE ") + fmt("%.3f", held_out.score) +
+                (discrete ? " (chance " + fmt("%.3f", held_out.chance) + ")" : std::string()));
           const RolloutResult rr = act.rollout(dist.policy(), dist.params(), threads);
           if (on_policy) {
             sum.set_decoder_policy_train_score(dr.train_score);

@@ -245,6 +245,15 @@ TEST(Decoder, ThePapersDecoderIsFittedOnThePolicysLatent) {
   EXPECT_EQ(a.labelled_windows, run.data->windows(Pool::kLabelled));
   EXPECT_LT(a.train_score, 0.4);  // four actions drawn uniformly: the majority is about 0.25
   EXPECT_GT(b.train_score, 0.9);
+  // Composed with the policy and scored on test windows it never saw, as bc is scored: the
+  // paper's decoder reads the action there too, the other one guesses.
+  const ActionScore ta = on_idm.test_score(policy.policy(), policy.params(), 0);
+  const ActionScore tb = on_policy.test_score(policy.policy(), policy.params(), 0);
+  std::printf("composed policy held-out accuracy: %.3f (idm-fitted), %.3f (pi-fitted)\n",
+              ta.score, tb.score);
+  EXPECT_EQ(ta.windows, run.data->windows(Pool::kTest));
+  EXPECT_LT(ta.score, 0.4);
+  EXPECT_GT(tb.score, 0.9);
   // Fitting again starts from the same initial weights: the same answer.
   EXPECT_EQ(on_policy.train_decoder_on_policy(policy.policy(), policy.params()).train_score,
             b.train_score);
@@ -268,6 +277,9 @@ TEST(Decoder, InputBothReportsEachDecoder) {
   EXPECT_EQ(both.resolved_spec().training().decoder().input(), "both");
   EXPECT_EQ(both.rollout().episodes(), 2);
   EXPECT_EQ(both.rollout_policy_decoder().episodes(), 2);
+  EXPECT_EQ(both.decoder_test_windows(), both.test_windows());
+  EXPECT_GE(both.decoder_test_score(), 0.0);
+  EXPECT_LE(both.decoder_policy_test_score(), 1.0);
   RunOptions p = o;
   p.out_dir = test::temp_dir("decoder_policy");
   const proto::RunSummary policy = run_training_job(spec("policy"), p);
