@@ -4,6 +4,10 @@
 // --out); the runs are grouped by method and action ratio (jobs/sweep.h). Prints a markdown
 // table (and writes it to --md), and with --png a line plot: one line per method (supervised =
 // the ceiling), the floor (the random-init IDM) and, for discrete actions, chance.
+// `laof report curves --key K --png FILE [--every N] [--reference V] NAME=RUN ...`: one scalar
+// of runs' metrics.jsonl against the logged step (e.g. ppo/episode_return against environment
+// steps), one line per run, each the mean of blocks of N records; --reference draws a
+// horizontal line (e.g. the random policy's return).
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -73,6 +77,40 @@ int report_sweep(const SweepOptions& opts) {
   return 0;
 }
 
+struct CurvesOptions {
+  std::string key, png, title, xlabel = "step", reference_label = "reference";
+  int every = 1;
+  double reference = std::nan("");
+  std::vector<std::string> runs;  // NAME=RUN_DIR
+};
+
+int report_curves(const CurvesOptions& o) {
+  std::vector<Series> series;
+  for (const std::string& r : o.runs) {
+    const size_t eq = r.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == r.size())
+      throw std::invalid_argument("'" + r + "' is not NAME=RUN_DIR");
+    const std::string name = r.substr(0, eq), dir = r.substr(eq + 1);
+    Series s = read_metric(dir + "/metrics.jsonl", o.key, name, o.every);
+    if (s.x.empty()) throw std::runtime_error(dir + "/metrics.jsonl: no " + o.key + " values");
+    std::printf("%s: %zu points, last %g at %g\n", name.c_str(), s.x.size(), s.y.back(),
+                s.x.back());
+    series.push_back(std::move(s));
+  }
+  PlotOptions po;
+  po.title = o.title.empty() ? o.key : o.title;
+  po.xlabel = o.xlabel;
+  po.ylabel = o.key;
+  if (!std::isnan(o.reference)) {
+    po.has_reference = true;
+    po.reference = o.reference;
+    po.reference_label = o.reference_label;
+  }
+  line_plot(o.png, series, po);
+  std::printf("plot: %s\n", o.png.c_str());
+  return 0;
+}
+
 }  // namespace
 
 void add_report(CLI::App& laof, Command& run) {
@@ -89,6 +127,20 @@ void add_report(CLI::App& laof, Command& run) {
   sweep.add_option("--png", o->png, "also write a line plot")->type_name("FILE");
   sweep.add_option("--md", o->md, "also write the table")->type_name("FILE");
   sweep.callback([&run, o] { run = [o] { return report_sweep(*o); }; });
+  auto c = std::make_shared<CurvesOptions>();
+  CLI::App& curves = *report.add_subcommand(
+      "curves", "one logged scalar of several runs against the step: a line plot");
+  curves.add_option("NAME=RUN", c->runs, "a line's name and a run directory")->required();
+  curves.add_option("--key", c->key, "the scalar, e.g. ppo/episode_return")->required();
+  curves.add_option("--png", c->png, "the plot to write")->type_name("FILE")->required();
+  curves.add_option("--every", c->every, "mean of each block of N records")
+      ->type_name("N")
+      ->check(at_least(1));
+  curves.add_option("--reference", c->reference, "a horizontal reference line")->type_name("V");
+  curves.add_option("--reference-label", c->reference_label, "its legend")->type_name("L");
+  curves.add_option("--x-label", c->xlabel, "the x axis (default: step)")->type_name("L");
+  curves.add_option("--title", c->title, "plot title (default: the key)")->type_name("T");
+  curves.callback([&run, c] { run = [c] { return report_curves(*c); }; });
 }
 
 }  // namespace laof::cli

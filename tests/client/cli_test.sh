@@ -63,7 +63,9 @@ case $mode in
     help "$laof" "flow show" --synthetic --out --traj --t0 --steps --zoom --estimator --sigma
     help "$laof" "train" JOB.textproto key=value --out --threads --quiet --from-checkpoint
     help "$laof" "cca" DIR --split --samples --seed --pca
-    help "$laof" "report" sweep
+    help "$laof" "report" sweep curves
+    help "$laof" "report curves" NAME=RUN --key --png --every --reference --reference-label \
+      --x-label --title
     help "$laof" "report sweep" X=FOLDER --x-label --title --png --md
     for c in submit status watch workers cancel results logs; do
       help "$laof" "$c" --dds-config --domain --partition --public-status --timeout
