@@ -69,7 +69,8 @@ IdmActivations idm_activations(const methods::LatentActionModel& model,
                                const std::vector<float>& params, const std::vector<float>& buffers,
                                const methods::Batch& b) {
   nn::Graph g(model.store(), params.data(), nullptr, buffers.data(), nullptr, nn::Mode::kEval);
-  return {g.value(model.idm_features(g, b)), g.value(model.idm_trunk(g, b))};
+  const methods::LatentActionModel::IdmPass p = model.idm_pass(g, b);
+  return {g.value(p.latent), g.value(p.features), g.value(p.trunk)};
 }
 
 Distiller::Distiller(const methods::LatentActionModel& model, const std::vector<float>& idm_params,

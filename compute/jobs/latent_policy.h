@@ -61,10 +61,11 @@ int action_outputs(const methods::ModelConfig& cfg);
 // The frozen IDM's continuous latents of a batch: [B, D] (eval mode, single-threaded).
 nn::Tensor idm_latents(const methods::LatentActionModel& model, const std::vector<float>& params,
                        const std::vector<float>& buffers, const methods::Batch& b);
-// The frozen IDM's features (the latent head's input, [B, impala_features]) and trunk (the
-// features' input, [B, c*h*w]), both after their ReLUs (eval mode, single-threaded).
+// The frozen IDM's latent (as idm_latents), features (the latent head's input,
+// [B, impala_features]) and trunk (the features' input, [B, c*h*w]), the last two after their
+// ReLUs, from one forward pass (eval mode, single-threaded).
 struct IdmActivations {
-  nn::Tensor features, trunk;
+  nn::Tensor latent, features, trunk;
 };
 IdmActivations idm_activations(const methods::LatentActionModel& model,
                                const std::vector<float>& params, const std::vector<float>& buffers,

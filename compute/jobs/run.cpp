@@ -137,12 +137,15 @@ proto::ProbePoint probe_latent(TrainingRun& run, int64_t step) {
   const bool discrete = s.model.action_dim == 0;
   ConstantUnits features, trunk;  // over the scored windows
   auto add = [&](methods::ProbeSet& set, const methods::Batch& b, bool scored) {
-    const nn::Tensor lat = idm_latents(run.model, run.trainer.params(), run.trainer.buffers(), b);
-    if (scored) {
+    nn::Tensor lat;
+    if (scored) {  // one pass for the latent and the IDM's spread
       const IdmActivations a =
           idm_activations(run.model, run.trainer.params(), run.trainer.buffers(), b);
       features.add(a.features);
       trunk.add(a.trunk);
+      lat = a.latent;
+    } else {
+      lat = idm_latents(run.model, run.trainer.params(), run.trainer.buffers(), b);
     }
     set.latents.insert(set.latents.end(), lat.data(), lat.data() + lat.size());
     set.labels.insert(set.labels.end(), b.actions.begin(), b.actions.end());
@@ -486,25 +489,23 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
           const ActionScore held_out = run.data->windows(Pool::kTest) > 0
                                            ? act.test_score(dist.policy(), dist.params(), 16384)
                                            : ActionScore{};
-          (on_policy ? sum.set_decoder_policy_test_score(held_out.score)
-                     : sum.set_decoder_test_score(held_out.score));
+          if (on_policy)
+            sum.set_decoder_policy_test_score(held_out.score);
+          else
+            sum.set_decoder_test_score(held_out.score);
           sum.set_decoder_test_windows(held_out.windows);
           sum.set_decoder_test_chance(held_out.chance);
           if (held_out.windows > 0)
             say("  composed policy on " + std::to_string(held_out.windows) + " test windows: " +
                 (discrete ? "accuracy " : "MSE ") + fmt("%.3f", held_out.score) +
                 (discrete ? " (chance " + fmt("%.3f", held_out.chance) + ")" : std::string()));
-          const RolloutResult rr = act.rollout(dist.policy(), dist.params(), threads);
-          if (on_policy) {
-            sum.set_decoder_policy_train_score(dr.train_score);
-            report(*sum.mutable_rollout_policy_decoder(), rr, " (decoder " + who + ")");
-          }
+          proto::RolloutSummary& ro =
+              on_policy ? *sum.mutable_rollout_policy_decoder() : *sum.mutable_rollout();
+          report(ro, act.rollout(dist.policy(), dist.params(), threads), " (decoder " + who + ")");
+          if (on_policy) sum.set_decoder_policy_train_score(dr.train_score);
           if (first) {
             sum.set_decoder_train_score(dr.train_score);
-            if (on_policy)
-              *sum.mutable_rollout() = sum.rollout_policy_decoder();
-            else
-              report(*sum.mutable_rollout(), rr, " (decoder " + who + ")");
+            if (on_policy) *sum.mutable_rollout() = ro;  // input "policy" alone
           }
           first = false;
         }

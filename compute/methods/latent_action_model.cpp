@@ -191,14 +191,18 @@ nn::Var LatentActionModel::idm_features(nn::Graph& g, const Batch& b) const {
   return idm_(g, idm_input(g, b));
 }
 
-nn::Var LatentActionModel::idm_trunk(nn::Graph& g, const Batch& b) const {
-  return idm_.trunk(g, idm_input(g, b));
+LatentActionModel::IdmPass LatentActionModel::idm_pass(nn::Graph& g, const Batch& b) const {
+  IdmPass p;
+  p.trunk = idm_.trunk(g, idm_input(g, b));
+  p.features = idm_.from_trunk(g, p.trunk);
+  p.latent = traits_.supervised || cfg_.latent == Latent::kVq
+                 ? idm_head_(g, p.features)
+                 : gauss_(g, p.features, nn::Tensor()).mu;
+  return p;
 }
 
 nn::Var LatentActionModel::idm_latent(nn::Graph& g, const Batch& b) const {
-  nn::Var h = idm_features(g, b);
-  if (traits_.supervised || cfg_.latent == Latent::kVq) return idm_head_(g, h);
-  return gauss_(g, h, nn::Tensor()).mu;
+  return idm_pass(g, b).latent;
 }
 
 float LatentActionModel::perplexity(const float* stats) const {

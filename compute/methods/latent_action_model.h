@@ -147,8 +147,12 @@ class LatentActionModel {
   // The IDM encoder's features, the latent head's input (after the encoder's last ReLU):
   // [B, impala_features].
   nn::Var idm_features(nn::Graph& g, const Batch& b) const;
-  // The IDM encoder's trunk, the features' input (nn::ImpalaEncoder::trunk): [B, c*h*w].
-  nn::Var idm_trunk(nn::Graph& g, const Batch& b) const;
+  // One IDM forward pass with its intermediate values: the trunk (the features' input,
+  // nn::ImpalaEncoder::trunk, [B, c*h*w]), the features and the latent (as idm_latent).
+  struct IdmPass {
+    nn::Var trunk, features, latent;
+  };
+  IdmPass idm_pass(nn::Graph& g, const Batch& b) const;
   // VQ perplexity of the code counts inside a (reduced) stats buffer; 0 for gaussian.
   float perplexity(const float* stats) const;
   // True when the model quantises its latent (vq latent, not `supervised`).

@@ -82,8 +82,8 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
   log_ = std::make_unique<io::RunLog>(dir_);
   // The stage-2 test curve, as `laof train` logs it (jobs::Distiller::curve_point).
   // Not for bc, which has no latent to score against.
-  score_test_ = !dist_->behaviour_cloning() && run_->data &&
-                run_->data->windows(jobs::Pool::kTest) > 0;
+  score_test_ =
+      !dist_->behaviour_cloning() && run_->data && run_->data->windows(jobs::Pool::kTest) > 0;
   if (score_test_)
     dist_->prepare_test(jobs::Pool::kTest, jobs::Distiller::kTestCurveStream,
                         jobs::Distiller::kTestCurveWindows);

@@ -249,8 +249,8 @@ TEST(Decoder, ThePapersDecoderIsFittedOnThePolicysLatent) {
   // paper's decoder reads the action there too, the other one guesses.
   const ActionScore ta = on_idm.test_score(policy.policy(), policy.params(), 0);
   const ActionScore tb = on_policy.test_score(policy.policy(), policy.params(), 0);
-  std::printf("composed policy held-out accuracy: %.3f (idm-fitted), %.3f (pi-fitted)\n",
-              ta.score, tb.score);
+  std::printf("composed policy held-out accuracy: %.3f (idm-fitted), %.3f (pi-fitted)\n", ta.score,
+              tb.score);
   EXPECT_EQ(ta.windows, run.data->windows(Pool::kTest));
   EXPECT_LT(ta.score, 0.4);
   EXPECT_GT(tb.score, 0.9);

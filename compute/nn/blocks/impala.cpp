@@ -40,8 +40,12 @@ Var ImpalaEncoder::trunk(Graph& g, Var x) const {
   return relu(g, flatten(g, x));
 }
 
+Var ImpalaEncoder::from_trunk(Graph& g, Var trunk_out) const {
+  return relu(g, fc(g, trunk_out));
+}
+
 Var ImpalaEncoder::operator()(Graph& g, Var x) const {
-  return relu(g, fc(g, trunk(g, x)));
+  return from_trunk(g, trunk(g, x));
 }
 
 }  // namespace laof::nn

@@ -35,9 +35,10 @@ struct ImpalaEncoder {
   ImpalaEncoder() = default;
   ImpalaEncoder(ParamStore& s, const std::string& name, int in_channels,
                 const std::vector<int>& channels, int height, int width, int features_);
-  Var operator()(Graph& g, Var x) const;  // relu(fc(trunk(x)))
+  Var operator()(Graph& g, Var x) const;  // from_trunk(trunk(x))
   // The stages, flattened, after the ReLU that feeds fc: [N, c*h*w] (the last stage's shape).
   Var trunk(Graph& g, Var x) const;
+  Var from_trunk(Graph& g, Var trunk_out) const;  // relu(fc(trunk_out)): [N, features]
 };
 
 }  // namespace laof::nn
