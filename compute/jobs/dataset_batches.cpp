@@ -212,13 +212,17 @@ std::vector<data::Window> BatchData::distinct_windows(Pool pool, int64_t max,
 std::vector<data::Window> BatchData::probe_fit_windows(int64_t max, uint64_t stream) const {
   std::vector<char> labelled(all_->trajectories().size(), 0);
   for (size_t t : labelled_) labelled[t] = 1;
-  const bool every_trajectory_labelled =
-      std::find(labelled.begin(), labelled.end(), 0) == labelled.end();
+  // Windows of the trajectories outside the labelled subset; when every trajectory that has a
+  // window is labelled (action_ratio 1, the supervised ceiling), every training window. A
+  // trajectory too short for a window (T = 1: leap's frog can die on its first step) counts
+  // as neither.
   std::vector<data::Window> pool;
   for (int64_t i = 0; i < all_->num_windows(); ++i) {
     const data::Window w = all_->window_at(i);
-    if (every_trajectory_labelled || !labelled[w.traj]) pool.push_back(w);
+    if (!labelled[w.traj]) pool.push_back(w);
   }
+  if (pool.empty())
+    for (int64_t i = 0; i < all_->num_windows(); ++i) pool.push_back(all_->window_at(i));
   std::vector<data::Window> out;
   for (int64_t i : without_replacement(static_cast<int64_t>(pool.size()), max, stream))
     out.push_back(pool[static_cast<size_t>(i)]);

@@ -1,9 +1,16 @@
 // Dataset-backed batches: the labelled subset by trajectory, the alternating schedule of the
 // *_action methods, clear errors for missing data.
+// GCC 12 at -O3 reports a null dereference inside make_trajectory's vector::resize that cannot
+// happen (see tests/data/paper_layout_util.h); the warning is off for this file.
+#pragma GCC diagnostic ignored "-Wnull-dereference"
+
 #include <gtest/gtest.h>
 
 #include <set>
 
+#include "common/temp_dir.h"
+#include "data/trajectory_file.h"
+#include "data_test_util.h"
 #include "jobs/dataset_batches.h"
 #include "jobs_test_util.h"
 
@@ -116,6 +123,33 @@ TEST(Batches, ProbeWindowsAreDistinctAndDisjoint) {
   for (const auto& t : data.dataset().trajectories("test"))
     test_groups.insert(std::to_string(t.file) + "/" + t.group);
   for (const auto& g : test_groups) EXPECT_EQ(train_groups.count(g), 0u) << g;
+}
+
+// A trajectory of one frame has no window, so no labelled subset holds it. With every
+// trajectory that has a window labelled (the supervised ceiling, action_ratio 1) the probe
+// fits on every training window; leap's data has such trajectories (a frog that dies on its
+// first step), and the probe used to find its fit set empty there.
+TEST(Batches, ProbeFitsOnEveryWindowWhenEveryWindowedTrajectoryIsLabelled) {
+  const laof::test::TempDir tmp;
+  const std::string d = tmp.path().string();
+  std::vector<data::Trajectory> ts;
+  for (int k = 1; k <= 16; ++k)
+    ts.push_back(data::test::make_trajectory(k, k % 4 == 0 ? 1 : 12, 8, 8, false, false, 3));
+  data::write_trajectory_file(d + "/short.hdf5", {}, ts);
+  const std::string head =
+      "training { data { dataset_dir: \"" + d + "\" test_fraction: 0.25 split_seed: 1 } steps: 1 ";
+  const std::string model = " model { image_size: 8 impala_channels: [8, 16, 16] method: ";
+  BatchData all(training_setup(parse_spec(head + model + "\"supervised\" } }")));
+  ASSERT_EQ(all.windows(Pool::kLabelled), all.windows(Pool::kAll));
+  EXPECT_EQ(static_cast<int64_t>(all.probe_fit_windows(1000000, 1).size()),
+            all.windows(Pool::kAll));
+  BatchData some(training_setup(parse_spec(head + "action_ratio: 0.2" + model + "\"lapo\" } }")));
+  const std::set<size_t> lab(some.labelled_trajectories().begin(),
+                             some.labelled_trajectories().end());
+  const std::vector<data::Window> fit = some.probe_fit_windows(1000000, 1);
+  ASSERT_FALSE(fit.empty());
+  EXPECT_LT(static_cast<int64_t>(fit.size()), some.windows(Pool::kAll));
+  for (const auto& w : fit) EXPECT_EQ(lab.count(w.traj), 0u) << "fit window of a labelled one";
 }
 
 TEST(Batches, MismatchedImageSizeAndMissingFlowAreClearErrors) {
