@@ -1,0 +1,127 @@
+#include "nn/blocks/transformer.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "nn/ops/attention.h"
+#include "nn/ops/elementwise.h"
+#include "nn/ops/tokens.h"
+
+namespace laof::nn {
+namespace {
+// f applied to every token: [B,T,D] -> [B*T,D] -> f -> [B,T,D'].
+template <class F>
+Var per_token(Graph& g, Var x, const F& f) {
+  const Shape s = g.value(x).shape();
+  const Var y = f(reshape(g, x, {s[0] * s[1], s[2]}));
+  return reshape(g, y, {s[0], s[1], g.value(y).dim(1)});
+}
+
+const float kEmbeddingBound = 0.02f * std::sqrt(3.f);  // U(-a, a) has std 0.02
+}  // namespace
+
+SelfAttention::SelfAttention(ParamStore& s, const std::string& name, int dim_, int heads_)
+    : q(s, name + ".q", dim_, dim_),
+      k(s, name + ".k", dim_, dim_),
+      v(s, name + ".v", dim_, dim_),
+      out(s, name + ".out", dim_, dim_),
+      dim(dim_),
+      heads(heads_) {
+  if (heads < 1 || dim % heads != 0)
+    throw std::invalid_argument("SelfAttention '" + name + "': width " + std::to_string(dim) +
+                                " is not a multiple of " + std::to_string(heads) + " heads");
+}
+
+Var SelfAttention::operator()(Graph& g, Var x) const {
+  auto lin = [&](const Linear& l) { return per_token(g, x, [&](Var t) { return l(g, t); }); };
+  const Var a = attention(g, lin(q), lin(k), lin(v), heads);
+  return per_token(g, a, [&](Var t) { return out(g, t); });
+}
+
+TransformerMlp::TransformerMlp(ParamStore& s, const std::string& name, int dim, int hidden)
+    : fc1(s, name + ".fc1", dim, hidden), fc2(s, name + ".fc2", hidden, dim) {}
+
+Var TransformerMlp::operator()(Graph& g, Var x) const {
+  return per_token(g, x, [&](Var t) { return fc2(g, gelu(g, fc1(g, t))); });
+}
+
+TransformerBlock::TransformerBlock(ParamStore& s, const std::string& name, int dim, int heads,
+                                   int hidden)
+    : ln1(s, name + ".ln1", dim),
+      ln2(s, name + ".ln2", dim),
+      attn(s, name + ".attn", dim, heads),
+      mlp(s, name + ".mlp", dim, hidden) {}
+
+Var TransformerBlock::operator()(Graph& g, Var x) const {
+  x = add(g, x, attn(g, per_token(g, x, [&](Var t) { return ln1(g, t); })));
+  return add(g, x, mlp(g, per_token(g, x, [&](Var t) { return ln2(g, t); })));
+}
+
+PatchEmbed::PatchEmbed(ParamStore& s, const std::string& name, int in_channels, int dim, int patch_)
+    : proj(s, name + ".proj", in_channels, dim, patch_, patch_, 0), patch(patch_) {}
+
+Var PatchEmbed::operator()(Graph& g, Var x) const {
+  const Tensor& xv = g.value(x);
+  if (xv.rank() != 4 || xv.dim(2) % patch != 0 || xv.dim(3) % patch != 0)
+    throw std::invalid_argument("PatchEmbed: input " + to_string(xv.shape()) +
+                                " is not [N,C,H,W] with H and W multiples of the patch " +
+                                std::to_string(patch));
+  return tokens_from_map(g, proj(g, x));
+}
+
+SpatioTemporalEncoder::SpatioTemporalEncoder(ParamStore& s, const std::string& name,
+                                             const SpatioTemporalConfig& c)
+    : cfg(c) {
+  if (c.patch < 1 || c.image_size % c.patch != 0)
+    throw std::invalid_argument("SpatioTemporalEncoder '" + name + "': image size " +
+                                std::to_string(c.image_size) + " is not a multiple of the patch " +
+                                std::to_string(c.patch));
+  if (c.depth < 1) throw std::invalid_argument("SpatioTemporalEncoder '" + name + "': depth < 1");
+  const int side = c.image_size / c.patch;
+  tokens = side * side + 1;
+  patch = PatchEmbed(s, name + ".patch", c.frame_channels, c.dim, c.patch);
+  latent_token = s.add_param(name + ".latent_token", {1, c.dim}, Init::uniform(kEmbeddingBound));
+  spatial_pos = s.add_param(name + ".spatial_pos", {tokens, c.dim}, Init::uniform(kEmbeddingBound));
+  temporal_pos = s.add_param(name + ".temporal_pos", {2, c.dim}, Init::uniform(kEmbeddingBound));
+  for (int l = 0; l < c.depth; ++l) {
+    spatial.emplace_back(s, name + ".spatial" + std::to_string(l), c.dim, c.heads, c.mlp_hidden);
+    temporal.emplace_back(s, name + ".temporal" + std::to_string(l), c.dim, c.heads, c.mlp_hidden);
+  }
+  ln_out = LayerNorm(s, name + ".ln_out", 2 * c.dim);
+  head = Linear(s, name + ".head", 2 * c.dim, c.features);
+}
+
+Var SpatioTemporalEncoder::operator()(Graph& g, Var x) const {
+  const Tensor& xv = g.value(x);
+  const int C = cfg.frame_channels, D = cfg.dim, P1 = tokens;
+  if (xv.rank() != 4 || xv.dim(1) != 2 * C || xv.dim(2) != cfg.image_size ||
+      xv.dim(3) != cfg.image_size)
+    throw std::invalid_argument("SpatioTemporalEncoder: input " + to_string(xv.shape()) +
+                                " is not [N," + std::to_string(2 * C) + "," +
+                                std::to_string(cfg.image_size) + "," +
+                                std::to_string(cfg.image_size) + "]");
+  const int N = xv.dim(0);
+  const Var token = add_broadcast(g, g.constant(Tensor::zeros({N, 1, D})), g.param(latent_token));
+  std::vector<Var> frames;
+  for (int f = 0; f < 2; ++f) {
+    Var t = concat_tokens(g, {token, patch(g, slice_channels(g, x, f * C, (f + 1) * C))});
+    t = add_broadcast(g, t, g.param(spatial_pos));
+    const Var tf =
+        reshape(g, slice_tokens(g, reshape(g, g.param(temporal_pos), {1, 2, D}), f, f + 1), {1, D});
+    // The temporal embedding of frame f, the same for each of its tokens: [1, D] -> [P1, D].
+    const Var tf_all = add_broadcast(g, g.constant(Tensor::zeros({P1, 1, D})), tf);
+    frames.push_back(add_broadcast(g, t, reshape(g, tf_all, {P1, D})));
+  }
+  // [N, 2 P1, D] = [N, 2, P1, D] in memory: frame 0's tokens, then frame 1's.
+  Var h = concat_tokens(g, frames);
+  for (int l = 0; l < cfg.depth; ++l) {
+    h = spatial[static_cast<size_t>(l)](g, reshape(g, h, {N * 2, P1, D}));     // within a frame
+    Var tt = swap_axes12(g, reshape(g, h, {N, 2, P1, D}));                     // [N, P1, 2, D]
+    tt = temporal[static_cast<size_t>(l)](g, reshape(g, tt, {N * P1, 2, D}));  // across frames
+    h = reshape(g, swap_axes12(g, reshape(g, tt, {N, P1, 2, D})), {N, 2 * P1, D});
+  }
+  const Var read = slice_tokens(g, reshape(g, h, {N * 2, P1, D}), 0, 1);  // [2N, 1, D]
+  return head(g, ln_out(g, reshape(g, read, {N, 2 * D})));
+}
+
+}  // namespace laof::nn

@@ -1,0 +1,86 @@
+#pragma once
+// Transformer blocks (issue 18: the paper's LIBERO half), built from the token ops
+// (nn/ops/tokens.h) and attention (nn/ops/attention.h). Tokens are [B,T,D]; every linear layer
+// and layer norm acts on each token (reshaped to [B*T, D]).
+//
+//   SelfAttention(D, heads):  q, k, v = x Wq + bq, x Wk + bk, x Wv + bv;
+//                             y = attention(q, k, v, heads) Wo + bo              [B,T,D]
+//   TransformerMlp(D, hidden): y = gelu(x W1 + b1) W2 + b2                        [B,T,D]
+//   TransformerBlock(D, heads, hidden), pre-norm (as ViT / DINOv2):
+//       x = x + SelfAttention(LayerNorm1(x));  y = x + TransformerMlp(LayerNorm2(x))
+//   PatchEmbed(C, D, p):      conv p x p, stride p, [N,C,H,W] -> [N,(H/p)(W/p),D] tokens in
+//                             row-major patch order (H and W multiples of p)
+//   SpatioTemporalEncoder: the IDM of the paper's LIBERO half, on pixels with a learned patch
+//     embedding (the fallback when no frozen encoder's features are given):
+//       x [N, 2C, H, W] = (o_t, o_t+1) stacked on channels, as the CNN IDM takes them
+//       frame f in {0,1}: [latent token; PatchEmbed(o_f)] + spatial position [P+1, D]
+//                         + temporal embedding [D] of f          -> [N, 2, P+1, D]
+//       `depth` layers, each a spatial block (attention within a frame, over its P+1 tokens)
+//       then a temporal block (attention across the two frames, per token position)
+//       y = Linear(LayerNorm([latent token of o_t; latent token of o_t+1]))  [N, features]
+//     Initial values: linear and conv layers as PyTorch's defaults; the latent token and the
+//     embeddings U(-a, a) with a = 0.02 sqrt 3 (std 0.02, as ViT's); layer norms 1 and 0.
+#include <string>
+#include <vector>
+
+#include "nn/modules.h"
+
+namespace laof::nn {
+
+struct SelfAttention {
+  Linear q, k, v, out;
+  int dim = 0, heads = 1;
+  SelfAttention() = default;
+  SelfAttention(ParamStore& s, const std::string& name, int dim_, int heads_);
+  Var operator()(Graph& g, Var x) const;
+};
+
+struct TransformerMlp {
+  Linear fc1, fc2;
+  TransformerMlp() = default;
+  TransformerMlp(ParamStore& s, const std::string& name, int dim, int hidden);
+  Var operator()(Graph& g, Var x) const;
+};
+
+struct TransformerBlock {
+  LayerNorm ln1, ln2;
+  SelfAttention attn;
+  TransformerMlp mlp;
+  TransformerBlock() = default;
+  TransformerBlock(ParamStore& s, const std::string& name, int dim, int heads, int hidden);
+  Var operator()(Graph& g, Var x) const;
+};
+
+struct PatchEmbed {
+  Conv2d proj;
+  int patch = 1;
+  PatchEmbed() = default;
+  PatchEmbed(ParamStore& s, const std::string& name, int in_channels, int dim, int patch_);
+  Var operator()(Graph& g, Var x) const;
+};
+
+struct SpatioTemporalConfig {
+  int frame_channels = 3;  // C: channels of one frame (the input has 2C)
+  int image_size = 32;     // H = W
+  int patch = 8;
+  int dim = 64;
+  int heads = 4;
+  int depth = 2;
+  int mlp_hidden = 128;
+  int features = 256;
+};
+
+struct SpatioTemporalEncoder {
+  SpatioTemporalConfig cfg;
+  PatchEmbed patch;
+  ParamId latent_token = -1, spatial_pos = -1, temporal_pos = -1;
+  std::vector<TransformerBlock> spatial, temporal;
+  LayerNorm ln_out;
+  Linear head;
+  int tokens = 0;  // P + 1 per frame
+  SpatioTemporalEncoder() = default;
+  SpatioTemporalEncoder(ParamStore& s, const std::string& name, const SpatioTemporalConfig& c);
+  Var operator()(Graph& g, Var x) const;
+};
+
+}  // namespace laof::nn

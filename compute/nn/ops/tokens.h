@@ -1,0 +1,30 @@
+#pragma once
+// Ops on token sequences [N,T,D] (N sequences of T tokens of width D), for the transformer
+// blocks (nn/blocks/transformer.h). None has parameters of its own; the embeddings are
+// parameters passed in.
+//   gelu(x)                    y = x Phi(x) = x (1 + erf(x / sqrt 2)) / 2, exact (not the tanh
+//                              approximation; as PyTorch's nn.GELU() and DINOv2)   any shape
+//   tokens_from_map(x)         [N,C,H,W] -> [N,H*W,C], token i = pixel (i / W, i % W)
+//   map_from_tokens(x, H, W)   [N,H*W,C] -> [N,C,H,W], its inverse
+//   swap_axes12(x)             [A,B,C,D] -> [A,C,B,D] (spatial <-> temporal attention)
+//   add_broadcast(x, p)        x [N, r...] + p [r...] for every n (positional embeddings)
+//   slice_tokens(x, b, e)      [N,T,D] -> [N,e-b,D], tokens [b, e)
+//   concat_tokens({x_i})       [N,T_i,D] -> [N,sum T_i,D]
+//   mean_tokens(x)             [N,T,D] -> [N,D], the mean over tokens (in token order)
+// Linear layers and layer norm apply to tokens through reshape to [N*T, D].
+#include <vector>
+
+#include "nn/graph.h"
+
+namespace laof::nn {
+
+Var gelu(Graph& g, Var x);
+Var tokens_from_map(Graph& g, Var x);
+Var map_from_tokens(Graph& g, Var x, int height, int width);
+Var swap_axes12(Graph& g, Var x);
+Var add_broadcast(Graph& g, Var x, Var p);
+Var slice_tokens(Graph& g, Var x, int begin, int end);
+Var concat_tokens(Graph& g, const std::vector<Var>& xs);
+Var mean_tokens(Graph& g, Var x);
+
+}  // namespace laof::nn
