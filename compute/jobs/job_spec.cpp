@@ -280,6 +280,38 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
           "model.vq_restart must be in [0, 1)");
   require(s.model.vq.num_codes >= 2 && s.model.vq.num_codes <= 4096,
           "model.vq_codes must be in [2, 4096]");
+  if (m.backbone().empty() || m.backbone() == "impala") {
+    s.model.backbone = methods::Backbone::kImpala;
+    require(!m.has_transformer(),
+            "model.transformer is set, but model.backbone is '" +
+                (m.backbone().empty() ? std::string("impala") : m.backbone()) +
+                "' (set backbone: \"st_transformer\")");
+  } else if (m.backbone() == "st_transformer") {
+    s.model.backbone = methods::Backbone::kStTransformer;
+    const proto::TransformerSpec& tr = m.transformer();
+    methods::TransformerShape& ts = s.model.transformer;
+    ts.patch = or_default(tr.patch(), 8);
+    ts.dim = or_default(tr.dim(), 64);
+    ts.heads = or_default(tr.heads(), 4);
+    ts.depth = or_default(tr.depth(), 2);
+    ts.mlp_hidden = or_default(tr.mlp_hidden(), 2 * ts.dim);
+    require(ts.patch >= 1 && s.model.image_size % ts.patch == 0,
+            "model.transformer.patch " + std::to_string(ts.patch) +
+                " must be >= 1 and divide model.image_size " + std::to_string(s.model.image_size));
+    require(ts.dim >= 1 && ts.dim <= 4096, "model.transformer.dim must be in [1, 4096]");
+    require(ts.heads >= 1 && ts.dim % ts.heads == 0,
+            "model.transformer.heads " + std::to_string(ts.heads) +
+                " must be >= 1 and divide model.transformer.dim " + std::to_string(ts.dim));
+    require(ts.depth >= 1 && ts.depth <= 64, "model.transformer.depth must be in [1, 64]");
+    require(ts.mlp_hidden >= 1 && ts.mlp_hidden <= 16384,
+            "model.transformer.mlp_hidden must be in [1, 16384]");
+    require(!traits.flow_input, std::string(methods::method_name(s.model.method)) +
+                                    ": its IDM reads one flow image; the st_transformer IDM "
+                                    "reads two frames (use model.backbone impala)");
+  } else {
+    throw std::invalid_argument("model.backbone '" + m.backbone() +
+                                "' is unknown (impala, st_transformer)");
+  }
   s.image_size = s.model.image_size;
   // Labels.
   // The supervised ceiling trains on the true actions of every training window by default.

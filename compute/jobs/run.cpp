@@ -54,6 +54,16 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
   m.set_vq_decay(s.model.vq.decay);
   m.set_vq_codes(s.model.vq.num_codes);
   m.set_vq_restart(s.model.vq.restart);
+  if (s.model.backbone == methods::Backbone::kStTransformer) {
+    // Only then: the resolved specs of the CNN runs stay what they were.
+    m.set_backbone("st_transformer");
+    proto::TransformerSpec& tr = *m.mutable_transformer();
+    tr.set_patch(s.model.transformer.patch);
+    tr.set_dim(s.model.transformer.dim);
+    tr.set_heads(s.model.transformer.heads);
+    tr.set_depth(s.model.transformer.depth);
+    tr.set_mlp_hidden(s.model.transformer.mlp_hidden);
+  }
   proto::OptimSpec& o = *t.mutable_optim();
   o.set_lr(s.train.schedule.base_lr);
   o.set_warmup_steps(s.train.schedule.warmup_steps);

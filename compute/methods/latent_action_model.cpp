@@ -148,8 +148,40 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
     throw std::invalid_argument(std::string(method_name(cfg_.method)) +
                                 ": action_ratio must be in (0, 1], got " +
                                 std::to_string(cfg_.action_ratio));
-  idm_ = nn::ImpalaEncoder(store_, "idm", traits_.flow_input ? 3 : 6, cfg_.impala_channels,
-                           cfg_.image_size, cfg_.image_size, cfg_.impala_features);
+  const bool st = cfg_.backbone == Backbone::kStTransformer;
+  const TransformerShape& ts = cfg_.transformer;
+  if (st && traits_.flow_input)
+    throw std::invalid_argument(std::string(method_name(cfg_.method)) +
+                                ": the st_transformer IDM reads two frames; this method's IDM "
+                                "reads one flow image (use backbone impala)");
+  if (st) {
+    nn::SpatioTemporalConfig c;
+    c.frame_channels = 3;
+    c.image_size = cfg_.image_size;
+    c.patch = ts.patch;
+    c.dim = ts.dim;
+    c.heads = ts.heads;
+    c.depth = ts.depth;
+    c.mlp_hidden = ts.mlp_hidden;
+    c.features = cfg_.impala_features;
+    idm_st_ = nn::SpatioTemporalEncoder(store_, "idm", c);
+  } else {
+    idm_ = nn::ImpalaEncoder(store_, "idm", traits_.flow_input ? 3 : 6, cfg_.impala_channels,
+                             cfg_.image_size, cfg_.image_size, cfg_.impala_features);
+  }
+  auto decoder = [&](const std::string& name, int state, int out) {
+    nn::SpatialDecoderConfig c;
+    c.state_channels = state;
+    c.latent = d;
+    c.out_channels = out;
+    c.image_size = cfg_.image_size;
+    c.patch = ts.patch;
+    c.dim = ts.dim;
+    c.heads = ts.heads;
+    c.depth = ts.depth;
+    c.mlp_hidden = ts.mlp_hidden;
+    return nn::SpatialTransformerDecoder(store_, name, c);
+  };
   if (traits_.supervised) {
     idm_head_ = nn::Linear(store_, "idm.head", cfg_.impala_features, d);
   } else if (cfg_.latent == Latent::kVq) {
@@ -158,7 +190,9 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
   } else {
     gauss_ = nn::GaussianHead(store_, "idm.gauss", cfg_.impala_features, d);
   }
-  if (traits_.fdm)
+  if (traits_.fdm && st)
+    fdm_st_ = decoder("fdm", 3, traits_.fdm_predicts_flow ? 6 : 3);
+  else if (traits_.fdm)
     fdm_ = nn::UNet(store_, "fdm", 3, d, cfg_.unet_base, cfg_.image_size,
                     traits_.fdm_predicts_flow ? 6 : 3);
   if (cfg_.flow_pool < 0 || (cfg_.flow_pool > 0 && cfg_.image_size % cfg_.flow_pool != 0))
@@ -170,6 +204,8 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
                                 ": flow_pool needs a flow decoder that sees only the latent");
   if (traits_.flow_decoder && cfg_.flow_pool > 0)
     flow_head_ = nn::Mlp(store_, "flow_head", {d, 256, 256, 3 * cfg_.flow_pool * cfg_.flow_pool});
+  else if (traits_.flow_decoder && st)
+    flow_st_ = decoder("flow", traits_.flow_decoder_sees_state ? 3 : 0, 3);
   else if (traits_.flow_decoder)
     flow_ = nn::UNet(store_, "flow", traits_.flow_decoder_sees_state ? 3 : 0, d, cfg_.unet_base,
                      cfg_.image_size);
@@ -187,14 +223,31 @@ nn::Var LatentActionModel::idm_input(nn::Graph& g, const Batch& b) const {
   return nn::concat_channels(g, {ot, second});
 }
 
+nn::Var LatentActionModel::idm_trunk(nn::Graph& g, nn::Var x) const {
+  return cfg_.backbone == Backbone::kStTransformer ? idm_st_.trunk(g, x) : idm_.trunk(g, x);
+}
+
+nn::Var LatentActionModel::idm_from_trunk(nn::Graph& g, nn::Var t) const {
+  return cfg_.backbone == Backbone::kStTransformer ? idm_st_.from_trunk(g, t)
+                                                   : idm_.from_trunk(g, t);
+}
+
+nn::Var LatentActionModel::fdm_forward(nn::Graph& g, nn::Var state, nn::Var z) const {
+  return cfg_.backbone == Backbone::kStTransformer ? fdm_st_(g, state, z) : fdm_(g, state, z);
+}
+
+nn::Var LatentActionModel::flow_forward(nn::Graph& g, nn::Var state, nn::Var z) const {
+  return cfg_.backbone == Backbone::kStTransformer ? flow_st_(g, state, z) : flow_(g, state, z);
+}
+
 nn::Var LatentActionModel::idm_features(nn::Graph& g, const Batch& b) const {
-  return idm_(g, idm_input(g, b));
+  return idm_from_trunk(g, idm_trunk(g, idm_input(g, b)));
 }
 
 LatentActionModel::IdmPass LatentActionModel::idm_pass(nn::Graph& g, const Batch& b) const {
   IdmPass p;
-  p.trunk = idm_.trunk(g, idm_input(g, b));
-  p.features = idm_.from_trunk(g, p.trunk);
+  p.trunk = idm_trunk(g, idm_input(g, b));
+  p.features = idm_from_trunk(g, p.trunk);
   p.latent = traits_.supervised || cfg_.latent == Latent::kVq
                  ? idm_head_(g, p.features)
                  : gauss_(g, p.features, nn::Tensor()).mu;
@@ -262,7 +315,7 @@ LossTerms LatentActionModel::loss(nn::Graph& g, const Batch& b, nn::CounterRng* 
   }
   // Decoders.
   if (traits_.fdm) {
-    nn::Var pred = fdm_(g, g.constant(b.obs_t), z_dec);
+    nn::Var pred = fdm_forward(g, g.constant(b.obs_t), z_dec);
     nn::Var frame = traits_.fdm_predicts_flow ? nn::slice_channels(g, pred, 0, 3) : pred;
     add_term(nn::mse_loss(g, frame, g.constant(b.obs_t1)), 1.f, &out.fdm);
     if (traits_.fdm_predicts_flow && use_flow)
@@ -275,7 +328,7 @@ LossTerms LatentActionModel::loss(nn::Graph& g, const Batch& b, nn::CounterRng* 
         cfg_.flow_weight, &out.flow);
   } else if (traits_.flow_decoder && use_flow) {
     nn::Var state = traits_.flow_decoder_sees_state ? g.constant(b.obs_t) : nn::Var{};
-    add_term(nn::mse_loss(g, flow_(g, state, z_dec), g.constant(b.flow)), cfg_.flow_weight,
+    add_term(nn::mse_loss(g, flow_forward(g, state, z_dec), g.constant(b.flow)), cfg_.flow_weight,
              &out.flow);
   }
   if (labelled) {

@@ -47,6 +47,7 @@
 
 #include "nn/blocks/impala.h"
 #include "nn/blocks/mlp.h"
+#include "nn/blocks/transformer.h"
 #include "nn/blocks/unet.h"
 #include "nn/latent/gaussian.h"
 #include "nn/latent/vq_ema.h"
@@ -76,6 +77,17 @@ const char* method_name(Method m);
 Method parse_method(const std::string& name);
 
 enum class Latent { kVq, kGaussian };
+
+// The stage-1 networks: the PROCGEN half's CNNs, or the LIBERO half's transformers on pixels
+// (nn/blocks/transformer.h): IDM h = SpatioTemporalEncoder(o_t, o_t+1 or the CoMo
+// difference), FDM o_hat = SpatialTransformerDecoder(o_t, z_dec), flow decoder f_hat =
+// SpatialTransformerDecoder(-, z_dec) (or (o_t, z_dec) for laof_only_zs). The latent heads, the
+// action decoder and the pooled flow head are the same for both.
+enum class Backbone { kImpala, kStTransformer };
+
+struct TransformerShape {
+  int patch = 8, dim = 64, heads = 4, depth = 2, mlp_hidden = 128;
+};
 
 struct MethodTraits {
   bool como_input = false;  // IDM sees o_t+1 - o_t
@@ -108,6 +120,8 @@ struct ModelConfig {
   int num_actions = 9;       // discrete action count (action decoder output)
   int action_dim = 0;        // > 0: continuous actions of this size (MSE instead of CE)
   float action_ratio = 0.f;  // r in the table above
+  Backbone backbone = Backbone::kImpala;
+  TransformerShape transformer;  // backbone kStTransformer
   int latent_dim() const { return vq.latent_dim(); }
   // The paper's PROCGEN shapes scaled by width: 1 -> IMPALA (64,128,128), U-Net base 24;
   // 0.25 -> (16,32,32), base 8.
@@ -148,7 +162,8 @@ class LatentActionModel {
   // [B, impala_features].
   nn::Var idm_features(nn::Graph& g, const Batch& b) const;
   // One IDM forward pass with its intermediate values: the trunk (the features' input,
-  // nn::ImpalaEncoder::trunk, [B, c*h*w]), the features and the latent (as idm_latent).
+  // nn::ImpalaEncoder::trunk, [B, c*h*w]; for the transformer backbone the normalised latent
+  // tokens, [B, 2 dim]), the features and the latent (as idm_latent).
   struct IdmPass {
     nn::Var trunk, features, latent;
   };
@@ -166,9 +181,16 @@ class LatentActionModel {
   ModelConfig cfg_;
   MethodTraits traits_;
   nn::ParamStore store_;
+  nn::Var idm_trunk(nn::Graph& g, nn::Var x) const;       // either backbone's trunk
+  nn::Var idm_from_trunk(nn::Graph& g, nn::Var t) const;  // -> [B, impala_features]
+  nn::Var fdm_forward(nn::Graph& g, nn::Var state, nn::Var z) const;
+  nn::Var flow_forward(nn::Graph& g, nn::Var state, nn::Var z) const;
   nn::ImpalaEncoder idm_;
-  nn::Linear idm_head_;     // vq
-  nn::GaussianHead gauss_;  // gaussian
+  nn::SpatioTemporalEncoder idm_st_;       // backbone kStTransformer
+  nn::SpatialTransformerDecoder fdm_st_;   // "
+  nn::SpatialTransformerDecoder flow_st_;  // "
+  nn::Linear idm_head_;                    // vq
+  nn::GaussianHead gauss_;                 // gaussian
   nn::VectorQuantizerEMA vq_;
   nn::UNet fdm_;
   nn::UNet flow_;

@@ -90,6 +90,45 @@ TEST(JobSpec, ResolvedSpecRoundTrips) {
   EXPECT_EQ(r.training().probe().steps(), 1500);
 }
 
+// The transformer backbone (issue 18): its defaults, the resolved spec carrying its shape
+// (and a CNN run's resolved spec without one), and clear errors for shapes that cannot work.
+TEST(JobSpec, TransformerBackboneDefaultsAndErrors) {
+  const std::string d = "data { dataset_dir: \"d\" } steps: 10 ";
+  const proto::JobSpec spec = parse_spec("name: \"t\" training { " + d +
+                                         "model { image_size: 32 backbone: \"st_transformer\" "
+                                         "transformer { dim: 32 } } }");
+  const TrainingSetup s = training_setup(spec);
+  EXPECT_EQ(s.model.backbone, methods::Backbone::kStTransformer);
+  EXPECT_EQ(s.model.transformer.patch, 8);
+  EXPECT_EQ(s.model.transformer.dim, 32);
+  EXPECT_EQ(s.model.transformer.heads, 4);
+  EXPECT_EQ(s.model.transformer.depth, 2);
+  EXPECT_EQ(s.model.transformer.mlp_hidden, 64);  // 2 dim
+  const proto::JobSpec r = resolved_spec(spec, s);
+  EXPECT_EQ(r.training().model().backbone(), "st_transformer");
+  EXPECT_EQ(r.training().model().transformer().mlp_hidden(), 64);
+  const TrainingSetup again = training_setup(parse_spec(spec_text(r)));
+  EXPECT_EQ(spec_text(resolved_spec(r, again)), spec_text(r));
+  const proto::JobSpec cnn = parse_spec("training { " + d + "}");
+  const proto::JobSpec rc = resolved_spec(cnn, training_setup(cnn));
+  EXPECT_EQ(rc.training().model().backbone(), "");
+  EXPECT_FALSE(rc.training().model().has_transformer());
+  auto err = [&](const std::string& model) { return error_of("training { " + d + model + " }"); };
+  EXPECT_NE(err("model { backbone: \"vit\" }").find("model.backbone 'vit' is unknown"),
+            std::string::npos);
+  EXPECT_NE(err("model { image_size: 32 backbone: \"st_transformer\" transformer { patch: 5 } }")
+                .find("model.transformer.patch 5 must be >= 1 and divide model.image_size 32"),
+            std::string::npos);
+  EXPECT_NE(err("model { backbone: \"st_transformer\" transformer { dim: 30 heads: 4 } }")
+                .find("heads 4 must be >= 1 and divide model.transformer.dim 30"),
+            std::string::npos);
+  EXPECT_NE(err("model { transformer { dim: 32 } }").find("model.backbone is 'impala'"),
+            std::string::npos);
+  EXPECT_NE(err("model { method: \"laof_ae\" backbone: \"st_transformer\" }")
+                .find("reads one flow image"),
+            std::string::npos);
+}
+
 TEST(JobSpec, EvaluationJobsCarryACheckedTrainingSpec) {
   const std::string t =
       "training { data { dataset_dir: \"d\" } steps: 5 model { method: \"laof\" } }";

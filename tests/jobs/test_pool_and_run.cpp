@@ -235,5 +235,42 @@ TEST(Run, FloorMethodAndCeilingOnAVisibleKnownAnswer) {
   EXPECT_GT(lapo.probe(0).distinct_latents(), 50) << "the codebook collapsed";
 }
 
+// The same known answer with the transformer backbone (issue 18): the spatio-temporal IDM
+// learns to read the action from true labels (the supervised ceiling), LAPO's latent carries
+// it with a live codebook, and LAOF's flow decoder, a spatial transformer, drives its latent
+// to the answer. Unlike the CNN's, this IDM's floor is high here (0.90: the random-init
+// temporal attention already separates the four shifts for the probe's MLP), and LAPO ends
+// below it (0.71): on this task LAPO's objective does not keep what the random features
+// show. The floor is printed, not asserted against.
+TEST(Run, TransformerBackboneOnAVisibleKnownAnswer) {
+  auto run = [](const std::string& method, int64_t steps) {
+    RunOptions o;
+    o.out_dir = test::temp_dir("st_visible_" + method);
+    const proto::RunSummary s = run_training_job(
+        parse_spec("name: \"v\" training { data { synthetic: \"rolling_noise\" } model { "
+                   "method: \"" +
+                   method +
+                   "\" image_size: 8 impala_features: 64 backbone: \"st_transformer\" "
+                   "transformer { patch: 2 dim: 32 heads: 2 depth: 1 } } steps: " +
+                   std::to_string(steps) +
+                   " batch_size: 32 micro_shards: 4 optim { lr: 1e-3 } probe { steps: 600 "
+                   "samples: 1024 fit_windows: 2048 } }"),
+        o);
+    std::filesystem::remove_all(o.out_dir);
+    return s;
+  };
+  const proto::RunSummary sup = run("supervised", 600), lapo = run("lapo", 1000),
+                          laof = run("laof", 1000);
+  const double floor = lapo.floor().held_out();
+  std::printf("rolling noise, st_transformer: floor %.3f, lapo %.3f, laof %.3f, ceiling %.3f\n",
+              floor, lapo.probe(0).held_out(), laof.probe(0).held_out(), sup.probe(0).held_out());
+  const double chance = lapo.probe(0).chance();
+  EXPECT_GT(sup.probe(0).held_out(), 0.8);
+  EXPECT_GT(lapo.probe(0).held_out(), chance + 0.2);
+  EXPECT_GT(laof.probe(0).held_out(), 0.95);
+  EXPECT_GT(laof.probe(0).held_out(), floor);
+  EXPECT_GT(lapo.probe(0).distinct_latents(), 50) << "the codebook collapsed";
+}
+
 }  // namespace
 }  // namespace laof::jobs

@@ -102,8 +102,17 @@ methods::TrainConfig tiny_train(int threads) {
   return t;
 }
 
-TEST(Training, ShardedStepsAreBitwiseIndependentOfThreads) {
-  methods::LatentActionModel model(tiny_laof());
+// The transformer backbone of the paper's LIBERO half (issue 18) on the same tiny LAOF.
+methods::ModelConfig tiny_st_laof() {
+  methods::ModelConfig c = tiny_laof();
+  c.backbone = methods::Backbone::kStTransformer;
+  c.transformer = methods::TransformerShape{4, 16, 2, 1, 32};
+  c.vq.restart = 0.1f;  // the jobs' default (model.vq_restart)
+  return c;
+}
+
+void expect_bitwise_independent_of_threads(const methods::ModelConfig& config) {
+  methods::LatentActionModel model(config);
   std::vector<std::vector<float>> finals, bufs;
   std::vector<float> losses;
   for (int threads : {1, 2, 4}) {
@@ -123,27 +132,44 @@ TEST(Training, ShardedStepsAreBitwiseIndependentOfThreads) {
   }
 }
 
+TEST(Training, ShardedStepsAreBitwiseIndependentOfThreads) {
+  expect_bitwise_independent_of_threads(tiny_laof());
+}
+
+TEST(Training, TransformerStepsAreBitwiseIndependentOfThreads) {
+  expect_bitwise_independent_of_threads(tiny_st_laof());
+}
+
 // Known dynamics: o_t+1 is o_t rolled one pixel in the direction of a hidden action, and the
 // flow target is a constant colour per action. The action is recoverable from (o_t, o_t+1), so
 // a working IDM -> latent -> flow decoder drives the flow loss far below its starting value.
-TEST(Training, LaofLearnsAKnownDynamics) {
-  methods::ModelConfig mc = tiny_laof();
+void expect_laof_learns_a_known_dynamics(const methods::ModelConfig& mc, int steps, float lr) {
   methods::LatentActionModel model(mc);
   const int S = 16;
   auto source = methods::rolling_noise(S, 21);
   methods::TrainConfig cfg = tiny_train(2);
   cfg.batch_size = 16;
-  cfg.schedule = nn::LrSchedule{2e-3f, 10, 400, 0.1f, 0.1f};
+  cfg.schedule = nn::LrSchedule{lr, 10, steps + 100, 0.1f, 0.1f};
   methods::Trainer tr(model, cfg, source);
   // A decoder that ignores the latent can at best predict each channel's mean colour over the
   // four actions: MSE = mean over channels of the variance = (0.11 + 0.11 + 0.08) / 3 = 0.1.
   const float no_information = methods::kRollingNoiseNoInformationMse;
   const float first = tr.step().flow;
   float last = first;
-  for (int i = 0; i < 300; ++i) last = tr.step().flow;
+  for (int i = 0; i < steps; ++i) last = tr.step().flow;
   std::printf("flow loss %.4f -> %.4f (no-information level %.2f)\n", first, last, no_information);
   EXPECT_GT(first, no_information);
   EXPECT_LT(last, 0.6f * no_information) << "flow loss " << first << " -> " << last;
+}
+
+TEST(Training, LaofLearnsAKnownDynamics) {
+  expect_laof_learns_a_known_dynamics(tiny_laof(), 300, 2e-3f);
+}
+
+// The same with the transformer IDM and flow decoder. Without the dead-code restarts
+// (vq.restart 0) it stays at the no-information level: 0.099 after these 600 steps.
+TEST(Training, TransformerLaofLearnsAKnownDynamics) {
+  expect_laof_learns_a_known_dynamics(tiny_st_laof(), 600, 1e-3f);
 }
 
 TEST(Checkpoint, RoundTripIsBitwiseAndResumesExactly) {

@@ -156,6 +156,18 @@ TEST(OpGrad, TokenOps) {
                    "mean_tokens"));
 }
 
+TEST(OpGrad, UnpatchifyAndAddToTokens) {
+  EXPECT_EQ(0,
+            check_op(
+                {random_tensor({2, 6, 8}, 16)},
+                [](Graph& g, const std::vector<Var>& v) { return unpatchify(g, v[0], 2, 2, 2, 3); },
+                "unpatchify"));
+  EXPECT_EQ(0, check_op(
+                   {random_tensor({2, 3, 4}, 17), random_tensor({2, 4}, 18)},
+                   [](Graph& g, const std::vector<Var>& v) { return add_to_tokens(g, v[0], v[1]); },
+                   "add_to_tokens"));
+}
+
 TEST(Tokens, LayoutsAreTheOnesStated) {
   // [1, C=2, H=2, W=3]: value = 100 c + 10 y + x.
   std::vector<float> m;
@@ -176,6 +188,20 @@ TEST(Tokens, LayoutsAreTheOnesStated) {
   ASSERT_EQ(sw.shape(), (Shape{1, 3, 2, 1}));
   const float want[6] = {0, 3, 1, 4, 2, 5};
   for (int i = 0; i < 6; ++i) EXPECT_EQ(sw[i], want[i]);
+  // unpatchify is the inverse of cutting an image into p x p patches: a patch embedding of
+  // kernel p, stride p and identity weights (each output channel one input pixel), undone.
+  const Tensor img = random_tensor({1, 2, 4, 6}, 19);
+  std::vector<float> tokv;
+  for (int i = 0; i < 2; ++i)
+    for (int j = 0; j < 3; ++j)
+      for (int c = 0; c < 2; ++c)
+        for (int u = 0; u < 2; ++u)
+          for (int v = 0; v < 2; ++v) tokv.push_back(img[(c * 4 + i * 2 + u) * 6 + j * 2 + v]);
+  const Tensor un = run({Tensor::from({1, 6, 8}, tokv)}, [](Graph& g, const std::vector<Var>& v) {
+    return unpatchify(g, v[0], 2, 2, 2, 3);
+  });
+  ASSERT_EQ(un.shape(), img.shape());
+  for (int64_t i = 0; i < img.size(); ++i) EXPECT_EQ(un[i], img[i]);
 }
 
 GradCheckOptions directional() {
@@ -224,6 +250,31 @@ TEST(BlockGrad, SpatioTemporalEncoder) {
                    s, {random_tensor({2, 6, 8, 8}, 22)},
                    [&](Graph& g, const std::vector<Var>& v) { return enc(g, v[0]); },
                    "spatio-temporal encoder", directional()));
+}
+
+TEST(BlockGrad, SpatialTransformerDecoder) {
+  for (const int state : {3, 0}) {
+    ParamStore s;
+    SpatialDecoderConfig c;
+    c.state_channels = state;
+    c.latent = 4;
+    c.out_channels = 3;
+    c.image_size = 8;
+    c.patch = 4;
+    c.dim = 8;
+    c.heads = 2;
+    c.depth = 1;
+    c.mlp_hidden = 16;
+    SpatialTransformerDecoder dec(s, "fdm", c);
+    std::vector<Tensor> in = {random_tensor({2, 4}, 24)};
+    if (state > 0) in.push_back(random_tensor({2, 3, 8, 8}, 25));
+    EXPECT_EQ(0, check_module(
+                     s, in,
+                     [&](Graph& g, const std::vector<Var>& v) {
+                       return dec(g, state > 0 ? v[1] : Var{}, v[0]);
+                     },
+                     "spatial decoder, state channels " + std::to_string(state), directional()));
+  }
 }
 
 // The encoder reads both frames: changing o_t+1 alone changes the output, and so does

@@ -88,10 +88,18 @@ SpatioTemporalEncoder::SpatioTemporalEncoder(ParamStore& s, const std::string& n
     temporal.emplace_back(s, name + ".temporal" + std::to_string(l), c.dim, c.heads, c.mlp_hidden);
   }
   ln_out = LayerNorm(s, name + ".ln_out", 2 * c.dim);
-  head = Linear(s, name + ".head", 2 * c.dim, c.features);
+  head = Linear(s, name + ".fc", 2 * c.dim, c.features);
 }
 
 Var SpatioTemporalEncoder::operator()(Graph& g, Var x) const {
+  return from_trunk(g, trunk(g, x));
+}
+
+Var SpatioTemporalEncoder::from_trunk(Graph& g, Var trunk_out) const {
+  return head(g, trunk_out);
+}
+
+Var SpatioTemporalEncoder::trunk(Graph& g, Var x) const {
   const Tensor& xv = g.value(x);
   const int C = cfg.frame_channels, D = cfg.dim, P1 = tokens;
   if (xv.rank() != 4 || xv.dim(1) != 2 * C || xv.dim(2) != cfg.image_size ||
@@ -114,14 +122,56 @@ Var SpatioTemporalEncoder::operator()(Graph& g, Var x) const {
   }
   // [N, 2 P1, D] = [N, 2, P1, D] in memory: frame 0's tokens, then frame 1's.
   Var h = concat_tokens(g, frames);
+  // Temporal first: each patch position compares its two frames, then the spatial block lets
+  // the latent token gather those comparisons (read out after the last spatial block, the
+  // motion reaches it even at depth 1).
   for (int l = 0; l < cfg.depth; ++l) {
-    h = spatial[static_cast<size_t>(l)](g, reshape(g, h, {N * 2, P1, D}));     // within a frame
     Var tt = swap_axes12(g, reshape(g, h, {N, 2, P1, D}));                     // [N, P1, 2, D]
     tt = temporal[static_cast<size_t>(l)](g, reshape(g, tt, {N * P1, 2, D}));  // across frames
-    h = reshape(g, swap_axes12(g, reshape(g, tt, {N, P1, 2, D})), {N, 2 * P1, D});
+    h = reshape(g, swap_axes12(g, reshape(g, tt, {N, P1, 2, D})), {N * 2, P1, D});
+    h = spatial[static_cast<size_t>(l)](g, h);  // within a frame
   }
   const Var read = slice_tokens(g, reshape(g, h, {N * 2, P1, D}), 0, 1);  // [2N, 1, D]
-  return head(g, ln_out(g, reshape(g, read, {N, 2 * D})));
+  return ln_out(g, reshape(g, read, {N, 2 * D}));
+}
+
+SpatialTransformerDecoder::SpatialTransformerDecoder(ParamStore& s, const std::string& name,
+                                                     const SpatialDecoderConfig& c)
+    : cfg(c) {
+  if (c.patch < 1 || c.image_size % c.patch != 0)
+    throw std::invalid_argument("SpatialTransformerDecoder '" + name + "': image size " +
+                                std::to_string(c.image_size) + " is not a multiple of the patch " +
+                                std::to_string(c.patch));
+  side = c.image_size / c.patch;
+  if (c.state_channels > 0)
+    patch = PatchEmbed(s, name + ".patch", c.state_channels, c.dim, c.patch);
+  pos = s.add_param(name + ".pos", {side * side, c.dim}, Init::uniform(kEmbeddingBound));
+  from_latent = Linear(s, name + ".from_latent", c.latent, c.dim);
+  for (int l = 0; l < c.depth; ++l)
+    blocks.emplace_back(s, name + ".block" + std::to_string(l), c.dim, c.heads, c.mlp_hidden);
+  ln_out = LayerNorm(s, name + ".ln_out", c.dim);
+  to_pixels = Linear(s, name + ".to_pixels", c.dim, c.out_channels * c.patch * c.patch);
+}
+
+Var SpatialTransformerDecoder::operator()(Graph& g, Var state, Var z) const {
+  const int N = g.value(z).dim(0), P = side * side;
+  Var t;
+  if (cfg.state_channels > 0) {
+    const Tensor& sv = g.value(state);
+    if (sv.rank() != 4 || sv.dim(0) != N || sv.dim(1) != cfg.state_channels ||
+        sv.dim(2) != cfg.image_size || sv.dim(3) != cfg.image_size)
+      throw std::invalid_argument(
+          "SpatialTransformerDecoder: state " + to_string(sv.shape()) + " is not [" +
+          std::to_string(N) + "," + std::to_string(cfg.state_channels) + "," +
+          std::to_string(cfg.image_size) + "," + std::to_string(cfg.image_size) + "]");
+    t = patch(g, state);
+  } else {
+    t = g.constant(Tensor::zeros({N, P, cfg.dim}));
+  }
+  t = add_to_tokens(g, add_broadcast(g, t, g.param(pos)), from_latent(g, z));
+  for (const TransformerBlock& b : blocks) t = b(g, t);
+  const Var px = per_token(g, t, [&](Var r) { return to_pixels(g, ln_out(g, r)); });
+  return scale(g, tanh_op(g, unpatchify(g, px, cfg.out_channels, cfg.patch, side, side)), 0.5f);
 }
 
 }  // namespace laof::nn

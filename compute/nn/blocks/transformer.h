@@ -15,9 +15,17 @@
 //       x [N, 2C, H, W] = (o_t, o_t+1) stacked on channels, as the CNN IDM takes them
 //       frame f in {0,1}: [latent token; PatchEmbed(o_f)] + spatial position [P+1, D]
 //                         + temporal embedding [D] of f          -> [N, 2, P+1, D]
-//       `depth` layers, each a spatial block (attention within a frame, over its P+1 tokens)
-//       then a temporal block (attention across the two frames, per token position)
-//       y = Linear(LayerNorm([latent token of o_t; latent token of o_t+1]))  [N, features]
+//       `depth` layers, each a temporal block (attention across the two frames, per token
+//       position) then a spatial block (attention within a frame, over its P+1 tokens), so
+//       the latent tokens read out last have gathered the frames' per-patch comparison
+//       y = fc(LayerNorm([latent token of o_t; latent token of o_t+1]))  [N, features]
+//   SpatialTransformerDecoder: the FDM and the flow decoder of that half, on pixels: state
+//     s [N,Cs,H,W] (Cs may be 0: the flow decoder sees only the latent) and latent z [N,Dz]
+//       t = PatchEmbed(s) (zeros without a state) + position [P, D] + Linear_{Dz->D}(z) on
+//           every token                                                    [N, P, D]
+//       `depth` transformer blocks over the P tokens (spatial attention)
+//       y = tanh(unpatchify(Linear_{D->Co p^2}(LayerNorm(t)))) / 2         [N, Co, H, W]
+//     (the output range [-0.5, 0.5] of the frames and flow images, as the U-Net's)
 //     Initial values: linear and conv layers as PyTorch's defaults; the latent token and the
 //     embeddings U(-a, a) with a = 0.02 sqrt 3 (std 0.02, as ViT's); layer norms 1 and 0.
 #include <string>
@@ -80,7 +88,36 @@ struct SpatioTemporalEncoder {
   int tokens = 0;  // P + 1 per frame
   SpatioTemporalEncoder() = default;
   SpatioTemporalEncoder(ParamStore& s, const std::string& name, const SpatioTemporalConfig& c);
-  Var operator()(Graph& g, Var x) const;
+  Var operator()(Graph& g, Var x) const;  // from_trunk(trunk(x))
+  // LayerNorm([latent token of o_t; latent token of o_t+1]): [N, 2 dim], the head's input.
+  Var trunk(Graph& g, Var x) const;
+  Var from_trunk(Graph& g, Var trunk_out) const;  // Linear: [N, features]
+};
+
+struct SpatialDecoderConfig {
+  int state_channels = 3;  // Cs (0: no state)
+  int latent = 128;        // Dz
+  int out_channels = 3;    // Co
+  int image_size = 32;
+  int patch = 8;
+  int dim = 64;
+  int heads = 4;
+  int depth = 2;
+  int mlp_hidden = 128;
+};
+
+struct SpatialTransformerDecoder {
+  SpatialDecoderConfig cfg;
+  PatchEmbed patch;  // only with a state
+  ParamId pos = -1;
+  Linear from_latent, to_pixels;
+  std::vector<TransformerBlock> blocks;
+  LayerNorm ln_out;
+  int side = 0;  // patches per row
+  SpatialTransformerDecoder() = default;
+  SpatialTransformerDecoder(ParamStore& s, const std::string& name, const SpatialDecoderConfig& c);
+  // state may be invalid when cfg.state_channels is 0.
+  Var operator()(Graph& g, Var state, Var z) const;
 };
 
 }  // namespace laof::nn

@@ -111,6 +111,38 @@ Var add_broadcast(Graph& g, Var x, Var p) {
   });
 }
 
+Var add_to_tokens(Graph& g, Var x, Var z) {
+  const Tensor& xv = g.value(x);
+  const Tensor& zv = g.value(z);
+  need_rank(xv, 3, "add_to_tokens", "x [N,T,D]");
+  const int N = xv.dim(0), T = xv.dim(1), D = xv.dim(2);
+  if (zv.shape() != Shape{N, D})
+    throw std::invalid_argument("add_to_tokens: z " + to_string(zv.shape()) + " is not [" +
+                                std::to_string(N) + "," + std::to_string(D) + "] for x " +
+                                to_string(xv.shape()));
+  Tensor y = Tensor::empty(xv.shape());
+  for (int n = 0; n < N; ++n)
+    for (int t = 0; t < T; ++t)
+      for (int d = 0; d < D; ++d) {
+        const int64_t i = (static_cast<int64_t>(n) * T + t) * D + d;
+        y[i] = xv[i] + zv[static_cast<int64_t>(n) * D + d];
+      }
+  return g.record(std::move(y), g.any_requires_grad({x, z}), [x, z, N, T, D](Graph& gr, Var self) {
+    const float* dy = gr.grad(self).data();
+    if (gr.requires_grad(x)) {
+      float* dx = gr.grad(x).data();
+      for (int64_t i = 0; i < static_cast<int64_t>(N) * T * D; ++i) dx[i] += dy[i];
+    }
+    if (gr.requires_grad(z)) {
+      float* dz = gr.grad(z).data();
+      for (int n = 0; n < N; ++n)
+        for (int t = 0; t < T; ++t)
+          for (int d = 0; d < D; ++d)
+            dz[static_cast<int64_t>(n) * D + d] += dy[(static_cast<int64_t>(n) * T + t) * D + d];
+    }
+  });
+}
+
 Var slice_tokens(Graph& g, Var x, int begin, int end) {
   const Tensor& xv = g.value(x);
   need_rank(xv, 3, "slice_tokens", "[N,T,D]");
@@ -199,6 +231,42 @@ Var mean_tokens(Graph& g, Var x) {
         for (int d = 0; d < D; ++d)
           dx[(static_cast<int64_t>(n) * T + t) * D + d] +=
               dy[static_cast<int64_t>(n) * D + d] * inv;
+  });
+}
+
+namespace {
+// The element of tokens [N, h*w, C*p*p] that unpatchify puts at pixel (n, c, y, x).
+inline int64_t patch_source(int n, int c, int y, int x, int C, int p, int h, int w) {
+  const int i = y / p, u = y % p, j = x / p, v = x % p;
+  return (static_cast<int64_t>(n) * h * w + static_cast<int64_t>(i) * w + j) * C * p * p +
+         (static_cast<int64_t>(c) * p + u) * p + v;
+}
+}  // namespace
+
+Var unpatchify(Graph& g, Var x, int channels, int patch, int height, int width) {
+  const Tensor& xv = g.value(x);
+  need_rank(xv, 3, "unpatchify", "[N,h*w,C*p*p]");
+  const int N = xv.dim(0), C = channels, p = patch, h = height, w = width;
+  if (p < 1 || xv.dim(1) != h * w || xv.dim(2) != C * p * p)
+    throw std::invalid_argument("unpatchify: tokens " + to_string(xv.shape()) + " are not [N," +
+                                std::to_string(h * w) + "," + std::to_string(C * p * p) + "] for " +
+                                std::to_string(C) + " channels in " + std::to_string(h) + "x" +
+                                std::to_string(w) + " patches of " + std::to_string(p));
+  const int H = h * p, W = w * p;
+  Tensor y = Tensor::empty({N, C, H, W});
+  int64_t o = 0;
+  for (int n = 0; n < N; ++n)
+    for (int c = 0; c < C; ++c)
+      for (int yy = 0; yy < H; ++yy)
+        for (int xx = 0; xx < W; ++xx) y[o++] = xv[patch_source(n, c, yy, xx, C, p, h, w)];
+  return g.record(std::move(y), g.requires_grad(x), [x, N, C, p, h, w, H, W](Graph& gr, Var self) {
+    const float* dy = gr.grad(self).data();
+    float* dx = gr.grad(x).data();
+    int64_t o2 = 0;
+    for (int n = 0; n < N; ++n)
+      for (int c = 0; c < C; ++c)
+        for (int yy = 0; yy < H; ++yy)
+          for (int xx = 0; xx < W; ++xx) dx[patch_source(n, c, yy, xx, C, p, h, w)] += dy[o2++];
   });
 }
 
