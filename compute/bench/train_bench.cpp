@@ -76,6 +76,7 @@ struct Figure {
   double pytorch;       // reference samples/s (see the header); 0: none measured
   int image = 64;       // frame size
   bool regime = false;  // the benchmark regime of deploy/jobs/fish32.textproto (issue 19)
+  bool transformer = false;  // the regime with model.backbone st_transformer (issue 18)
 };
 
 // The model of the figure: the paper's PROCGEN shapes scaled by width, or the benchmark
@@ -92,6 +93,8 @@ methods::ModelConfig model_of(const Figure& f) {
     c.num_actions = 9;
     c.action_ratio = f.method == methods::Method::kSupervised ? 1.f : 0.f;
   }
+  // The transformer spec's defaults (model.transformer): patch 8, width 64, 4 heads, depth 2.
+  if (f.transformer) c.backbone = methods::Backbone::kStTransformer;
   return c;
 }
 
@@ -100,7 +103,7 @@ std::string label(const Figure& f) {
   char w[16];
   std::snprintf(w, sizeof w, "%g", static_cast<double>(f.width));
   const std::string method = methods::method_name(f.method);
-  if (f.regime) return "regime/" + method;
+  if (f.regime) return (f.transformer ? "regime_st/" : "regime/") + method;
   return method + "/" + w + "/" + std::to_string(f.image) + "/" + std::to_string(f.batch);
 }
 
@@ -124,7 +127,10 @@ void run_train_bench(std::ostream& out, bool quick, int threads, const std::stri
       // steps * s_per_step per run (s_per_1000_steps below), plus the probes.
       {methods::Method::kLapo, 0.25f, 32, 0.0, 32, true},
       {methods::Method::kLaof, 0.25f, 32, 0.0, 32, true},
-      {methods::Method::kSupervised, 0.25f, 32, 0.0, 32, true}};
+      {methods::Method::kSupervised, 0.25f, 32, 0.0, 32, true},
+      // The same regime with the transformer backbone (issue 18).
+      {methods::Method::kLapo, 0.25f, 32, 0.0, 32, true, true},
+      {methods::Method::kLaof, 0.25f, 32, 0.0, 32, true, true}};
   for (const Figure& f : figs) {
     if (!filter.empty() && label(f).find(filter) == std::string::npos) continue;
     const bool can_reset = reset_peak_rss();
@@ -169,7 +175,9 @@ void run_train_bench(std::ostream& out, bool quick, int threads, const std::stri
     const double sps = f.batch / med;
     const double gflops = flops_per_sample * sps * 1e-9;
     const io::Json line = {
-        {"figure", f.regime ? "train_step_regime32" : "train_step"},
+        {"figure", f.transformer ? "train_step_regime32_st"
+                   : f.regime    ? "train_step_regime32"
+                                 : "train_step"},
         {"method", methods::method_name(f.method)},
         {"width", io::significant(f.width, 6)},
         {"image", f.image},

@@ -40,7 +40,8 @@
 
 namespace laof::bench {
 // filter: only the figures whose label "method/width/image/batch" ("laof/0.25/64/32"; the
-// regime's are "regime/lapo", "regime/laof", "regime/supervised") contains it; empty: all. steps:
+// regime's are "regime/lapo", "regime/laof", "regime/supervised", with the transformer backbone
+// "regime_st/lapo", "regime_st/laof") contains it; empty: all. steps:
 // timed steps per figure (0: 2 when quick, else 5).
 void run_train_bench(std::ostream& out, bool quick, int threads, const std::string& filter = "",
                      int steps = 0);
