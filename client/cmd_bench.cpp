@@ -48,6 +48,7 @@ void add_bench(CLI::App& laof, Command& run) {
   add_bench_env(bench, run);
   add_bench_flow(bench, run);
   add_bench_service(bench, run);
+  add_bench_features(bench, run);
 }
 
 }  // namespace laof::cli

@@ -12,6 +12,7 @@ void add_commands(CLI::App& laof, Command& run) {
   add_train(laof, run);
   add_cca(laof, run);
   add_report(laof, run);
+  add_features(laof, run);
   add_service_commands(laof, run);
 }
 

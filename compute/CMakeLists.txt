@@ -15,6 +15,6 @@ target_link_libraries(laof_compute PUBLIC laof_options laof_proto Eigen3::Eigen 
                                           nlohmann_json::nlohmann_json Threads::Threads
                                    PRIVATE OpenSSL::Crypto)
 
-foreach(area envs data flow jobs)
+foreach(area envs data flow jobs features)
   add_subdirectory(${area})
 endforeach()

@@ -13,6 +13,8 @@ PACKAGES=(
   # compute
   libeigen3-dev
   libopencv-dev libopencv-contrib-dev
+  # the ONNX format's protobuf schema (compute/features: the project writes its own small encoders)
+  libonnx-dev
   libprotobuf-dev protobuf-compiler
   libspdlog-dev libfmt-dev
   libhdf5-dev

@@ -8,7 +8,7 @@ add_executable(laof_nn_tests ${LAOF_NN_TEST_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}
 target_link_libraries(laof_nn_tests PRIVATE laof_compute GTest::gtest GTest::gtest_main)
 gtest_discover_tests(laof_nn_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
-foreach(area envs data flow methods jobs service fuzz security client io)
+foreach(area envs data flow methods jobs features service fuzz security client io)
   add_subdirectory(${area})
 endforeach()
 

@@ -1,0 +1,178 @@
+#include "features/extract.h"
+
+#include <sys/stat.h>
+
+#include <atomic>
+#include <chrono>
+#include <exception>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <opencv2/core.hpp>
+#include <set>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include "data/dataset.h"
+#include "data/trajectory_file.h"
+#include "io/files.h"
+#include "nn/safetensors.h"
+
+namespace laof::features {
+namespace {
+namespace fs = std::filesystem;
+
+std::string stamp_of(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) throw std::runtime_error(path + ": cannot stat");
+  return std::to_string(st.st_size) + ":" +
+         std::to_string(static_cast<int64_t>(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec);
+}
+
+struct FileJob {
+  std::string rel;                  // relative to the dataset directory
+  std::vector<std::string> groups;  // every group of the file, in manifest order
+};
+
+std::map<std::string, std::string> wanted_metadata(const OnnxEncoder& e, const ExtractOptions& o,
+                                                   const std::string& rel,
+                                                   const std::string& stamp) {
+  return {{"encoder_sha256", e.sha256()},
+          {"encoder_output", e.output()},
+          {"normalise", normalise_name(o.normalise)},
+          {"tokens", std::to_string(e.tokens())},
+          {"dim", std::to_string(e.dim())},
+          {"source", rel},
+          {"source_stamp", stamp}};
+}
+
+// True when `path` holds features made from this source with this encoder.
+bool up_to_date(const std::string& path, const std::map<std::string, std::string>& want) {
+  if (!fs::exists(path)) return false;
+  try {
+    const nn::SafetensorsFile f = nn::read_safetensors(path);
+    for (const auto& [k, v] : want) {
+      const auto it = f.metadata.find(k);
+      if (it == f.metadata.end() || it->second != v) return false;
+    }
+    return true;
+  } catch (const std::exception&) {
+    return false;  // unreadable: written again
+  }
+}
+}  // namespace
+
+std::string features_path(const std::string& dataset_dir, const std::string& file) {
+  fs::path p(file);
+  return (fs::path(dataset_dir) / "features" / p.parent_path() / p.stem()).string() +
+         ".safetensors";
+}
+
+ExtractResult extract_features(const std::string& dataset_dir, const ExtractOptions& o) {
+  if (o.threads < 1 || o.batch < 1)
+    throw std::invalid_argument("features extract: threads and batch must be >= 1");
+  const auto t0 = std::chrono::steady_clock::now();
+  cv::setNumThreads(0);  // OpenCV single-threaded: files run side by side (see the header)
+  const data::Dataset ds = data::Dataset::open(dataset_dir);
+  // One job per dataset file; a file split into train and test entries is one job.
+  std::vector<FileJob> jobs;
+  std::map<std::string, size_t> index;
+  for (const data::ManifestFile& f : ds.manifest().files) {
+    auto [it, fresh] = index.emplace(f.path, jobs.size());
+    if (fresh) jobs.push_back({f.path, {}});
+    for (const data::TrajectoryRef& t : f.trajectories) jobs[it->second].groups.push_back(t.group);
+  }
+  if (jobs.empty()) throw std::runtime_error(dataset_dir + ": the dataset has no files");
+  // The encoder is checked once here, before any thread starts.
+  const OnnxEncoder probe(o.onnx, o.output, o.normalise);
+  ExtractResult r;
+  r.files = static_cast<int>(jobs.size());
+  r.tokens = probe.tokens();
+  r.dim = probe.dim();
+  std::atomic<size_t> next{0};
+  std::atomic<int> written{0}, done{0};
+  std::atomic<int64_t> frames{0};
+  std::mutex err_mu, hdf5_mu;
+  std::exception_ptr error;
+  auto worker = [&] {
+    try {
+      const OnnxEncoder enc(o.onnx, o.output, o.normalise);
+      for (size_t j = next++; j < jobs.size(); j = next++) {
+        {
+          std::lock_guard<std::mutex> lock(err_mu);
+          if (error) return;
+        }
+        const FileJob& job = jobs[j];
+        const std::string src = dataset_dir + "/" + job.rel;
+        const std::string stamp = stamp_of(src);
+        const std::string out = features_path(dataset_dir, job.rel);
+        const auto meta = wanted_metadata(enc, o, job.rel, stamp);
+        if (up_to_date(out, meta)) {
+          ++done;
+          continue;
+        }
+        nn::SafetensorsFile f;
+        f.metadata = meta;
+        // HDF5 (Debian's serial build) is not thread-safe: opening, reading and closing take
+        // turns under hdf5_mu; the encoding runs side by side.
+        std::unique_ptr<data::TrajectoryFileReader> reader;
+        {
+          std::lock_guard<std::mutex> lock(hdf5_mu);
+          reader = std::make_unique<data::TrajectoryFileReader>(src);
+        }
+        struct Close {
+          std::mutex& mu;
+          std::unique_ptr<data::TrajectoryFileReader>& r;
+          ~Close() {
+            std::lock_guard<std::mutex> lock(mu);
+            r.reset();
+          }
+        } close{hdf5_mu, reader};
+        for (const std::string& group : job.groups) {
+          data::Trajectory t;
+          {
+            std::lock_guard<std::mutex> lock(hdf5_mu);
+            t = reader->read(group, data::kObs | data::kObsSam);
+          }
+          for (const char* field : {"obs", "obs_sam"}) {
+            const std::vector<uint8_t>& px = std::string(field) == "obs" ? t.obs : t.obs_sam;
+            if (px.empty()) continue;
+            const std::string where = src + " " + group + " " + field;
+            std::vector<float> feat;
+            feat.reserve(static_cast<size_t>(t.T) * enc.tokens() * enc.dim());
+            const size_t frame = static_cast<size_t>(t.H) * t.W * 3;
+            for (int b = 0; b < t.T; b += o.batch) {
+              const int n = std::min(o.batch, t.T - b);
+              const std::vector<float> part = enc.encode(px.data() + b * frame, n, t.H, t.W, where);
+              feat.insert(feat.end(), part.begin(), part.end());
+            }
+            frames += t.T;
+            f.tensors.push_back(
+                nn::f32_tensor(group + "/" + field, {t.T, enc.tokens(), enc.dim()}, feat.data()));
+          }
+        }
+        io::make_dirs(fs::path(out).parent_path().string());
+        nn::write_safetensors(out, f);
+        ++written;
+      }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(err_mu);
+      if (!error) error = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  const int n = std::min<int>(o.threads, static_cast<int>(jobs.size()));
+  for (int i = 1; i < n; ++i) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+  r.written = written;
+  r.already_done = done;
+  r.frames = frames;
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+}  // namespace laof::features
