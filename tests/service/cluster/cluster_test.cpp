@@ -89,6 +89,29 @@ TEST(Cluster, FinalParametersAreBitwiseIndependentOfTheWorkerCount) {
   }
 }
 
+// The transformer backbone (issue 18) over the pool: 1 and 2 workers give laof train's bits.
+TEST(Cluster, TransformerBackboneIsBitwiseIndependentOfTheWorkerCount) {
+  const std::vector<std::string> ov = {"steps=6",
+                                       "model.backbone=st_transformer",
+                                       "model.transformer.patch=4",
+                                       "model.transformer.dim=16",
+                                       "model.transformer.heads=2",
+                                       "model.transformer.depth=1"};
+  const std::string expect = reference_sha("tiny.textproto", ov);
+  EXPECT_NE(expect, reference_sha("tiny.textproto", {"steps=6"})) << "the backbone was ignored";
+  Cluster c;
+  c.start_coordinator();
+  for (int n = 1; n <= 2; ++n) {
+    c.start_worker("w" + std::to_string(n));
+    std::this_thread::sleep_for(300ms);
+    const std::string job = c.submit("tiny.textproto", ov);
+    const JobStatusMsg st = c.wait_done(job);
+    ASSERT_EQ(st.state, JobState::kDone) << st.message;
+    const CliResult r = c.cli({"results", job, "--json"});
+    EXPECT_EQ(json_field(r.out, "params_sha256"), expect) << n << " workers: " << r.out;
+  }
+}
+
 TEST(Cluster, WorkerKilledMidJob) {
   const std::vector<std::string> ov = {"steps=150"};
   const std::string expect = reference_sha("tiny.textproto", ov);
