@@ -134,6 +134,12 @@ BatchData::~BatchData() = default;
 
 TrainingSetup BatchData::resolved(const TrainingSetup& s) const {
   TrainingSetup r = s;
+  if (s.model.text_dim > 0) {
+    if (instructions_.empty())
+      throw std::invalid_argument("model.language bag_of_words: dataset " + ds_->dir() +
+                                  " has no instructions (only `reach` datasets have them)");
+    r.model.instructions = instructions_;
+  }
   if (action_dim_ > 0) {
     r.model.action_dim = action_dim_;
   } else {

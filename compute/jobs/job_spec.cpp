@@ -312,6 +312,20 @@ TrainingSetup training_setup(const proto::JobSpec& spec) {
     throw std::invalid_argument("model.backbone '" + m.backbone() +
                                 "' is unknown (impala, st_transformer)");
   }
+  if (m.language().empty() || m.language() == "none") {
+    require(m.text_dim() == 0,
+            "model.text_dim is set, but model.language is none (set "
+            "language: \"bag_of_words\")");
+  } else if (m.language() == "bag_of_words") {
+    s.model.text_dim = or_default(m.text_dim(), 32);
+    require(s.model.text_dim >= 1 && s.model.text_dim <= 4096,
+            "model.text_dim must be in [1, 4096]");
+    require(t.data().synthetic().empty(),
+            "model.language bag_of_words needs a dataset with instructions, not synthetic data");
+  } else {
+    throw std::invalid_argument("model.language '" + m.language() +
+                                "' is unknown (none, bag_of_words)");
+  }
   s.image_size = s.model.image_size;
   // Labels.
   // The supervised ceiling trains on the true actions of every training window by default.

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "methods/text_embedding.h"
 #include "nn/ops/elementwise.h"
 #include "nn/ops/loss.h"
 #include "nn/optim/clip.h"
@@ -18,9 +19,17 @@ LatentPolicy::LatentPolicy(const methods::ModelConfig& cfg, int v, int outputs)
               cfg.impala_features),
       head(store, "policy.head", cfg.impala_features, outputs > 0 ? outputs : cfg.latent_dim()),
       num_instructions(v) {
+  // With language the frozen text embedding [V, text_dim] replaces the one-hot ids.
+  if (v > 0 && cfg.text_dim > 0) {
+    if (static_cast<int>(cfg.instructions.size()) != v)
+      throw std::logic_error("LatentPolicy: " + std::to_string(v) + " instruction ids but a " +
+                             std::to_string(cfg.instructions.size()) +
+                             "-word vocabulary (build it from BatchData::resolved's setup)");
+    text = methods::text_table(cfg.instructions, cfg.text_dim);
+  }
   if (v > 0)
-    instruction =
-        nn::Linear(store, "policy.instruction", v, outputs > 0 ? outputs : cfg.latent_dim(), false);
+    instruction = nn::Linear(store, "policy.instruction", cfg.text_dim > 0 ? cfg.text_dim : v,
+                             outputs > 0 ? outputs : cfg.latent_dim(), false);
 }
 
 nn::Var LatentPolicy::operator()(nn::Graph& g, nn::Var obs, const std::vector<int>& instr) const {
@@ -30,11 +39,14 @@ nn::Var LatentPolicy::operator()(nn::Graph& g, nn::Var obs, const std::vector<in
   if (static_cast<int>(instr.size()) != b)
     throw std::invalid_argument("LatentPolicy: " + std::to_string(instr.size()) +
                                 " instruction ids for a batch of " + std::to_string(b));
+  for (int k : instr)
+    if (k >= num_instructions)
+      throw std::invalid_argument("LatentPolicy: instruction id out of range");
+  if (text.defined())
+    return nn::add(g, z, instruction(g, g.constant(methods::text_rows(text, instr))));
   nn::Tensor onehot = nn::Tensor::zeros({b, num_instructions});
   for (int i = 0; i < b; ++i) {
     const int k = instr[static_cast<size_t>(i)];
-    if (k >= num_instructions)
-      throw std::invalid_argument("LatentPolicy: instruction id out of range");
     if (k >= 0) onehot[static_cast<int64_t>(i) * num_instructions + k] = 1.f;
   }
   return nn::add(g, z, instruction(g, g.constant(onehot)));

@@ -3,7 +3,9 @@
 //
 //   pi(o_t) = Linear_F->D(ImpalaEncoder_3->F(o_t))                       [B,3,S,S] -> [B,D]
 //             + E onehot(instruction)   for tasks with instructions (`reach`): E [V, D] a
-//             learned embedding of the V training instructions (an unknown one adds 0)
+//             learned embedding of the V training instructions (an unknown one adds 0);
+//             with language (model.language bag_of_words): + W e(instruction), e the frozen
+//             text embedding [text_dim] (methods/text_embedding.h), W [D, text_dim] learned
 //   z_t     = the frozen stage-1 IDM's continuous latent of (o_t, o_t+1) (eval mode; the
 //             pre-quantisation z for vq, mu for gaussian: what the probe sees)
 //   loss    = mse(pi(o_t), z_t)
@@ -47,8 +49,9 @@ struct LatentPolicy {
   nn::ParamStore store;
   nn::ImpalaEncoder encoder;
   nn::Linear head;
-  nn::Linear instruction;  // V > 0 only: one-hot [B,V] -> [B,D], no bias
+  nn::Linear instruction;  // V > 0 only: one-hot [B,V] (or e [B,text_dim]) -> [B,D], no bias
   int num_instructions = 0;
+  nn::Tensor text;  // [V, text_dim] with language, else undefined
   // D = `outputs` (0: cfg.latent_dim()).
   LatentPolicy(const methods::ModelConfig& cfg, int num_instructions, int outputs = 0);
   // instr: [B] ids in [0, V) or -1 (ignored when V = 0; required then otherwise).

@@ -113,7 +113,7 @@ proto::PpoSummary run_ppo_job(const proto::JobSpec& spec, const PpoRunOptions& o
   io::write_file_atomic(o.out_dir + "/spec.textproto", text);
 
   if (!p.policy_checkpoint().empty()) {
-    const LatentPolicy policy(s.model, static_cast<int>(data.instructions().size()));
+    const LatentPolicy policy(data.resolved(s).model, static_cast<int>(data.instructions().size()));
     const nn::TrainingState st = nn::load_checkpoint(p.policy_checkpoint(), policy.store);
     sum.set_fine_tuned(true);
     sum.set_slots_loaded(ppo.load_by_name(policy.store, st.params));

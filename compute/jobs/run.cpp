@@ -64,6 +64,10 @@ proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s)
     tr.set_depth(s.model.transformer.depth);
     tr.set_mlp_hidden(s.model.transformer.mlp_hidden);
   }
+  if (s.model.text_dim > 0) {
+    m.set_language("bag_of_words");
+    m.set_text_dim(s.model.text_dim);
+  }
   proto::OptimSpec& o = *t.mutable_optim();
   o.set_lr(s.train.schedule.base_lr);
   o.set_warmup_steps(s.train.schedule.warmup_steps);

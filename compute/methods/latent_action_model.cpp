@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "methods/text_embedding.h"
 #include "nn/ops/elementwise.h"
 #include "nn/ops/loss.h"
 
@@ -148,6 +149,13 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
     throw std::invalid_argument(std::string(method_name(cfg_.method)) +
                                 ": action_ratio must be in (0, 1], got " +
                                 std::to_string(cfg_.action_ratio));
+  if (cfg_.text_dim < 0)
+    throw std::invalid_argument("text_dim must be >= 0, got " + std::to_string(cfg_.text_dim));
+  if (cfg_.text_dim > 0 && cfg_.instructions.empty())
+    throw std::invalid_argument(
+        "a model with language needs the dataset's instructions (ModelConfig::instructions)");
+  if (cfg_.text_dim > 0) text_table_ = text_table(cfg_.instructions, cfg_.text_dim);
+  const int d_fdm = d + cfg_.text_dim;  // the FDM's latent input
   const bool st = cfg_.backbone == Backbone::kStTransformer;
   const TransformerShape& ts = cfg_.transformer;
   if (st && traits_.flow_input)
@@ -169,10 +177,10 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
     idm_ = nn::ImpalaEncoder(store_, "idm", traits_.flow_input ? 3 : 6, cfg_.impala_channels,
                              cfg_.image_size, cfg_.image_size, cfg_.impala_features);
   }
-  auto decoder = [&](const std::string& name, int state, int out) {
+  auto decoder = [&](const std::string& name, int state, int out, int latent) {
     nn::SpatialDecoderConfig c;
     c.state_channels = state;
-    c.latent = d;
+    c.latent = latent;
     c.out_channels = out;
     c.image_size = cfg_.image_size;
     c.patch = ts.patch;
@@ -191,9 +199,9 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
     gauss_ = nn::GaussianHead(store_, "idm.gauss", cfg_.impala_features, d);
   }
   if (traits_.fdm && st)
-    fdm_st_ = decoder("fdm", 3, traits_.fdm_predicts_flow ? 6 : 3);
+    fdm_st_ = decoder("fdm", 3, traits_.fdm_predicts_flow ? 6 : 3, d_fdm);
   else if (traits_.fdm)
-    fdm_ = nn::UNet(store_, "fdm", 3, d, cfg_.unet_base, cfg_.image_size,
+    fdm_ = nn::UNet(store_, "fdm", 3, d_fdm, cfg_.unet_base, cfg_.image_size,
                     traits_.fdm_predicts_flow ? 6 : 3);
   if (cfg_.flow_pool < 0 || (cfg_.flow_pool > 0 && cfg_.image_size % cfg_.flow_pool != 0))
     throw std::invalid_argument("flow_pool " + std::to_string(cfg_.flow_pool) +
@@ -205,7 +213,7 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
   if (traits_.flow_decoder && cfg_.flow_pool > 0)
     flow_head_ = nn::Mlp(store_, "flow_head", {d, 256, 256, 3 * cfg_.flow_pool * cfg_.flow_pool});
   else if (traits_.flow_decoder && st)
-    flow_st_ = decoder("flow", traits_.flow_decoder_sees_state ? 3 : 0, 3);
+    flow_st_ = decoder("flow", traits_.flow_decoder_sees_state ? 3 : 0, 3, d);
   else if (traits_.flow_decoder)
     flow_ = nn::UNet(store_, "flow", traits_.flow_decoder_sees_state ? 3 : 0, d, cfg_.unet_base,
                      cfg_.image_size);
@@ -315,7 +323,15 @@ LossTerms LatentActionModel::loss(nn::Graph& g, const Batch& b, nn::CounterRng* 
   }
   // Decoders.
   if (traits_.fdm) {
-    nn::Var pred = fdm_forward(g, g.constant(b.obs_t), z_dec);
+    nn::Var z_fdm = z_dec;
+    if (cfg_.text_dim > 0) {
+      if (static_cast<int>(b.instruction.size()) != n)
+        throw std::invalid_argument("model with language: the batch has " +
+                                    std::to_string(b.instruction.size()) + " instruction ids for " +
+                                    std::to_string(n) + " windows");
+      z_fdm = nn::concat_channels(g, {z_dec, g.constant(text_rows(text_table_, b.instruction))});
+    }
+    nn::Var pred = fdm_forward(g, g.constant(b.obs_t), z_fdm);
     nn::Var frame = traits_.fdm_predicts_flow ? nn::slice_channels(g, pred, 0, 3) : pred;
     add_term(nn::mse_loss(g, frame, g.constant(b.obs_t1)), 1.f, &out.fdm);
     if (traits_.fdm_predicts_flow && use_flow)

@@ -9,6 +9,7 @@
 //   latent gaussian: (mu, logvar) = Linear_F->2D(h), z_dec = mu + eps exp(logvar/2),
 //                    kl = KL(N(mu, var) || N(0, 1)) weighted by kl_weight (paper 1e-6)
 //   FDM:   o_hat = UNet(o_t, z_dec)          fdm  = mse(o_hat, o_t+1)
+//          with language: UNet(o_t, concat(z_dec, e(instruction)))  (ModelConfig::text_dim)
 //          laof_flowfdm: UNet(o_t, z_dec) has 6 output channels = (o_hat, f_hat)
 //   flow:  f_hat = UNet(-, z_dec)            flow = mse(f_hat, f_t)     f_t = obs_sam[t]
 //          laof_only_zs: UNet(o_t, z_dec)
@@ -122,6 +123,12 @@ struct ModelConfig {
   float action_ratio = 0.f;  // r in the table above
   Backbone backbone = Backbone::kImpala;
   TransformerShape transformer;  // backbone kStTransformer
+  // Language (model.language bag_of_words; tasks with instructions, `reach`): the frozen
+  // text embedding e(instruction) [text_dim] of methods/text_embedding.h conditions the FDM,
+  // which reads concat(z_dec, e) instead of z_dec. `instructions` is the dataset's sorted
+  // vocabulary (BatchData sets it); Batch::instruction indexes it. 0: no language.
+  int text_dim = 0;
+  std::vector<std::string> instructions;
   int latent_dim() const { return vq.latent_dim(); }
   // The paper's PROCGEN shapes scaled by width: 1 -> IMPALA (64,128,128), U-Net base 24;
   // 0.25 -> (16,32,32), base 8.
@@ -196,6 +203,7 @@ class LatentActionModel {
   nn::UNet flow_;
   nn::Mlp flow_head_;  // flow_pool > 0
   nn::Mlp action_dec_;
+  nn::Tensor text_table_;  // [V, text_dim] when text_dim > 0
 };
 
 }  // namespace laof::methods

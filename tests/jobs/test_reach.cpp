@@ -83,5 +83,91 @@ TEST(Reach, WholeJobWithAGaussianLatentIsDeterministic) {
   std::filesystem::remove_all(b.out_dir);
 }
 
+// Language (issue 18): with model.language bag_of_words the frozen instruction embedding
+// conditions the FDM and the latent policy; the spec refuses it where there are no
+// instructions.
+TEST(Reach, LanguageConditionsTheFdmAndThePolicy) {
+  TinyReach r;
+  std::string text = reach_job(r.dir);
+  const std::string lang = "unet_base: 4 language: \"bag_of_words\" text_dim: 8";
+  text.replace(text.find("unet_base: 4"), std::string("unet_base: 4").size(), lang);
+  const TrainingSetup s = training_setup(parse_spec(text));
+  EXPECT_EQ(s.model.text_dim, 8);
+  BatchData data(s);
+  const TrainingSetup rs = data.resolved(s);
+  ASSERT_EQ(rs.model.instructions, data.instructions());
+  // The FDM's loss on one batch changes when only the instruction ids change.
+  methods::LatentActionModel model(rs.model);
+  const std::vector<float> p = model.store().init_params(2), buf = model.store().init_buffers(2);
+  methods::Batch b = data.draw(Pool::kAll, 0, 0, 8);
+  auto fdm_loss = [&](const methods::Batch& batch) {
+    nn::Graph g(model.store(), p.data(), nullptr, buf.data(), nullptr, nn::Mode::kEval);
+    return model.loss(g, batch).fdm;
+  };
+  const float base = fdm_loss(b);
+  methods::Batch other = b;
+  for (int& id : other.instruction) id = (id + 1) % static_cast<int>(data.instructions().size());
+  EXPECT_NE(fdm_loss(other), base);
+  other.instruction.pop_back();
+  EXPECT_THROW(fdm_loss(other), std::invalid_argument);
+  // Without language the FDM does not read them.
+  const TrainingSetup plain = data.resolved(training_setup(parse_spec(reach_job(r.dir))));
+  methods::LatentActionModel m0(plain.model);
+  const std::vector<float> p0 = m0.store().init_params(2), b0 = m0.store().init_buffers(2);
+  auto fdm0 = [&](const methods::Batch& batch) {
+    nn::Graph g(m0.store(), p0.data(), nullptr, b0.data(), nullptr, nn::Mode::kEval);
+    return m0.loss(g, batch).fdm;
+  };
+  methods::Batch shuffled = b;
+  for (int& id : shuffled.instruction) id = (id + 1) % static_cast<int>(data.instructions().size());
+  EXPECT_EQ(fdm0(shuffled), fdm0(b));
+  // The policy reads e(instruction) through a [D, text_dim] map.
+  LatentPolicy pi(rs.model, static_cast<int>(data.instructions().size()));
+  EXPECT_EQ(pi.instruction.in, 8);
+  EXPECT_THROW(LatentPolicy(s.model, static_cast<int>(data.instructions().size())),
+               std::logic_error);  // no vocabulary: not built from the resolved setup
+  // A whole job: the same bits on 1 and 2 threads, other bits than without language.
+  RunOptions a, c, d;
+  a.out_dir = test::temp_dir("reach_lang_a");
+  c.out_dir = test::temp_dir("reach_lang_c");
+  d.out_dir = test::temp_dir("reach_lang_d");
+  a.threads = 1;
+  c.threads = 2;
+  const proto::RunSummary sa = run_training_job(parse_spec(text), a);
+  const proto::RunSummary sc = run_training_job(parse_spec(text), c);
+  const proto::RunSummary sd = run_training_job(parse_spec(reach_job(r.dir)), d);
+  EXPECT_EQ(sa.params_sha256(), sc.params_sha256());
+  EXPECT_NE(sa.params_sha256(), sd.params_sha256());
+  for (const auto& dir : {a.out_dir, c.out_dir, d.out_dir}) std::filesystem::remove_all(dir);
+}
+
+TEST(Reach, LanguageNeedsInstructions) {
+  auto err = [](const std::string& text) -> std::string {
+    try {
+      TrainingSetup s = training_setup(parse_spec(text));
+      BatchData data(s);
+      data.resolved(s);
+    } catch (const std::exception& e) {
+      return e.what();
+    }
+    return "";
+  };
+  const std::string fish = test::tiny_fish();
+  EXPECT_NE(err("training { data { dataset_dir: \"" + fish +
+                "\" } steps: 1 model { image_size: 16 language: \"bag_of_words\" } }")
+                .find("has no instructions"),
+            std::string::npos);
+  EXPECT_NE(err("training { data { synthetic: \"rolling_noise\" } steps: 1 model { language: "
+                "\"bag_of_words\" } }")
+                .find("not synthetic data"),
+            std::string::npos);
+  EXPECT_NE(err("training { data { dataset_dir: \"d\" } steps: 1 model { language: \"t5\" } }")
+                .find("model.language 't5' is unknown"),
+            std::string::npos);
+  EXPECT_NE(err("training { data { dataset_dir: \"d\" } steps: 1 model { text_dim: 4 } }")
+                .find("model.language is none"),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace laof::jobs
