@@ -166,11 +166,7 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
     nn::SpatioTemporalConfig c;
     c.frame_channels = 3;
     c.image_size = cfg_.image_size;
-    c.patch = ts.patch;
-    c.dim = ts.dim;
-    c.heads = ts.heads;
-    c.depth = ts.depth;
-    c.mlp_hidden = ts.mlp_hidden;
+    c.t = ts;
     c.features = cfg_.impala_features;
     idm_st_ = nn::SpatioTemporalEncoder(store_, "idm", c);
   } else {
@@ -183,11 +179,7 @@ LatentActionModel::LatentActionModel(ModelConfig cfg)
     c.latent = latent;
     c.out_channels = out;
     c.image_size = cfg_.image_size;
-    c.patch = ts.patch;
-    c.dim = ts.dim;
-    c.heads = ts.heads;
-    c.depth = ts.depth;
-    c.mlp_hidden = ts.mlp_hidden;
+    c.t = ts;
     return nn::SpatialTransformerDecoder(store_, name, c);
   };
   if (traits_.supervised) {

@@ -86,9 +86,7 @@ enum class Latent { kVq, kGaussian };
 // action decoder and the pooled flow head are the same for both.
 enum class Backbone { kImpala, kStTransformer };
 
-struct TransformerShape {
-  int patch = 8, dim = 64, heads = 4, depth = 2, mlp_hidden = 128;
-};
+using TransformerShape = nn::TransformerDims;
 
 struct MethodTraits {
   bool como_input = false;  // IDM sees o_t+1 - o_t

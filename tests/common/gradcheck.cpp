@@ -147,4 +147,20 @@ int grad_check(GradCheckCase c, const GraphFn& f, const GradCheckOptions& opt,
   return bad;
 }
 
+int check_op(std::vector<Tensor> inputs, const GraphFn& f, const std::string& what,
+             GradCheckOptions opt) {
+  static const ParamStore empty_store;
+  static std::vector<float> no_params;
+  GradCheckCase c{&empty_store, &no_params, nullptr, std::move(inputs)};
+  return grad_check(c, f, opt, what);
+}
+
+int check_module(ParamStore& store, std::vector<Tensor> inputs, const GraphFn& f,
+                 const std::string& what, GradCheckOptions opt) {
+  std::vector<float> params = store.init_params(3);
+  std::vector<float> buffers = store.init_buffers(3);
+  GradCheckCase c{&store, &params, &buffers, std::move(inputs)};
+  return grad_check(c, f, opt, what);
+}
+
 }  // namespace laof::nn::testing

@@ -46,6 +46,13 @@ struct GradCheckCase {
 int grad_check(GradCheckCase c, const GraphFn& f, const GradCheckOptions& opt,
                const std::string& what);
 
+// The two usual cases: an op whose operands are all leaves (no parameters), and a module of
+// `store` with parameters and buffers initialised from seed 3.
+int check_op(std::vector<Tensor> inputs, const GraphFn& f, const std::string& what,
+             GradCheckOptions opt = {});
+int check_module(ParamStore& store, std::vector<Tensor> inputs, const GraphFn& f,
+                 const std::string& what, GradCheckOptions opt);
+
 // Helpers for building inputs.
 Tensor random_tensor(Shape s, uint64_t seed, float lo = -1.f, float hi = 1.f);
 // Values uniform in [lo,hi] with |v| >= margin (away from a ReLU kink at 0).

@@ -200,26 +200,30 @@ TEST(Run, ADeadIdmTrunkReadsAsOneConstantLatent) {
   for (const auto& dir : {a.out_dir, b.out_dir}) std::filesystem::remove_all(dir);
 }
 
+// One run on the rolling-noise known answer at 8 px (batch 32, lr 1e-3, probe on 1,024 scored
+// windows), `model` adding to the model spec.
+proto::RunSummary run_rolling_noise(const std::string& method, int64_t steps,
+                                    const std::string& model) {
+  RunOptions o;
+  o.out_dir = test::temp_dir("visible_" + method);
+  const proto::RunSummary s = run_training_job(
+      parse_spec("name: \"v\" training { data { synthetic: \"rolling_noise\" } model { method: \"" +
+                 method + "\" image_size: 8 impala_features: 64 " + model +
+                 " } steps: " + std::to_string(steps) +
+                 " batch_size: 32 micro_shards: 4 optim { lr: 1e-3 } probe { steps: 600 "
+                 "samples: 1024 fit_windows: 2048 } }"),
+      o);
+  std::filesystem::remove_all(o.out_dir);
+  return s;
+}
+
 // A task whose answer is known and visible (rolling noise: o_t+1 is o_t shifted one pixel in
 // one of 4 directions): the supervised ceiling reads the action almost perfectly on windows it
 // never saw, LAPO's latent is far above the floor (the same IDM at its random init), and the
 // floor is far below the ceiling, so the benchmark's machinery can tell learning from chance.
 TEST(Run, FloorMethodAndCeilingOnAVisibleKnownAnswer) {
   auto run = [](const std::string& method, int64_t steps) {
-    RunOptions o;
-    o.out_dir = test::temp_dir("visible_" + method);
-    const proto::RunSummary s = run_training_job(
-        parse_spec(
-            "name: \"v\" training { data { synthetic: \"rolling_noise\" } model { method: \"" +
-            method +
-            "\" image_size: 8 impala_channels: [8, 16, 16] impala_features: 64 unet_base: 4 }"
-            " steps: " +
-            std::to_string(steps) +
-            " batch_size: 32 micro_shards: 4 optim { lr: 1e-3 } probe { steps: 600 "
-            "samples: 1024 fit_windows: 2048 } }"),
-        o);
-    std::filesystem::remove_all(o.out_dir);
-    return s;
+    return run_rolling_noise(method, steps, "impala_channels: [8, 16, 16] unet_base: 4");
   };
   const proto::RunSummary lapo = run("lapo", 1000), sup = run("supervised", 600);
   const double floor = lapo.floor().held_out(), ceiling = sup.probe(0).held_out();
@@ -244,20 +248,9 @@ TEST(Run, FloorMethodAndCeilingOnAVisibleKnownAnswer) {
 // show. The floor is printed, not asserted against.
 TEST(Run, TransformerBackboneOnAVisibleKnownAnswer) {
   auto run = [](const std::string& method, int64_t steps) {
-    RunOptions o;
-    o.out_dir = test::temp_dir("st_visible_" + method);
-    const proto::RunSummary s = run_training_job(
-        parse_spec("name: \"v\" training { data { synthetic: \"rolling_noise\" } model { "
-                   "method: \"" +
-                   method +
-                   "\" image_size: 8 impala_features: 64 backbone: \"st_transformer\" "
-                   "transformer { patch: 2 dim: 32 heads: 2 depth: 1 } } steps: " +
-                   std::to_string(steps) +
-                   " batch_size: 32 micro_shards: 4 optim { lr: 1e-3 } probe { steps: 600 "
-                   "samples: 1024 fit_windows: 2048 } }"),
-        o);
-    std::filesystem::remove_all(o.out_dir);
-    return s;
+    return run_rolling_noise(
+        method, steps,
+        "backbone: \"st_transformer\" transformer { patch: 2 dim: 32 heads: 2 depth: 1 }");
   };
   const proto::RunSummary sup = run("supervised", 600), lapo = run("lapo", 1000),
                           laof = run("laof", 1000);

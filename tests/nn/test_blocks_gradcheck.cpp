@@ -32,12 +32,10 @@ GradCheckOptions directional() {
   return o;
 }
 
-int check_module(ParamStore& store, std::vector<Tensor> inputs, const testing::GraphFn& f,
-                 const std::string& what, GradCheckOptions opt = directional()) {
-  std::vector<float> params = store.init_params(3);
-  std::vector<float> buffers = store.init_buffers(3);
-  testing::GradCheckCase c{&store, &params, &buffers, std::move(inputs)};
-  return grad_check(c, f, opt, what);
+// The shared check (common/gradcheck.h), directional by default here.
+int check_block(ParamStore& store, std::vector<Tensor> inputs, const testing::GraphFn& f,
+                const std::string& what, GradCheckOptions opt = directional()) {
+  return testing::check_module(store, std::move(inputs), f, what, opt);
 }
 
 TEST(BlockGrad, LinearAndConvModulesElementwise) {
@@ -47,7 +45,7 @@ TEST(BlockGrad, LinearAndConvModulesElementwise) {
   ConvTranspose2x2 up(s, "up", 3, 2);
   LayerNorm ln(s, "ln", 3);
   GradCheckOptions o;  // elementwise: these are smooth
-  EXPECT_EQ(0, check_module(
+  EXPECT_EQ(0, check_block(
                    s, {random_tensor({2, 5}, 1), random_tensor({2, 2, 4, 4}, 2)},
                    [&](Graph& g, const std::vector<Var>& v) {
                      Var a = ln(g, lin(g, v[0]));
@@ -80,7 +78,7 @@ TEST(BlockGrad, BatchNormModuleWritesStatsAndUpdatesRunning) {
 TEST(BlockGrad, Impala) {
   ParamStore s;
   ImpalaEncoder enc(s, "impala", 3, {4, 5}, 7, 6, 8);
-  EXPECT_EQ(0, check_module(
+  EXPECT_EQ(0, check_block(
                    s, {random_tensor({2, 3, 7, 6}, 5)},
                    [&](Graph& g, const std::vector<Var>& v) { return enc(g, v[0]); }, "impala"));
 }
@@ -99,7 +97,7 @@ TEST(BlockGrad, UnetDownUp) {
   DownBlock down(s, "down", 3, 4);
   UpBlock up(s, "up", 4, 3);
   EXPECT_EQ(
-      0, check_module(
+      0, check_block(
              s, {random_tensor({2, 3, 4, 4}, 6)},
              [&](Graph& g, const std::vector<Var>& v) { return up(g, down(g, v[0])); }, "down/up"));
 }
@@ -108,7 +106,7 @@ TEST(BlockGrad, UnetWithImageAndLatent) {
   ParamStore s;
   UNet net(s, "fdm", 3, 6, 4, 8);
   EXPECT_EQ(0,
-            check_module(
+            check_block(
                 s, {random_tensor({3, 3, 8, 8}, 7), random_tensor({3, 6}, 8)},
                 [&](Graph& g, const std::vector<Var>& v) { return net(g, v[0], v[1]); }, "unet"));
 }
@@ -125,7 +123,7 @@ TEST(BlockGrad, UnetLatentOnly) {
   UNet net(s, "flow", 0, 6, 4, 8);
   GradCheckOptions o = directional();
   o.mode = Mode::kEval;
-  EXPECT_EQ(0, check_module(
+  EXPECT_EQ(0, check_block(
                    s, {random_tensor({3, 6}, 9)},
                    [&](Graph& g, const std::vector<Var>& v) { return net(g, Var{}, v[0]); },
                    "unet latent only", o));
@@ -152,7 +150,7 @@ TEST(BlockGrad, MlpAndGaussianHead) {
   Mlp mlp(s, "mlp", {5, 7, 4});
   GaussianHead head(s, "head", 4, 3);
   const Tensor noise = random_tensor({2, 3}, 10, -1.f, 1.f);
-  EXPECT_EQ(0, check_module(
+  EXPECT_EQ(0, check_block(
                    s, {random_tensor({2, 5}, 11)},
                    [&](Graph& g, const std::vector<Var>& v) {
                      GaussianOutput o = head(g, mlp(g, v[0]), noise);

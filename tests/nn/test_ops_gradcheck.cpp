@@ -21,14 +21,7 @@ using testing::grad_check;
 using testing::GradCheckOptions;
 using testing::random_tensor;
 
-// Checks an op whose operands are all leaves (no ParamStore parameters).
-int check_op(std::vector<Tensor> inputs, const testing::GraphFn& f, const std::string& what,
-             GradCheckOptions opt = {}) {
-  static const ParamStore empty_store;
-  static std::vector<float> no_params;
-  testing::GradCheckCase c{&empty_store, &no_params, nullptr, std::move(inputs)};
-  return grad_check(c, f, opt, what);
-}
+using testing::check_op;
 
 TEST(OpGrad, Linear) {
   EXPECT_EQ(0, check_op(

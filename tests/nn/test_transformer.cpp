@@ -18,21 +18,8 @@ using testing::grad_check;
 using testing::GradCheckOptions;
 using testing::random_tensor;
 
-int check_op(std::vector<Tensor> inputs, const testing::GraphFn& f, const std::string& what,
-             GradCheckOptions opt = {}) {
-  static const ParamStore empty_store;
-  static std::vector<float> no_params;
-  testing::GradCheckCase c{&empty_store, &no_params, nullptr, std::move(inputs)};
-  return grad_check(c, f, opt, what);
-}
-
-int check_module(ParamStore& store, std::vector<Tensor> inputs, const testing::GraphFn& f,
-                 const std::string& what, GradCheckOptions opt) {
-  std::vector<float> params = store.init_params(3);
-  std::vector<float> buffers = store.init_buffers(3);
-  testing::GradCheckCase c{&store, &params, &buffers, std::move(inputs)};
-  return grad_check(c, f, opt, what);
-}
+using testing::check_module;
+using testing::check_op;
 
 // Forward only, no gradients.
 Tensor run(const std::vector<Tensor>& inputs,
@@ -233,11 +220,7 @@ SpatioTemporalConfig tiny_st() {
   SpatioTemporalConfig c;
   c.frame_channels = 3;
   c.image_size = 8;
-  c.patch = 4;
-  c.dim = 8;
-  c.heads = 2;
-  c.depth = 2;
-  c.mlp_hidden = 16;
+  c.t = TransformerDims{4, 8, 2, 2, 16};
   c.features = 5;
   return c;
 }
@@ -260,11 +243,7 @@ TEST(BlockGrad, SpatialTransformerDecoder) {
     c.latent = 4;
     c.out_channels = 3;
     c.image_size = 8;
-    c.patch = 4;
-    c.dim = 8;
-    c.heads = 2;
-    c.depth = 1;
-    c.mlp_hidden = 16;
+    c.t = TransformerDims{4, 8, 2, 1, 16};
     SpatialTransformerDecoder dec(s, "fdm", c);
     std::vector<Tensor> in = {random_tensor({2, 4}, 24)};
     if (state > 0) in.push_back(random_tensor({2, 3, 8, 8}, 25));

@@ -72,23 +72,26 @@ Var PatchEmbed::operator()(Graph& g, Var x) const {
 SpatioTemporalEncoder::SpatioTemporalEncoder(ParamStore& s, const std::string& name,
                                              const SpatioTemporalConfig& c)
     : cfg(c) {
-  if (c.patch < 1 || c.image_size % c.patch != 0)
+  if (c.t.patch < 1 || c.image_size % c.t.patch != 0)
     throw std::invalid_argument("SpatioTemporalEncoder '" + name + "': image size " +
                                 std::to_string(c.image_size) + " is not a multiple of the patch " +
-                                std::to_string(c.patch));
-  if (c.depth < 1) throw std::invalid_argument("SpatioTemporalEncoder '" + name + "': depth < 1");
-  const int side = c.image_size / c.patch;
+                                std::to_string(c.t.patch));
+  if (c.t.depth < 1) throw std::invalid_argument("SpatioTemporalEncoder '" + name + "': depth < 1");
+  const int side = c.image_size / c.t.patch;
   tokens = side * side + 1;
-  patch = PatchEmbed(s, name + ".patch", c.frame_channels, c.dim, c.patch);
-  latent_token = s.add_param(name + ".latent_token", {1, c.dim}, Init::uniform(kEmbeddingBound));
-  spatial_pos = s.add_param(name + ".spatial_pos", {tokens, c.dim}, Init::uniform(kEmbeddingBound));
-  temporal_pos = s.add_param(name + ".temporal_pos", {2, c.dim}, Init::uniform(kEmbeddingBound));
-  for (int l = 0; l < c.depth; ++l) {
-    spatial.emplace_back(s, name + ".spatial" + std::to_string(l), c.dim, c.heads, c.mlp_hidden);
-    temporal.emplace_back(s, name + ".temporal" + std::to_string(l), c.dim, c.heads, c.mlp_hidden);
+  patch = PatchEmbed(s, name + ".patch", c.frame_channels, c.t.dim, c.t.patch);
+  latent_token = s.add_param(name + ".latent_token", {1, c.t.dim}, Init::uniform(kEmbeddingBound));
+  spatial_pos =
+      s.add_param(name + ".spatial_pos", {tokens, c.t.dim}, Init::uniform(kEmbeddingBound));
+  temporal_pos = s.add_param(name + ".temporal_pos", {2, c.t.dim}, Init::uniform(kEmbeddingBound));
+  for (int l = 0; l < c.t.depth; ++l) {
+    spatial.emplace_back(s, name + ".spatial" + std::to_string(l), c.t.dim, c.t.heads,
+                         c.t.mlp_hidden);
+    temporal.emplace_back(s, name + ".temporal" + std::to_string(l), c.t.dim, c.t.heads,
+                          c.t.mlp_hidden);
   }
-  ln_out = LayerNorm(s, name + ".ln_out", 2 * c.dim);
-  head = Linear(s, name + ".fc", 2 * c.dim, c.features);
+  ln_out = LayerNorm(s, name + ".ln_out", 2 * c.t.dim);
+  head = Linear(s, name + ".fc", 2 * c.t.dim, c.features);
 }
 
 Var SpatioTemporalEncoder::operator()(Graph& g, Var x) const {
@@ -101,7 +104,7 @@ Var SpatioTemporalEncoder::from_trunk(Graph& g, Var trunk_out) const {
 
 Var SpatioTemporalEncoder::trunk(Graph& g, Var x) const {
   const Tensor& xv = g.value(x);
-  const int C = cfg.frame_channels, D = cfg.dim, P1 = tokens;
+  const int C = cfg.frame_channels, D = cfg.t.dim, P1 = tokens;
   if (xv.rank() != 4 || xv.dim(1) != 2 * C || xv.dim(2) != cfg.image_size ||
       xv.dim(3) != cfg.image_size)
     throw std::invalid_argument("SpatioTemporalEncoder: input " + to_string(xv.shape()) +
@@ -125,7 +128,7 @@ Var SpatioTemporalEncoder::trunk(Graph& g, Var x) const {
   // Temporal first: each patch position compares its two frames, then the spatial block lets
   // the latent token gather those comparisons (read out after the last spatial block, the
   // motion reaches it even at depth 1).
-  for (int l = 0; l < cfg.depth; ++l) {
+  for (int l = 0; l < cfg.t.depth; ++l) {
     Var tt = swap_axes12(g, reshape(g, h, {N, 2, P1, D}));                     // [N, P1, 2, D]
     tt = temporal[static_cast<size_t>(l)](g, reshape(g, tt, {N * P1, 2, D}));  // across frames
     h = reshape(g, swap_axes12(g, reshape(g, tt, {N, P1, 2, D})), {N * 2, P1, D});
@@ -138,19 +141,19 @@ Var SpatioTemporalEncoder::trunk(Graph& g, Var x) const {
 SpatialTransformerDecoder::SpatialTransformerDecoder(ParamStore& s, const std::string& name,
                                                      const SpatialDecoderConfig& c)
     : cfg(c) {
-  if (c.patch < 1 || c.image_size % c.patch != 0)
+  if (c.t.patch < 1 || c.image_size % c.t.patch != 0)
     throw std::invalid_argument("SpatialTransformerDecoder '" + name + "': image size " +
                                 std::to_string(c.image_size) + " is not a multiple of the patch " +
-                                std::to_string(c.patch));
-  side = c.image_size / c.patch;
+                                std::to_string(c.t.patch));
+  side = c.image_size / c.t.patch;
   if (c.state_channels > 0)
-    patch = PatchEmbed(s, name + ".patch", c.state_channels, c.dim, c.patch);
-  pos = s.add_param(name + ".pos", {side * side, c.dim}, Init::uniform(kEmbeddingBound));
-  from_latent = Linear(s, name + ".from_latent", c.latent, c.dim);
-  for (int l = 0; l < c.depth; ++l)
-    blocks.emplace_back(s, name + ".block" + std::to_string(l), c.dim, c.heads, c.mlp_hidden);
-  ln_out = LayerNorm(s, name + ".ln_out", c.dim);
-  to_pixels = Linear(s, name + ".to_pixels", c.dim, c.out_channels * c.patch * c.patch);
+    patch = PatchEmbed(s, name + ".patch", c.state_channels, c.t.dim, c.t.patch);
+  pos = s.add_param(name + ".pos", {side * side, c.t.dim}, Init::uniform(kEmbeddingBound));
+  from_latent = Linear(s, name + ".from_latent", c.latent, c.t.dim);
+  for (int l = 0; l < c.t.depth; ++l)
+    blocks.emplace_back(s, name + ".block" + std::to_string(l), c.t.dim, c.t.heads, c.t.mlp_hidden);
+  ln_out = LayerNorm(s, name + ".ln_out", c.t.dim);
+  to_pixels = Linear(s, name + ".to_pixels", c.t.dim, c.out_channels * c.t.patch * c.t.patch);
 }
 
 Var SpatialTransformerDecoder::operator()(Graph& g, Var state, Var z) const {
@@ -166,12 +169,12 @@ Var SpatialTransformerDecoder::operator()(Graph& g, Var state, Var z) const {
           std::to_string(cfg.image_size) + "," + std::to_string(cfg.image_size) + "]");
     t = patch(g, state);
   } else {
-    t = g.constant(Tensor::zeros({N, P, cfg.dim}));
+    t = g.constant(Tensor::zeros({N, P, cfg.t.dim}));
   }
   t = add_to_tokens(g, add_broadcast(g, t, g.param(pos)), from_latent(g, z));
   for (const TransformerBlock& b : blocks) t = b(g, t);
   const Var px = per_token(g, t, [&](Var r) { return to_pixels(g, ln_out(g, r)); });
-  return scale(g, tanh_op(g, unpatchify(g, px, cfg.out_channels, cfg.patch, side, side)), 0.5f);
+  return scale(g, tanh_op(g, unpatchify(g, px, cfg.out_channels, cfg.t.patch, side, side)), 0.5f);
 }
 
 }  // namespace laof::nn

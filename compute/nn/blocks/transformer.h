@@ -67,14 +67,19 @@ struct PatchEmbed {
   Var operator()(Graph& g, Var x) const;
 };
 
+// The shape both transformers share (model.transformer in a job spec).
+struct TransformerDims {
+  int patch = 8;         // pixels per patch side
+  int dim = 64;          // token width
+  int heads = 4;         // attention heads (divide dim)
+  int depth = 2;         // layers (IDM: temporal + spatial block each) or blocks
+  int mlp_hidden = 128;  // hidden width of each block's MLP
+};
+
 struct SpatioTemporalConfig {
   int frame_channels = 3;  // C: channels of one frame (the input has 2C)
   int image_size = 32;     // H = W
-  int patch = 8;
-  int dim = 64;
-  int heads = 4;
-  int depth = 2;
-  int mlp_hidden = 128;
+  TransformerDims t;
   int features = 256;
 };
 
@@ -99,11 +104,7 @@ struct SpatialDecoderConfig {
   int latent = 128;        // Dz
   int out_channels = 3;    // Co
   int image_size = 32;
-  int patch = 8;
-  int dim = 64;
-  int heads = 4;
-  int depth = 2;
-  int mlp_hidden = 128;
+  TransformerDims t;
 };
 
 struct SpatialTransformerDecoder {

@@ -70,12 +70,13 @@ TEST(Cluster, SubmitTrainResultsWithTwoWorkers) {
   EXPECT_NE(l.out.find("done"), std::string::npos) << l.out;
 }
 
-TEST(Cluster, FinalParametersAreBitwiseIndependentOfTheWorkerCount) {
-  const std::vector<std::string> ov = {"steps=12", "micro_shards=6", "batch_size=12"};
+// Jobs on 1, 2, ... max_workers workers (the third with one thread) end with laof train's
+// parameters, and every worker took part.
+void expect_the_reference_bits_on_1_to(int max_workers, const std::vector<std::string>& ov) {
   const std::string expect = reference_sha("tiny.textproto", ov);
   Cluster c;
   c.start_coordinator();
-  for (int n = 1; n <= 3; ++n) {
+  for (int n = 1; n <= max_workers; ++n) {
     c.start_worker("w" + std::to_string(n), n == 3 ? 1 : 2);  // w1 alone, w1+w2, w1+w2+w3
     std::this_thread::sleep_for(300ms);
     const std::string job = c.submit("tiny.textproto", ov);
@@ -89,6 +90,10 @@ TEST(Cluster, FinalParametersAreBitwiseIndependentOfTheWorkerCount) {
   }
 }
 
+TEST(Cluster, FinalParametersAreBitwiseIndependentOfTheWorkerCount) {
+  expect_the_reference_bits_on_1_to(3, {"steps=12", "micro_shards=6", "batch_size=12"});
+}
+
 // The transformer backbone (issue 18) over the pool: 1 and 2 workers give laof train's bits.
 TEST(Cluster, TransformerBackboneIsBitwiseIndependentOfTheWorkerCount) {
   const std::vector<std::string> ov = {"steps=6",
@@ -97,19 +102,9 @@ TEST(Cluster, TransformerBackboneIsBitwiseIndependentOfTheWorkerCount) {
                                        "model.transformer.dim=16",
                                        "model.transformer.heads=2",
                                        "model.transformer.depth=1"};
-  const std::string expect = reference_sha("tiny.textproto", ov);
-  EXPECT_NE(expect, reference_sha("tiny.textproto", {"steps=6"})) << "the backbone was ignored";
-  Cluster c;
-  c.start_coordinator();
-  for (int n = 1; n <= 2; ++n) {
-    c.start_worker("w" + std::to_string(n));
-    std::this_thread::sleep_for(300ms);
-    const std::string job = c.submit("tiny.textproto", ov);
-    const JobStatusMsg st = c.wait_done(job);
-    ASSERT_EQ(st.state, JobState::kDone) << st.message;
-    const CliResult r = c.cli({"results", job, "--json"});
-    EXPECT_EQ(json_field(r.out, "params_sha256"), expect) << n << " workers: " << r.out;
-  }
+  EXPECT_NE(reference_sha("tiny.textproto", ov), reference_sha("tiny.textproto", {"steps=6"}))
+      << "the backbone was ignored";
+  expect_the_reference_bits_on_1_to(2, ov);
 }
 
 TEST(Cluster, WorkerKilledMidJob) {
