@@ -324,6 +324,10 @@ fi
   done
   echo
   bin_id=$( [ -f "$laof" ] && sha256sum "$laof" | cut -c1-12 || echo none)
+  # The episodes the data holds (a --data directory need not have the task's default count).
+  if [ -f "$data/dataset.json" ]; then
+    episodes=$(python3 -c "import json, sys; m = json.load(open(sys.argv[1])); print(sum(len(f['trajectories']) for f in m['files']))" "$data/dataset.json" 2>/dev/null || echo "$episodes")
+  fi
   echo "task $task, data $data ($episodes episodes), laof $laof (sha256 $bin_id...); this invocation: $launched runs" \
        "launched, $(( $(date +%s) - t_start )) s wall, jobs $jobs, $(nproc) cores, $(date -u +%FT%TZ)"
 } | tee "$out/$table.md"
