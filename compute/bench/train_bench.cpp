@@ -73,9 +73,9 @@ struct Figure {
   methods::Method method;
   float width;
   int batch;
-  double pytorch;       // reference samples/s (see the header); 0: none measured
-  int image = 64;       // frame size
-  bool regime = false;  // the benchmark regime of deploy/jobs/fish32.textproto (issue 19)
+  double pytorch;            // reference samples/s (see the header); 0: none measured
+  int image = 64;            // frame size
+  bool regime = false;       // the benchmark regime of deploy/jobs/fish32.textproto (issue 19)
   bool transformer = false;  // the regime with model.backbone st_transformer (issue 18)
 };
 

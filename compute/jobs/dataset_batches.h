@@ -61,7 +61,8 @@ class BatchData {
   std::vector<data::Window> distinct_windows(Pool pool, int64_t max, uint64_t stream) const;
   // The probe's fit windows (Pool::kAll): the windows of training trajectories outside the
   // labelled subset (every training window when the subset holds every trajectory that has
-  // a window, as at action_ratio 1), at most `max` of them drawn without replacement, in window order.
+  // a window, as at action_ratio 1), at most `max` of them drawn without replacement, in window
+  // order.
   std::vector<data::Window> probe_fit_windows(int64_t max, uint64_t stream) const;
 
   const data::Dataset& dataset() const { return *ds_; }
