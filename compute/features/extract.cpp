@@ -4,7 +4,6 @@
 
 #include <atomic>
 #include <chrono>
-#include <exception>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -12,12 +11,12 @@
 #include <opencv2/core.hpp>
 #include <set>
 #include <stdexcept>
-#include <thread>
 #include <vector>
 
 #include "data/dataset.h"
 #include "data/trajectory_file.h"
 #include "io/files.h"
+#include "nn/parallel.h"
 #include "nn/safetensors.h"
 
 namespace laof::features {
@@ -48,14 +47,15 @@ std::map<std::string, std::string> wanted_metadata(const OnnxEncoder& e, const E
           {"source_stamp", stamp}};
 }
 
-// True when `path` holds features made from this source with this encoder.
+// True when `path` holds features made from this source with this encoder (its header only is
+// read, not the features).
 bool up_to_date(const std::string& path, const std::map<std::string, std::string>& want) {
   if (!fs::exists(path)) return false;
   try {
-    const nn::SafetensorsFile f = nn::read_safetensors(path);
+    const std::map<std::string, std::string> have = nn::read_safetensors_metadata(path);
     for (const auto& [k, v] : want) {
-      const auto it = f.metadata.find(k);
-      if (it == f.metadata.end() || it->second != v) return false;
+      const auto it = have.find(k);
+      if (it == have.end() || it->second != v) return false;
     }
     return true;
   } catch (const std::exception&) {
@@ -85,89 +85,92 @@ ExtractResult extract_features(const std::string& dataset_dir, const ExtractOpti
     for (const data::TrajectoryRef& t : f.trajectories) jobs[it->second].groups.push_back(t.group);
   }
   if (jobs.empty()) throw std::runtime_error(dataset_dir + ": the dataset has no files");
-  // The encoder is checked once here, before any thread starts.
-  const OnnxEncoder probe(o.onnx, o.output, o.normalise);
+  // The encoder is checked here, before any file is read; it is the first of the pool.
+  const int n_threads = std::min<int>(o.threads, static_cast<int>(jobs.size()));
+  std::vector<std::unique_ptr<OnnxEncoder>> encoders;
+  encoders.push_back(std::make_unique<OnnxEncoder>(o.onnx, o.output, o.normalise));
+  for (int i = 1; i < n_threads; ++i)
+    encoders.push_back(std::make_unique<OnnxEncoder>(o.onnx, o.output, o.normalise));
   ExtractResult r;
   r.files = static_cast<int>(jobs.size());
-  r.tokens = probe.tokens();
-  r.dim = probe.dim();
-  std::atomic<size_t> next{0};
+  r.tokens = encoders.front()->tokens();
+  r.dim = encoders.front()->dim();
   std::atomic<int> written{0}, done{0};
   std::atomic<int64_t> frames{0};
-  std::mutex err_mu, hdf5_mu;
-  std::exception_ptr error;
-  auto worker = [&] {
-    try {
-      const OnnxEncoder enc(o.onnx, o.output, o.normalise);
-      for (size_t j = next++; j < jobs.size(); j = next++) {
-        {
-          std::lock_guard<std::mutex> lock(err_mu);
-          if (error) return;
-        }
-        const FileJob& job = jobs[j];
-        const std::string src = dataset_dir + "/" + job.rel;
-        const std::string stamp = stamp_of(src);
-        const std::string out = features_path(dataset_dir, job.rel);
-        const auto meta = wanted_metadata(enc, o, job.rel, stamp);
-        if (up_to_date(out, meta)) {
-          ++done;
-          continue;
-        }
-        nn::SafetensorsFile f;
-        f.metadata = meta;
-        // HDF5 (Debian's serial build) is not thread-safe: opening, reading and closing take
-        // turns under hdf5_mu; the encoding runs side by side.
-        std::unique_ptr<data::TrajectoryFileReader> reader;
-        {
-          std::lock_guard<std::mutex> lock(hdf5_mu);
-          reader = std::make_unique<data::TrajectoryFileReader>(src);
-        }
-        struct Close {
-          std::mutex& mu;
-          std::unique_ptr<data::TrajectoryFileReader>& r;
-          ~Close() {
-            std::lock_guard<std::mutex> lock(mu);
-            r.reset();
-          }
-        } close{hdf5_mu, reader};
-        for (const std::string& group : job.groups) {
-          data::Trajectory t;
-          {
-            std::lock_guard<std::mutex> lock(hdf5_mu);
-            t = reader->read(group, data::kObs | data::kObsSam);
-          }
-          for (const char* field : {"obs", "obs_sam"}) {
-            const std::vector<uint8_t>& px = std::string(field) == "obs" ? t.obs : t.obs_sam;
-            if (px.empty()) continue;
-            const std::string where = src + " " + group + " " + field;
-            std::vector<float> feat;
-            feat.reserve(static_cast<size_t>(t.T) * enc.tokens() * enc.dim());
-            const size_t frame = static_cast<size_t>(t.H) * t.W * 3;
-            for (int b = 0; b < t.T; b += o.batch) {
-              const int n = std::min(o.batch, t.T - b);
-              const std::vector<float> part = enc.encode(px.data() + b * frame, n, t.H, t.W, where);
-              feat.insert(feat.end(), part.begin(), part.end());
-            }
-            frames += t.T;
-            f.tensors.push_back(
-                nn::f32_tensor(group + "/" + field, {t.T, enc.tokens(), enc.dim()}, feat.data()));
-          }
-        }
-        io::make_dirs(fs::path(out).parent_path().string());
-        nn::write_safetensors(out, f);
-        ++written;
-      }
-    } catch (...) {
-      std::lock_guard<std::mutex> lock(err_mu);
-      if (!error) error = std::current_exception();
+  // OpenCV nets are not shared between threads: a file takes a free encoder for its duration.
+  std::mutex pool_mu, hdf5_mu;
+  std::vector<OnnxEncoder*> free_encoders;
+  for (auto& e : encoders) free_encoders.push_back(e.get());
+  nn::parallel_for(static_cast<int>(jobs.size()), n_threads, [&](int j) {
+    OnnxEncoder* taken;
+    {
+      std::lock_guard<std::mutex> lock(pool_mu);
+      taken = free_encoders.back();
+      free_encoders.pop_back();
     }
-  };
-  std::vector<std::thread> pool;
-  const int n = std::min<int>(o.threads, static_cast<int>(jobs.size()));
-  for (int i = 1; i < n; ++i) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
+    struct Return {
+      std::mutex& mu;
+      std::vector<OnnxEncoder*>& pool;
+      OnnxEncoder* e;
+      ~Return() {
+        std::lock_guard<std::mutex> lock(mu);
+        pool.push_back(e);
+      }
+    } give_back{pool_mu, free_encoders, taken};
+    const OnnxEncoder& enc = *taken;
+    const FileJob& job = jobs[static_cast<size_t>(j)];
+    const std::string src = dataset_dir + "/" + job.rel;
+    const std::string stamp = stamp_of(src);
+    const std::string out = features_path(dataset_dir, job.rel);
+    const auto meta = wanted_metadata(enc, o, job.rel, stamp);
+    if (up_to_date(out, meta)) {
+      ++done;
+      return;
+    }
+    nn::SafetensorsFile f;
+    f.metadata = meta;
+    // HDF5 (Debian's serial build) is not thread-safe: opening, reading and closing take turns
+    // under hdf5_mu; the encoding runs side by side.
+    std::unique_ptr<data::TrajectoryFileReader> reader;
+    {
+      std::lock_guard<std::mutex> lock(hdf5_mu);
+      reader = std::make_unique<data::TrajectoryFileReader>(src);
+    }
+    struct Close {
+      std::mutex& mu;
+      std::unique_ptr<data::TrajectoryFileReader>& r;
+      ~Close() {
+        std::lock_guard<std::mutex> lock(mu);
+        r.reset();
+      }
+    } close{hdf5_mu, reader};
+    for (const std::string& group : job.groups) {
+      data::Trajectory t;
+      {
+        std::lock_guard<std::mutex> lock(hdf5_mu);
+        t = reader->read(group, data::kObs | data::kObsSam);
+      }
+      for (const char* field : {"obs", "obs_sam"}) {
+        const std::vector<uint8_t>& px = std::string(field) == "obs" ? t.obs : t.obs_sam;
+        if (px.empty()) continue;
+        const std::string where = src + " " + group + " " + field;
+        std::vector<float> feat;
+        feat.reserve(static_cast<size_t>(t.T) * enc.tokens() * enc.dim());
+        const size_t frame = static_cast<size_t>(t.H) * t.W * 3;
+        for (int b = 0; b < t.T; b += o.batch) {
+          const int n = std::min(o.batch, t.T - b);
+          const std::vector<float> part = enc.encode(px.data() + b * frame, n, t.H, t.W, where);
+          feat.insert(feat.end(), part.begin(), part.end());
+        }
+        frames += t.T;
+        f.tensors.push_back(
+            nn::f32_tensor(group + "/" + field, {t.T, enc.tokens(), enc.dim()}, feat.data()));
+      }
+    }
+    io::make_dirs(fs::path(out).parent_path().string());
+    nn::write_safetensors(out, f);
+    ++written;
+  });
   r.written = written;
   r.already_done = done;
   r.frames = frames;

@@ -13,9 +13,10 @@
 // normalisation and source stamp) is left alone, so a rerun after a kill does only the
 // files not yet written, and a changed dataset file or encoder is done again. Each file is
 // written atomically (a reader sees none or all of it). Files run side by side on `threads`
-// threads, one encoder per thread, OpenCV itself single-threaded (as in laof_flow): the
-// features do not depend on the thread count. Frames go through the encoder in batches of
-// `batch` frames of one group, in order.
+// threads (nn::parallel_for), each file on one of `threads` encoders, OpenCV itself
+// single-threaded (as in laof_flow): the features do not depend on the thread count. A file
+// that fails does not stop the others; the first error is rethrown at the end. Frames go through
+// the encoder in batches of `batch` frames of one group, in order.
 #include <cstdint>
 #include <string>
 

@@ -163,8 +163,8 @@ class LatentActionModel {
   LossTerms loss(nn::Graph& g, const Batch& b, nn::CounterRng* noise = nullptr) const;
   // The IDM's continuous latent (pre-quantisation z, or mu for a gaussian latent): [B, D].
   nn::Var idm_latent(nn::Graph& g, const Batch& b) const;
-  // The IDM encoder's features, the latent head's input (after the encoder's last ReLU):
-  // [B, impala_features].
+  // The IDM encoder's features, the latent head's input (after the IMPALA encoder's last ReLU;
+  // the transformer's linear read-out): [B, impala_features].
   nn::Var idm_features(nn::Graph& g, const Batch& b) const;
   // One IDM forward pass with its intermediate values: the trunk (the features' input,
   // nn::ImpalaEncoder::trunk, [B, c*h*w]; for the transformer backbone the normalised latent

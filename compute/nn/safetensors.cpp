@@ -235,9 +235,12 @@ SafetensorsFile decode_safetensors(std::span<const uint8_t> data, const std::str
   return f;
 }
 
-SafetensorsFile read_safetensors(const std::string& path) {
+namespace {
+// Opens `path` and reads and validates its header (every check of read_safetensors); *n gets
+// the header length.
+Header open_and_read_header(const std::string& path, Fd& fd, uint64_t* n_out) {
   // O_NONBLOCK so that opening a FIFO cannot hang; it has no effect on regular files.
-  Fd fd(::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK));
+  fd.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd.fd < 0) fail(path, "cannot open: " + errno_text(errno));
   struct stat st {};
   if (::fstat(fd.fd, &st) != 0) fail(path, "cannot stat: " + errno_text(errno));
@@ -252,7 +255,21 @@ SafetensorsFile read_safetensors(const std::string& path) {
   std::string text(static_cast<size_t>(n), '\0');
   pread_all(fd.fd, reinterpret_cast<uint8_t*>(text.data()), n, 8, path);
   const uint64_t buffer_size = total - 8 - n;
-  Header h = parse_header(text, buffer_size, path);
+  *n_out = n;
+  return parse_header(text, buffer_size, path);
+}
+}  // namespace
+
+std::map<std::string, std::string> read_safetensors_metadata(const std::string& path) {
+  Fd fd(-1);
+  uint64_t n = 0;
+  return open_and_read_header(path, fd, &n).metadata;
+}
+
+SafetensorsFile read_safetensors(const std::string& path) {
+  Fd fd(-1);
+  uint64_t n = 0;
+  Header h = open_and_read_header(path, fd, &n);
   // All sizes are now known to lie within the file, so the allocations below are bounded by it.
   SafetensorsFile f;
   f.metadata = std::move(h.metadata);

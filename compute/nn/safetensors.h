@@ -65,6 +65,8 @@ std::string shape_to_string(std::span<const int64_t> shape);  // "[2,3]"
 // Two writers of the same path at the same time: the last rename wins, each file whole.
 void write_safetensors(const std::string& path, const SafetensorsFile& f);
 SafetensorsFile read_safetensors(const std::string& path);
+// The metadata alone, with the header checked as read_safetensors checks it; no tensor is read.
+std::map<std::string, std::string> read_safetensors_metadata(const std::string& path);
 
 // The same format in memory. `name` is used in error messages in place of a file name.
 std::vector<uint8_t> encode_safetensors(const SafetensorsFile& f,

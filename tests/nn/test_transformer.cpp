@@ -114,11 +114,6 @@ TEST(OpGrad, TokenOps) {
                    {random_tensor({2, 3, 2, 4}, 7)},
                    [](Graph& g, const std::vector<Var>& v) { return tokens_from_map(g, v[0]); },
                    "tokens_from_map"));
-  EXPECT_EQ(0,
-            check_op(
-                {random_tensor({2, 6, 3}, 8)},
-                [](Graph& g, const std::vector<Var>& v) { return map_from_tokens(g, v[0], 2, 3); },
-                "map_from_tokens"));
   EXPECT_EQ(0, check_op(
                    {random_tensor({2, 3, 4, 2}, 9)},
                    [](Graph& g, const std::vector<Var>& v) { return swap_axes12(g, v[0]); },
@@ -137,10 +132,6 @@ TEST(OpGrad, TokenOps) {
                      return concat_tokens(g, {v[0], v[1], v[0]});
                    },
                    "concat_tokens"));
-  EXPECT_EQ(0, check_op(
-                   {random_tensor({2, 4, 3}, 15)},
-                   [](Graph& g, const std::vector<Var>& v) { return mean_tokens(g, v[0]); },
-                   "mean_tokens"));
 }
 
 TEST(OpGrad, UnpatchifyAndAddToTokens) {
@@ -166,9 +157,8 @@ TEST(Tokens, LayoutsAreTheOnesStated) {
       run({map}, [](Graph& g, const std::vector<Var>& v) { return tokens_from_map(g, v[0]); });
   ASSERT_EQ(tok.shape(), (Shape{1, 6, 2}));
   EXPECT_EQ(tok[4 * 2 + 1], 100.f + 10.f + 1.f);  // token 4 = pixel (1, 1), channel 1
-  const Tensor back = run(
-      {tok}, [](Graph& g, const std::vector<Var>& v) { return map_from_tokens(g, v[0], 2, 3); });
-  for (int64_t i = 0; i < map.size(); ++i) EXPECT_EQ(back[i], map[i]);
+  for (int i = 0; i < 6; ++i)                     // every token is its pixel's channels
+    for (int c = 0; c < 2; ++c) EXPECT_EQ(tok[i * 2 + c], map[c * 6 + i]) << i << " " << c;
   // swap_axes12 on [1, 2, 3, 1]: y[0, c, b] = x[0, b, c].
   const Tensor sw = run({Tensor::from({1, 2, 3, 1}, {0, 1, 2, 3, 4, 5})},
                         [](Graph& g, const std::vector<Var>& v) { return swap_axes12(g, v[0]); });

@@ -18,6 +18,13 @@ Var per_token(Graph& g, Var x, const F& f) {
 }
 
 const float kEmbeddingBound = 0.02f * std::sqrt(3.f);  // U(-a, a) has std 0.02
+
+// Row r of table [R, D] repeated n times: [n, D].
+Var repeated_row(Graph& g, Var table, int r, int n) {
+  const int R = g.value(table).dim(0), D = g.value(table).dim(1);
+  const Var row = reshape(g, slice_tokens(g, reshape(g, table, {1, R, D}), r, r + 1), {1, D});
+  return reshape(g, add_broadcast(g, g.constant(Tensor::zeros({n, 1, D})), row), {n, D});
+}
 }  // namespace
 
 SelfAttention::SelfAttention(ParamStore& s, const std::string& name, int dim_, int heads_)
@@ -112,16 +119,13 @@ Var SpatioTemporalEncoder::trunk(Graph& g, Var x) const {
                                 std::to_string(cfg.image_size) + "," +
                                 std::to_string(cfg.image_size) + "]");
   const int N = xv.dim(0);
-  const Var token = add_broadcast(g, g.constant(Tensor::zeros({N, 1, D})), g.param(latent_token));
+  const Var token = reshape(g, repeated_row(g, g.param(latent_token), 0, N), {N, 1, D});
   std::vector<Var> frames;
   for (int f = 0; f < 2; ++f) {
     Var t = concat_tokens(g, {token, patch(g, slice_channels(g, x, f * C, (f + 1) * C))});
     t = add_broadcast(g, t, g.param(spatial_pos));
-    const Var tf =
-        reshape(g, slice_tokens(g, reshape(g, g.param(temporal_pos), {1, 2, D}), f, f + 1), {1, D});
-    // The temporal embedding of frame f, the same for each of its tokens: [1, D] -> [P1, D].
-    const Var tf_all = add_broadcast(g, g.constant(Tensor::zeros({P1, 1, D})), tf);
-    frames.push_back(add_broadcast(g, t, reshape(g, tf_all, {P1, D})));
+    // The temporal embedding of frame f, the same for each of its tokens.
+    frames.push_back(add_broadcast(g, t, repeated_row(g, g.param(temporal_pos), f, P1)));
   }
   // [N, 2 P1, D] = [N, 2, P1, D] in memory: frame 0's tokens, then frame 1's.
   Var h = concat_tokens(g, frames);
@@ -134,7 +138,7 @@ Var SpatioTemporalEncoder::trunk(Graph& g, Var x) const {
     h = reshape(g, swap_axes12(g, reshape(g, tt, {N, P1, 2, D})), {N * 2, P1, D});
     h = spatial[static_cast<size_t>(l)](g, h);  // within a frame
   }
-  const Var read = slice_tokens(g, reshape(g, h, {N * 2, P1, D}), 0, 1);  // [2N, 1, D]
+  const Var read = slice_tokens(g, h, 0, 1);  // h is [2N, P1, D]: the latent tokens [2N, 1, D]
   return ln_out(g, reshape(g, read, {N, 2 * D}));
 }
 

@@ -11,7 +11,8 @@
 //   PatchEmbed(C, D, p):      conv p x p, stride p, [N,C,H,W] -> [N,(H/p)(W/p),D] tokens in
 //                             row-major patch order (H and W multiples of p)
 //   SpatioTemporalEncoder: the IDM of the paper's LIBERO half, on pixels with a learned patch
-//     embedding (the fallback when no frozen encoder's features are given):
+//     embedding (the paper feeds frozen DINOv2 features instead; training on the features of
+//     compute/features is not built):
 //       x [N, 2C, H, W] = (o_t, o_t+1) stacked on channels, as the CNN IDM takes them
 //       frame f in {0,1}: [latent token; PatchEmbed(o_f)] + spatial position [P+1, D]
 //                         + temporal embedding [D] of f          -> [N, 2, P+1, D]

@@ -10,13 +10,13 @@
 
 namespace laof::nn {
 namespace {
-// Plain loops, not Eigen: for small shapes Eigen picks a coefficient-wise product whose
-// vectorised and scalar paths (chosen by the runtime alignment of the operands) round
-// differently, and a result must not depend on where the heap put a tensor. Every sum here
-// runs over its index in order; the loops over the head's columns vectorise without
-// changing any element's order of operations.
+// Plain loops, not Eigen: a precaution (not a measured difference) so that no result can
+// depend on where the heap put a tensor, as Eigen's small products may choose a vectorised or
+// scalar path from the operands' alignment. Every sum here runs over its index in order; the
+// loops over the head's columns vectorise without changing any element's order of operations.
 
-// out[r] (+)= sum_j a[r j] * b[j] over rows of strided [*, dh] blocks: y_h = P v_h and kin.
+// out[r, :] += sum_j w(r, j) m[j, :] for strided [*, dh] rows m, w(r, j) = p[r j] (or p[j r]
+// with transpose_p): y_h = P v_h, dv_h = P^T dy_h, dq_h = dA k_h, dk_h = dA^T q_h.
 void rows_times(const float* p, int rows, int inner, const float* m, int ld_m, int dh, float* out,
                 int ld_out, bool transpose_p) {
   for (int r = 0; r < rows; ++r) {

@@ -28,10 +28,11 @@ void swap12(const float* x, int A, int B, int C, int D, float* y, bool add) {
 }
 }  // namespace
 
+constexpr float kInvSqrt2 = 0.70710678118654752f;
+
 Var gelu(Graph& g, Var x) {
   const Tensor& xv = g.value(x);
   Tensor y = Tensor::empty(xv.shape());
-  constexpr float kInvSqrt2 = 0.70710678118654752f;
   for (int64_t i = 0, n = xv.size(); i < n; ++i)
     y[i] = 0.5f * xv[i] * (1.f + std::erf(xv[i] * kInvSqrt2));
   return g.record(std::move(y), g.requires_grad(x), [x](Graph& gr, Var self) {
@@ -43,7 +44,7 @@ Var gelu(Graph& g, Var x) {
     float* dx = gr.grad_to_add(x, &fresh).data();
     add_into(dx, fresh, gr.value(self).size(), [&](int64_t i) {
       const float xi = xv2[i];
-      const float cdf = 0.5f * (1.f + std::erf(xi * 0.70710678118654752f));
+      const float cdf = 0.5f * (1.f + std::erf(xi * kInvSqrt2));
       return dy[i] * (cdf + xi * kInvSqrt2Pi * std::exp(-0.5f * xi * xi));
     });
   });
@@ -57,20 +58,6 @@ Var tokens_from_map(Graph& g, Var x) {
   swap12(xv.data(), N, C, HW, 1, y.data(), false);
   return g.record(std::move(y), g.requires_grad(x), [x, N, C, HW](Graph& gr, Var self) {
     swap12(gr.grad(self).data(), N, HW, C, 1, gr.grad(x).data(), true);
-  });
-}
-
-Var map_from_tokens(Graph& g, Var x, int height, int width) {
-  const Tensor& xv = g.value(x);
-  need_rank(xv, 3, "map_from_tokens", "[N,H*W,C]");
-  const int N = xv.dim(0), HW = xv.dim(1), C = xv.dim(2);
-  if (height * width != HW)
-    throw std::invalid_argument("map_from_tokens: " + std::to_string(HW) + " tokens are not " +
-                                std::to_string(height) + "x" + std::to_string(width));
-  Tensor y = Tensor::empty({N, C, height, width});
-  swap12(xv.data(), N, HW, C, 1, y.data(), false);
-  return g.record(std::move(y), g.requires_grad(x), [x, N, C, HW](Graph& gr, Var self) {
-    swap12(gr.grad(self).data(), N, C, HW, 1, gr.grad(x).data(), true);
   });
 }
 
@@ -88,8 +75,7 @@ Var swap_axes12(Graph& g, Var x) {
 Var add_broadcast(Graph& g, Var x, Var p) {
   const Tensor& xv = g.value(x);
   const Tensor& pv = g.value(p);
-  if (xv.rank() < 1 || pv.size() == 0 || xv.size() % pv.size() != 0 ||
-      Shape(xv.shape().begin() + 1, xv.shape().end()) != pv.shape())
+  if (xv.rank() < 1 || Shape(xv.shape().begin() + 1, xv.shape().end()) != pv.shape())
     throw std::invalid_argument("add_broadcast: p " + to_string(pv.shape()) +
                                 " is not the trailing shape of x " + to_string(xv.shape()));
   const int N = xv.dim(0);
@@ -207,30 +193,6 @@ Var concat_tokens(Graph& g, const std::vector<Var>& xs) {
       }
       at += lengths[i];
     }
-  });
-}
-
-Var mean_tokens(Graph& g, Var x) {
-  const Tensor& xv = g.value(x);
-  need_rank(xv, 3, "mean_tokens", "[N,T,D]");
-  const int N = xv.dim(0), T = xv.dim(1), D = xv.dim(2);
-  if (T < 1) throw std::invalid_argument("mean_tokens: no tokens");
-  Tensor y = Tensor::zeros({N, D});
-  const float inv = 1.f / static_cast<float>(T);
-  for (int n = 0; n < N; ++n) {
-    for (int t = 0; t < T; ++t)
-      for (int d = 0; d < D; ++d)
-        y[static_cast<int64_t>(n) * D + d] += xv[(static_cast<int64_t>(n) * T + t) * D + d];
-    for (int d = 0; d < D; ++d) y[static_cast<int64_t>(n) * D + d] *= inv;
-  }
-  return g.record(std::move(y), g.requires_grad(x), [x, N, T, D, inv](Graph& gr, Var self) {
-    const float* dy = gr.grad(self).data();
-    float* dx = gr.grad(x).data();
-    for (int n = 0; n < N; ++n)
-      for (int t = 0; t < T; ++t)
-        for (int d = 0; d < D; ++d)
-          dx[(static_cast<int64_t>(n) * T + t) * D + d] +=
-              dy[static_cast<int64_t>(n) * D + d] * inv;
   });
 }
 
