@@ -86,6 +86,79 @@ struct PpoNet {
   Out operator()(nn::Graph& g, nn::Var obs) const;
 };
 
+// Where one environment copy stands, enough to rebuild it anywhere: a fresh copy reset with
+// ppo_episode_seed(seed, copy, episode) and stepped with `actions` is in the copy's state (the
+// task environments are deterministic given the seed and the actions; a replay that ends the
+// episode early is an error).
+struct PpoCopy {
+  uint64_t episode = 0;      // index of the current episode of this copy (0: the first)
+  std::vector<int> actions;  // taken in the current episode so far
+};
+uint64_t ppo_episode_seed(uint64_t seed, int copy, uint64_t episode);
+
+// One rollout group's samples: copies [first, first + count) stepped `horizon` times; index
+// k * horizon + t for copy first + k. As a flat float tensor (the wire):
+// obs | logp | value | reward | action | done | bootstrap, `ended` separately (metrics).
+struct PpoGroupSamples {
+  int first = 0, count = 0, horizon = 0;
+  std::vector<float> obs;  // [count*horizon, 3,S,S]
+  std::vector<float> logp, value, reward;
+  std::vector<int> action;
+  std::vector<char> done;
+  std::vector<float> bootstrap;  // [count]: V(o) after the last step
+  std::vector<double> ended;     // returns of the episodes that ended, in (t, copy) order
+  std::vector<float> flat() const;
+  // Throws std::runtime_error when `data` is not the size of (count, horizon, obs_numel) or
+  // holds an action outside [0, actions) or a done flag other than 0 / 1.
+  static PpoGroupSamples from_flat(const std::vector<float>& data, int first, int count,
+                                   int horizon, int obs_numel, int actions,
+                                   std::vector<double> ended);
+};
+
+// One micro-shard of a minibatch: `n` samples and their targets (advantages already
+// normalised over the minibatch). Flat: obs | action | old_logp | advantage | return.
+struct PpoSlice {
+  int n = 0;
+  std::vector<float> obs;  // [n, 3,S,S]
+  std::vector<int> action;
+  std::vector<float> old_logp, advantage, ret;
+  void append_flat(std::vector<float>& out) const;
+  static int64_t flat_size(int n, int obs_numel) { return static_cast<int64_t>(n) * (obs_numel + 4); }
+  // Throws std::runtime_error for a wrong size or an action outside [0, actions).
+  static PpoSlice from_flat(const float* data, int n, int obs_numel, int actions);
+};
+
+// The stateless compute of PPO, the same in the learner's process and on a service worker:
+// a rollout group with given parameters and copies, a micro-shard's gradient, the greedy
+// scores.
+class PpoModel {
+ public:
+  PpoModel(const methods::ModelConfig& cfg, int num_actions, const PpoConfig& c,
+           PpoEnvFactory make);
+  // Steps the group's copies (rebuilt from `copies`, one per copy of the group) `horizon`
+  // times with actions drawn by CounterRng(seed', {iteration, copy, t}).
+  PpoGroupSamples rollout(const float* params, int64_t iteration, int group,
+                          const std::vector<PpoCopy>& copies) const;
+  // The gradient of `share` times the slice's mean PPO loss into out.grads; out.metrics =
+  // share * {loss, policy, value, entropy, approx_kl, clip_fraction}.
+  static constexpr size_t kMetrics = 6;
+  void shard_gradient(const float* params, const PpoSlice& slice, float share,
+                      nn::ShardBuffers& out) const;
+  nn::Tensor logits(const float* params, const nn::Tensor& obs) const;  // eval mode
+  int groups() const { return (cfg_.envs + kRolloutGroup - 1) / kRolloutGroup; }
+  int group_size(int group) const;
+  int obs_numel() const { return obs_numel_; }
+  int num_actions() const { return num_actions_; }
+  const PpoNet& net() const { return net_; }
+  const PpoConfig& config() const { return cfg_; }
+
+ private:
+  PpoNet net_;
+  PpoConfig cfg_;
+  PpoEnvFactory make_;
+  int num_actions_, size_, obs_numel_;
+};
+
 struct PpoIteration {
   int64_t iteration = 0;            // 1-based: iterations done
   int64_t env_steps = 0;            // so far
@@ -96,6 +169,12 @@ struct PpoIteration {
   double mean_episode_return = 0.0;  // of those episodes, NaN if none ended
 };
 
+// The learner: parameters, AdamW, the copies' states and the iteration's samples. iterate()
+// runs a whole iteration in this process; the service runs the same iteration in parts:
+//   copies(g) -> PpoModel::rollout on a worker -> accept(g, samples), for every group;
+//   begin_update(); for k < updates(): slices(k) -> shard_gradient per slice on workers ->
+//   the shard-ordered sum -> apply(sum); end_iteration().
+// Both give bitwise the same parameters (the sum as nn::run_shards computes it).
 class Ppo {
  public:
   // Throws std::invalid_argument for a config that cannot run (sizes not positive, a batch
@@ -106,36 +185,46 @@ class Ppo {
   // policy's encoder and head); returns how many. Throws if `params` is not from's size.
   int load_by_name(const nn::ParamStore& from, const std::vector<float>& params);
   PpoIteration iterate();
+
+  std::vector<PpoCopy> copies(int group) const;
+  void accept(int group, PpoGroupSamples s);  // throws std::runtime_error for another group's shape
+  void begin_update();                        // every group accepted: GAE
+  int updates() const { return cfg_.epochs * cfg_.minibatches; }
+  int updates_done() const { return update_; }
+  std::vector<PpoSlice> slices() const;  // the next update's micro-shard slices
+  void apply(nn::ShardBuffers& total);   // clip, AdamW; the next update
+  PpoIteration end_iteration();          // every update applied
+
   // Action logits of observations [B,3,S,S] (eval mode): the greedy policy's scores.
-  nn::Tensor logits(const nn::Tensor& obs) const;
+  nn::Tensor logits(const nn::Tensor& obs) const { return model_.logits(params_.data(), obs); }
   const std::vector<float>& params() const { return params_; }
-  const PpoNet& net() const { return net_; }
+  const PpoNet& net() const { return model_.net(); }
+  const PpoModel& model() const { return model_; }
   int64_t iterations_done() const { return iteration_; }
   int64_t samples_per_iteration() const { return static_cast<int64_t>(cfg_.envs) * cfg_.horizon; }
 
  private:
-  void collect();  // fills the rollout buffers below with the current policy
-  void advantages();
-  void update(PpoIteration& out);
-
-  PpoNet net_;
+  PpoModel model_;
   PpoConfig cfg_;
   int threads_;
-  int num_actions_;
-  int size_;       // S, the frame size
-  int obs_numel_;  // 3*S*S
+  int obs_numel_;
   std::vector<float> params_;
   nn::AdamW adam_;
   std::vector<nn::ShardBuffers> scratch_;
-  std::vector<std::unique_ptr<PpoEnv>> env_;
-  std::vector<uint64_t> episodes_begun_;
+  std::vector<PpoCopy> copy_;
   int64_t iteration_ = 0;
-  // This iteration's samples, index copy * horizon + t.
+  // This iteration: samples (index copy * horizon + t), accepted groups, updates applied, the
+  // current epoch's permutation, sums of the updates' metrics.
   std::vector<float> obs_, logp_, value_, reward_, adv_, ret_;
   std::vector<int> action_;
   std::vector<char> done_;
-  std::vector<float> bootstrap_;                  // V(o) after the last step, per copy
-  std::vector<std::vector<double>> group_ended_;  // returns of the episodes ended, per group
+  std::vector<float> bootstrap_;
+  std::vector<std::vector<double>> group_ended_;
+  std::vector<bool> accepted_;
+  int update_ = 0;
+  std::vector<int64_t> perm_;
+  std::vector<double> sums_;
+  float grad_norm_ = 0.f;
 };
 
 // A PpoJob in one process: the initial greedy evaluation, the iterations (logged to

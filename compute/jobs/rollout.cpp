@@ -32,13 +32,24 @@ MeanSe mean_and_se(const std::vector<double>& x) {
   return r;
 }
 
-namespace {
+int rollout_groups(const TrainingSetup& s) {
+  const int E = s.decoder.episodes;
+  if (E <= 0) throw std::invalid_argument("decoder.episodes must be positive");
+  return (E + kRolloutGroup - 1) / kRolloutGroup;
+}
 
-// Episodes [first, first + count) in lockstep; returns, successes and steps into r at their
-// episode indices (r's vectors are sized by the caller; each group writes its own slots).
-void run_group(BatchData& data, const TrainingSetup& s, const ActionScores& act, int first,
-               int count, RolloutResult& r, std::vector<int64_t>& group_steps, int group) {
+RolloutGroupResult rollout_group(BatchData& data, const TrainingSetup& s, const ActionScores& act,
+                                 int group) {
+  const int groups = rollout_groups(s);
+  if (group < 0 || group >= groups)
+    throw std::invalid_argument("rollout group " + std::to_string(group) + " outside [0, " +
+                                std::to_string(groups) + ")");
+  const int first = group * kRolloutGroup;
+  const int count = std::min(kRolloutGroup, s.decoder.episodes - first);
   const data::Manifest& man = data.dataset().manifest();
+  if (man.env.empty())
+    throw std::invalid_argument(data.dataset().dir() +
+                                ": the manifest names no environment; rollouts need one");
   const envs::Knobs knobs = envs::knobs_from_map(man.knobs);
   std::vector<std::unique_ptr<envs::Env>> env;
   for (int i = 0; i < count; ++i) {
@@ -90,34 +101,39 @@ void run_group(BatchData& data, const TrainingSetup& s, const ActionScores& act,
       ++steps;
     }
   }
+  RolloutGroupResult r;
+  r.steps = steps;
   for (int i = 0; i < count; ++i) {
-    r.returns[static_cast<size_t>(first + i)] = env[static_cast<size_t>(i)]->episode_return();
-    r.successes[static_cast<size_t>(first + i)] = env[static_cast<size_t>(i)]->success() ? 1 : 0;
+    r.returns.push_back(env[static_cast<size_t>(i)]->episode_return());
+    r.successes.push_back(env[static_cast<size_t>(i)]->success() ? 1 : 0);
   }
-  group_steps[static_cast<size_t>(group)] = steps;
+  return r;
 }
-
-}  // namespace
 
 RolloutResult run_rollouts(BatchData& data, const TrainingSetup& s, const ActionScores& act,
                            int threads) {
-  const data::Manifest& man = data.dataset().manifest();
-  if (man.env.empty())
-    throw std::invalid_argument(data.dataset().dir() +
-                                ": the manifest names no environment; rollouts need one");
-  const int E = s.decoder.episodes;
-  if (E <= 0) throw std::invalid_argument("decoder.episodes must be positive");
-  RolloutResult r;
-  r.episodes = E;
-  r.returns.assign(static_cast<size_t>(E), 0.0);
-  r.successes.assign(static_cast<size_t>(E), 0);
-  const int groups = (E + kRolloutGroup - 1) / kRolloutGroup;
-  std::vector<int64_t> group_steps(static_cast<size_t>(groups), 0);
-  nn::parallel_for(groups, std::max(1, threads), [&](int g) {
-    const int first = g * kRolloutGroup;
-    run_group(data, s, act, first, std::min(kRolloutGroup, E - first), r, group_steps, g);
+  std::vector<RolloutGroupResult> groups(static_cast<size_t>(rollout_groups(s)));
+  nn::parallel_for(static_cast<int>(groups.size()), std::max(1, threads), [&](int g) {
+    groups[static_cast<size_t>(g)] = rollout_group(data, s, act, g);
   });
-  for (int64_t n : group_steps) r.steps += n;
+  return summarise_rollouts(data.dataset().manifest(), groups);
+}
+
+RolloutResult summarise_rollouts(const data::Manifest& man,
+                                 const std::vector<RolloutGroupResult>& groups) {
+  RolloutResult r;
+  for (const RolloutGroupResult& g : groups) {
+    if (g.returns.size() != g.successes.size())
+      throw std::invalid_argument("a rollout group with " + std::to_string(g.returns.size()) +
+                                  " returns and " + std::to_string(g.successes.size()) +
+                                  " success flags");
+    r.returns.insert(r.returns.end(), g.returns.begin(), g.returns.end());
+    r.successes.insert(r.successes.end(), g.successes.begin(), g.successes.end());
+    r.steps += g.steps;
+  }
+  const int E = static_cast<int>(r.returns.size());
+  if (E == 0) throw std::invalid_argument("no rollout episodes to summarise");
+  r.episodes = E;
   double sum = 0, sq = 0;
   std::vector<double> wins;
   for (int i = 0; i < E; ++i) {

@@ -57,6 +57,20 @@ using ActionScores =
 RolloutResult run_rollouts(BatchData& data, const TrainingSetup& s, const ActionScores& act,
                            int threads = 1);
 
+// The same in parts (the service spreads the groups over its workers): group g of
+// rollout_groups(s) holds the episodes [16 g, min(16 g + 16, E)); run_rollouts is
+// summarise_rollouts of every group in order, whoever computed them.
+struct RolloutGroupResult {
+  std::vector<double> returns;  // per episode of the group, in seed order
+  std::vector<int> successes;
+  int64_t steps = 0;
+};
+int rollout_groups(const TrainingSetup& s);  // throws std::invalid_argument for no episodes
+RolloutGroupResult rollout_group(BatchData& data, const TrainingSetup& s, const ActionScores& act,
+                                 int group);
+RolloutResult summarise_rollouts(const data::Manifest& man,
+                                 const std::vector<RolloutGroupResult>& groups);
+
 // The result as the summaries store it (group_size kRolloutGroup).
 proto::RolloutSummary rollout_summary(const RolloutResult& r);
 
