@@ -12,7 +12,7 @@
 #include <stdexcept>
 
 #include "jobs/job_spec.h"
-#include "jobs/ppo.h"
+#include "jobs/ppo_job.h"
 #include "jobs/run.h"
 #include "options.h"
 

@@ -1,4 +1,4 @@
-// PpoJob in one process (jobs/ppo.h run_ppo_job): defaults, the checkpoint, the loop, the logs.
+// A PpoJob (jobs/ppo_job.h): defaults, the checkpoint, the parts, the logs, the summary.
 #include <google/protobuf/text_format.h>
 
 #include <chrono>
@@ -13,7 +13,8 @@
 #include "io/sha256.h"
 #include "jobs/dataset_batches.h"
 #include "jobs/latent_policy.h"
-#include "jobs/ppo.h"
+#include "jobs/ppo_job.h"
+#include "nn/parallel.h"
 #include "jobs/text.h"
 #include "nn/checkpoint.h"
 
@@ -73,30 +74,46 @@ PpoConfig ppo_config(const proto::JobSpec& spec) {
   return c;
 }
 
-proto::PpoSummary run_ppo_job(const proto::JobSpec& spec, const PpoRunOptions& o) {
-  if (o.out_dir.empty()) throw std::invalid_argument("run_ppo_job: no output directory");
-  const auto t0 = Clock::now();
-  auto say = [&](const std::string& line) {
-    if (o.progress) o.progress(line);
-  };
-  const PpoConfig c = ppo_config(spec);
+PpoContext::PpoContext(const proto::JobSpec& spec) : config(ppo_config(spec)) {
   const TrainingSetup setup0 = training_setup(ppo_training_spec(spec));
-  BatchData data(setup0);
-  const TrainingSetup s = data.resolved(setup0);
-  require(s.model.action_dim == 0, "the dataset's actions are continuous; PPO here is discrete");
-  const int threads = o.threads > 0 ? o.threads : s.train.threads;
-  const proto::PpoJob& p = spec.ppo();
-  const data::Manifest& man = data.dataset().manifest();
-  require(!man.env.empty(), data.dataset().dir() + ": the manifest names no environment");
-  Ppo ppo(s.model, s.model.num_actions, c,
-          task_env_factory(man.env, man.knobs, p.max_episode_steps()), threads);
+  data = std::make_unique<BatchData>(setup0);
+  setup = data->resolved(setup0);
+  require(setup.model.action_dim == 0,
+          "the dataset's actions are continuous; PPO here is discrete");
+  const data::Manifest& man = data->dataset().manifest();
+  require(!man.env.empty(), data->dataset().dir() + ": the manifest names no environment");
+  make_env = task_env_factory(man.env, man.knobs, spec.ppo().max_episode_steps());
+  num_actions = setup.model.num_actions;
+}
 
-  std::filesystem::create_directories(o.out_dir);
-  proto::PpoSummary sum;
-  sum.set_name(spec.name());
-  proto::PpoJob& r = *sum.mutable_resolved();
+RolloutGroupResult ppo_eval_group(PpoContext& ctx, const PpoModel& model, const float* params,
+                                  int group) {
+  return rollout_group(
+      *ctx.data, ctx.setup,
+      [&](const nn::Tensor& obs, const std::vector<int>&) { return model.logits(params, obs); },
+      group);
+}
+
+namespace {
+double now_s() {
+  return std::chrono::duration<double>(Clock::now().time_since_epoch()).count();
+}
+}  // namespace
+
+PpoJobRun::PpoJobRun(const proto::JobSpec& spec, const std::string& out_dir, int threads,
+                     Progress progress)
+    : ctx_(spec), out_dir_(out_dir), say_(std::move(progress)), started_s_(now_s()) {
+  if (out_dir_.empty()) throw std::invalid_argument("ppo: no output directory");
+  const PpoConfig& c = ctx_.config;
+  const TrainingSetup& s = ctx_.setup;
+  threads_ = threads > 0 ? threads : s.train.threads;
+  const proto::PpoJob& p = spec.ppo();
+  ppo_ = std::make_unique<Ppo>(s.model, ctx_.num_actions, c, ctx_.make_env, threads_);
+  std::filesystem::create_directories(out_dir_);
+  sum_.set_name(spec.name());
+  proto::PpoJob& r = *sum_.mutable_resolved();
   r = p;
-  r.set_env_steps(c.iterations * ppo.samples_per_iteration());
+  r.set_env_steps(c.iterations * ppo_->samples_per_iteration());
   r.set_envs(c.envs);
   r.set_horizon(c.horizon);
   r.set_epochs(c.epochs);
@@ -110,89 +127,120 @@ proto::PpoSummary run_ppo_job(const proto::JobSpec& spec, const PpoRunOptions& o
   r.set_max_grad_norm(c.max_grad_norm);
   std::string text;
   google::protobuf::TextFormat::PrintToString(r, &text);
-  io::write_file_atomic(o.out_dir + "/spec.textproto", text);
-
+  io::write_file_atomic(out_dir_ + "/spec.textproto", text);
+  auto say = [&](const std::string& line) {
+    if (say_) say_(line);
+  };
   if (!p.policy_checkpoint().empty()) {
-    const LatentPolicy policy(data.resolved(s).model, static_cast<int>(data.instructions().size()));
+    const LatentPolicy policy(s.model, static_cast<int>(ctx_.data->instructions().size()));
     const nn::TrainingState st = nn::load_checkpoint(p.policy_checkpoint(), policy.store);
-    sum.set_fine_tuned(true);
-    sum.set_slots_loaded(ppo.load_by_name(policy.store, st.params));
-    require(sum.slots_loaded() > 0,
+    sum_.set_fine_tuned(true);
+    sum_.set_slots_loaded(ppo_->load_by_name(policy.store, st.params));
+    require(sum_.slots_loaded() > 0,
             p.policy_checkpoint() + " shares no parameter with the network");
-    say("ppo: fine-tuning " + p.policy_checkpoint() + " (" + std::to_string(sum.slots_loaded()) +
+    say("ppo: fine-tuning " + p.policy_checkpoint() + " (" + std::to_string(sum_.slots_loaded()) +
         " parameter slots loaded; new action and value heads)");
   } else {
     say("ppo: from scratch");
   }
   say("ppo: " + std::to_string(c.iterations) + " iterations of " + std::to_string(c.envs) +
       " environments x " + std::to_string(c.horizon) + " steps (" +
-      std::to_string(c.iterations * ppo.samples_per_iteration()) + " environment steps) in " +
-      man.env + ", " + std::to_string(c.epochs) + " epochs of " + std::to_string(c.minibatches) +
-      " minibatches, on " + std::to_string(threads) + " threads");
+      std::to_string(c.iterations * ppo_->samples_per_iteration()) + " environment steps) in " +
+      ctx_.data->dataset().manifest().env + ", " + std::to_string(c.epochs) + " epochs of " +
+      std::to_string(c.minibatches) + " minibatches");
+  log_ = std::make_unique<io::RunLog>(out_dir_);
+}
 
-  io::RunLog log(o.out_dir);
-  auto evaluate = [&](int64_t env_steps) {
-    const RolloutResult rr = run_rollouts(
-        data, s, [&](const nn::Tensor& obs, const std::vector<int>&) { return ppo.logits(obs); },
-        threads);
-    log.log(env_steps, {{"eval/mean_return", rr.mean_return},
+void PpoJobRun::record_evaluation(const std::vector<RolloutGroupResult>& groups) {
+  if (!eval_due_) throw std::logic_error("ppo: an evaluation that is not due");
+  const RolloutResult rr = summarise_rollouts(ctx_.data->dataset().manifest(), groups);
+  const int64_t env_steps = ppo_->iterations_done() * ppo_->samples_per_iteration();
+  log_->log(env_steps, {{"eval/mean_return", rr.mean_return},
                         {"eval/normalised_return", rr.normalised_return},
                         {"eval/normalised_return_se", rr.normalised_return_se}});
-    say("  greedy evaluation at " + std::to_string(env_steps) + " environment steps (" +
-        std::to_string(rr.episodes) + " episodes): return " + fmt("%.2f", rr.mean_return) + " +- " +
-        fmt("%.2f", rr.mean_return_se) + ", normalised " + fmt("%.3f", rr.normalised_return) +
-        " +- " + fmt("%.3f", rr.normalised_return_se));
-    return rollout_summary(rr);
-  };
-  *sum.mutable_eval_start() = evaluate(0);
-  const int64_t last_from = c.iterations - std::max<int64_t>(1, c.iterations / 10);
-  double last_sum = 0.0;
-  int64_t last_n = 0;
-  const int64_t every = std::max<int64_t>(1, c.iterations / 20);
-  while (ppo.iterations_done() < c.iterations) {
-    const PpoIteration it = ppo.iterate();
-    std::vector<std::pair<std::string, double>> scalars = {
-        {"ppo/loss", it.loss},
-        {"ppo/policy_loss", it.stats.policy},
-        {"ppo/value_loss", it.stats.value},
-        {"ppo/entropy", it.stats.entropy},
-        {"ppo/approx_kl", it.stats.approx_kl},
-        {"ppo/clip_fraction", it.stats.clip_fraction},
-        {"ppo/lr", it.lr},
-        {"ppo/grad_norm", it.grad_norm},
-        {"ppo/episodes", it.episodes_ended}};
-    if (it.episodes_ended > 0) scalars.push_back({"ppo/episode_return", it.mean_episode_return});
-    log.log(it.env_steps, scalars);
-    if (it.iteration > last_from && it.episodes_ended > 0) {
-      last_sum += it.mean_episode_return * it.episodes_ended;
-      last_n += it.episodes_ended;
-    }
-    if (it.iteration % every == 0 || it.iteration == c.iterations)
-      say("  iteration " + std::to_string(it.iteration) + "/" + std::to_string(c.iterations) +
-          " (" + std::to_string(it.env_steps) + " steps): episode return " +
-          fmt("%.2f", it.mean_episode_return) + " over " + std::to_string(it.episodes_ended) +
-          " episodes, entropy " + fmt("%.3f", it.stats.entropy) + ", kl " +
-          fmt("%.4f", it.stats.approx_kl) + ", clip " + fmt("%.3f", it.stats.clip_fraction) + " (" +
-          fmt("%.0f", std::chrono::duration<double>(Clock::now() - t0).count()) + " s)");
-    if (p.eval_every() > 0 && it.iteration % p.eval_every() == 0 && it.iteration < c.iterations)
-      evaluate(it.env_steps);
+  if (say_)
+    say_("  greedy evaluation at " + std::to_string(env_steps) + " environment steps (" +
+         std::to_string(rr.episodes) + " episodes): return " + fmt("%.2f", rr.mean_return) +
+         " +- " + fmt("%.2f", rr.mean_return_se) + ", normalised " +
+         fmt("%.3f", rr.normalised_return) + " +- " + fmt("%.3f", rr.normalised_return_se));
+  if (evaluations_++ == 0) *sum_.mutable_eval_start() = rollout_summary(rr);
+  if (ppo_->iterations_done() == iterations()) *sum_.mutable_eval_end() = rollout_summary(rr);
+  eval_due_ = false;
+}
+
+void PpoJobRun::record_iteration(const PpoIteration& it) {
+  if (eval_due_) throw std::logic_error("ppo: an iteration before the evaluation due");
+  const int64_t n = iterations();
+  std::vector<std::pair<std::string, double>> scalars = {
+      {"ppo/loss", it.loss},
+      {"ppo/policy_loss", it.stats.policy},
+      {"ppo/value_loss", it.stats.value},
+      {"ppo/entropy", it.stats.entropy},
+      {"ppo/approx_kl", it.stats.approx_kl},
+      {"ppo/clip_fraction", it.stats.clip_fraction},
+      {"ppo/lr", it.lr},
+      {"ppo/grad_norm", it.grad_norm},
+      {"ppo/episodes", it.episodes_ended}};
+  if (it.episodes_ended > 0) scalars.push_back({"ppo/episode_return", it.mean_episode_return});
+  log_->log(it.env_steps, scalars);
+  const int64_t last_from = n - std::max<int64_t>(1, n / 10);
+  if (it.iteration > last_from && it.episodes_ended > 0) {
+    last_sum_ += it.mean_episode_return * it.episodes_ended;
+    last_n_ += it.episodes_ended;
   }
+  const int64_t every = std::max<int64_t>(1, n / 20);
+  if (say_ && (it.iteration % every == 0 || it.iteration == n))
+    say_("  iteration " + std::to_string(it.iteration) + "/" + std::to_string(n) + " (" +
+         std::to_string(it.env_steps) + " steps): episode return " +
+         fmt("%.2f", it.mean_episode_return) + " over " + std::to_string(it.episodes_ended) +
+         " episodes, entropy " + fmt("%.3f", it.stats.entropy) + ", kl " +
+         fmt("%.4f", it.stats.approx_kl) + ", clip " + fmt("%.3f", it.stats.clip_fraction) +
+         " (" + fmt("%.0f", now_s() - started_s_) + " s)");
+  const int every_eval = sum_.resolved().eval_every();
+  eval_due_ = it.iteration == n || (every_eval > 0 && it.iteration % every_eval == 0);
+}
+
+proto::PpoSummary PpoJobRun::finish() {
+  if (!finished()) throw std::logic_error("ppo: finish() before the job's last evaluation");
+  proto::PpoSummary sum = sum_;
+  const PpoConfig& c = ctx_.config;
   sum.set_iterations(c.iterations);
-  sum.set_env_steps(c.iterations * ppo.samples_per_iteration());
-  *sum.mutable_eval_end() = evaluate(sum.env_steps());
-  sum.set_train_return_last(last_n > 0 ? last_sum / static_cast<double>(last_n)
-                                       : std::numeric_limits<double>::quiet_NaN());
-  sum.set_params_sha256(io::sha256_floats(ppo.params()));
+  sum.set_env_steps(c.iterations * ppo_->samples_per_iteration());
+  sum.set_train_return_last(last_n_ > 0 ? last_sum_ / static_cast<double>(last_n_)
+                                        : std::numeric_limits<double>::quiet_NaN());
+  sum.set_params_sha256(io::sha256_floats(ppo_->params()));
   nn::TrainingState st;
   st.model = "ppo";
-  st.params = ppo.params();
+  st.params = ppo_->params();
   st.step = c.iterations;
-  nn::save_checkpoint(o.out_dir + "/ppo.safetensors", ppo.net().store, st);
-  sum.set_wall_seconds(std::chrono::duration<double>(Clock::now() - t0).count());
+  nn::save_checkpoint(out_dir_ + "/ppo.safetensors", ppo_->net().store, st);
+  sum.set_wall_seconds(now_s() - started_s_);
   std::string out;
   google::protobuf::TextFormat::PrintToString(sum, &out);
-  io::write_file_atomic(o.out_dir + "/summary.textproto", out);
+  io::write_file_atomic(out_dir_ + "/summary.textproto", out);
   return sum;
+}
+
+void PpoJobRun::run_here() {
+  while (!finished()) {
+    if (eval_due_) {
+      std::vector<RolloutGroupResult> groups(static_cast<size_t>(eval_groups()));
+      const Ppo& ppo = *ppo_;
+      nn::parallel_for(static_cast<int>(groups.size()), threads_, [&](int g) {
+        groups[static_cast<size_t>(g)] = ppo_eval_group(ctx_, ppo.model(), ppo.params().data(), g);
+      });
+      record_evaluation(groups);
+      continue;
+    }
+    record_iteration(ppo_->iterate());
+  }
+}
+
+proto::PpoSummary run_ppo_job(const proto::JobSpec& spec, const PpoRunOptions& o) {
+  if (o.out_dir.empty()) throw std::invalid_argument("run_ppo_job: no output directory");
+  PpoJobRun run(spec, o.out_dir, o.threads, o.progress);
+  run.run_here();
+  return run.finish();
 }
 
 }  // namespace laof::jobs
