@@ -16,6 +16,7 @@
 #include "nn/optim/ranges.h"
 #include "nn/parallel.h"
 #include "transport/origin.h"
+#include "transport/ppo_inputs.h"
 #include "transport/task_ids.h"
 
 namespace laof::service {
@@ -352,7 +353,10 @@ void Worker::execute(const AssignMsg& a, std::vector<float>& tensor, double para
       throw std::runtime_error("injected failure (LAOF_TEST_FAULT=fail): cannot run " +
                                to_string(a.kind) + "\n");
     while (fault_ == TestFault::kHang) std::this_thread::sleep_for(std::chrono::seconds(1));
-    if (needs_parameters(a.kind))
+    if (a.kind == TaskKind::kPpoRollout || a.kind == TaskKind::kPpoShard ||
+        a.kind == TaskKind::kPpoEval)
+      execute_ppo(a, tensor, params_transfer_s);
+    else if (needs_parameters(a.kind))
       execute_shards(a, tensor, params_transfer_s);
     else
       execute_tasks(a);
@@ -378,8 +382,12 @@ Worker::CachedRun& Worker::cached_run(const AssignMsg& a) {
     }
   while (cache_.size() >= kCachedRuns) cache_.pop_back();
   const proto::JobSpec spec = jobs::parse_spec(a.spec_text);
-  CachedRun c{a.job_id, a.spec_text, nullptr, nullptr};
-  if (spec.has_evaluation()) {
+  CachedRun c{a.job_id, a.spec_text, nullptr, nullptr, nullptr, nullptr};
+  if (spec.has_ppo()) {
+    c.ppo = std::make_unique<jobs::PpoContext>(spec);
+    c.ppo_model = std::make_unique<jobs::PpoModel>(c.ppo->setup.model, c.ppo->num_actions,
+                                                   c.ppo->config, c.ppo->make_env);
+  } else if (spec.has_evaluation()) {
     c.run = std::make_unique<jobs::TrainingRun>(
         jobs::training_setup(jobs::evaluation_training_spec(spec)), 1);
     if (!spec.evaluation().checkpoint().empty())  // empty for bc: no stage 1
@@ -469,6 +477,9 @@ void Worker::execute_tasks(const AssignMsg& a) {
     }
     case TaskKind::kTrainShard:
     case TaskKind::kDistillShard:
+    case TaskKind::kPpoRollout:
+    case TaskKind::kPpoShard:
+    case TaskKind::kPpoEval:
     case TaskKind::kOwnRanges:  // (range commands never reach here: handled on arrival)
     case TaskKind::kApplyRanges:
     case TaskKind::kReleaseRanges:
@@ -509,6 +520,7 @@ void Worker::run_tasks(const AssignMsg& a, int threads,
 void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
                             double params_transfer_s) {
   CachedRun& c = cached_run(a);
+  if (c.ppo) throw std::invalid_argument(to_string(a.kind) + " task of a ppo job");
   const bool distill = a.kind == TaskKind::kDistillShard;
   if (distill != static_cast<bool>(c.dist))
     throw std::invalid_argument(to_string(a.kind) + " task of a " +
@@ -593,6 +605,85 @@ void Worker::execute_shards(const AssignMsg& a, std::vector<float>& tensor,
     }
     write_tensor(result_writer_, h, {{out.stats.data(), n_stats}});
     count_shard(h.compute_ms, sent + n_stats * sizeof(float));
+  });
+}
+
+void Worker::execute_ppo(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s) {
+  CachedRun& c = cached_run(a);
+  if (!c.ppo) throw std::invalid_argument(to_string(a.kind) + " task of a job that is not ppo");
+  const jobs::PpoModel& m = *c.ppo_model;
+  const jobs::PpoConfig& cfg = m.config();
+  const auto np = static_cast<uint64_t>(m.net().store.params.total());
+  if (a.param_floats != np || tensor.size() != np + a.buffer_floats)
+    throw std::runtime_error("ppo tensor of " + std::to_string(tensor.size()) + " floats (" +
+                             std::to_string(a.param_floats) + " parameters + " +
+                             std::to_string(a.buffer_floats) + " inputs) for a network of " +
+                             std::to_string(np) + " parameters");
+  const float* params = tensor.data();
+  const float* p = params + np;
+  const float* end = tensor.data() + tensor.size();
+  // Every task's inputs, read in task order before any runs.
+  std::map<int64_t, RolloutInput> rollouts;
+  std::map<int64_t, jobs::PpoSlice> slices;
+  const int slice_n = static_cast<int>(static_cast<int64_t>(cfg.envs) * cfg.horizon /
+                                       cfg.minibatches / cfg.micro_shards);
+  for (int64_t t : a.tasks) {
+    const int k = ppo_task_index(t, a.step);
+    if (a.kind == TaskKind::kPpoRollout) {
+      RolloutInput in = read_rollout_input(p, end, m);
+      if (in.group != k)
+        throw std::runtime_error("ppo rollout input for group " + std::to_string(in.group) +
+                                 " in task " + std::to_string(t) + " (group " + std::to_string(k) +
+                                 ")");
+      rollouts.emplace(t, std::move(in));
+    } else if (a.kind == TaskKind::kPpoShard) {
+      if (k >= cfg.micro_shards)
+        throw std::runtime_error("ppo shard task " + std::to_string(t) + ": shard " +
+                                 std::to_string(k) + " of " + std::to_string(cfg.micro_shards));
+      const int64_t n = jobs::PpoSlice::flat_size(slice_n, m.obs_numel());
+      if (end - p < n)
+        throw std::runtime_error("ppo shard task " + std::to_string(t) + ": its slice needs " +
+                                 std::to_string(n) + " floats, " + std::to_string(end - p) +
+                                 " are left");
+      slices.emplace(t, jobs::PpoSlice::from_flat(p, slice_n, m.obs_numel(), m.num_actions()));
+      p += n;
+    }
+  }
+  if (p != end)
+    throw std::runtime_error("ppo tensor: " + std::to_string(end - p) +
+                             " floats after the tasks' inputs");
+  const float share = 1.f / static_cast<float>(cfg.micro_shards);
+  run_tasks(a, opt_.threads, [&](TensorHeader& h) {
+    const auto t0 = Clock::now();
+    h.params_transfer_s = params_transfer_s;
+    if (a.kind == TaskKind::kPpoEval) {
+      const jobs::RolloutGroupResult r =
+          jobs::ppo_eval_group(*c.ppo, m, params, ppo_task_index(h.task, a.step));
+      h.metrics = {static_cast<double>(r.steps)};
+      h.metrics.insert(h.metrics.end(), r.returns.begin(), r.returns.end());
+      for (int s : r.successes) h.metrics.push_back(s);
+      h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      write_tensor(result_writer_, h, {});
+      count_shard(h.compute_ms, 0);
+      return;
+    }
+    if (a.kind == TaskKind::kPpoRollout) {
+      const RolloutInput& in = rollouts.at(h.task);
+      const jobs::PpoGroupSamples s = m.rollout(params, in.iteration, in.group, in.copies);
+      const std::vector<float> flat = s.flat();
+      h.metrics = {static_cast<double>(s.ended.size())};
+      h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+      write_tensor(result_writer_, h, {{flat.data(), flat.size()}});
+      count_shard(h.compute_ms, flat.size() * sizeof(float));
+      return;
+    }
+    thread_local nn::ShardBuffers out;
+    out.reset(m.net().store, jobs::PpoModel::kMetrics);
+    m.shard_gradient(params, slices.at(h.task), share, out);
+    h.metrics = out.metrics;
+    h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    write_tensor(result_writer_, h, {{out.grads.data(), out.grads.size()}});
+    count_shard(h.compute_ms, out.grads.size() * sizeof(float));
   });
 }
 

@@ -13,7 +13,9 @@
 // (jobs::Distiller::shard_gradient of an evaluation job's stage 2, after the policy's parameters
 // have arrived; the frozen IDM is read from the job's stage-1 checkpoint once); evaluate (the rest
 // of an evaluation job, on every thread); flow_part, flow_merge, dataset_episodes, dataset_merge
-// (jobs/task_specs.h: outputs written to the shared dataset directory, no parameters).
+// (jobs/task_specs.h: outputs written to the shared dataset directory, no parameters);
+// ppo_rollout, ppo_shard, ppo_eval (a PPO job's rollout groups, update micro-shards and greedy
+// evaluation groups, server/coordinator/ppo_driver.h: parameters and inputs in, results out).
 // Assignments run one at a time in arrival order, whatever job they belong to.
 //
 // Training jobs with reduce_ranges > 1 (the sharded reduction, issue 14; range_owner.h): a
@@ -36,6 +38,7 @@
 #include "io/rate_window.h"
 #include "jobs/job_spec.h"
 #include "jobs/latent_policy.h"
+#include "jobs/ppo_job.h"
 #include "range_owner.h"
 #include "sys/signals.h"
 #include "transport/topics.h"
@@ -98,6 +101,9 @@ class Worker {
   // train_shard / distill_shard: the shard gradients of the assignment's tasks.
   void execute_shards(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s);
   void execute_tasks(const AssignMsg& a);
+  // ppo_rollout / ppo_shard / ppo_eval: tensor = parameters | the tasks' inputs
+  // (transport/ppo_inputs.h).
+  void execute_ppo(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s);
   // task(h) for every task of `a` on up to `threads` threads (nn::parallel_for), h the task's
   // result header; it sends the result. A task that throws is answered with an error result
   // (its text; no data) and the first error is logged. Counts every task in tasks_done.
@@ -148,6 +154,8 @@ class Worker {
     std::string job, spec;
     std::unique_ptr<jobs::TrainingRun> run;
     std::unique_ptr<jobs::Distiller> dist;
+    std::unique_ptr<jobs::PpoContext> ppo;  // a ppo job: the dataset, settings, environments
+    std::unique_ptr<jobs::PpoModel> ppo_model;
   };
   // More than the coordinator runs at once (CoordinatorOptions::max_jobs, default 4): the jobs'
   // steps reach a worker round robin, so a smaller LRU cache misses on every assignment and

@@ -118,15 +118,16 @@ std::vector<float> PpoGroupSamples::flat() const {
   for (int a : action) out.push_back(static_cast<float>(a));
   for (char d : done) out.push_back(d ? 1.f : 0.f);
   out.insert(out.end(), bootstrap.begin(), bootstrap.end());
+  out.insert(out.end(), ended.begin(), ended.end());
   return out;
 }
 
 PpoGroupSamples PpoGroupSamples::from_flat(const std::vector<float>& data, int first, int count,
                                            int horizon, int obs_numel, int actions,
-                                           std::vector<double> ended) {
+                                           int64_t n_ended) {
   const size_t n = static_cast<size_t>(count) * horizon;
-  const size_t want = n * obs_numel + 5 * n + count;
-  if (data.size() != want)
+  const int64_t want = flat_size(count, horizon, obs_numel, n_ended);
+  if (n_ended < 0 || n_ended > static_cast<int64_t>(n) || static_cast<int64_t>(data.size()) != want)
     throw std::runtime_error("ppo rollout of copies [" + std::to_string(first) + ", " +
                              std::to_string(first + count) + "): " + std::to_string(data.size()) +
                              " floats, expected " + std::to_string(want));
@@ -147,8 +148,8 @@ PpoGroupSamples PpoGroupSamples::from_flat(const std::vector<float>& data, int f
     const float a = *at;
     if (!(a >= 0.f && a < static_cast<float>(actions)) || a != std::floor(a))
       throw std::runtime_error("ppo rollout: action " + std::to_string(a) + " at sample " +
-                               std::to_string(i) + " is not one of the " +
-                               std::to_string(actions) + " actions");
+                               std::to_string(i) + " is not one of the " + std::to_string(actions) +
+                               " actions");
     s.action.push_back(static_cast<int>(a));
   }
   for (size_t i = 0; i < n; ++i, ++at) {
@@ -158,7 +159,7 @@ PpoGroupSamples PpoGroupSamples::from_flat(const std::vector<float>& data, int f
     s.done.push_back(*at == 1.f ? 1 : 0);
   }
   take(s.bootstrap, static_cast<size_t>(count));
-  s.ended = std::move(ended);
+  take(s.ended, static_cast<size_t>(n_ended));
   return s;
 }
 
@@ -177,8 +178,8 @@ PpoSlice PpoSlice::from_flat(const float* data, int n, int obs_numel, int action
   for (size_t i = 0; i < k; ++i) {
     if (!(p[i] >= 0.f && p[i] < static_cast<float>(actions)) || p[i] != std::floor(p[i]))
       throw std::runtime_error("ppo slice: action " + std::to_string(p[i]) + " at sample " +
-                               std::to_string(i) + " is not one of the " +
-                               std::to_string(actions) + " actions");
+                               std::to_string(i) + " is not one of the " + std::to_string(actions) +
+                               " actions");
     s.action.push_back(static_cast<int>(p[i]));
   }
   s.old_logp.assign(p + k, p + 2 * k);
@@ -278,7 +279,7 @@ PpoGroupSamples PpoModel::rollout(const float* params, int64_t iteration, int gr
       s.reward[i] = st.reward;
       s.done[i] = st.done ? 1 : 0;
       if (st.done) {
-        s.ended.push_back(en.episode_return());
+        s.ended.push_back(static_cast<float>(en.episode_return()));
         en.reset(ppo_episode_seed(cfg_.seed, e, ++episode[static_cast<size_t>(k)]));
       }
     }
@@ -293,9 +294,8 @@ void PpoModel::shard_gradient(const float* params, const PpoSlice& slice, float 
                               nn::ShardBuffers& out) const {
   if (slice.n <= 0 || slice.obs.size() != static_cast<size_t>(slice.n) * obs_numel_ ||
       slice.action.size() != static_cast<size_t>(slice.n))
-    throw std::invalid_argument("ppo: a slice of " + std::to_string(slice.n) +
-                                " samples with " + std::to_string(slice.obs.size()) +
-                                " observation floats");
+    throw std::invalid_argument("ppo: a slice of " + std::to_string(slice.n) + " samples with " +
+                                std::to_string(slice.obs.size()) + " observation floats");
   nn::Tensor obs = nn::Tensor::empty({slice.n, 3, size_, size_});
   std::copy(slice.obs.begin(), slice.obs.end(), obs.data());
   nn::PpoTargets tg;
@@ -385,11 +385,10 @@ void Ppo::accept(int group, PpoGroupSamples s) {
       s.obs.size() != static_cast<size_t>(count) * H * obs_numel_ ||
       s.action.size() != static_cast<size_t>(count) * H ||
       s.bootstrap.size() != static_cast<size_t>(count))
-    throw std::runtime_error("ppo: samples of copies [" + std::to_string(s.first) + ", +" +
-                             std::to_string(s.count) + ") x " + std::to_string(s.horizon) +
-                             " for group " + std::to_string(group) + " (copies [" +
-                             std::to_string(first) + ", +" + std::to_string(count) + ") x " +
-                             std::to_string(H) + ")");
+    throw std::runtime_error(
+        "ppo: samples of copies [" + std::to_string(s.first) + ", +" + std::to_string(s.count) +
+        ") x " + std::to_string(s.horizon) + " for group " + std::to_string(group) + " (copies [" +
+        std::to_string(first) + ", +" + std::to_string(count) + ") x " + std::to_string(H) + ")");
   if (update_ != 0) throw std::logic_error("ppo: samples accepted during an update");
   const size_t at = static_cast<size_t>(first) * H, n = static_cast<size_t>(count) * H;
   std::copy(s.obs.begin(), s.obs.end(), obs_.begin() + static_cast<int64_t>(at) * obs_numel_);
@@ -500,7 +499,7 @@ PpoIteration Ppo::end_iteration() {
   out.env_steps = iteration_ * samples_per_iteration();
   double sum = 0.0;
   for (auto& g : group_ended_) {
-    for (double r : g) {
+    for (float r : g) {
       sum += r;
       ++out.episodes_ended;
     }

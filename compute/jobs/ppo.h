@@ -98,7 +98,7 @@ uint64_t ppo_episode_seed(uint64_t seed, int copy, uint64_t episode);
 
 // One rollout group's samples: copies [first, first + count) stepped `horizon` times; index
 // k * horizon + t for copy first + k. As a flat float tensor (the wire):
-// obs | logp | value | reward | action | done | bootstrap, `ended` separately (metrics).
+// obs | logp | value | reward | action | done | bootstrap | ended.
 struct PpoGroupSamples {
   int first = 0, count = 0, horizon = 0;
   std::vector<float> obs;  // [count*horizon, 3,S,S]
@@ -106,13 +106,15 @@ struct PpoGroupSamples {
   std::vector<int> action;
   std::vector<char> done;
   std::vector<float> bootstrap;  // [count]: V(o) after the last step
-  std::vector<double> ended;     // returns of the episodes that ended, in (t, copy) order
+  std::vector<float> ended;      // returns of the episodes that ended, in (t, copy) order
   std::vector<float> flat() const;
-  // Throws std::runtime_error when `data` is not the size of (count, horizon, obs_numel) or
-  // holds an action outside [0, actions) or a done flag other than 0 / 1.
+  static int64_t flat_size(int count, int horizon, int obs_numel, int64_t ended) {
+    return static_cast<int64_t>(count) * horizon * (obs_numel + 5) + count + ended;
+  }
+  // Throws std::runtime_error when `data` is not the size of (count, horizon, obs_numel,
+  // n_ended) or holds an action outside [0, actions) or a done flag other than 0 / 1.
   static PpoGroupSamples from_flat(const std::vector<float>& data, int first, int count,
-                                   int horizon, int obs_numel, int actions,
-                                   std::vector<double> ended);
+                                   int horizon, int obs_numel, int actions, int64_t n_ended);
 };
 
 // One micro-shard of a minibatch: `n` samples and their targets (advantages already
@@ -123,7 +125,9 @@ struct PpoSlice {
   std::vector<int> action;
   std::vector<float> old_logp, advantage, ret;
   void append_flat(std::vector<float>& out) const;
-  static int64_t flat_size(int n, int obs_numel) { return static_cast<int64_t>(n) * (obs_numel + 4); }
+  static int64_t flat_size(int n, int obs_numel) {
+    return static_cast<int64_t>(n) * (obs_numel + 4);
+  }
   // Throws std::runtime_error for a wrong size or an action outside [0, actions).
   static PpoSlice from_flat(const float* data, int n, int obs_numel, int actions);
 };
@@ -219,7 +223,7 @@ class Ppo {
   std::vector<int> action_;
   std::vector<char> done_;
   std::vector<float> bootstrap_;
-  std::vector<std::vector<double>> group_ended_;
+  std::vector<std::vector<float>> group_ended_;
   std::vector<bool> accepted_;
   int update_ = 0;
   std::vector<int64_t> perm_;

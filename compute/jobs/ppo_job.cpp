@@ -1,4 +1,6 @@
 // A PpoJob (jobs/ppo_job.h): defaults, the checkpoint, the parts, the logs, the summary.
+#include "jobs/ppo_job.h"
+
 #include <google/protobuf/text_format.h>
 
 #include <chrono>
@@ -13,10 +15,9 @@
 #include "io/sha256.h"
 #include "jobs/dataset_batches.h"
 #include "jobs/latent_policy.h"
-#include "jobs/ppo_job.h"
-#include "nn/parallel.h"
 #include "jobs/text.h"
 #include "nn/checkpoint.h"
+#include "nn/parallel.h"
 
 namespace laof::jobs {
 namespace {
@@ -194,8 +195,8 @@ void PpoJobRun::record_iteration(const PpoIteration& it) {
          std::to_string(it.env_steps) + " steps): episode return " +
          fmt("%.2f", it.mean_episode_return) + " over " + std::to_string(it.episodes_ended) +
          " episodes, entropy " + fmt("%.3f", it.stats.entropy) + ", kl " +
-         fmt("%.4f", it.stats.approx_kl) + ", clip " + fmt("%.3f", it.stats.clip_fraction) +
-         " (" + fmt("%.0f", now_s() - started_s_) + " s)");
+         fmt("%.4f", it.stats.approx_kl) + ", clip " + fmt("%.3f", it.stats.clip_fraction) + " (" +
+         fmt("%.0f", now_s() - started_s_) + " s)");
   const int every_eval = sum_.resolved().eval_every();
   eval_due_ = it.iteration == n || (every_eval > 0 && it.iteration % every_eval == 0);
 }

@@ -40,8 +40,7 @@ class PpoJobRun {
  public:
   using Progress = std::function<void(const std::string&)>;
   // Builds the learner (loading policy_checkpoint when set), writes spec.textproto.
-  PpoJobRun(const proto::JobSpec& spec, const std::string& out_dir, int threads,
-            Progress progress);
+  PpoJobRun(const proto::JobSpec& spec, const std::string& out_dir, int threads, Progress progress);
   PpoContext& context() { return ctx_; }
   Ppo& ppo() { return *ppo_; }
   // An evaluation is due before the next iteration (or, after the last, the final one).

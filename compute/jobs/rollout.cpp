@@ -113,9 +113,8 @@ RolloutGroupResult rollout_group(BatchData& data, const TrainingSetup& s, const 
 RolloutResult run_rollouts(BatchData& data, const TrainingSetup& s, const ActionScores& act,
                            int threads) {
   std::vector<RolloutGroupResult> groups(static_cast<size_t>(rollout_groups(s)));
-  nn::parallel_for(static_cast<int>(groups.size()), std::max(1, threads), [&](int g) {
-    groups[static_cast<size_t>(g)] = rollout_group(data, s, act, g);
-  });
+  nn::parallel_for(static_cast<int>(groups.size()), std::max(1, threads),
+                   [&](int g) { groups[static_cast<size_t>(g)] = rollout_group(data, s, act, g); });
   return summarise_rollouts(data.dataset().manifest(), groups);
 }
 

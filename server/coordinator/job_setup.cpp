@@ -9,9 +9,11 @@
 
 #include "coordinator/evaluation_driver.h"
 #include "coordinator/pipeline_driver.h"
+#include "coordinator/ppo_driver.h"
 #include "coordinator/task_drivers.h"
 #include "coordinator/training_driver.h"
 #include "jobs/job_spec.h"
+#include "jobs/ppo.h"
 #include "jobs/task_specs.h"
 #include "methods/latent_action_model.h"
 
@@ -39,6 +41,13 @@ std::vector<JobDir> job_dirs(const proto::JobSpec& spec) {
       v.push_back({"training.data.dataset_dir", spec.training().data().dataset_dir(), false});
     if (!spec.training().out_dir().empty())
       v.push_back({"training.out_dir", spec.training().out_dir(), true});
+    return v;
+  }
+  if (spec.has_ppo()) {
+    std::vector<JobDir> v = {
+        {"ppo.training.data.dataset_dir", spec.ppo().training().data().dataset_dir(), false}};
+    if (!spec.ppo().training().out_dir().empty())
+      v.push_back({"ppo.training.out_dir", spec.ppo().training().out_dir(), true});
     return v;
   }
   if (spec.has_evaluation())
@@ -119,6 +128,8 @@ JobKind job_kind(const proto::JobSpec& spec) {
       return JobKind::kFlow;
     case proto::JobSpec::kEvaluation:
       return JobKind::kEvaluation;
+    case proto::JobSpec::kPpo:
+      return JobKind::kPpo;
     default:
       return JobKind::kNone;
   }
@@ -147,7 +158,8 @@ std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::st
   if (spec.has_dataset()) return make_dataset_driver(spec, text, id, j);
   if (spec.has_evaluation())
     return std::make_unique<EvaluationDriver>(spec, text, id, dir, j, journal);
-  throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
+  if (spec.has_ppo()) return std::make_unique<PpoDriver>(spec, text, id, dir);
+  throw std::invalid_argument("job spec has no kind (training, dataset, flow, evaluation or ppo)");
 }
 
 bool conflict(const proto::JobSpec& x, const proto::JobSpec& y) {
@@ -163,17 +175,22 @@ void check_spec(const proto::JobSpec& spec) {
     jobs::generate_options(spec.dataset());
     return;
   }
-  if (spec.has_ppo())
-    throw std::invalid_argument(
-        "ppo jobs are not run by the service yet (no rollout shards over the pool); run them "
-        "with `laof train`");
+  if (spec.has_ppo()) {
+    (void)jobs::ppo_config(spec);  // every field, and the policy's training spec
+    const std::string& out = spec.ppo().training().out_dir();
+    if (!out.empty() && !std::filesystem::path(out).is_absolute())
+      throw std::invalid_argument("ppo.training.out_dir must be an absolute path, got '" + out +
+                                  "'");
+    return;
+  }
   if (spec.has_evaluation()) {
     const jobs::TrainingSetup s = jobs::training_setup(jobs::evaluation_training_spec(spec));
     methods::LatentActionModel probe(s.model);
     return;
   }
   if (!spec.has_training())
-    throw std::invalid_argument("job spec has no kind (training, dataset, flow or evaluation)");
+    throw std::invalid_argument(
+        "job spec has no kind (training, dataset, flow, evaluation or ppo)");
   const jobs::TrainingSetup s = jobs::training_setup(spec);
   methods::LatentActionModel probe(s.model);  // shape errors surface here
   if (s.distill.steps > 0) {

@@ -14,8 +14,10 @@ std::string step_record(int64_t steps_done, float loss) {
   return "step " + std::to_string(steps_done) + " " + buf;
 }
 
-ShardedStep::ShardedStep(int n_shards, int64_t n_grads, int64_t n_stats, size_t n_metrics)
+ShardedStep::ShardedStep(int n_shards, int64_t n_grads, int64_t n_stats, size_t n_metrics,
+                         int64_t stride)
     : n_(n_shards),
+      stride_(stride > 0 ? stride : n_shards),
       n_grads_(n_grads),
       n_stats_(n_stats),
       n_metrics_(n_metrics),
@@ -27,7 +29,8 @@ std::vector<int64_t> ShardedStep::begin(int64_t step) {
   assembling_.clear();
   attempts_.clear();
   std::vector<int64_t> tasks;
-  for (int s = 0; s < n_; ++s) tasks.push_back(shard_task_id(step, s, n_));
+  check_shards(n_);
+  for (int s = 0; s < n_; ++s) tasks.push_back(step * stride_ + s);
   return tasks;
 }
 
@@ -68,7 +71,7 @@ ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {
   if (c.step != step_)
     throw std::runtime_error("result for step " + std::to_string(c.step) + ", current step is " +
                              std::to_string(step_));
-  const int64_t lo = first_task_of_step(step_, n_), hi = lo + n_;
+  const int64_t lo = step_ * stride_, hi = lo + n_;
   if (c.task < lo || c.task >= hi)
     throw std::runtime_error("result for task " + std::to_string(c.task) +
                              " outside this step's tasks [" + std::to_string(lo) + ", " +
@@ -89,7 +92,7 @@ ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {
   TensorAssembly done = std::move(it->second);
   assembling_.erase(it);
   // (put() takes the first n_metrics; a duplicate shard changes nothing.)
-  if (!reducer_.put(shard_task(c.task, n_).shard, done.data(), done.metrics)) return {};
+  if (!reducer_.put(static_cast<int>(c.task - lo), done.data(), done.metrics)) return {};
   Complete r;
   r.task = c.task;
   // Durations on the worker's clock (never a difference of two hosts' clocks); anything

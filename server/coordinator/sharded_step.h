@@ -30,7 +30,9 @@ class ShardedStep {
  public:
   using Clock = std::chrono::steady_clock;
   ShardedStep() = default;
-  ShardedStep(int n_shards, int64_t n_grads, int64_t n_stats, size_t n_metrics);
+  // stride: the tasks of step `step` are step * stride + s (0: stride n_shards, the
+  // training ids of transport/task_ids.h; PPO numbers tasks with a wider stride).
+  ShardedStep(int n_shards, int64_t n_grads, int64_t n_stats, size_t n_metrics, int64_t stride = 0);
 
   // Starts step `step` (forgetting the previous one); returns its tasks.
   std::vector<int64_t> begin(int64_t step);
@@ -59,6 +61,7 @@ class ShardedStep {
 
  private:
   int n_ = 0;
+  int64_t stride_ = 0;
   int64_t n_grads_ = 0, n_stats_ = 0;
   size_t n_metrics_ = 0;
   ShardReducer reducer_;

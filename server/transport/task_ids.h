@@ -42,6 +42,24 @@ inline int64_t first_task_of_step(int64_t step, int n_shards) {
   return shard_task_id(step, 0, n_shards);
 }
 
+// PPO jobs (coordinator/ppo_driver.h): unit `unit` of a job (a batch: one greedy evaluation,
+// the rollouts of an iteration or one update) has the tasks unit * kPpoStride + k, k the
+// evaluation group, rollout group or micro-shard.
+inline constexpr int64_t kPpoStride = int64_t{1} << 16;
+inline int64_t ppo_task_id(int64_t unit, int k) {
+  if (unit < 0 || k < 0 || k >= kPpoStride)
+    throw std::invalid_argument("ppo task (" + std::to_string(unit) + ", " + std::to_string(k) +
+                                ") out of range");
+  return unit * kPpoStride + k;
+}
+// k of a task of unit `unit`; throws std::invalid_argument for a task of another unit.
+inline int ppo_task_index(int64_t task, int64_t unit) {
+  if (task < 0 || task / kPpoStride != unit)
+    throw std::invalid_argument("task " + std::to_string(task) + " is not in unit " +
+                                std::to_string(unit));
+  return static_cast<int>(task % kPpoStride);
+}
+
 // The sharded reduction (reduce_ranges > 1, workers/range_owner.h): a range owner's reports to
 // the coordinator on laof_shard_result carry these in TensorChunk.task, the range in `range`.
 inline constexpr int64_t kRangeSumTask = -2;    // metrics[0]: the range's sum of squares S_r

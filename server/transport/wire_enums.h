@@ -22,7 +22,7 @@
 namespace laof::service {
 
 enum class JobState : int32_t { kQueued, kRunning, kDone, kFailed, kCancelled, kRejected };
-enum class JobKind : int32_t { kNone, kTraining, kDataset, kFlow, kEvaluation };
+enum class JobKind : int32_t { kNone, kTraining, kDataset, kFlow, kEvaluation, kPpo };
 enum class TaskKind : int32_t {
   kTrainShard,    // Trainer::shard_gradient of (step, shard); parameters follow
   kDistillShard,  // Distiller::shard_gradient (an evaluation job's stage 2); parameters follow
@@ -36,12 +36,16 @@ enum class TaskKind : int32_t {
   kOwnRanges,
   kApplyRanges,
   kReleaseRanges,
+  // PPO (server/coordinator/ppo_driver.h): parameters | task inputs follow.
+  kPpoRollout,  // PpoModel::rollout of rollout groups
+  kPpoShard,    // PpoModel::shard_gradient of one update's micro-shards
+  kPpoEval,     // greedy evaluation groups (jobs/ppo_job.h ppo_eval_group)
 };
 enum class WorkerState : int32_t { kIdle, kBusy, kStopping };
 
 // done, failed, cancelled or rejected: the job changes no more.
 bool terminal(JobState s);
-// train_shard or distill_shard: the assignment's parameters follow on laof_params.
+// train_shard, distill_shard or a ppo task: the assignment's parameters follow on laof_params.
 bool needs_parameters(TaskKind k);
 // own_ranges, apply_ranges or release_ranges: a range owner's command.
 bool range_command(TaskKind k);
@@ -58,14 +62,16 @@ struct EnumTexts<JobState> {
 template <>
 struct EnumTexts<JobKind> {
   static constexpr const char* kName = "job kind";
-  static constexpr const char* kTexts[] = {"none", "training", "dataset", "flow", "evaluation"};
+  static constexpr const char* kTexts[] = {"none", "training",   "dataset",
+                                           "flow", "evaluation", "ppo"};
 };
 template <>
 struct EnumTexts<TaskKind> {
   static constexpr const char* kName = "task kind";
   static constexpr const char* kTexts[] = {
       "train_shard",      "distill_shard", "evaluate",   "flow_part",    "flow_merge",
-      "dataset_episodes", "dataset_merge", "own_ranges", "apply_ranges", "release_ranges"};
+      "dataset_episodes", "dataset_merge", "own_ranges", "apply_ranges", "release_ranges",
+      "ppo_rollout",      "ppo_shard",     "ppo_eval"};
 };
 template <>
 struct EnumTexts<WorkerState> {

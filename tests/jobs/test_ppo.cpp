@@ -148,6 +148,98 @@ TEST(Ppo, BitwiseIndependentOfThreads) {
   EXPECT_FALSE(three.params() == one.params()) << "another seed, other actions";
 }
 
+// The service's path (server/coordinator/ppo_driver.h): each rollout group computed by a
+// separate PpoModel from the copies' states alone, samples and slices through their wire
+// forms, micro-shard gradients summed in shard order -- bitwise iterate().
+TEST(Ppo, AnIterationInPartsThroughTheWireFormsIsIterate) {
+  PpoConfig c = tiny_config(3);
+  c.envs = 24;     // groups of 16 and 8
+  c.horizon = 12;  // episodes of 8 steps end and begin inside an iteration
+  c.micro_shards = 3;
+  Ppo whole(tiny_model(), kActions, c, bandits(), 2);
+  Ppo parts(tiny_model(), kActions, c, bandits(), 1);
+  const PpoModel worker(tiny_model(), kActions, c, bandits());
+  const int obs = 3 * kSize * kSize;
+  for (int i = 0; i < 3; ++i) {
+    const PpoIteration a = whole.iterate();
+    ASSERT_EQ(worker.groups(), 2);
+    for (int g = 0; g < worker.groups(); ++g) {
+      const PpoGroupSamples s = worker.rollout(parts.params().data(), i, g, parts.copies(g));
+      parts.accept(g, PpoGroupSamples::from_flat(s.flat(), s.first, s.count, s.horizon, obs,
+                                                 kActions, static_cast<int64_t>(s.ended.size())));
+    }
+    parts.begin_update();
+    while (parts.updates_done() < parts.updates()) {
+      std::vector<float> wire;
+      const std::vector<PpoSlice> sl = parts.slices();
+      for (const PpoSlice& x : sl) x.append_flat(wire);
+      nn::ShardBuffers total;
+      for (int k = 0; k < c.micro_shards; ++k) {
+        nn::ShardBuffers b;
+        b.reset(worker.net().store, PpoModel::kMetrics);
+        const int n = sl[0].n;
+        worker.shard_gradient(
+            parts.params().data(),
+            PpoSlice::from_flat(wire.data() + k * PpoSlice::flat_size(n, obs), n, obs, kActions),
+            1.f / static_cast<float>(c.micro_shards), b);
+        if (k == 0) {
+          total = b;
+        } else {
+          for (size_t j = 0; j < b.grads.size(); ++j) total.grads[j] += b.grads[j];
+          for (size_t j = 0; j < b.metrics.size(); ++j) total.metrics[j] += b.metrics[j];
+        }
+      }
+      parts.apply(total);
+    }
+    const PpoIteration b = parts.end_iteration();
+    EXPECT_EQ(a.loss, b.loss) << i;
+    EXPECT_EQ(a.episodes_ended, b.episodes_ended) << i;
+    EXPECT_EQ(a.mean_episode_return, b.mean_episode_return) << i;
+    EXPECT_TRUE(whole.params() == parts.params()) << i;
+  }
+  EXPECT_GT(parts.copies(0)[0].episode, 0u) << "episodes ended";
+  EXPECT_FALSE(parts.copies(1)[0].actions.empty()) << "an episode in progress is replayed";
+}
+
+// A replay that does not reach the state it should (an environment that is not a function of
+// its seed and actions) is an error, and so are samples or slices of the wrong shape.
+TEST(Ppo, ReplaysAndWireFormsAreChecked) {
+  PpoConfig c = tiny_config(1);
+  const PpoModel m(tiny_model(), kActions, c, bandits());
+  PpoCopy c8;
+  c8.actions.assign(kLength, 0);  // the episode ends on its 8th step
+  std::vector<PpoCopy> copies(16);
+  copies[3] = c8;
+  EXPECT_NE(error_of([&] {
+              (void)m.rollout(nullptr, 0, 0, copies);
+            }).find("replaying copy 3 ended its episode after 8 of 8 actions"),
+            std::string::npos);
+  copies[3].actions = {0, 9};
+  EXPECT_NE(error_of([&] { (void)m.rollout(nullptr, 0, 0, copies); }).find("replayed action 9"),
+            std::string::npos);
+  copies.pop_back();
+  EXPECT_NE(error_of([&] { (void)m.rollout(nullptr, 0, 0, copies); }).find("has 16 copies"),
+            std::string::npos);
+  const int obs = 3 * kSize * kSize;
+  std::vector<float> flat(static_cast<size_t>(PpoGroupSamples::flat_size(16, 32, obs, 0)), 0.f);
+  EXPECT_NO_THROW(PpoGroupSamples::from_flat(flat, 0, 16, 32, obs, kActions, 0));
+  EXPECT_NE(error_of([&] {
+              PpoGroupSamples::from_flat(flat, 0, 16, 32, obs, kActions, 2);
+            }).find("expected"),
+            std::string::npos);
+  flat[static_cast<size_t>(16 * 32 * obs + 3 * 16 * 32)] = 4.f;  // the first action
+  EXPECT_NE(error_of([&] {
+              PpoGroupSamples::from_flat(flat, 0, 16, 32, obs, kActions, 0);
+            }).find("action 4.000000 at sample 0 is not one of the 4 actions"),
+            std::string::npos);
+  std::vector<float> slice(static_cast<size_t>(PpoSlice::flat_size(2, obs)), 0.f);
+  slice[static_cast<size_t>(2 * obs + 1)] = 0.5f;
+  EXPECT_NE(error_of([&] {
+              PpoSlice::from_flat(slice.data(), 2, obs, kActions);
+            }).find("action 0.500000 at sample 1"),
+            std::string::npos);
+}
+
 TEST(Ppo, LoadsTheLatentPolicysEncoderAndHeadByName) {
   const methods::ModelConfig m = tiny_model();
   const LatentPolicy policy(m, 0);

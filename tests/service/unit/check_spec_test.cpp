@@ -45,11 +45,24 @@ TEST(CheckSpec, BehaviourCloningNeedsAnOutDirAndNoCheckpoint) {
             std::string::npos);
 }
 
-// PPO jobs run in `laof train` only for now: refused by name, not as a spec without a kind.
-TEST(CheckSpec, PpoJobsAreRefusedNamingTheKind) {
-  EXPECT_NE(refusal("ppo { training { data { dataset_dir: \"/data/chase32\" } model { method: "
-                    "\"lapo\" image_size: 32 } } env_steps: 1000 }")
-                .find("ppo jobs are not run by the service yet"),
+// PPO jobs (issue 15): their fields are checked at submission, and their output directory,
+// when given, must be absolute (the coordinator writes it; its working directory is nobody's).
+TEST(CheckSpec, PpoJobsAreCheckedAtSubmission) {
+  const std::string ok =
+      "ppo { training { data { dataset_dir: \"/data/chase32\" } model { method: \"lapo\" "
+      "image_size: 32 } } env_steps: 1000 }";
+  EXPECT_EQ(refusal(ok), "");
+  EXPECT_NE(refusal("ppo { training { data { dataset_dir: \"/data/chase32\" } out_dir: \"rel\" "
+                    "model { method: \"lapo\" image_size: 32 } } }")
+                .find("must be an absolute path"),
+            std::string::npos);
+  EXPECT_NE(refusal("ppo { training { data { dataset_dir: \"/d\" } model { method: \"lapo\" "
+                    "image_size: 32 } } envs: -2 }")
+                .find("envs must be positive"),
+            std::string::npos);
+  EXPECT_NE(refusal("ppo { training { data { synthetic: \"rolling_noise\" } model { method: "
+                    "\"lapo\" image_size: 32 } } }")
+                .find("dataset_dir is required"),
             std::string::npos);
 }
 

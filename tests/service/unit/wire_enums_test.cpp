@@ -37,7 +37,8 @@ TEST(WireEnums, EveryValueRoundTripsThroughItsText) {
                               {JobKind::kTraining, "training"},
                               {JobKind::kDataset, "dataset"},
                               {JobKind::kFlow, "flow"},
-                              {JobKind::kEvaluation, "evaluation"}});
+                              {JobKind::kEvaluation, "evaluation"},
+                              {JobKind::kPpo, "ppo"}});
   expect_round_trip<TaskKind>({{TaskKind::kTrainShard, "train_shard"},
                                {TaskKind::kDistillShard, "distill_shard"},
                                {TaskKind::kEvaluate, "evaluate"},
@@ -47,7 +48,10 @@ TEST(WireEnums, EveryValueRoundTripsThroughItsText) {
                                {TaskKind::kDatasetMerge, "dataset_merge"},
                                {TaskKind::kOwnRanges, "own_ranges"},
                                {TaskKind::kApplyRanges, "apply_ranges"},
-                               {TaskKind::kReleaseRanges, "release_ranges"}});
+                               {TaskKind::kReleaseRanges, "release_ranges"},
+                               {TaskKind::kPpoRollout, "ppo_rollout"},
+                               {TaskKind::kPpoShard, "ppo_shard"},
+                               {TaskKind::kPpoEval, "ppo_eval"}});
   expect_round_trip<WorkerState>({{WorkerState::kIdle, "idle"},
                                   {WorkerState::kBusy, "busy"},
                                   {WorkerState::kStopping, "stopping"}});
@@ -130,7 +134,7 @@ TEST(WireEnums, ReceivedSamplesWithAnOutOfRangeValueAreRejectedByValidation) {
   set_wire_enum(s.state, -3);
   EXPECT_NE(validate(from_wire(s)).find("job status job-1: state"), std::string::npos);
   set_wire_enum(s.state, laof_wire_JOB_DONE);
-  set_wire_enum(s.kind, 5);
+  set_wire_enum(s.kind, 6);
   EXPECT_NE(validate(from_wire(s)).find("job status job-1: kind"), std::string::npos);
 
   laof_wire_JobResult r{};
