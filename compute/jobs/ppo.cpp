@@ -374,6 +374,26 @@ int Ppo::load_by_name(const nn::ParamStore& from, const std::vector<float>& para
   return copied;
 }
 
+void Ppo::restore(std::vector<float> params, nn::AdamW adam, std::vector<PpoCopy> copies,
+                  int64_t iterations_done) {
+  for (bool a : accepted_)
+    if (a || update_ != 0) throw std::logic_error("ppo: restore inside an iteration");
+  if (params.size() != params_.size() || adam.m().size() != params_.size() ||
+      adam.v().size() != params_.size())
+    throw std::invalid_argument("ppo: a state of " + std::to_string(params.size()) +
+                                " parameters for a network of " + std::to_string(params_.size()));
+  if (copies.size() != copy_.size())
+    throw std::invalid_argument("ppo: a state of " + std::to_string(copies.size()) +
+                                " environment copies, the job has " + std::to_string(copy_.size()));
+  if (iterations_done < 0 || iterations_done > cfg_.iterations)
+    throw std::invalid_argument("ppo: a state after " + std::to_string(iterations_done) +
+                                " iterations of " + std::to_string(cfg_.iterations));
+  params_ = std::move(params);
+  adam_ = std::move(adam);
+  copy_ = std::move(copies);
+  iteration_ = iterations_done;
+}
+
 std::vector<PpoCopy> Ppo::copies(int group) const {
   const int first = group * kRolloutGroup, count = model_.group_size(group);
   return {copy_.begin() + first, copy_.begin() + first + count};

@@ -199,6 +199,14 @@ class Ppo {
   void apply(nn::ShardBuffers& total);   // clip, AdamW; the next update
   PpoIteration end_iteration();          // every update applied
 
+  // Between iterations: the state that resumes the run bitwise (parameters, AdamW, the copies,
+  // the iterations done). restore() throws std::invalid_argument for another network's sizes
+  // or copy count, std::logic_error inside an iteration.
+  const std::vector<PpoCopy>& all_copies() const { return copy_; }
+  const nn::AdamW& optimizer() const { return adam_; }
+  void restore(std::vector<float> params, nn::AdamW adam, std::vector<PpoCopy> copies,
+               int64_t iterations_done);
+
   // Action logits of observations [B,3,S,S] (eval mode): the greedy policy's scores.
   nn::Tensor logits(const nn::Tensor& obs) const { return model_.logits(params_.data(), obs); }
   const std::vector<float>& params() const { return params_; }

@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "io/atomic_file.h"
+#include "io/files.h"
 #include "io/run_log.h"
 #include "io/sha256.h"
 #include "jobs/dataset_batches.h"
@@ -235,6 +236,75 @@ void PpoJobRun::run_here() {
     }
     record_iteration(ppo_->iterate());
   }
+}
+
+void PpoJobRun::save(const std::string& base) const {
+  nn::TrainingState st;
+  st.model = "ppo";
+  st.params = ppo_->params();
+  st.has_optimizer = true;
+  st.optimizer = ppo_->optimizer();
+  st.step = ppo_->iterations_done();
+  nn::save_checkpoint(base + ".safetensors", ppo_->net().store, st);
+  proto::PpoState s;
+  s.set_iterations_done(ppo_->iterations_done());
+  for (const PpoCopy& c : ppo_->all_copies()) {
+    proto::PpoState::Copy* p = s.add_copies();
+    p->set_episode(c.episode);
+    for (int a : c.actions) p->add_actions(a);
+  }
+  s.set_evaluation_due(eval_due_);
+  s.set_evaluations(evaluations_);
+  s.set_train_return_sum(last_sum_);
+  s.set_train_return_episodes(last_n_);
+  *s.mutable_summary() = sum_;
+  const std::string metrics = out_dir_ + "/metrics.jsonl";
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(metrics, ec);
+  s.set_metrics_bytes(ec ? 0 : static_cast<int64_t>(bytes));
+  s.set_params_sha256(io::sha256_floats(ppo_->params()));
+  std::string text;
+  google::protobuf::TextFormat::PrintToString(s, &text);
+  io::write_file_atomic(base + ".state.textproto", text);
+}
+
+void PpoJobRun::resume(const std::string& base) {
+  const std::string state_file = base + ".state.textproto";
+  proto::PpoState s;
+  if (!google::protobuf::TextFormat::ParseFromString(io::read_file(state_file), &s))
+    throw std::runtime_error(state_file + ": not a PpoState");
+  nn::TrainingState st = nn::load_checkpoint(base + ".safetensors", ppo_->net().store);
+  if (!st.has_optimizer || st.step != s.iterations_done() ||
+      io::sha256_floats(st.params) != s.params_sha256())
+    throw std::runtime_error(base + ".safetensors: not the state of " + state_file +
+                             " (iterations, optimizer or parameters differ)");
+  std::vector<PpoCopy> copies;
+  for (const proto::PpoState::Copy& c : s.copies())
+    copies.push_back({c.episode(), std::vector<int>(c.actions().begin(), c.actions().end())});
+  try {
+    ppo_->restore(std::move(st.params), std::move(st.optimizer), std::move(copies),
+                  s.iterations_done());
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(state_file + ": " + e.what());
+  }
+  eval_due_ = s.evaluation_due();
+  evaluations_ = s.evaluations();
+  last_sum_ = s.train_return_sum();
+  last_n_ = s.train_return_episodes();
+  const proto::PpoJob resolved = sum_.resolved();
+  sum_ = s.summary();
+  *sum_.mutable_resolved() = resolved;
+  // The log as it was at the save: lines after it are written again.
+  log_.reset();
+  const std::string metrics = out_dir_ + "/metrics.jsonl";
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(metrics, ec);
+  if (ec || static_cast<int64_t>(bytes) < s.metrics_bytes())
+    throw std::runtime_error(metrics + ": shorter than at the save in " + state_file);
+  std::filesystem::resize_file(metrics, static_cast<uintmax_t>(s.metrics_bytes()));
+  log_ = std::make_unique<io::RunLog>(out_dir_);
+  if (say_)
+    say_("ppo: resumed after " + std::to_string(s.iterations_done()) + " iterations from " + base);
 }
 
 proto::PpoSummary run_ppo_job(const proto::JobSpec& spec, const PpoRunOptions& o) {

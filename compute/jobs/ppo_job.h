@@ -54,6 +54,13 @@ class PpoJobRun {
   proto::PpoSummary finish();
   // The whole job here, on `threads` threads.
   void run_here();
+  // Between iterations: the state as BASE.safetensors (parameters, AdamW) and
+  // BASE.state.textproto (PpoState), both written atomically, the second last. resume()
+  // reads them back (throwing std::runtime_error naming the file for a missing, corrupt or
+  // mismatched one), cuts metrics.jsonl back to its length at the save and goes on from
+  // there bitwise.
+  void save(const std::string& base) const;
+  void resume(const std::string& base);
 
  private:
   PpoContext ctx_;

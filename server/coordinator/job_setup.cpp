@@ -158,7 +158,7 @@ std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::st
   if (spec.has_dataset()) return make_dataset_driver(spec, text, id, j);
   if (spec.has_evaluation())
     return std::make_unique<EvaluationDriver>(spec, text, id, dir, j, journal);
-  if (spec.has_ppo()) return std::make_unique<PpoDriver>(spec, text, id, dir);
+  if (spec.has_ppo()) return std::make_unique<PpoDriver>(spec, text, id, dir, j, journal);
   throw std::invalid_argument("job spec has no kind (training, dataset, flow, evaluation or ppo)");
 }
 

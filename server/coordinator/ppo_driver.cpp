@@ -23,14 +23,28 @@ std::string ppo_out_dir(const proto::JobSpec& spec, const std::string& job_dir) 
 }
 
 PpoDriver::PpoDriver(const proto::JobSpec& spec, const std::string& spec_text,
-                     const std::string& job_id, const std::string& job_dir)
-    : job_id_(job_id), spec_text_(spec_text), out_dir_(ppo_out_dir(spec, job_dir)) {
-  // The job starts from iteration 0 (it is not resumed): its log starts anew.
+                     const std::string& job_id, const std::string& job_dir, const JournalState& j,
+                     Journal& journal)
+    : job_id_(job_id),
+      spec_text_(spec_text),
+      dir_(job_dir),
+      out_dir_(ppo_out_dir(spec, job_dir)),
+      journal_(journal) {
+  // A job started afresh begins its log anew; a resumed one cuts it back to its checkpoint.
   std::error_code ec;
-  std::filesystem::remove(out_dir_ + "/metrics.jsonl", ec);
+  if (j.checkpoint_step == 0) std::filesystem::remove(out_dir_ + "/metrics.jsonl", ec);
   run_ = std::make_unique<jobs::PpoJobRun>(spec, out_dir_, 1, [id = job_id](const std::string& s) {
     spdlog::info("job {}: {}", id, s);
   });
+  if (j.checkpoint_step > 0) {
+    run_->resume(dir_ + "/" + j.checkpoint_file);
+    if (run_->ppo().iterations_done() != j.checkpoint_step)
+      throw std::runtime_error(dir_ + "/" + j.checkpoint_file + ": holds " +
+                               std::to_string(run_->ppo().iterations_done()) +
+                               " iterations, the journal says " +
+                               std::to_string(j.checkpoint_step));
+    checkpoint_ = resumed_from_ = j.checkpoint_step;
+  }
   const jobs::Ppo& ppo = run_->ppo();
   batch_ = ShardedStep(ppo.model().config().micro_shards, static_cast<int64_t>(ppo.params().size()),
                        0, jobs::PpoModel::kMetrics, kPpoStride);
@@ -223,6 +237,17 @@ void PpoDriver::batch_done(Outbox&) {
   last_loss_ = static_cast<float>(it.loss);
   rolled_out_ = false;
   iteration_ended_ = true;
+  // The resume point: written, journalled, then the previous one removed.
+  const std::string base = "ppo-" + std::to_string(it.iteration);
+  run_->save(dir_ + "/" + base);
+  journal_.append("checkpoint " + std::to_string(it.iteration) + " " + base);
+  if (checkpoint_ > 0) {
+    std::error_code ec;
+    const std::string old = dir_ + "/ppo-" + std::to_string(checkpoint_);
+    std::filesystem::remove(old + ".safetensors", ec);
+    std::filesystem::remove(old + ".state.textproto", ec);
+  }
+  checkpoint_ = it.iteration;
 }
 
 std::string PpoDriver::batch_record() const {
@@ -245,6 +270,7 @@ proto::JobDetails PpoDriver::details() const {
   const jobs::Ppo& ppo = run_->ppo();
   proto::JobDetails d;
   d.set_steps(static_cast<int32_t>(ppo.iterations_done()));
+  d.set_resumed_from(static_cast<int32_t>(resumed_from_));
   d.set_env_steps(ppo.iterations_done() * ppo.samples_per_iteration());
   d.set_micro_shards(ppo.model().config().micro_shards);
   d.set_param_floats(static_cast<int32_t>(ppo.params().size()));

@@ -15,9 +15,14 @@
 // Every input is chosen by the coordinator before a batch is sent and every result is a pure
 // function of it, so a task sent again (a lost or late worker) returns the same bits and the
 // job's parameters, logs and summary are bitwise those of `laof train` with the same spec,
-// whatever the number of workers (test: Cluster.Ppo*). Outputs: ppo.training.out_dir when set
-// (absolute), else the job's directory in the state directory. Not resumable: a coordinator
-// restarted during the job runs it again from the start (metrics.jsonl begins anew).
+// whatever the number of workers (tests: ClusterPpo.*). Outputs: ppo.training.out_dir when set
+// (absolute), else the job's directory in the state directory.
+// Resuming: after every iteration the learner's state goes to the job directory
+// (ppo-<iterations>.safetensors and .state.textproto, jobs::PpoJobRun::save; the previous
+// one is removed) and the journal records "checkpoint <iterations> ppo-<iterations>"; a
+// coordinator restarted during the job goes on from there, bitwise (metrics.jsonl is cut back
+// to its length at the checkpoint; TensorBoard gets a second events file that repeats the
+// iterations after it).
 #include <chrono>
 #include <map>
 #include <memory>
@@ -40,7 +45,7 @@ class PpoDriver : public JobDriver {
   // Throws std::invalid_argument / std::runtime_error when the job cannot start (invalid
   // spec, no dataset, a policy checkpoint that does not load).
   PpoDriver(const proto::JobSpec& spec, const std::string& spec_text, const std::string& job_id,
-            const std::string& job_dir);
+            const std::string& job_dir, const JournalState& j, Journal& journal);
   TaskKind task_kind() const override { return kind_; }
   std::string stage() const override;
   int64_t total() const override { return run_->iterations(); }
@@ -64,7 +69,9 @@ class PpoDriver : public JobDriver {
   // An evaluation or rollout task's result being assembled.
   int64_t assemble(const ChunkView& c);
 
-  std::string job_id_, spec_text_, out_dir_;
+  std::string job_id_, spec_text_, dir_, out_dir_;
+  Journal& journal_;
+  int64_t checkpoint_ = 0, resumed_from_ = 0;  // iterations of the last checkpoint, of the resume
   std::unique_ptr<jobs::PpoJobRun> run_;
   TaskKind kind_ = TaskKind::kPpoEval;
   int64_t unit_ = -1;

@@ -10,8 +10,10 @@
 #include <memory>
 
 #include "common/error_of.h"
+#include "io/files.h"
 #include "jobs/latent_policy.h"
 #include "jobs/ppo.h"
+#include "jobs/ppo_job.h"
 #include "jobs/run.h"
 #include "jobs_test_util.h"
 #include "nn/ops/loss.h"
@@ -316,6 +318,69 @@ TEST(Ppo, RunsAJobFromScratchAndFromAPolicy) {
             }).find("dataset_dir is required"),
             std::string::npos);
   for (const auto& d : {ro.out_dir, a.out_dir, b.out_dir}) fs::remove_all(d);
+}
+
+// The service's resume point (jobs/ppo_job.h save / resume): a job saved after 3 of its 4
+// iterations (an evaluation due) and resumed by a new PpoJobRun in the same directory ends
+// with the whole run's parameters, evaluations and metrics.jsonl, bit for bit.
+TEST(Ppo, AJobSavedAndResumedBetweenIterationsIsTheWholeRun) {
+  const std::string training =
+      "training { data { dataset_dir: \"" + test::tiny_fish() +
+      "\" } model { method: \"lapo\" image_size: 16 impala_channels: [4, 8, 8] "
+      "impala_features: 32 unet_base: 4 } micro_shards: 4 decoder { episodes: 18 "
+      "max_episode_steps: 10 } }";
+  const proto::JobSpec spec = parse_spec("name: \"r\" ppo { " + training +
+                                         " env_steps: 2048 envs: 16 horizon: 32 "
+                                         "max_episode_steps: 12 eval_every: 3 }");
+  const std::string whole_dir = test::temp_dir("ppo_whole"),
+                    parts_dir = test::temp_dir("ppo_parts");
+  PpoJobRun whole(spec, whole_dir, 2, nullptr);
+  whole.run_here();
+  const proto::PpoSummary a = whole.finish();
+  ASSERT_EQ(a.iterations(), 4);
+  {
+    PpoJobRun first(spec, parts_dir, 1, nullptr);
+    while (first.ppo().iterations_done() < 3 || !first.evaluation_due()) {
+      if (first.evaluation_due()) {
+        std::vector<RolloutGroupResult> g;
+        for (int k = 0; k < first.eval_groups(); ++k)
+          g.push_back(
+              ppo_eval_group(first.context(), first.ppo().model(), first.ppo().params().data(), k));
+        first.record_evaluation(g);
+      } else {
+        first.record_iteration(first.ppo().iterate());
+      }
+    }
+    first.save(parts_dir + "/ppo-3");
+    // What it logs after the save (the evaluation due) is cut off again by the resume.
+    std::vector<RolloutGroupResult> g;
+    for (int k = 0; k < first.eval_groups(); ++k)
+      g.push_back(
+          ppo_eval_group(first.context(), first.ppo().model(), first.ppo().params().data(), k));
+    first.record_evaluation(g);
+  }
+  PpoJobRun second(spec, parts_dir, 2, nullptr);
+  second.resume(parts_dir + "/ppo-3");
+  EXPECT_EQ(second.ppo().iterations_done(), 3);
+  EXPECT_TRUE(second.evaluation_due());
+  second.run_here();
+  const proto::PpoSummary b = second.finish();
+  EXPECT_EQ(b.params_sha256(), a.params_sha256());
+  EXPECT_EQ(b.eval_start().mean_return(), a.eval_start().mean_return());
+  EXPECT_EQ(b.eval_end().mean_return(), a.eval_end().mean_return());
+  EXPECT_EQ(b.train_return_last(), a.train_return_last());
+  EXPECT_EQ(b.fine_tuned(), a.fine_tuned());
+  EXPECT_EQ(io::read_file(parts_dir + "/metrics.jsonl"),
+            io::read_file(whole_dir + "/metrics.jsonl"));
+  // A state that is not this job's is refused, naming the file.
+  const proto::JobSpec other =
+      parse_spec("name: \"r\" ppo { " + training + " env_steps: 2048 envs: 32 horizon: 16 }");
+  PpoJobRun third(other, test::temp_dir("ppo_other"), 1, nullptr);
+  EXPECT_NE(error_of([&] { third.resume(parts_dir + "/ppo-3"); }).find("environment copies"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] { third.resume(parts_dir + "/nothing"); }).find("nothing"),
+            std::string::npos);
+  for (const auto& d : {whole_dir, parts_dir}) fs::remove_all(d);
 }
 
 }  // namespace

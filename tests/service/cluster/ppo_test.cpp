@@ -131,6 +131,43 @@ TEST(ClusterPpo, AWorkerKilledMidJobChangesNoBit) {
   c.wait_log("coordinator", "worker w2 lost");
 }
 
+// The coordinator killed (-9) mid-job and started again resumes from the last iteration's
+// checkpoint: the same bits as the uninterrupted run, and the iterations before the
+// checkpoint are not run twice.
+TEST(ClusterPpo, ACoordinatorKilledMidJobResumesFromItsLastIteration) {
+  Cluster c;
+  const std::vector<std::string> longer = {"env_steps=9216", "eval_every=4"};  // 12 iterations
+  const PpoFixture f(c.dir(), longer);
+  ASSERT_EQ(f.reference.iterations(), 12);
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  std::vector<std::string> ov = f.overrides(longer);
+  ov.push_back("training.out_dir=" + c.dir() + "/svc");
+  const std::string job = c.submit("fish16-ppo.textproto", ov);
+  const JobStatusMsg before = c.wait_job(
+      job,
+      [](const JobStatusMsg& s) {
+        return (s.state == JobState::kRunning && s.step >= 3) || s.state == JobState::kDone ||
+               s.state == JobState::kFailed;
+      },
+      90s);
+  ASSERT_EQ(before.state, JobState::kRunning) << before.message;
+  c.coordinator().signal(SIGKILL);
+  EXPECT_GE(c.coordinator().wait(5s), 0);
+  c.start_coordinator();
+  const JobStatusMsg st = c.wait_done(job, 150s);
+  ASSERT_EQ(st.state, JobState::kDone) << st.message;
+  EXPECT_EQ(st.step, 12);
+  expect_same_as_local(f, c.dir() + "/svc");
+  const CliResult r = c.cli({"results", job, "--json"});
+  const int resumed = std::stoi("0" + json_field(r.out, "resumed_from"));
+  EXPECT_GE(resumed, 3) << r.out;
+  EXPECT_LT(resumed, 12) << r.out;
+  c.wait_log("coordinator", "resumed after " + std::to_string(resumed) + " iterations");
+}
+
 // A bad spec is refused at submission with the field named; a policy checkpoint that does
 // not exist fails the job with the path, and the coordinator goes on.
 TEST(ClusterPpo, BadSpecsAreRefusedOrFailWithTheReason) {
