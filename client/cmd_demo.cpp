@@ -329,13 +329,14 @@ int demo(DemoOptions opts) {
   // Report.
   auto ret_text = [](const proto::RunSummary& s) {
     if (!s.has_rollout()) return std::string("-");
-    char b[32];
-    std::snprintf(b, sizeof b, "%.3f", s.rollout().normalised_return());
+    char b[64];
+    std::snprintf(b, sizeof b, "%.3f +- %.3f (%d episodes)", s.rollout().normalised_return(),
+                  s.rollout().normalised_return_se(), s.rollout().episodes());
     return std::string(b);
   };
   std::string table =
       "| method | probe held-out acc. | floor (random-init IDM) | authors' protocol | chance | "
-      "distinct latents | normalised return | stage 1 ran on |\n"
+      "distinct latents | normalised return +- SE | stage 1 ran on |\n"
       "|---|---|---|---|---|---|---|---|\n";
   double best_laof = NAN, floor_sum = 0.0, ceiling = NAN;
   std::string best_laof_label;

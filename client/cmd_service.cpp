@@ -142,7 +142,15 @@ int watch_job(ClientSession& s, const std::string& job, bool quiet_json) {
             st.stage.empty() ? "-" : st.stage.c_str(), static_cast<long long>(st.step),
             static_cast<long long>(st.total), static_cast<double>(st.loss), st.samples_per_s,
             fmt_eta(st.eta_s).c_str(), st.message.empty() ? "" : "  ", st.message.c_str());
-      else  // flow / dataset jobs: tasks (parts, then merges)
+      else if (st.kind == service::JobKind::kPpo)  // progress in iterations
+        std::snprintf(line, sizeof line,
+                      "%s%s ppo %s %s iteration %lld/%lld loss %.4f %.0f env steps/s ETA %s%s%s",
+                      bar.c_str(), st.job_id.c_str(), to_string(st.state).c_str(),
+                      st.stage.empty() ? "-" : st.stage.c_str(), static_cast<long long>(st.step),
+                      static_cast<long long>(st.total), static_cast<double>(st.loss),
+                      st.samples_per_s, fmt_eta(st.eta_s).c_str(), st.message.empty() ? "" : "  ",
+                      st.message.c_str());
+      else  // flow / dataset / evaluation jobs: tasks (parts, then merges)
         std::snprintf(line, sizeof line, "%s%s %s %s %s tasks %lld/%lld ETA %s%s%s", bar.c_str(),
                       st.job_id.c_str(), to_string(st.kind).c_str(), to_string(st.state).c_str(),
                       st.stage.empty() ? "-" : st.stage.c_str(), static_cast<long long>(st.step),
