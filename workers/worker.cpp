@@ -459,6 +459,16 @@ void Worker::execute_tasks(const AssignMsg& a) {
         return static_cast<double>(jobs::merge_dataset(spec.dataset(), opt_.threads).frames);
       };
       break;
+    case TaskKind::kFeaturesFile: {
+      require(spec.has_features(), "features");
+      run_one = [&spec, o = jobs::features_options(spec.features())](int64_t t) {
+        features::ExtractOptions one = o;
+        one.only_file = static_cast<int>(t);
+        return static_cast<double>(
+            features::extract_features(spec.features().dataset_dir(), one).frames);
+      };
+      break;
+    }
     case TaskKind::kEvaluate: {
       // Stages 2-3 from a stage-1 checkpoint, on every thread of this worker.
       const proto::JobSpec t = jobs::evaluation_training_spec(spec);

@@ -2,6 +2,7 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -62,7 +63,21 @@ bool up_to_date(const std::string& path, const std::map<std::string, std::string
     return false;  // unreadable: written again
   }
 }
+// Debian's HDF5 is the serial build: every open, read and close in this process takes turns.
+std::mutex& hdf5_mutex() {
+  static std::mutex mu;
+  return mu;
+}
+
 }  // namespace
+
+std::vector<std::string> extract_files(const std::string& dataset_dir) {
+  const data::Dataset ds = data::Dataset::open(dataset_dir);
+  std::vector<std::string> files;
+  for (const data::ManifestFile& f : ds.manifest().files)
+    if (std::find(files.begin(), files.end(), f.path) == files.end()) files.push_back(f.path);
+  return files;
+}
 
 std::string features_path(const std::string& dataset_dir, const std::string& file) {
   fs::path p(file);
@@ -85,6 +100,12 @@ ExtractResult extract_features(const std::string& dataset_dir, const ExtractOpti
     for (const data::TrajectoryRef& t : f.trajectories) jobs[it->second].groups.push_back(t.group);
   }
   if (jobs.empty()) throw std::runtime_error(dataset_dir + ": the dataset has no files");
+  if (o.only_file >= 0) {
+    if (o.only_file >= static_cast<int>(jobs.size()))
+      throw std::invalid_argument(dataset_dir + ": file " + std::to_string(o.only_file) + " of " +
+                                  std::to_string(jobs.size()));
+    jobs = {jobs[static_cast<size_t>(o.only_file)]};
+  }
   // The encoder is checked here, before any file is read; it is the first of the pool.
   const int n_threads = std::min<int>(o.threads, static_cast<int>(jobs.size()));
   std::vector<std::unique_ptr<OnnxEncoder>> encoders;
@@ -98,7 +119,8 @@ ExtractResult extract_features(const std::string& dataset_dir, const ExtractOpti
   std::atomic<int> written{0}, done{0};
   std::atomic<int64_t> frames{0};
   // OpenCV nets are not shared between threads: a file takes a free encoder for its duration.
-  std::mutex pool_mu, hdf5_mu;
+  std::mutex pool_mu;
+  std::mutex& hdf5_mu = hdf5_mutex();
   std::vector<OnnxEncoder*> free_encoders;
   for (auto& e : encoders) free_encoders.push_back(e.get());
   nn::parallel_for(static_cast<int>(jobs.size()), n_threads, [&](int j) {
@@ -129,8 +151,8 @@ ExtractResult extract_features(const std::string& dataset_dir, const ExtractOpti
     }
     nn::SafetensorsFile f;
     f.metadata = meta;
-    // HDF5 (Debian's serial build) is not thread-safe: opening, reading and closing take turns
-    // under hdf5_mu; the encoding runs side by side.
+    // HDF5 is not thread-safe here: opening, reading and closing take turns under the
+    // process-wide hdf5_mu; the encoding runs side by side.
     std::unique_ptr<data::TrajectoryFileReader> reader;
     {
       std::lock_guard<std::mutex> lock(hdf5_mu);

@@ -14,11 +14,14 @@
 // files not yet written, and a changed dataset file or encoder is done again. Each file is
 // written atomically (a reader sees none or all of it). Files run side by side on `threads`
 // threads (nn::parallel_for), each file on one of `threads` encoders, OpenCV itself
-// single-threaded (as in laof_flow): the features do not depend on the thread count. A file
+// single-threaded (as in laof_flow): the features do not depend on the thread count. HDF5
+// (Debian's serial build) is opened and read under one process-wide lock, so concurrent
+// calls (a worker's tasks side by side) are safe. A file
 // that fails does not stop the others; the first error is rethrown at the end. Frames go through
 // the encoder in batches of `batch` frames of one group, in order.
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "features/onnx_encoder.h"
 
@@ -30,7 +33,11 @@ struct ExtractOptions {
   Normalise normalise = Normalise::kLaof;
   int threads = 1;
   int batch = 64;
+  int only_file = -1;  // >= 0: only dataset file `only_file` of extract_files() (a service task)
 };
+
+// The dataset's files in the order extract_features takes them (the manifest's, each once).
+std::vector<std::string> extract_files(const std::string& dataset_dir);
 
 struct ExtractResult {
   int files = 0;         // dataset files

@@ -168,8 +168,9 @@ void apply_overrides(proto::JobSpec& spec, const std::vector<std::string>& kv) {
                         : spec.has_flow()    ? static_cast<pb::Message*>(spec.mutable_flow())
                         : spec.has_evaluation()
                             ? static_cast<pb::Message*>(spec.mutable_evaluation())
-                        : spec.has_ppo() ? static_cast<pb::Message*>(spec.mutable_ppo())
-                                         : nullptr;
+                        : spec.has_ppo()      ? static_cast<pb::Message*>(spec.mutable_ppo())
+                        : spec.has_features() ? static_cast<pb::Message*>(spec.mutable_features())
+                                              : nullptr;
     const pb::FieldDescriptor* f = nullptr;
     if (kind != nullptr && kind->GetDescriptor()->FindFieldByName(first) != nullptr)
       f = apply_one(*kind, key, value, item);
@@ -198,6 +199,8 @@ const char* job_kind(const proto::JobSpec& spec) {
       return "evaluation";
     case proto::JobSpec::kPpo:
       return "ppo";
+    case proto::JobSpec::kFeatures:
+      return "features";
     default:
       return "none";
   }
@@ -481,6 +484,17 @@ void make_paths_absolute(proto::JobSpec& spec) {
   if (spec.has_training() && spec.training().data().has_dataset_dir())
     absolute(spec.mutable_training()->mutable_data()->mutable_dataset_dir());
   if (spec.has_training()) absolute(spec.mutable_training()->mutable_out_dir());
+  if (spec.has_ppo()) {
+    proto::PpoJob& p = *spec.mutable_ppo();
+    if (p.training().data().has_dataset_dir())
+      absolute(p.mutable_training()->mutable_data()->mutable_dataset_dir());
+    absolute(p.mutable_training()->mutable_out_dir());
+    absolute(p.mutable_policy_checkpoint());
+  }
+  if (spec.has_features()) {
+    absolute(spec.mutable_features()->mutable_dataset_dir());
+    absolute(spec.mutable_features()->mutable_onnx());
+  }
 }
 
 proto::JobSpec evaluation_training_spec(const proto::JobSpec& e) {

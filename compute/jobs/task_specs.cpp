@@ -278,4 +278,21 @@ envs::GenerateSummary merge_dataset(const proto::DatasetJob& j, int threads) {
   return sum;
 }
 
+features::ExtractOptions features_options(const proto::FeaturesJob& j) {
+  require(!j.dataset_dir().empty(), "features.dataset_dir is empty");
+  require(!j.onnx().empty(), "features.onnx is empty (the encoder file)");
+  require(j.batch() >= 0, "features.batch must be >= 1 (0: 64)");
+  features::ExtractOptions o;
+  o.onnx = j.onnx();
+  o.output = j.output();
+  try {
+    o.normalise = features::parse_normalise(j.normalise().empty() ? "laof" : j.normalise());
+  } catch (const std::exception& e) {
+    throw std::invalid_argument(std::string("features.normalise: ") + e.what());
+  }
+  o.threads = 1;
+  if (j.batch() > 0) o.batch = j.batch();
+  return o;
+}
+
 }  // namespace laof::jobs

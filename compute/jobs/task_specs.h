@@ -20,11 +20,18 @@
 //                independent: episode i is played with episode_seed(seed, i)); episodes the
 //                parts lack (min_return drops more than planned) are played by the merge.
 //                The return levels (levels episodes) are measured by the merge task too.
+//
+// Features job (proto FeaturesJob -> features::ExtractOptions, compute/features/extract.h):
+//   "features_file" task index = f: extract_features of file f of extract_files(dataset_dir)
+//                alone (one thread), which writes DIR/features/<file>.safetensors atomically
+//                and leaves an up-to-date one alone: the files `laof features extract DIR`
+//                writes with the same options, bit for bit.
 #include <cstdint>
 #include <string>
 #include <utility>
 
 #include "envs/generate.h"
+#include "features/extract.h"
 #include "flow/pipeline.h"
 #include "laof/job.pb.h"
 
@@ -64,5 +71,9 @@ int64_t record_dataset_part(const envs::GenerateOptions& o, int begin, int end);
 envs::GenerateSummary merge_dataset(const proto::DatasetJob& j, int threads);
 // Whether out_dir already holds a dataset (dataset.json or train-/test- files).
 bool holds_dataset(const std::string& out_dir);
+
+// Features jobs: the options of `laof features extract` (threads 1); throws
+// std::invalid_argument naming the field (no file access).
+features::ExtractOptions features_options(const proto::FeaturesJob& j);
 
 }  // namespace laof::jobs

@@ -12,6 +12,7 @@
 #include "coordinator/ppo_driver.h"
 #include "coordinator/task_drivers.h"
 #include "coordinator/training_driver.h"
+#include "features/onnx_encoder.h"
 #include "jobs/job_spec.h"
 #include "jobs/ppo.h"
 #include "jobs/task_specs.h"
@@ -43,6 +44,7 @@ std::vector<JobDir> job_dirs(const proto::JobSpec& spec) {
       v.push_back({"training.out_dir", spec.training().out_dir(), true});
     return v;
   }
+  if (spec.has_features()) return {{"features.dataset_dir", spec.features().dataset_dir(), true}};
   if (spec.has_ppo()) {
     std::vector<JobDir> v = {
         {"ppo.training.data.dataset_dir", spec.ppo().training().data().dataset_dir(), false}};
@@ -130,6 +132,8 @@ JobKind job_kind(const proto::JobSpec& spec) {
       return JobKind::kEvaluation;
     case proto::JobSpec::kPpo:
       return JobKind::kPpo;
+    case proto::JobSpec::kFeatures:
+      return JobKind::kFeatures;
     default:
       return JobKind::kNone;
   }
@@ -159,7 +163,9 @@ std::unique_ptr<JobDriver> make_driver(const proto::JobSpec& spec, const std::st
   if (spec.has_evaluation())
     return std::make_unique<EvaluationDriver>(spec, text, id, dir, j, journal);
   if (spec.has_ppo()) return std::make_unique<PpoDriver>(spec, text, id, dir, j, journal);
-  throw std::invalid_argument("job spec has no kind (training, dataset, flow, evaluation or ppo)");
+  if (spec.has_features()) return make_features_driver(spec, text, id, j);
+  throw std::invalid_argument(
+      "job spec has no kind (training, dataset, flow, evaluation, ppo or features)");
 }
 
 bool conflict(const proto::JobSpec& x, const proto::JobSpec& y) {
@@ -173,6 +179,15 @@ void check_spec(const proto::JobSpec& spec) {
   if (spec.has_flow()) return jobs::check_flow_job(spec.flow());
   if (spec.has_dataset()) {
     jobs::generate_options(spec.dataset());
+    return;
+  }
+  if (spec.has_features()) {
+    const features::ExtractOptions o = jobs::features_options(spec.features());
+    try {  // the encoder's interface, as every worker will read it
+      features::OnnxEncoder check(o.onnx, o.output, o.normalise);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument(std::string("features.onnx: ") + e.what());
+    }
     return;
   }
   if (spec.has_ppo()) {
@@ -190,7 +205,7 @@ void check_spec(const proto::JobSpec& spec) {
   }
   if (!spec.has_training())
     throw std::invalid_argument(
-        "job spec has no kind (training, dataset, flow, evaluation or ppo)");
+        "job spec has no kind (training, dataset, flow, evaluation, ppo or features)");
   const jobs::TrainingSetup s = jobs::training_setup(spec);
   methods::LatentActionModel probe(s.model);  // shape errors surface here
   if (s.distill.steps > 0) {

@@ -229,4 +229,14 @@ std::unique_ptr<JobDriver> make_dataset_driver(const proto::JobSpec& spec,
   return d;
 }
 
+std::unique_ptr<JobDriver> make_features_driver(const proto::JobSpec& spec,
+                                                const std::string& spec_text,
+                                                const std::string& job_id, const JournalState& j) {
+  (void)jobs::features_options(spec.features());
+  const std::vector<std::string> files = features::extract_files(spec.features().dataset_dir());
+  PhasedDriver::Phase p{TaskKind::kFeaturesFile, "features", {}, {}};
+  for (size_t f = 0; f < files.size(); ++f) p.tasks.push_back(static_cast<int64_t>(f));
+  return std::make_unique<PhasedDriver>(job_id, spec_text, std::vector<PhasedDriver::Phase>{p}, j);
+}
+
 }  // namespace laof::service

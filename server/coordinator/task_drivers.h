@@ -1,5 +1,6 @@
 #pragma once
-// Flow-extraction and dataset-generation jobs (jobs/task_specs.h has the task kinds).
+// Flow-extraction, features and dataset-generation jobs (jobs/task_specs.h has the task
+// kinds).
 // Both run as phases of independent tasks: the parts (flow chunks / episode shards, spread
 // over the workers), then the merges (one per dataset file / one for the dataset). A task
 // whose completion is in the journal, or whose part file is on disk, is not run again after
@@ -58,6 +59,11 @@ class PhasedDriver : public JobDriver {
 std::unique_ptr<JobDriver> make_flow_driver(const proto::JobSpec& spec,
                                             const std::string& spec_text, const std::string& job_id,
                                             const JournalState& j);
+// Features jobs: one features_file task per dataset file (jobs/task_specs.h); throws when the
+// dataset cannot be opened.
+std::unique_ptr<JobDriver> make_features_driver(const proto::JobSpec& spec,
+                                                const std::string& spec_text,
+                                                const std::string& job_id, const JournalState& j);
 std::unique_ptr<JobDriver> make_dataset_driver(const proto::JobSpec& spec,
                                                const std::string& spec_text,
                                                const std::string& job_id, const JournalState& j);

@@ -22,7 +22,7 @@
 namespace laof::service {
 
 enum class JobState : int32_t { kQueued, kRunning, kDone, kFailed, kCancelled, kRejected };
-enum class JobKind : int32_t { kNone, kTraining, kDataset, kFlow, kEvaluation, kPpo };
+enum class JobKind : int32_t { kNone, kTraining, kDataset, kFlow, kEvaluation, kPpo, kFeatures };
 enum class TaskKind : int32_t {
   kTrainShard,    // Trainer::shard_gradient of (step, shard); parameters follow
   kDistillShard,  // Distiller::shard_gradient (an evaluation job's stage 2); parameters follow
@@ -37,9 +37,10 @@ enum class TaskKind : int32_t {
   kApplyRanges,
   kReleaseRanges,
   // PPO (server/coordinator/ppo_driver.h): parameters | task inputs follow.
-  kPpoRollout,  // PpoModel::rollout of rollout groups
-  kPpoShard,    // PpoModel::shard_gradient of one update's micro-shards
-  kPpoEval,     // greedy evaluation groups (jobs/ppo_job.h ppo_eval_group)
+  kPpoRollout,    // PpoModel::rollout of rollout groups
+  kPpoShard,      // PpoModel::shard_gradient of one update's micro-shards
+  kPpoEval,       // greedy evaluation groups (jobs/ppo_job.h ppo_eval_group)
+  kFeaturesFile,  // jobs/task_specs.h: one dataset file's features, written next to it
 };
 enum class WorkerState : int32_t { kIdle, kBusy, kStopping };
 
@@ -62,8 +63,8 @@ struct EnumTexts<JobState> {
 template <>
 struct EnumTexts<JobKind> {
   static constexpr const char* kName = "job kind";
-  static constexpr const char* kTexts[] = {"none", "training",   "dataset",
-                                           "flow", "evaluation", "ppo"};
+  static constexpr const char* kTexts[] = {"none",       "training", "dataset", "flow",
+                                           "evaluation", "ppo",      "features"};
 };
 template <>
 struct EnumTexts<TaskKind> {
@@ -71,7 +72,7 @@ struct EnumTexts<TaskKind> {
   static constexpr const char* kTexts[] = {
       "train_shard",      "distill_shard", "evaluate",   "flow_part",    "flow_merge",
       "dataset_episodes", "dataset_merge", "own_ranges", "apply_ranges", "release_ranges",
-      "ppo_rollout",      "ppo_shard",     "ppo_eval"};
+      "ppo_rollout",      "ppo_shard",     "ppo_eval",   "features_file"};
 };
 template <>
 struct EnumTexts<WorkerState> {

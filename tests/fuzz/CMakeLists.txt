@@ -74,7 +74,8 @@ message(STATUS "libFuzzer targets: ${LAOF_FUZZ_TARGETS} (with ${LAOF_FUZZ_CLANGX
 # What the clang project needs from this build: our static libraries and generated headers.
 set(libs)
 set(lib_targets)
-foreach(lib laof_coordinator laof_transport laof_jobs laof_flow laof_data laof_envs laof_compute laof_proto
+foreach(lib laof_coordinator laof_transport laof_jobs laof_features laof_onnx_proto laof_flow laof_data
+            laof_envs laof_compute laof_proto
             laof_wire)
   if(TARGET ${lib})
     list(APPEND libs "$<TARGET_FILE:${lib}>")

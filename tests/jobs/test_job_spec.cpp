@@ -250,5 +250,28 @@ TEST(JobSpec, EveryExampleSpecIsValid) {
   EXPECT_GE(n, 4);
 }
 
+// A submitted spec's paths are made absolute (`laof submit`), for every kind: the coordinator
+// and the workers resolve them in the shared filesystem, not in their own working directory.
+TEST(JobSpec, SubmittedPathsAreMadeAbsoluteForEveryKind) {
+  const std::string cwd = std::filesystem::current_path().string();
+  proto::JobSpec p = parse_spec(
+      "ppo { training { data { dataset_dir: \"d/x\" } out_dir: \"r\" } policy_checkpoint: "
+      "\"p.safetensors\" }");
+  make_paths_absolute(p);
+  EXPECT_EQ(p.ppo().training().data().dataset_dir(), cwd + "/d/x");
+  EXPECT_EQ(p.ppo().training().out_dir(), cwd + "/r");
+  EXPECT_EQ(p.ppo().policy_checkpoint(), cwd + "/p.safetensors");
+  proto::JobSpec f = parse_spec("features { dataset_dir: \"./d\" onnx: \"e.onnx\" }");
+  make_paths_absolute(f);
+  EXPECT_EQ(f.features().dataset_dir(), cwd + "/d");
+  EXPECT_EQ(f.features().onnx(), cwd + "/e.onnx");
+  apply_overrides(f, {"batch=7"});  // the kind's fields take overrides by their own names
+  EXPECT_EQ(f.features().batch(), 7);
+  EXPECT_STREQ(job_kind(f), "features");
+  proto::JobSpec none = parse_spec("ppo { }");
+  make_paths_absolute(none);
+  EXPECT_EQ(none.ppo().policy_checkpoint(), "") << "empty paths stay empty";
+}
+
 }  // namespace
 }  // namespace laof::jobs

@@ -180,9 +180,7 @@ TEST(ClusterPpo, BadSpecsAreRefusedOrFailWithTheReason) {
     EXPECT_NE(r.out.find("rejected"), std::string::npos) << r.out;
     return r.out;
   };
-  EXPECT_NE(refusal("training.out_dir=relative/dir")
-                .find("ppo.training.out_dir must be an absolute path"),
-            std::string::npos);
+  EXPECT_NE(refusal("envs=-3").find("envs must be positive"), std::string::npos);
   EXPECT_NE(refusal("lr=-1").find("lr must be positive"), std::string::npos);
   const std::string missing =
       c.submit("fish16-ppo.textproto", {"training.data.dataset_dir=" + c.dir() + "/nothing-here",

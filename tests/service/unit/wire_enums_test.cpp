@@ -38,7 +38,8 @@ TEST(WireEnums, EveryValueRoundTripsThroughItsText) {
                               {JobKind::kDataset, "dataset"},
                               {JobKind::kFlow, "flow"},
                               {JobKind::kEvaluation, "evaluation"},
-                              {JobKind::kPpo, "ppo"}});
+                              {JobKind::kPpo, "ppo"},
+                              {JobKind::kFeatures, "features"}});
   expect_round_trip<TaskKind>({{TaskKind::kTrainShard, "train_shard"},
                                {TaskKind::kDistillShard, "distill_shard"},
                                {TaskKind::kEvaluate, "evaluate"},
@@ -51,7 +52,8 @@ TEST(WireEnums, EveryValueRoundTripsThroughItsText) {
                                {TaskKind::kReleaseRanges, "release_ranges"},
                                {TaskKind::kPpoRollout, "ppo_rollout"},
                                {TaskKind::kPpoShard, "ppo_shard"},
-                               {TaskKind::kPpoEval, "ppo_eval"}});
+                               {TaskKind::kPpoEval, "ppo_eval"},
+                               {TaskKind::kFeaturesFile, "features_file"}});
   expect_round_trip<WorkerState>({{WorkerState::kIdle, "idle"},
                                   {WorkerState::kBusy, "busy"},
                                   {WorkerState::kStopping, "stopping"}});
@@ -134,7 +136,7 @@ TEST(WireEnums, ReceivedSamplesWithAnOutOfRangeValueAreRejectedByValidation) {
   set_wire_enum(s.state, -3);
   EXPECT_NE(validate(from_wire(s)).find("job status job-1: state"), std::string::npos);
   set_wire_enum(s.state, laof_wire_JOB_DONE);
-  set_wire_enum(s.kind, 6);
+  set_wire_enum(s.kind, 7);
   EXPECT_NE(validate(from_wire(s)).find("job status job-1: kind"), std::string::npos);
 
   laof_wire_JobResult r{};
