@@ -63,7 +63,9 @@ bool up_to_date(const std::string& path, const std::map<std::string, std::string
     return false;  // unreadable: written again
   }
 }
-// Debian's HDF5 is the serial build: every open, read and close in this process takes turns.
+// Every open, read and close of a dataset file in this process takes turns. Debian's
+// libhdf5 (serial) is built with H5_HAVE_THREADSAFE and serialises its calls itself; the lock
+// keeps this code correct with a build that is not.
 std::mutex& hdf5_mutex() {
   static std::mutex mu;
   return mu;
@@ -151,8 +153,8 @@ ExtractResult extract_features(const std::string& dataset_dir, const ExtractOpti
     }
     nn::SafetensorsFile f;
     f.metadata = meta;
-    // HDF5 is not thread-safe here: opening, reading and closing take turns under the
-    // process-wide hdf5_mu; the encoding runs side by side.
+    // Opening, reading and closing take turns under the process-wide hdf5_mu; the encoding
+    // runs side by side.
     std::unique_ptr<data::TrajectoryFileReader> reader;
     {
       std::lock_guard<std::mutex> lock(hdf5_mu);

@@ -14,9 +14,9 @@
 // files not yet written, and a changed dataset file or encoder is done again. Each file is
 // written atomically (a reader sees none or all of it). Files run side by side on `threads`
 // threads (nn::parallel_for), each file on one of `threads` encoders, OpenCV itself
-// single-threaded (as in laof_flow): the features do not depend on the thread count. HDF5
-// (Debian's serial build) is opened and read under one process-wide lock, so concurrent
-// calls (a worker's tasks side by side) are safe. A file
+// single-threaded (as in laof_flow): the features do not depend on the thread count. Dataset
+// files are opened and read under one process-wide lock, so concurrent calls (a worker's tasks
+// side by side) are safe whether or not the HDF5 build is thread-safe. A file
 // that fails does not stop the others; the first error is rethrown at the end. Frames go through
 // the encoder in batches of `batch` frames of one group, in order.
 #include <cstdint>
