@@ -112,25 +112,11 @@ void PpoDriver::dispatch(const std::string& worker, const std::vector<int64_t>& 
   if (kind_ == TaskKind::kPpoShard)
     return batch_.send(out, job_id_, worker, kind_, tasks, spec_text_, np, n_inputs, parts);
   if (!inputs.empty()) parts.push_back({inputs.data(), inputs.size()});
-  AssignMsg a;
-  a.worker_id = worker;
-  a.job_id = job_id_;
-  a.kind = kind_;
-  a.step = unit_;
-  a.attempt = out.next_attempt();
-  a.tasks = tasks;
-  a.spec_text = spec_text_;
-  a.param_floats = np;
-  a.buffer_floats = inputs.size();
+  const AssignMsg a =
+      assignment(out, job_id_, worker, kind_, unit_, tasks, spec_text_, np, inputs.size());
   attempts_.insert(a.attempt);
   out.send_assign(worker, a);
-  TensorHeader h;
-  h.job_id = job_id_;
-  h.worker_id = worker;
-  h.step = unit_;
-  h.attempt = a.attempt;
-  h.task = -1;
-  out.send_tensor(worker, h, parts);
+  send_assigned_tensor(out, a, parts);
 }
 
 int64_t PpoDriver::assemble(const ChunkView& c) {

@@ -34,21 +34,40 @@ std::vector<int64_t> ShardedStep::begin(int64_t step) {
   return tasks;
 }
 
-void ShardedStep::send(Outbox& out, const std::string& job_id, const std::string& worker,
-                       TaskKind kind, const std::vector<int64_t>& tasks,
-                       const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats,
-                       const std::vector<std::pair<const float*, uint64_t>>& parts, int64_t epoch,
-                       const std::vector<std::string>* owners) {
+AssignMsg assignment(Outbox& out, const std::string& job_id, const std::string& worker,
+                     TaskKind kind, int64_t step, const std::vector<int64_t>& tasks,
+                     const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats) {
   AssignMsg a;
   a.worker_id = worker;
   a.job_id = job_id;
   a.kind = kind;
-  a.step = step_;
+  a.step = step;
   a.attempt = out.next_attempt();
   a.tasks = tasks;
   a.spec_text = spec_text;
   a.param_floats = param_floats;
   a.buffer_floats = buffer_floats;
+  return a;
+}
+
+void send_assigned_tensor(Outbox& out, const AssignMsg& a,
+                          const std::vector<std::pair<const float*, uint64_t>>& parts) {
+  TensorHeader h;
+  h.job_id = a.job_id;
+  h.worker_id = a.worker_id;
+  h.step = a.step;
+  h.attempt = a.attempt;
+  h.task = -1;
+  out.send_tensor(a.worker_id, h, parts);
+}
+
+void ShardedStep::send(Outbox& out, const std::string& job_id, const std::string& worker,
+                       TaskKind kind, const std::vector<int64_t>& tasks,
+                       const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats,
+                       const std::vector<std::pair<const float*, uint64_t>>& parts, int64_t epoch,
+                       const std::vector<std::string>* owners) {
+  AssignMsg a =
+      assignment(out, job_id, worker, kind, step_, tasks, spec_text, param_floats, buffer_floats);
   if (owners != nullptr) {
     a.epoch = epoch;
     a.owners = *owners;
@@ -58,13 +77,7 @@ void ShardedStep::send(Outbox& out, const std::string& job_id, const std::string
   uint64_t total = 0;
   for (const auto& p : parts) total += p.second;
   if (owners != nullptr && total == 0) return;
-  TensorHeader h;
-  h.job_id = job_id;
-  h.worker_id = worker;
-  h.step = step_;
-  h.attempt = a.attempt;
-  h.task = -1;
-  out.send_tensor(worker, h, parts);
+  send_assigned_tensor(out, a, parts);
 }
 
 ShardedStep::Complete ShardedStep::on_chunk(const ChunkView& c) {

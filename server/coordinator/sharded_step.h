@@ -26,6 +26,14 @@ namespace laof::service {
 // The journal line of a completed step ("step <steps done> <loss>").
 std::string step_record(int64_t steps_done, float loss);
 
+// An assignment of `tasks` of step `step` with a fresh attempt from `out` (not sent), and the
+// tensor that follows one (task -1: `parts` concatenated, chunked).
+AssignMsg assignment(Outbox& out, const std::string& job_id, const std::string& worker,
+                     TaskKind kind, int64_t step, const std::vector<int64_t>& tasks,
+                     const std::string& spec_text, uint64_t param_floats, uint64_t buffer_floats);
+void send_assigned_tensor(Outbox& out, const AssignMsg& a,
+                          const std::vector<std::pair<const float*, uint64_t>>& parts);
+
 class ShardedStep {
  public:
   using Clock = std::chrono::steady_clock;

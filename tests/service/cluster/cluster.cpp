@@ -14,6 +14,23 @@
 
 namespace laof::service::testing {
 
+std::string jobs_file(const std::string& file) {
+  return std::string(LAOF_TEST_JOBS) + "/" + file;
+}
+
+proto::JobSpec load_job(const std::string& file, const std::vector<std::string>& overrides) {
+  proto::JobSpec spec = jobs::parse_spec(io::read_file(jobs_file(file)));
+  jobs::apply_overrides(spec, overrides);
+  return spec;
+}
+
+std::function<bool(const JobStatusMsg&)> at_least(int64_t n) {
+  return [n](const JobStatusMsg& s) {
+    return (s.state == JobState::kRunning && s.step >= n) || s.state == JobState::kDone ||
+           s.state == JobState::kFailed;
+  };
+}
+
 Cluster::Cluster() {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   const std::string name = std::string(info->test_suite_name()) + "." + info->name();

@@ -4,12 +4,14 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "common/service_checks.h"
+#include "laof/job.pb.h"
 #include "sys/process.h"
 #include "transport/client_session.h"
 
@@ -64,6 +66,12 @@ class Cluster {
   std::map<std::string, sys::Child> workers_;
   std::unique_ptr<ClientSession> session_;
 };
+
+// tests/service/jobs/FILE, and its spec with `overrides` applied.
+std::string jobs_file(const std::string& file);
+proto::JobSpec load_job(const std::string& file, const std::vector<std::string>& overrides);
+// A wait_job predicate: the job has done n steps (tasks, iterations), or has ended.
+std::function<bool(const JobStatusMsg&)> at_least(int64_t n);
 
 using laof::testutil::json_field;  // tests/common/service_checks.h
 using laof::testutil::reference_sha;

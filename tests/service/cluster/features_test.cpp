@@ -17,10 +17,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string jobs_file(const std::string& f) {
-  return std::string(LAOF_TEST_JOBS) + "/" + f;
-}
-
 // Every features file of the dataset, by name, with its bytes.
 std::map<std::string, std::string> features_bytes(const std::string& dir) {
   std::map<std::string, std::string> out;

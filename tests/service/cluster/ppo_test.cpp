@@ -20,16 +20,6 @@ namespace {
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
 
-std::string jobs_file(const std::string& f) {
-  return std::string(LAOF_TEST_JOBS) + "/" + f;
-}
-
-proto::JobSpec load(const std::string& file, const std::vector<std::string>& ov) {
-  proto::JobSpec spec = jobs::parse_spec(io::read_file(jobs_file(file)));
-  jobs::apply_overrides(spec, ov);
-  return spec;
-}
-
 proto::PpoSummary read_summary(const std::string& dir) {
   proto::PpoSummary s;
   EXPECT_TRUE(
@@ -46,14 +36,14 @@ struct PpoFixture {
   PpoFixture(const std::string& dir, const std::vector<std::string>& ov) {
     data = dir + "/fish16";
     envs::GenerateOptions g =
-        jobs::generate_options(load("fish16-dataset.textproto", {}).dataset());
+        jobs::generate_options(load_job("fish16-dataset.textproto", {}).dataset());
     g.out_dir = data;
     envs::generate_dataset(g);
     local = dir + "/local";
     jobs::PpoRunOptions o;
     o.out_dir = local;
     o.threads = 2;
-    reference = jobs::run_ppo_job(load("fish16-ppo.textproto", overrides(ov)), o);
+    reference = jobs::run_ppo_job(load_job("fish16-ppo.textproto", overrides(ov)), o);
   }
   std::vector<std::string> overrides(std::vector<std::string> ov) const {
     ov.push_back("training.data.dataset_dir=" + data);
@@ -104,25 +94,25 @@ TEST(ClusterPpo, OneAndTwoWorkersGiveLaofTrainsJob) {
   EXPECT_EQ(json_field(st.out, "kind"), "ppo") << st.out;
 }
 
+// A coordinator and workers w1, w2, and the job with `ov` submitted, writing into DIR/svc.
+std::string submit_on_two_workers(Cluster& c, const PpoFixture& f,
+                                  const std::vector<std::string>& ov) {
+  c.start_coordinator();
+  c.start_worker("w1");
+  c.start_worker("w2");
+  c.wait_workers(2);
+  std::vector<std::string> all = f.overrides(ov);
+  all.push_back("training.out_dir=" + c.dir() + "/svc");
+  return c.submit("fish16-ppo.textproto", all);
+}
+
 TEST(ClusterPpo, AWorkerKilledMidJobChangesNoBit) {
   Cluster c;
   const std::vector<std::string> longer = {"env_steps=6144", "eval_every=2"};  // 8 iterations
   const PpoFixture f(c.dir(), longer);
   ASSERT_EQ(f.reference.iterations(), 8);
-  c.start_coordinator();
-  c.start_worker("w1");
-  c.start_worker("w2");
-  c.wait_workers(2);
-  std::vector<std::string> ov = f.overrides(longer);
-  ov.push_back("training.out_dir=" + c.dir() + "/svc");
-  const std::string job = c.submit("fish16-ppo.textproto", ov);
-  c.wait_job(
-      job,
-      [](const JobStatusMsg& s) {
-        return (s.state == JobState::kRunning && s.step >= 2) || s.state == JobState::kDone ||
-               s.state == JobState::kFailed;
-      },
-      90s);
+  const std::string job = submit_on_two_workers(c, f, longer);
+  c.wait_job(job, at_least(2), 90s);
   c.worker("w2").signal(SIGKILL);
   const JobStatusMsg st = c.wait_done(job, 150s);
   ASSERT_EQ(st.state, JobState::kDone) << st.message;
@@ -139,20 +129,8 @@ TEST(ClusterPpo, ACoordinatorKilledMidJobResumesFromItsLastIteration) {
   const std::vector<std::string> longer = {"env_steps=9216", "eval_every=4"};  // 12 iterations
   const PpoFixture f(c.dir(), longer);
   ASSERT_EQ(f.reference.iterations(), 12);
-  c.start_coordinator();
-  c.start_worker("w1");
-  c.start_worker("w2");
-  c.wait_workers(2);
-  std::vector<std::string> ov = f.overrides(longer);
-  ov.push_back("training.out_dir=" + c.dir() + "/svc");
-  const std::string job = c.submit("fish16-ppo.textproto", ov);
-  const JobStatusMsg before = c.wait_job(
-      job,
-      [](const JobStatusMsg& s) {
-        return (s.state == JobState::kRunning && s.step >= 3) || s.state == JobState::kDone ||
-               s.state == JobState::kFailed;
-      },
-      90s);
+  const std::string job = submit_on_two_workers(c, f, longer);
+  const JobStatusMsg before = c.wait_job(job, at_least(3), 90s);
   ASSERT_EQ(before.state, JobState::kRunning) << before.message;
   c.coordinator().signal(SIGKILL);
   EXPECT_GE(c.coordinator().wait(5s), 0);

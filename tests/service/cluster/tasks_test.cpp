@@ -28,16 +28,6 @@ namespace {
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
 
-std::string jobs_file(const std::string& f) {
-  return std::string(LAOF_TEST_JOBS) + "/" + f;
-}
-
-proto::JobSpec load(const std::string& file, const std::vector<std::string>& ov) {
-  proto::JobSpec spec = jobs::parse_spec(io::read_file(jobs_file(file)));
-  jobs::apply_overrides(spec, ov);
-  return spec;
-}
-
 template <typename T>
 bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
   return a.size() == b.size() &&
@@ -98,14 +88,6 @@ void extract_locally(const std::string& dir, const proto::JobSpec& flow_spec) {
   flow::run_flow_job(dir, o);
 }
 
-// A wait_job predicate: the job has done n steps (or tasks), or has ended.
-std::function<bool(const JobStatusMsg&)> at_least(int64_t n) {
-  return [n](const JobStatusMsg& s) {
-    return (s.state == JobState::kRunning && s.step >= n) || s.state == JobState::kDone ||
-           s.state == JobState::kFailed;
-  };
-}
-
 // Kills worker w2 (-9) once `job` has done `worker_at` steps, then the coordinator (-9) at
 // `coordinator_at`, restarts the coordinator and waits for the job to end. Returns the
 // status seen just before the coordinator was killed; the job must end done.
@@ -132,7 +114,7 @@ void copy_dir(const std::string& from, const std::string& to) {
 TEST(ClusterTasks, DatasetJobEqualsLocalGenerate) {
   Cluster c;
   const std::string out = c.dir() + "/svc", ref = c.dir() + "/ref";
-  const proto::JobSpec spec = load("fish16-dataset.textproto", {"out_dir=" + out});
+  const proto::JobSpec spec = load_job("fish16-dataset.textproto", {"out_dir=" + out});
   generate_locally(spec, ref);
   c.start_coordinator();
   c.start_worker("w1");
@@ -156,10 +138,10 @@ TEST(ClusterTasks, DatasetJobEqualsLocalGenerate) {
 TEST(ClusterTasks, FlowJobEqualsLocalExtractAndReusesParts) {
   Cluster c;
   const std::string base = c.dir() + "/base", svc = c.dir() + "/svc", ref = c.dir() + "/ref";
-  generate_locally(load("fish16-dataset.textproto", {}), base);
+  generate_locally(load_job("fish16-dataset.textproto", {}), base);
   copy_dir(base, svc);
   copy_dir(base, ref);
-  const proto::JobSpec fspec = load("fish16-flow.textproto", {"dataset_dir=" + ref});
+  const proto::JobSpec fspec = load_job("fish16-flow.textproto", {"dataset_dir=" + ref});
   extract_locally(ref, fspec);
   // One part computed beforehand (as by an earlier, killed run): the job must not redo it.
   const std::string first = flow::dataset_files(svc)[0];
@@ -188,12 +170,12 @@ TEST(ClusterTasks, FlowJobEqualsLocalExtractAndReusesParts) {
 TEST(ClusterTasks, FlowJobSurvivesWorkerAndCoordinatorKills) {
   Cluster c;
   const std::string svc = c.dir() + "/svc", ref = c.dir() + "/ref";
-  generate_locally(load("fish16-dataset.textproto", {}), ref);
+  generate_locally(load_job("fish16-dataset.textproto", {}), ref);
   copy_dir(ref, svc);
   const std::vector<std::string> ov = {"chunk=1", "estimator=tvl1"};  // slower: room to kill
   std::vector<std::string> ref_ov = ov;
   ref_ov.push_back("dataset_dir=" + ref);
-  extract_locally(ref, load("fish16-flow.textproto", ref_ov));
+  extract_locally(ref, load_job("fish16-flow.textproto", ref_ov));
   c.start_coordinator();
   c.start_worker("w1", 1);
   c.start_worker("w2", 1);
@@ -346,11 +328,11 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
 TEST(ClusterTasks, EvaluationJobSurvivesWorkerAndCoordinatorKills) {
   Cluster c;
   const std::string data = c.dir() + "/fish16";
-  generate_locally(load("fish16-dataset.textproto", {}), data);
-  extract_locally(data, load("fish16-flow.textproto", {"dataset_dir=" + data}));
+  generate_locally(load_job("fish16-dataset.textproto", {}), data);
+  extract_locally(data, load_job("fish16-flow.textproto", {"dataset_dir=" + data}));
   jobs::RunOptions s1;
   s1.out_dir = c.dir() + "/stage1";
-  jobs::run_training_job(load("fish16-train.textproto", {"data.dataset_dir=" + data}), s1);
+  jobs::run_training_job(load_job("fish16-train.textproto", {"data.dataset_dir=" + data}), s1);
   const std::string ckpt = s1.out_dir + "/ckpt-8.safetensors";
   ASSERT_TRUE(fs::exists(ckpt));
   const auto eval_overrides = [&](const std::string& out) {
@@ -374,9 +356,10 @@ TEST(ClusterTasks, EvaluationJobSurvivesWorkerAndCoordinatorKills) {
   jobs::RunOptions o;
   o.out_dir = c.dir() + "/eval-local";
   o.stage1_checkpoint = ckpt;
-  const proto::RunSummary local = jobs::run_training_job(
-      jobs::evaluation_training_spec(load("fish16-eval.textproto", eval_overrides("eval-local"))),
-      o);
+  const proto::RunSummary local =
+      jobs::run_training_job(jobs::evaluation_training_spec(
+                                 load_job("fish16-eval.textproto", eval_overrides("eval-local"))),
+                             o);
   EXPECT_EQ(local.distill_steps(), 240);
   EXPECT_EQ(remote.policy_sha256(), local.policy_sha256());
   EXPECT_EQ(remote.distill_loss(), local.distill_loss());
@@ -390,7 +373,7 @@ TEST(ClusterTasks, EvaluationJobSurvivesWorkerAndCoordinatorKills) {
 TEST(ClusterTasks, BehaviourCloningRunsThroughTheServiceWithLaofTrainsBits) {
   Cluster c;
   const std::string data = c.dir() + "/fish16";
-  generate_locally(load("fish16-dataset.textproto", {}), data);
+  generate_locally(load_job("fish16-dataset.textproto", {}), data);
   const auto overrides = [&](const std::string& out) {
     return std::vector<std::string>{"data.dataset_dir=" + data,
                                     "model.method=bc",
@@ -415,7 +398,7 @@ TEST(ClusterTasks, BehaviourCloningRunsThroughTheServiceWithLaofTrainsBits) {
   jobs::RunOptions o;
   o.out_dir = c.dir() + "/bc-local";
   const proto::RunSummary local =
-      jobs::run_training_job(load("fish16-train.textproto", overrides("bc-local")), o);
+      jobs::run_training_job(load_job("fish16-train.textproto", overrides("bc-local")), o);
   EXPECT_EQ(local.method(), "bc");
   EXPECT_EQ(local.distill_steps(), 30);
   ASSERT_FALSE(local.policy_sha256().empty());
