@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "data/window_reader.h"
+#include "methods/text_embedding.h"
 #include "nn/ops/loss.h"
 #include "nn/optim/adamw.h"
 
@@ -25,9 +26,30 @@ ActionStage::ActionStage(const methods::LatentActionModel& model,
       idm_buffers_(idm_buffers),
       data_(data),
       setup_(s),
-      mlp_(store_, "action_dec", {s.model.latent_dim(), 192, 128, 64, action_outputs(s.model)}),
+      text_(s.model.text_dim > 0 && !data.instructions().empty()
+                ? methods::text_table(data.instructions(), s.model.text_dim)
+                : nn::Tensor()),
+      mlp_(store_, "action_dec",
+           {s.model.latent_dim() + (text_.defined() ? s.model.text_dim : 0), 192, 128, 64,
+            action_outputs(s.model)}),
       params_(store_.init_params(nn::hash_u64(s.train.seed, kDecoderStream))),
       out_dim_(action_outputs(s.model)) {}
+
+nn::Tensor ActionStage::input(const float* z, int b, const std::vector<int>& instr) const {
+  const int d = setup_.model.latent_dim(), t = text_.defined() ? text_.dim(1) : 0;
+  if (t > 0 && static_cast<int>(instr.size()) != b)
+    throw std::logic_error("ActionStage: " + std::to_string(instr.size()) +
+                           " instructions for a batch of " + std::to_string(b));
+  const nn::Tensor e = t > 0 ? methods::text_rows(text_, instr) : nn::Tensor();
+  nn::Tensor x = nn::Tensor::empty({b, d + t});
+  for (int i = 0; i < b; ++i) {
+    std::copy_n(z + static_cast<int64_t>(i) * d, d, x.data() + static_cast<int64_t>(i) * (d + t));
+    if (t > 0)
+      std::copy_n(e.data() + static_cast<int64_t>(i) * t, t,
+                  x.data() + static_cast<int64_t>(i) * (d + t) + d);
+  }
+  return x;
+}
 
 DecoderResult ActionStage::train_decoder() {
   return fit(
@@ -50,7 +72,7 @@ DecoderResult ActionStage::fit(const std::function<nn::Tensor(const methods::Bat
   const int n = static_cast<int>(w.size());
   // Latents and labels of the labelled subset.
   std::vector<float> z(static_cast<size_t>(n) * d), yc;
-  std::vector<int> y;
+  std::vector<int> y, ins;
   for (int start = 0; start < n; start += 64) {
     const std::vector<data::Window> part(w.begin() + start, w.begin() + std::min(n, start + 64));
     const methods::Batch b = data_.read(Pool::kLabelled, part);
@@ -61,6 +83,7 @@ DecoderResult ActionStage::fit(const std::function<nn::Tensor(const methods::Bat
                              std::to_string(d) + "])");
     std::copy(lat.data(), lat.data() + lat.size(), z.begin() + static_cast<int64_t>(start) * d);
     y.insert(y.end(), b.actions.begin(), b.actions.end());
+    ins.insert(ins.end(), b.instruction.begin(), b.instruction.end());
     if (b.actions_cont.defined())
       yc.insert(yc.end(), b.actions_cont.data(), b.actions_cont.data() + b.actions_cont.size());
   }
@@ -84,10 +107,13 @@ DecoderResult ActionStage::fit(const std::function<nn::Tensor(const methods::Bat
   const int bs = setup_.decoder.batch_size;
   const bool discrete = setup_.model.action_dim == 0;
   auto gather = [&](const std::vector<int>& rows) {
-    nn::Tensor x = nn::Tensor::empty({static_cast<int>(rows.size()), d});
-    for (size_t i = 0; i < rows.size(); ++i)
-      std::copy_n(z.data() + static_cast<size_t>(rows[i]) * d, d, x.data() + i * d);
-    return x;
+    std::vector<float> zr(rows.size() * static_cast<size_t>(d));
+    std::vector<int> ir;
+    for (size_t i = 0; i < rows.size(); ++i) {
+      std::copy_n(z.data() + static_cast<size_t>(rows[i]) * d, d, zr.data() + i * d);
+      if (!ins.empty()) ir.push_back(ins[static_cast<size_t>(rows[i])]);
+    }
+    return input(zr.data(), static_cast<int>(rows.size()), ir);
   };
   std::vector<int> rows(static_cast<size_t>(bs));
   for (int64_t it = 0; it < setup_.decoder.steps; ++it) {
@@ -131,16 +157,16 @@ DecoderResult ActionStage::fit(const std::function<nn::Tensor(const methods::Bat
   return r;
 }
 
-nn::Tensor ActionStage::decode(const nn::Tensor& zin) const {
+nn::Tensor ActionStage::decode(const nn::Tensor& zin, const std::vector<int>& instr) const {
   const int b = zin.dim(0), d = zin.dim(1);
-  nn::Tensor z = nn::Tensor::empty({b, d});
+  std::vector<float> z(static_cast<size_t>(b) * d);
   for (int i = 0; i < b; ++i)
     for (int j = 0; j < d; ++j)
-      z[static_cast<int64_t>(i) * d + j] =
+      z[static_cast<size_t>(i) * d + j] =
           (zin[static_cast<int64_t>(i) * d + j] - mean_[static_cast<size_t>(j)]) *
           inv_std_[static_cast<size_t>(j)];
   nn::Graph gr(store_, params_.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
-  return gr.value(mlp_(gr, gr.constant(z)));
+  return gr.value(mlp_(gr, gr.constant(input(z.data(), b, instr))));
 }
 
 ActionScore ActionStage::test_score(const LatentPolicy& policy,
@@ -148,7 +174,7 @@ ActionScore ActionStage::test_score(const LatentPolicy& policy,
   if (mean_.empty()) throw std::logic_error("ActionStage::test_score before train_decoder");
   return score_actions(data_, Pool::kTest, max, kDecoderStream, [&](const methods::Batch& b) {
     nn::Graph g(policy.store, policy_params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
-    return decode(g.value(policy(g, g.constant(b.obs_t), b.instruction)));
+    return decode(g.value(policy(g, g.constant(b.obs_t), b.instruction)), b.instruction);
   });
 }
 
@@ -159,7 +185,7 @@ RolloutResult ActionStage::rollout(const LatentPolicy& policy,
       data_, setup_,
       [&](const nn::Tensor& obs, const std::vector<int>& instr) {
         nn::Graph g(policy.store, policy_params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
-        return decode(g.value(policy(g, g.constant(obs), instr)));
+        return decode(g.value(policy(g, g.constant(obs), instr)), instr);
       },
       threads);
 }

@@ -3,6 +3,10 @@
 // state -> action policy, and rollouts in the dataset's environment.
 //
 //   decoder  d(z) = Mlp_D-192-128-64-n(z)   (reference-facts.md; n actions or action dims)
+//            with language (model.language bag_of_words, a task with instructions):
+//            d(z, e) = Mlp_(D+text_dim)-192-128-64-n(concat(z, e(instruction))), e the frozen
+//            text embedding the FDM and the policy read (methods/text_embedding.h; 0 for an
+//            instruction outside the training vocabulary)
 //            trained on (z_t, a_t) over every window of the labelled subset, inputs
 //            standardised with the subset's mean and std; cross-entropy (discrete) or MSE
 //            (continuous); AdamW `decoder.lr`, batches of `decoder.batch_size` drawn with the
@@ -15,7 +19,7 @@
 //   rollouts jobs/rollout.h (run_rollouts with scores d(pi(o_t)))
 // Deviations from the paper: PROCGEN's stage 3 was PPO (not built); with input idm the decoder
 // is fitted on the IDM's latent and fed the policy's at rollout (the policy was distilled to
-// match it); no instruction embedding for `reach` in the decoder.
+// match it); without model.language the decoder does not see the instruction.
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -52,13 +56,17 @@ class ActionStage {
  private:
   // Fits the decoder on the labelled subset, z_t = latent(batch of labelled windows).
   DecoderResult fit(const std::function<nn::Tensor(const methods::Batch&)>& latent);
-  nn::Tensor decode(const nn::Tensor& z) const;  // [B,D] -> [B,n] (standardises z)
+  // [B,D] (and instruction ids [B] with language) -> [B,n] (standardises z).
+  nn::Tensor decode(const nn::Tensor& z, const std::vector<int>& instr) const;
+  // The MLP's input [B, D (+ text_dim)] of standardised latents z [B*D] and instruction ids.
+  nn::Tensor input(const float* z, int b, const std::vector<int>& instr) const;
 
   const methods::LatentActionModel& model_;
   const std::vector<float>& idm_params_;
   const std::vector<float>& idm_buffers_;
   BatchData& data_;
   TrainingSetup setup_;
+  nn::Tensor text_;  // [V, text_dim] with language, else undefined
   nn::ParamStore store_;
   nn::Mlp mlp_;
   std::vector<float> params_;

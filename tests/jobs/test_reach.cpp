@@ -2,9 +2,11 @@
 // whole job with a Gaussian latent.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <filesystem>
 
 #include "envs/generate.h"
+#include "jobs/action_stage.h"
 #include "jobs/dataset_batches.h"
 #include "jobs/latent_policy.h"
 #include "jobs/run.h"
@@ -139,6 +141,37 @@ TEST(Reach, LanguageConditionsTheFdmAndThePolicy) {
   EXPECT_EQ(sa.params_sha256(), sc.params_sha256());
   EXPECT_NE(sa.params_sha256(), sd.params_sha256());
   for (const auto& dir : {a.out_dir, c.out_dir, d.out_dir}) std::filesystem::remove_all(dir);
+}
+
+// The stage-3 decoder with language reads concat(z, e(instruction)) (issue 18). Known answer:
+// from a policy whose output is the same for every frame (all parameters zero), a decoder
+// without the instruction can only fit the mean action; with it, each instruction's mean, so
+// its fit of reach's actions (which head for the named object) must be better.
+TEST(Reach, LanguageConditionsTheDecoder) {
+  TinyReach r;
+  auto decoder_mse = [&](bool language) {
+    std::string text = reach_job(r.dir);
+    text.replace(text.find("decoder { steps: 10"), std::string("decoder { steps: 10").size(),
+                 "decoder { steps: 400");
+    text.replace(text.find("action_ratio: 0.2"), std::string("action_ratio: 0.2").size(),
+                 "action_ratio: 1");
+    if (language)
+      text.replace(text.find("unet_base: 4"), std::string("unet_base: 4").size(),
+                   "unet_base: 4 language: \"bag_of_words\" text_dim: 8");
+    const TrainingSetup s0 = training_setup(parse_spec(text));
+    BatchData data(s0);
+    const TrainingSetup s = data.resolved(s0);
+    methods::LatentActionModel model(s.model);
+    const std::vector<float> p = model.store().init_params(3), b = model.store().init_buffers(3);
+    ActionStage stage(model, p, b, data, s);
+    const LatentPolicy pi(s.model, static_cast<int>(data.instructions().size()));
+    const std::vector<float> zero(static_cast<size_t>(pi.store.params.total()), 0.f);
+    return stage.train_decoder_on_policy(pi, zero).train_score;
+  };
+  const double plain = decoder_mse(false), lang = decoder_mse(true);
+  std::printf("decoder MSE from a constant latent: %.4f without the instruction, %.4f with\n",
+              plain, lang);
+  EXPECT_LT(lang, 0.9 * plain);
 }
 
 TEST(Reach, LanguageNeedsInstructions) {
