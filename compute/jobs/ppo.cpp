@@ -78,15 +78,16 @@ PpoEnvFactory task_env_factory(const std::string& env,
 }
 
 PpoNet::PpoNet(const methods::ModelConfig& cfg, int num_actions)
-    : encoder(store, "policy", 3, cfg.impala_channels, cfg.image_size, cfg.image_size,
+    : direct(methods::traits(cfg.method).behaviour_cloning),
+      encoder(store, "policy", 3, cfg.impala_channels, cfg.image_size, cfg.image_size,
               cfg.impala_features),
-      head(store, "policy.head", cfg.impala_features, cfg.latent_dim()),
-      actor(store, "ppo.actor", cfg.latent_dim(), num_actions),
+      head(store, "policy.head", cfg.impala_features, direct ? num_actions : cfg.latent_dim()),
+      actor(direct ? nn::Linear() : nn::Linear(store, "ppo.actor", cfg.latent_dim(), num_actions)),
       critic(store, "ppo.critic", cfg.impala_features, 1) {}
 
 PpoNet::Out PpoNet::operator()(nn::Graph& g, nn::Var obs) const {
   const nn::Var h = encoder(g, obs);
-  return {actor(g, head(g, h)), critic(g, h)};
+  return {direct ? head(g, h) : actor(g, head(g, h)), critic(g, h)};
 }
 
 uint64_t ppo_episode_seed(uint64_t seed, int copy, uint64_t episode) {
@@ -338,9 +339,10 @@ Ppo::Ppo(const methods::ModelConfig& cfg, int num_actions, const PpoConfig& c, P
                                 " equal micro-shards");
   const PpoNet& net = model_.net();
   params_ = net.store.init_params(nn::hash_u64(c.seed, kInitStream));
-  const nn::Slot& w = net.store.params.slot(net.actor.w);
+  const nn::Linear& last = net.direct ? net.head : net.actor;  // the layer that gives the logits
+  const nn::Slot& w = net.store.params.slot(last.w);
   for (int64_t i = 0; i < w.size; ++i) params_[static_cast<size_t>(w.offset + i)] *= 0.01f;
-  const nn::Slot& b = net.store.params.slot(net.actor.b);
+  const nn::Slot& b = net.store.params.slot(last.b);
   std::fill_n(params_.begin() + b.offset, b.size, 0.f);
   adam_ = nn::AdamW(net.store.params.total(), nn::AdamWConfig{0.9f, 0.999f, 1e-5f, 0.f});
   copy_.assign(static_cast<size_t>(c.envs), PpoCopy{});

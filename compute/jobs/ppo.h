@@ -6,7 +6,8 @@
 //              features -> latent D), named as in jobs/latent_policy.h so that a stage-2
 //              policy loads by slot name; an action head "ppo.actor" Linear(D -> A) on the
 //              latent (initial weights scaled by 0.01: the first policy is near uniform) and a
-//              value head "ppo.critic" Linear(features -> 1)
+//              value head "ppo.critic" Linear(features -> 1); for method bc the policy's head
+//              (features -> A) gives the logits and there is no ppo.actor
 //   iteration  `envs` environment copies, each stepped `horizon` times with actions sampled
 //              from softmax(logits) by CounterRng(seed', {iteration, copy, t}). The copies run
 //              in fixed groups of kRolloutGroup, each group in lockstep (one batched forward
@@ -75,7 +76,10 @@ struct PpoConfig {
   uint64_t seed = 1;
 };
 
+// Behaviour cloning's policy (method bc: its head is already the action space) is fine-tuned
+// with its head as the logits and no ppo.actor.
 struct PpoNet {
+  bool direct = false;  // method bc: logits = head(features)
   nn::ParamStore store;
   nn::ImpalaEncoder encoder;
   nn::Linear head, actor, critic;

@@ -134,7 +134,9 @@ PpoJobRun::PpoJobRun(const proto::JobSpec& spec, const std::string& out_dir, int
     if (say_) say_(line);
   };
   if (!p.policy_checkpoint().empty()) {
-    const LatentPolicy policy(s.model, static_cast<int>(ctx_.data->instructions().size()));
+    const bool bc = methods::traits(s.model.method).behaviour_cloning;
+    const LatentPolicy policy(s.model, static_cast<int>(ctx_.data->instructions().size()),
+                              bc ? action_outputs(s.model) : 0);
     const nn::TrainingState st = nn::load_checkpoint(p.policy_checkpoint(), policy.store);
     sum_.set_fine_tuned(true);
     sum_.set_slots_loaded(ppo_->load_by_name(policy.store, st.params));

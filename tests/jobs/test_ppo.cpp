@@ -320,6 +320,45 @@ TEST(Ppo, RunsAJobFromScratchAndFromAPolicy) {
   for (const auto& d : {ro.out_dir, a.out_dir, b.out_dir}) fs::remove_all(d);
 }
 
+// PPO from behaviour cloning's policy (method bc): its head already gives the action logits, so
+// the fine-tune starts from exactly the BC policy (the same logits, bit for bit), with only the
+// value head new; and a whole job loads a BC run's policy.safetensors.
+TEST(Ppo, FineTunesABehaviourCloningPolicyFromItsOwnLogits) {
+  methods::ModelConfig m = tiny_model();
+  m.method = methods::Method::kBc;
+  const LatentPolicy bc(m, 0, kActions);
+  const std::vector<float> p = bc.store.init_params(11);
+  Ppo ppo(m, kActions, tiny_config(1), bandits(), 1);
+  EXPECT_EQ(ppo.load_by_name(bc.store, p), bc.store.params.count());
+  EXPECT_LT(ppo.net().store.params.find("ppo.actor.w"), 0) << "no actor on a bc policy";
+  nn::Tensor obs = nn::Tensor::empty({kActions, 3, kSize, kSize});
+  for (int c = 0; c < kActions; ++c)
+    ColourBandit::paint(c, obs.data() + static_cast<int64_t>(c) * 3 * kSize * kSize);
+  nn::Graph g(bc.store, p.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+  const nn::Tensor want = g.value(bc(g, g.constant(obs), {}));
+  const nn::Tensor got = ppo.logits(obs);
+  ASSERT_EQ(got.size(), want.size());
+  EXPECT_TRUE(std::equal(got.data(), got.data() + got.size(), want.data()));
+
+  const std::string training =
+      "training { data { dataset_dir: \"" + test::tiny_fish() +
+      "\" } model { method: \"bc\" image_size: 16 impala_channels: [4, 8, 8] "
+      "impala_features: 32 } batch_size: 16 micro_shards: 4 action_ratio: 1 distill { steps: 4 "
+      "} decoder { episodes: 2 max_episode_steps: 10 } }";
+  RunOptions ro;
+  ro.out_dir = test::temp_dir("ppo_bc");
+  (void)run_training_job(parse_spec("name: \"b\" " + training), ro);
+  PpoRunOptions o;
+  o.out_dir = test::temp_dir("ppo_from_bc");
+  const proto::PpoSummary s = run_ppo_job(
+      parse_spec("name: \"p\" ppo { " + training + " policy_checkpoint: \"" + ro.out_dir +
+                 "/policy.safetensors\" env_steps: 512 envs: 16 horizon: 32 }"),
+      o);
+  EXPECT_TRUE(s.fine_tuned());
+  EXPECT_EQ(s.slots_loaded(), bc.store.params.count()) << "encoder and head";
+  for (const auto& d : {ro.out_dir, o.out_dir}) fs::remove_all(d);
+}
+
 // The service's resume point (jobs/ppo_job.h save / resume): a job saved after 3 of its 4
 // iterations (an evaluation due) and resumed by a new PpoJobRun in the same directory ends
 // with the whole run's parameters, evaluations and metrics.jsonl, bit for bit.
