@@ -44,8 +44,10 @@ proto::JobSpec ppo_training_spec(const proto::JobSpec& spec) {
   proto::JobSpec t;
   t.set_name(spec.name());
   *t.mutable_training() = spec.ppo().training();
-  // No stage is run from it: an unset stage-1 step count only has to pass the checks.
+  // No stage is run from it: unset stage-1 and stage-2 step counts (bc needs the latter) only
+  // have to pass the checks.
   if (t.training().steps() == 0) t.mutable_training()->set_steps(1);
+  if (t.training().distill().steps() == 0) t.mutable_training()->mutable_distill()->set_steps(1);
   return t;
 }
 
@@ -143,7 +145,7 @@ PpoJobRun::PpoJobRun(const proto::JobSpec& spec, const std::string& out_dir, int
     require(sum_.slots_loaded() > 0,
             p.policy_checkpoint() + " shares no parameter with the network");
     say("ppo: fine-tuning " + p.policy_checkpoint() + " (" + std::to_string(sum_.slots_loaded()) +
-        " parameter slots loaded; new action and value heads)");
+        " parameter slots loaded; new " + (bc ? "value head" : "action and value heads") + ")");
   } else {
     say("ppo: from scratch");
   }
