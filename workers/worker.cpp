@@ -10,9 +10,11 @@
 #include "flow/job.h"
 #include "flow/opencv_threads.h"
 #include "flow/part.h"
+#include "jobs/action_stage.h"
 #include "jobs/numerics_fingerprint.h"
 #include "jobs/run.h"
 #include "jobs/task_specs.h"
+#include "nn/checkpoint.h"
 #include "nn/optim/ranges.h"
 #include "nn/parallel.h"
 #include "transport/origin.h"
@@ -406,6 +408,7 @@ Worker::CachedRun& Worker::cached_run(const AssignMsg& a) {
 // whole dataset uses every thread); each result is reported as soon as it is done, with
 // metrics {frames, seconds}.
 void Worker::execute_tasks(const AssignMsg& a) {
+  if (a.kind == TaskKind::kEvaluateRollout) return execute_rollouts(a);
   const proto::JobSpec spec = jobs::parse_spec(a.spec_text);
   std::function<double(int64_t)> run_one;  // returns the frames
   int per_task_threads = 1;
@@ -478,8 +481,10 @@ void Worker::execute_tasks(const AssignMsg& a) {
         o.out_dir = spec.evaluation().out_dir();
         o.threads = opt_.threads;
         o.stage1_checkpoint = spec.evaluation().checkpoint();
-        if (t.training().distill().steps() > 0)  // distilled across the pool (stage 2 tasks)
+        if (t.training().distill().steps() > 0) {  // distilled across the pool (stage 2 tasks)
           o.policy_checkpoint = jobs::evaluation_policy_file(spec);
+          o.remote_rollouts = true;  // evaluate_rollout tasks (evaluation_driver.h)
+        }
         const proto::RunSummary sum = jobs::run_training_job(t, o);
         return static_cast<double>(sum.distill_steps());
       };
@@ -490,6 +495,7 @@ void Worker::execute_tasks(const AssignMsg& a) {
     case TaskKind::kPpoRollout:
     case TaskKind::kPpoShard:
     case TaskKind::kPpoEval:
+    case TaskKind::kEvaluateRollout:
     case TaskKind::kOwnRanges:  // (range commands never reach here: handled on arrival)
     case TaskKind::kApplyRanges:
     case TaskKind::kReleaseRanges:
@@ -694,6 +700,44 @@ void Worker::execute_ppo(const AssignMsg& a, std::vector<float>& tensor, double 
     h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     write_tensor(result_writer_, h, {{out.grads.data(), out.grads.size()}});
     count_shard(h.compute_ms, out.grads.size() * sizeof(float));
+  });
+}
+
+void Worker::execute_rollouts(const AssignMsg& a) {
+  CachedRun& c = cached_run(a);
+  if (!c.dist) throw std::invalid_argument("evaluate_rollout task of a job that is not evaluation");
+  const proto::JobSpec spec = jobs::parse_spec(a.spec_text);
+  jobs::TrainingRun& run = *c.run;
+  const jobs::TrainingSetup& s = run.setup;
+  // The distilled policy (the coordinator's file) and the decoders the evaluate task wrote.
+  const jobs::LatentPolicy& policy = c.dist->policy();
+  const nn::TrainingState st =
+      nn::load_checkpoint(jobs::evaluation_policy_file(spec), policy.store);
+  const bool bc = methods::traits(s.model.method).behaviour_cloning;
+  const std::string out = spec.evaluation().out_dir();
+  run_tasks(a, opt_.threads, [&](TensorHeader& h) {
+    const auto t0 = Clock::now();
+    const int input = static_cast<int>(h.task / kRolloutStride);
+    const int group = static_cast<int>(h.task % kRolloutStride);
+    jobs::RolloutGroupResult r;
+    if (bc) {
+      r = jobs::rollout_group(
+          *run.data, s,
+          [&](const nn::Tensor& obs, const std::vector<int>& instr) {
+            nn::Graph g(policy.store, st.params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+            return g.value(policy(g, g.constant(obs), instr));
+          },
+          group);
+    } else {
+      jobs::ActionStage act(run.model, run.trainer.params(), run.trainer.buffers(), *run.data, s);
+      act.load(jobs::stage3_decoder_file(out, input));
+      r = act.rollout_group(policy, st.params, group);
+    }
+    h.metrics = {static_cast<double>(r.steps)};
+    h.metrics.insert(h.metrics.end(), r.returns.begin(), r.returns.end());
+    for (int x : r.successes) h.metrics.push_back(x);
+    h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+    write_tensor(result_writer_, h, {});
   });
 }
 

@@ -101,6 +101,9 @@ class Worker {
   // train_shard / distill_shard: the shard gradients of the assignment's tasks.
   void execute_shards(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s);
   void execute_tasks(const AssignMsg& a);
+  // evaluate_rollout: groups of stage-3 rollouts with the distilled policy and the decoder
+  // the job's evaluate task wrote; metrics = {steps, returns..., successes...}.
+  void execute_rollouts(const AssignMsg& a);
   // ppo_rollout / ppo_shard / ppo_eval: tensor = parameters | the tasks' inputs
   // (transport/ppo_inputs.h).
   void execute_ppo(const AssignMsg& a, std::vector<float>& tensor, double params_transfer_s);

@@ -8,6 +8,7 @@
 #include "methods/text_embedding.h"
 #include "nn/ops/loss.h"
 #include "nn/optim/adamw.h"
+#include "nn/safetensors.h"
 
 namespace laof::jobs {
 namespace {
@@ -176,6 +177,48 @@ ActionScore ActionStage::test_score(const LatentPolicy& policy,
     nn::Graph g(policy.store, policy_params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
     return decode(g.value(policy(g, g.constant(b.obs_t), b.instruction)), b.instruction);
   });
+}
+
+RolloutGroupResult ActionStage::rollout_group(const LatentPolicy& policy,
+                                              const std::vector<float>& policy_params, int group) {
+  if (mean_.empty()) throw std::logic_error("ActionStage::rollout_group before a decoder");
+  return jobs::rollout_group(
+      data_, setup_,
+      [&](const nn::Tensor& obs, const std::vector<int>& instr) {
+        nn::Graph g(policy.store, policy_params.data(), nullptr, nullptr, nullptr, nn::Mode::kEval);
+        return decode(g.value(policy(g, g.constant(obs), instr)), instr);
+      },
+      group);
+}
+
+void ActionStage::save(const std::string& path) const {
+  if (mean_.empty()) throw std::logic_error("ActionStage::save before a decoder was fitted");
+  nn::SafetensorsFile f;
+  f.metadata["format"] = "laof-action-decoder";
+  f.tensors.push_back(
+      nn::f32_tensor("params", {static_cast<int64_t>(params_.size())}, params_.data()));
+  f.tensors.push_back(nn::f32_tensor("mean", {static_cast<int64_t>(mean_.size())}, mean_.data()));
+  f.tensors.push_back(
+      nn::f32_tensor("inv_std", {static_cast<int64_t>(inv_std_.size())}, inv_std_.data()));
+  nn::write_safetensors(path, f);
+}
+
+void ActionStage::load(const std::string& path) {
+  const nn::SafetensorsFile f = nn::read_safetensors(path);
+  const auto it = f.metadata.find("format");
+  if (it == f.metadata.end() || it->second != "laof-action-decoder")
+    throw std::runtime_error(path + ": not an action decoder file");
+  const int64_t np = static_cast<int64_t>(params_.size()), d = setup_.model.latent_dim();
+  try {
+    nn::copy_f32(f.at("params"), {np}, params_.data());
+    mean_.resize(static_cast<size_t>(d));
+    inv_std_.resize(static_cast<size_t>(d));
+    nn::copy_f32(f.at("mean"), {d}, mean_.data());
+    nn::copy_f32(f.at("inv_std"), {d}, inv_std_.data());
+  } catch (const std::exception& e) {
+    mean_.clear();
+    throw std::runtime_error(path + ": " + e.what() + " (a decoder of another spec?)");
+  }
 }
 
 RolloutResult ActionStage::rollout(const LatentPolicy& policy,

@@ -52,6 +52,14 @@ class ActionStage {
   // Rolls out argmax d(pi(o_t)) with the stage-2 policy parameters.
   RolloutResult rollout(const LatentPolicy& policy, const std::vector<float>& policy_params,
                         int threads = 1);
+  // Rollout group g of rollout() alone (the service spreads the groups over its workers).
+  RolloutGroupResult rollout_group(const LatentPolicy& policy,
+                                   const std::vector<float>& policy_params, int group);
+  // The fitted decoder (parameters, standardisation) as a safetensors file, written
+  // atomically, and read back into a stage of the same spec (throws std::runtime_error naming
+  // the file for another shape).
+  void save(const std::string& path) const;
+  void load(const std::string& path);
 
  private:
   // Fits the decoder on the labelled subset, z_t = latent(batch of labelled windows).

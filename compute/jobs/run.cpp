@@ -231,6 +231,28 @@ proto::ProbePoint probe_latent(TrainingRun& run, int64_t step) {
   return p;
 }
 
+std::vector<int> stage3_inputs(const TrainingSetup& s) {
+  if (methods::traits(s.model.method).behaviour_cloning) return {0};
+  std::vector<int> v;
+  if (s.decoder.fit_idm) v.push_back(0);
+  if (s.decoder.fit_policy) v.push_back(1);
+  return v;
+}
+
+std::string stage3_decoder_file(const std::string& out_dir, int input) {
+  return out_dir + (input == 1 ? "/decoder-policy.safetensors" : "/decoder-idm.safetensors");
+}
+
+void record_stage3_rollout(proto::RunSummary& sum, const TrainingSetup& s, int input,
+                           const proto::RolloutSummary& ro) {
+  if (input == 1) {
+    *sum.mutable_rollout_policy_decoder() = ro;
+    if (!s.decoder.fit_idm) *sum.mutable_rollout() = ro;  // input "policy" alone
+  } else {
+    *sum.mutable_rollout() = ro;
+  }
+}
+
 proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions& o) {
   if (o.out_dir.empty()) throw std::invalid_argument("run_training_job: no output directory");
   const auto t_start = Clock::now();
@@ -483,8 +505,11 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
       if (bc) {
         say("stage 3: the bc policy's own actions (no decoder); " +
             std::to_string(s.decoder.episodes) + " rollouts");
-        report(*sum.mutable_rollout(),
-               rollout_policy(dist.policy(), dist.params(), *run.data, s, threads), "");
+        if (!o.remote_rollouts) {
+          proto::RolloutSummary ro;
+          report(ro, rollout_policy(dist.policy(), dist.params(), *run.data, s, threads), "");
+          record_stage3_rollout(sum, s, 0, ro);
+        }
       } else {
         // One decoder per input asked for (decoder.input); the first reported is the summary's
         // rollout.
@@ -513,14 +538,16 @@ proto::RunSummary run_training_job(const proto::JobSpec& spec, const RunOptions&
             say("  composed policy on " + std::to_string(held_out.windows) + " test windows: " +
                 (discrete ? "accuracy " : "MSE ") + fmt("%.3f", held_out.score) +
                 (discrete ? " (chance " + fmt("%.3f", held_out.chance) + ")" : std::string()));
-          proto::RolloutSummary& ro =
-              on_policy ? *sum.mutable_rollout_policy_decoder() : *sum.mutable_rollout();
-          report(ro, act.rollout(dist.policy(), dist.params(), threads), " (decoder " + who + ")");
-          if (on_policy) sum.set_decoder_policy_train_score(dr.train_score);
-          if (first) {
-            sum.set_decoder_train_score(dr.train_score);
-            if (on_policy) *sum.mutable_rollout() = ro;  // input "policy" alone
+          if (o.remote_rollouts) {
+            act.save(stage3_decoder_file(o.out_dir, on_policy ? 1 : 0));
+          } else {
+            proto::RolloutSummary ro;
+            report(ro, act.rollout(dist.policy(), dist.params(), threads),
+                   " (decoder " + who + ")");
+            record_stage3_rollout(sum, s, on_policy ? 1 : 0, ro);
           }
+          if (on_policy) sum.set_decoder_policy_train_score(dr.train_score);
+          if (first) sum.set_decoder_train_score(dr.train_score);
           first = false;
         }
       }

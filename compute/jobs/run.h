@@ -18,6 +18,7 @@
 // The same spec and seed give bitwise the same parameters whatever `threads` is.
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "jobs/job_spec.h"
 #include "laof/run.pb.h"
@@ -38,7 +39,19 @@ struct RunOptions {
   // service): stage 2 is not trained, its parameters are loaded from here; distill_loss and
   // distill_seconds are then left for whoever trained it to fill in.
   std::string policy_checkpoint;
+  // Stage 3 without its rollouts (the service runs them over the pool): each fitted decoder is
+  // written to stage3_decoder_file(out_dir, input) and the summary has no rollout yet.
+  bool remote_rollouts = false;
 };
+
+// Stage 3's rollouts of a setup, in the order run_training_job reports them: input 0 is bc's
+// own policy or the decoder fitted on the IDM's latent, input 1 the decoder fitted on pi(o_t).
+std::vector<int> stage3_inputs(const TrainingSetup& s);
+std::string stage3_decoder_file(const std::string& out_dir, int input);
+// The rollout of `input` into the summary, as run_training_job puts it (rollout, or
+// rollout_policy_decoder; input 1 alone is also the summary's rollout).
+void record_stage3_rollout(proto::RunSummary& sum, const TrainingSetup& s, int input,
+                           const proto::RolloutSummary& ro);
 
 // The spec with every default that training_setup() fills in written back.
 proto::JobSpec resolved_spec(const proto::JobSpec& spec, const TrainingSetup& s);

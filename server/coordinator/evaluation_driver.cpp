@@ -11,6 +11,7 @@
 #include "io/files.h"
 #include "io/json.h"
 #include "io/sha256.h"
+#include "jobs/run.h"
 #include "laof/run.pb.h"
 #include "nn/checkpoint.h"
 #include "transport/job_details.h"
@@ -53,6 +54,28 @@ std::map<int64_t, float> logged_losses(const std::string& path) {
   return out;
 }
 
+// The stage-3 phases: the evaluate task, then (when stage 3 will roll out: a distilled policy
+// and labelled windows) one rollout task per decoder input and group.
+std::vector<PhasedDriver::Phase> stage3_phases(const proto::JobSpec& spec) {
+  std::vector<PhasedDriver::Phase> phases = {{TaskKind::kEvaluate, "stage3", {0}, {}}};
+  const proto::JobSpec t = jobs::evaluation_training_spec(spec);
+  const jobs::TrainingSetup s = jobs::training_setup(t);
+  if (s.distill.steps == 0 || s.data.synthetic || s.action_ratio <= 0) return phases;
+  PhasedDriver::Phase r{TaskKind::kEvaluateRollout, "rollouts", {}, {}};
+  for (int input : jobs::stage3_inputs(s))
+    for (int g = 0; g < jobs::rollout_groups(s); ++g)
+      r.tasks.push_back(static_cast<int64_t>(input) * kRolloutStride + g);
+  phases.push_back(r);
+  return phases;
+}
+
+// The journal without rollout tasks: their results live only in memory.
+JournalState without_rollouts(JournalState j) {
+  for (auto it = j.tasks_done.begin(); it != j.tasks_done.end();)
+    it = it->first == TaskKind::kEvaluateRollout ? j.tasks_done.erase(it) : std::next(it);
+  return j;
+}
+
 }  // namespace
 
 EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string& spec_text,
@@ -63,7 +86,7 @@ EvaluationDriver::EvaluationDriver(const proto::JobSpec& spec, const std::string
       dir_(job_dir),
       spec_text_(spec_text),
       journal_(journal),
-      evaluate_(job_id, spec_text, {{TaskKind::kEvaluate, "stage3", {0}, {}}}, j) {
+      evaluate_(job_id, spec_text, stage3_phases(spec), without_rollouts(j)) {
   const proto::JobSpec t = jobs::evaluation_training_spec(spec);  // throws on an invalid spec
   const std::string& ckpt = spec.evaluation().checkpoint();       // empty for bc (no stage 1)
   if (!ckpt.empty() && !fs::exists(ckpt))
@@ -143,7 +166,27 @@ void EvaluationDriver::dispatch(const std::string& worker, const std::vector<int
 }
 
 int64_t EvaluationDriver::on_chunk(const ChunkView& c) {
-  return distilling() ? batch_.on_chunk(c).task : evaluate_.on_chunk(c);
+  if (distilling()) return batch_.on_chunk(c).task;
+  const bool rollout = evaluate_.task_kind() == TaskKind::kEvaluateRollout;
+  const int64_t task = evaluate_.on_chunk(c);
+  if (!rollout || task < 0) return task;
+  // metrics: the group's steps, then each episode's return, then its success flag.
+  const int input = static_cast<int>(task / kRolloutStride),
+            group = static_cast<int>(task % kRolloutStride);
+  const jobs::TrainingSetup& s = run_->setup;
+  const int count = std::min(jobs::kRolloutGroup, s.decoder.episodes - group * jobs::kRolloutGroup);
+  if (c.metrics.size() != static_cast<size_t>(1 + 2 * count))
+    throw std::runtime_error("rollout task " + std::to_string(task) + ": " +
+                             std::to_string(c.metrics.size()) + " metrics, expected " +
+                             std::to_string(1 + 2 * count));
+  jobs::RolloutGroupResult r;
+  r.steps = static_cast<int64_t>(c.metrics[0]);
+  for (int i = 0; i < count; ++i) {
+    r.returns.push_back(c.metrics[static_cast<size_t>(1 + i)]);
+    r.successes.push_back(c.metrics[static_cast<size_t>(1 + count + i)] != 0.0 ? 1 : 0);
+  }
+  rollouts_[{input, group}] = std::move(r);
+  return task;
 }
 
 void EvaluationDriver::batch_done(Outbox& out) {
@@ -204,6 +247,26 @@ JobResultMsg EvaluationDriver::finish() {
       throw std::runtime_error(path + ": the evaluation ran another policy than the distilled one");
     sum.set_distill_loss(static_cast<float>(loss_tail_.mean()));
     sum.set_distill_seconds(distill_s_);
+  }
+  // The rollouts, summarised in group order as run_training_job does (stage 3 wrote its
+  // decoders only when it had labelled windows; otherwise there are none).
+  const jobs::TrainingSetup& s = run_->setup;
+  for (int input : jobs::stage3_inputs(s)) {
+    std::vector<jobs::RolloutGroupResult> groups;
+    for (int g = 0; g < jobs::rollout_groups(s); ++g) {
+      auto it = rollouts_.find({input, g});
+      if (it != rollouts_.end()) groups.push_back(it->second);
+    }
+    if (groups.empty()) continue;
+    if (static_cast<int>(groups.size()) != jobs::rollout_groups(s))
+      throw std::runtime_error("evaluation: " + std::to_string(groups.size()) + " of " +
+                               std::to_string(jobs::rollout_groups(s)) +
+                               " rollout groups of input " + std::to_string(input) + " came back");
+    jobs::record_stage3_rollout(
+        sum, s, input,
+        jobs::rollout_summary(jobs::summarise_rollouts(run_->data->dataset().manifest(), groups)));
+  }
+  if (steps_ > 0 || !rollouts_.empty()) {
     std::string text;
     google::protobuf::TextFormat::PrintToString(sum, &text);
     io::write_file_atomic(path, text);

@@ -10,12 +10,17 @@
 //            steps and after the last go to the job directory and the journal; the policy
 //            goes to out_dir/policy.safetensors.
 //   stage 3  one "evaluate" task on one worker: jobs::run_training_job with the stage-1
-//            checkpoint and that policy (final probe, distillation test MSE, action decoder,
-//            rollouts), writing out_dir; the coordinator then adds the stage-2 figures it
-//            measured (distill_loss, distill_seconds) to out_dir/summary.textproto.
+//            checkpoint and that policy (final probe, distillation test MSE, action decoder)
+//            without its rollouts (RunOptions::remote_rollouts: the decoders go to out_dir),
+//            writing out_dir; then one "evaluate_rollout" task per decoder input and group of
+//            16 episodes (task input * kRolloutStride + group), spread over the workers, each
+//            returning its episodes' returns and successes; the coordinator summarises them
+//            (jobs::summarise_rollouts, in group order) into out_dir/summary.textproto with the
+//            stage-2 figures it measured (distill_loss, distill_seconds).
 // The policy, and so the whole summary, is bitwise that of `laof train --from-checkpoint`
 // with the same spec, whatever the number of workers.
 #include <chrono>
+#include <map>
 #include <memory>
 #include <set>
 #include <string>
@@ -27,7 +32,9 @@
 #include "io/run_log.h"
 #include "jobs/job_spec.h"
 #include "jobs/latent_policy.h"
+#include "jobs/rollout.h"
 #include "jobs/tail_mean.h"
+#include "transport/task_ids.h"
 
 namespace laof::service {
 
@@ -63,7 +70,10 @@ class EvaluationDriver : public JobDriver {
   Journal& journal_;
   std::unique_ptr<jobs::TrainingRun> run_;  // the frozen stage-1 model and the data
   std::unique_ptr<jobs::Distiller> dist_;
-  PhasedDriver evaluate_;  // the one "evaluate" task
+  PhasedDriver evaluate_;  // the one "evaluate" task, then the rollout groups
+  // Rollout groups received, by (input, group); a restarted coordinator runs them again (their
+  // results are not journalled).
+  std::map<std::pair<int, int>, jobs::RolloutGroupResult> rollouts_;
   std::unique_ptr<io::RunLog> log_;
   int64_t steps_ = 0;
   int n_shards_ = 0;

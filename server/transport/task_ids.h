@@ -60,6 +60,11 @@ inline int ppo_task_index(int64_t task, int64_t unit) {
   return static_cast<int>(task % kPpoStride);
 }
 
+// Evaluation jobs' stage-3 rollouts (coordinator/evaluation_driver.h): task input *
+// kRolloutStride + group, input 0 (bc's policy, or the decoder fitted on the IDM's latent) or 1
+// (the decoder fitted on pi(o_t)).
+inline constexpr int64_t kRolloutStride = int64_t{1} << 16;
+
 // The sharded reduction (reduce_ranges > 1, workers/range_owner.h): a range owner's reports to
 // the coordinator on laof_shard_result carry these in TensorChunk.task, the range in `range`.
 inline constexpr int64_t kRangeSumTask = -2;    // metrics[0]: the range's sum of squares S_r

@@ -18,11 +18,12 @@ static_assert(static_cast<int>(TaskKind::kDatasetMerge) == laof_wire_TASK_DATASE
 static_assert(static_cast<int>(TaskKind::kReleaseRanges) == laof_wire_TASK_RELEASE_RANGES);
 static_assert(static_cast<int>(TaskKind::kPpoEval) == laof_wire_TASK_PPO_EVAL);
 static_assert(static_cast<int>(TaskKind::kFeaturesFile) == laof_wire_TASK_FEATURES_FILE);
+static_assert(static_cast<int>(TaskKind::kEvaluateRollout) == laof_wire_TASK_EVALUATE_ROLLOUT);
 static_assert(static_cast<int>(WorkerState::kIdle) == laof_wire_WORKER_IDLE);
 static_assert(static_cast<int>(WorkerState::kStopping) == laof_wire_WORKER_STOPPING);
 static_assert(enum_count<JobState>() == laof_wire_JOB_REJECTED + 1);
 static_assert(enum_count<JobKind>() == laof_wire_KIND_FEATURES + 1);
-static_assert(enum_count<TaskKind>() == laof_wire_TASK_FEATURES_FILE + 1);
+static_assert(enum_count<TaskKind>() == laof_wire_TASK_EVALUATE_ROLLOUT + 1);
 static_assert(enum_count<WorkerState>() == laof_wire_WORKER_STOPPING + 1);
 
 bool terminal(JobState s) {

@@ -37,10 +37,11 @@ enum class TaskKind : int32_t {
   kApplyRanges,
   kReleaseRanges,
   // PPO (server/coordinator/ppo_driver.h): parameters | task inputs follow.
-  kPpoRollout,    // PpoModel::rollout of rollout groups
-  kPpoShard,      // PpoModel::shard_gradient of one update's micro-shards
-  kPpoEval,       // greedy evaluation groups (jobs/ppo_job.h ppo_eval_group)
-  kFeaturesFile,  // jobs/task_specs.h: one dataset file's features, written next to it
+  kPpoRollout,       // PpoModel::rollout of rollout groups
+  kPpoShard,         // PpoModel::shard_gradient of one update's micro-shards
+  kPpoEval,          // greedy evaluation groups (jobs/ppo_job.h ppo_eval_group)
+  kFeaturesFile,     // jobs/task_specs.h: one dataset file's features, written next to it
+  kEvaluateRollout,  // evaluation jobs: one group of stage-3 rollouts (evaluation_driver.h)
 };
 enum class WorkerState : int32_t { kIdle, kBusy, kStopping };
 
@@ -70,9 +71,9 @@ template <>
 struct EnumTexts<TaskKind> {
   static constexpr const char* kName = "task kind";
   static constexpr const char* kTexts[] = {
-      "train_shard",      "distill_shard", "evaluate",   "flow_part",    "flow_merge",
-      "dataset_episodes", "dataset_merge", "own_ranges", "apply_ranges", "release_ranges",
-      "ppo_rollout",      "ppo_shard",     "ppo_eval",   "features_file"};
+      "train_shard",      "distill_shard", "evaluate",   "flow_part",     "flow_merge",
+      "dataset_episodes", "dataset_merge", "own_ranges", "apply_ranges",  "release_ranges",
+      "ppo_rollout",      "ppo_shard",     "ppo_eval",   "features_file", "evaluate_rollout"};
 };
 template <>
 struct EnumTexts<WorkerState> {

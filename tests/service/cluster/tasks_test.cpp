@@ -226,8 +226,10 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   const std::string ckpt = json_field(c.cli({"results", train, "--json"}).out, "checkpoint");
   ASSERT_FALSE(ckpt.empty());
   const auto eval_overrides = [&](const std::string& out) {
+    // 20 episodes and both decoders: stage 3's rollouts are 2 x 2 evaluate_rollout tasks.
     return std::vector<std::string>{"checkpoint=" + ckpt, "out_dir=" + c.dir() + "/" + out,
-                                    "training.data.dataset_dir=" + data};
+                                    "training.data.dataset_dir=" + data,
+                                    "training.decoder.episodes=20", "training.decoder.input=both"};
   };
   const std::string ev = c.submit("fish16-eval.textproto", eval_overrides("eval"));
   const JobStatusMsg es = c.wait_done(ev, 120s);
@@ -258,8 +260,19 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   EXPECT_EQ(remote.distill_test_mse(), local.distill_test_mse());
   EXPECT_EQ(remote.probe(0).held_out(), local.probe(0).held_out());
   EXPECT_EQ(remote.decoder_train_score(), local.decoder_train_score());
-  EXPECT_EQ(remote.rollout().mean_return(), local.rollout().mean_return());
-  EXPECT_EQ(remote.rollout().episodes(), 2);
+  EXPECT_EQ(remote.rollout().SerializeAsString(), local.rollout().SerializeAsString());
+  EXPECT_EQ(remote.rollout_policy_decoder().SerializeAsString(),
+            local.rollout_policy_decoder().SerializeAsString());
+  EXPECT_EQ(remote.rollout().episodes(), 20);
+  EXPECT_EQ(remote.rollout_policy_decoder().episodes(), 20);
+  // The rollouts ran as tasks of their own (two groups of each decoder), not in the evaluate
+  // task.
+  const std::string journal = io::read_file(c.dir() + "/state/jobs/" + ev + "/journal.log");
+  int rollout_tasks = 0;
+  for (size_t at = journal.find("task evaluate_rollout "); at != std::string::npos;
+       at = journal.find("task evaluate_rollout ", at + 1))
+    ++rollout_tasks;
+  EXPECT_EQ(rollout_tasks, 4) << journal;
   // The workers distilled the policy, not the evaluation task.
   EXPECT_EQ(io::read_file(c.dir() + "/eval/metrics.jsonl").find("distill/loss"), std::string::npos);
   // Issue 15: the coordinator logs stage 2's test-MSE ratio curve as `laof train` does, point
@@ -285,8 +298,9 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
   EXPECT_EQ(refused.rc, 1) << refused.out;
   EXPECT_NE(refused.out.find("training.out_dir is required"), std::string::npos) << refused.out;
   all.push_back("out_dir=" + c.dir() + "/full");
-  for (const char* kv : {"probe.steps=100", "probe.samples=128", "decoder.steps=10",
-                         "decoder.episodes=2", "decoder.max_episode_steps=10"})
+  for (const char* kv :
+       {"probe.steps=100", "probe.samples=128", "decoder.steps=10", "decoder.episodes=20",
+        "decoder.input=both", "decoder.max_episode_steps=10"})
     all.push_back(kv);
   const std::string full = c.submit("fish16-train.textproto", all);
   const JobStatusMsg fs3 = c.wait_done(full, 120s);
@@ -303,7 +317,7 @@ TEST(ClusterTasks, PipelineTrainsLaofActionOnAGeneratedDatasetWithFlow) {
       io::read_file(job_dir + "/eval/summary.textproto"), &full_sum));
   EXPECT_EQ(full_sum.policy_sha256(), local.policy_sha256());
   EXPECT_EQ(full_sum.distill_loss(), local.distill_loss());
-  EXPECT_EQ(full_sum.rollout().mean_return(), local.rollout().mean_return());
+  EXPECT_EQ(full_sum.rollout().SerializeAsString(), local.rollout().SerializeAsString());
   // Issue 14, defect 6: what the workers read and write is not in the coordinator's --state.
   EXPECT_FALSE(fs::exists(c.dir() + "/state/jobs/" + full + "/eval"));
   EXPECT_EQ(job_dir.rfind(c.dir() + "/state", 0), std::string::npos) << job_dir;

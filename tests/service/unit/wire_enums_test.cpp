@@ -53,7 +53,8 @@ TEST(WireEnums, EveryValueRoundTripsThroughItsText) {
                                {TaskKind::kPpoRollout, "ppo_rollout"},
                                {TaskKind::kPpoShard, "ppo_shard"},
                                {TaskKind::kPpoEval, "ppo_eval"},
-                               {TaskKind::kFeaturesFile, "features_file"}});
+                               {TaskKind::kFeaturesFile, "features_file"},
+                               {TaskKind::kEvaluateRollout, "evaluate_rollout"}});
   expect_round_trip<WorkerState>({{WorkerState::kIdle, "idle"},
                                   {WorkerState::kBusy, "busy"},
                                   {WorkerState::kStopping, "stopping"}});
