@@ -44,10 +44,11 @@ proto::JobSpec ppo_training_spec(const proto::JobSpec& spec) {
   proto::JobSpec t;
   t.set_name(spec.name());
   *t.mutable_training() = spec.ppo().training();
-  // No stage is run from it: unset stage-1 and stage-2 step counts (bc needs the latter) only
-  // have to pass the checks.
+  // No stage is run from it: an unset stage-1 step count (and bc's stage-2 one) only has to
+  // pass the checks.
   if (t.training().steps() == 0) t.mutable_training()->set_steps(1);
-  if (t.training().distill().steps() == 0) t.mutable_training()->mutable_distill()->set_steps(1);
+  if (t.training().model().method() == "bc" && t.training().distill().steps() == 0)
+    t.mutable_training()->mutable_distill()->set_steps(1);
   return t;
 }
 
