@@ -19,6 +19,7 @@
 #include "nn/parallel.h"
 #include "transport/origin.h"
 #include "transport/ppo_inputs.h"
+#include "transport/rollout_metrics.h"
 #include "transport/task_ids.h"
 
 namespace laof::service {
@@ -675,9 +676,7 @@ void Worker::execute_ppo(const AssignMsg& a, std::vector<float>& tensor, double 
     if (a.kind == TaskKind::kPpoEval) {
       const jobs::RolloutGroupResult r =
           jobs::ppo_eval_group(*c.ppo, m, params, ppo_task_index(h.task, a.step));
-      h.metrics = {static_cast<double>(r.steps)};
-      h.metrics.insert(h.metrics.end(), r.returns.begin(), r.returns.end());
-      for (int s : r.successes) h.metrics.push_back(s);
+      h.metrics = rollout_group_metrics(r);
       h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
       write_tensor(result_writer_, h, {});
       count_shard(h.compute_ms, 0);
@@ -733,9 +732,7 @@ void Worker::execute_rollouts(const AssignMsg& a) {
       act.load(jobs::stage3_decoder_file(out, input));
       r = act.rollout_group(policy, st.params, group);
     }
-    h.metrics = {static_cast<double>(r.steps)};
-    h.metrics.insert(h.metrics.end(), r.returns.begin(), r.returns.end());
-    for (int x : r.successes) h.metrics.push_back(x);
+    h.metrics = rollout_group_metrics(r);
     h.compute_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     write_tensor(result_writer_, h, {});
   });

@@ -15,6 +15,7 @@
 #include "laof/run.pb.h"
 #include "nn/checkpoint.h"
 #include "transport/job_details.h"
+#include "transport/rollout_metrics.h"
 
 namespace laof::service {
 namespace {
@@ -167,25 +168,19 @@ void EvaluationDriver::dispatch(const std::string& worker, const std::vector<int
 
 int64_t EvaluationDriver::on_chunk(const ChunkView& c) {
   if (distilling()) return batch_.on_chunk(c).task;
-  const bool rollout = evaluate_.task_kind() == TaskKind::kEvaluateRollout;
-  const int64_t task = evaluate_.on_chunk(c);
-  if (!rollout || task < 0) return task;
-  // metrics: the group's steps, then each episode's return, then its success flag.
-  const int input = static_cast<int>(task / kRolloutStride),
-            group = static_cast<int>(task % kRolloutStride);
+  if (evaluate_.task_kind() != TaskKind::kEvaluateRollout || !c.error.empty() || c.task < 0)
+    return evaluate_.on_chunk(c);
+  // A rollout group's metrics, read before the task counts as done (a malformed result is
+  // dropped and the task stays pending).
+  const int input = static_cast<int>(c.task / kRolloutStride),
+            group = static_cast<int>(c.task % kRolloutStride);
   const jobs::TrainingSetup& s = run_->setup;
   const int count = std::min(jobs::kRolloutGroup, s.decoder.episodes - group * jobs::kRolloutGroup);
-  if (c.metrics.size() != static_cast<size_t>(1 + 2 * count))
-    throw std::runtime_error("rollout task " + std::to_string(task) + ": " +
-                             std::to_string(c.metrics.size()) + " metrics, expected " +
-                             std::to_string(1 + 2 * count));
-  jobs::RolloutGroupResult r;
-  r.steps = static_cast<int64_t>(c.metrics[0]);
-  for (int i = 0; i < count; ++i) {
-    r.returns.push_back(c.metrics[static_cast<size_t>(1 + i)]);
-    r.successes.push_back(c.metrics[static_cast<size_t>(1 + count + i)] != 0.0 ? 1 : 0);
-  }
-  rollouts_[{input, group}] = std::move(r);
+  if (count <= 0) return evaluate_.on_chunk(c);  // not a group: refused there
+  jobs::RolloutGroupResult r =
+      rollout_group_from_metrics(c.metrics, count, "rollout task " + std::to_string(c.task));
+  const int64_t task = evaluate_.on_chunk(c);
+  if (task >= 0) rollouts_[{input, group}] = std::move(r);
   return task;
 }
 

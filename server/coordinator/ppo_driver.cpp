@@ -8,6 +8,7 @@
 
 #include "transport/job_details.h"
 #include "transport/ppo_inputs.h"
+#include "transport/rollout_metrics.h"
 #include "transport/task_ids.h"
 
 namespace laof::service {
@@ -133,20 +134,8 @@ int64_t PpoDriver::assemble(const ChunkView& c) {
     if (evals_.count(k)) return -1;  // a duplicate: the same bits
     const int episodes = run_->context().setup.decoder.episodes;
     const int count = std::min(jobs::kRolloutGroup, episodes - k * jobs::kRolloutGroup);
-    if (c.metrics.size() != static_cast<size_t>(1 + 2 * count))
-      throw std::runtime_error("evaluation group " + std::to_string(k) + ": " +
-                               std::to_string(c.metrics.size()) + " metrics, expected " +
-                               std::to_string(1 + 2 * count));
-    jobs::RolloutGroupResult r;
-    r.steps = static_cast<int64_t>(c.metrics[0]);
-    for (int i = 0; i < count; ++i) {
-      r.returns.push_back(c.metrics[static_cast<size_t>(1 + i)]);
-      const double s = c.metrics[static_cast<size_t>(1 + count + i)];
-      if (s != 0.0 && s != 1.0)
-        throw std::runtime_error("evaluation group " + std::to_string(k) + ": success flag " +
-                                 std::to_string(s));
-      r.successes.push_back(static_cast<int>(s));
-    }
+    jobs::RolloutGroupResult r =
+        rollout_group_from_metrics(c.metrics, count, "evaluation group " + std::to_string(k));
     evals_[k] = std::move(r);
     return c.task;
   }
