@@ -60,6 +60,16 @@ int sample(const float* logp, int a, float u) {
   return a - 1;
 }
 
+// An action that travelled as a float: a whole number in [0, actions), else an error naming
+// where it was.
+int action_of(float a, int actions, const char* where, size_t sample) {
+  if (!(a >= 0.f && a < static_cast<float>(actions)) || a != std::floor(a))
+    throw std::runtime_error(std::string("ppo ") + where + ": action " + std::to_string(a) +
+                             " at sample " + std::to_string(sample) + " is not one of the " +
+                             std::to_string(actions) + " actions");
+  return static_cast<int>(a);
+}
+
 }  // namespace
 
 PpoEnvFactory task_env_factory(const std::string& env,
@@ -145,14 +155,7 @@ PpoGroupSamples PpoGroupSamples::from_flat(const std::vector<float>& data, int f
   take(s.logp, n);
   take(s.value, n);
   take(s.reward, n);
-  for (size_t i = 0; i < n; ++i, ++at) {
-    const float a = *at;
-    if (!(a >= 0.f && a < static_cast<float>(actions)) || a != std::floor(a))
-      throw std::runtime_error("ppo rollout: action " + std::to_string(a) + " at sample " +
-                               std::to_string(i) + " is not one of the " + std::to_string(actions) +
-                               " actions");
-    s.action.push_back(static_cast<int>(a));
-  }
+  for (size_t i = 0; i < n; ++i, ++at) s.action.push_back(action_of(*at, actions, "rollout", i));
   for (size_t i = 0; i < n; ++i, ++at) {
     if (*at != 0.f && *at != 1.f)
       throw std::runtime_error("ppo rollout: done flag " + std::to_string(*at) + " at sample " +
@@ -176,13 +179,7 @@ PpoSlice PpoSlice::from_flat(const float* data, int n, int obs_numel, int action
   const size_t k = static_cast<size_t>(n);
   s.obs.assign(data, data + k * obs_numel);
   const float* p = data + k * obs_numel;
-  for (size_t i = 0; i < k; ++i) {
-    if (!(p[i] >= 0.f && p[i] < static_cast<float>(actions)) || p[i] != std::floor(p[i]))
-      throw std::runtime_error("ppo slice: action " + std::to_string(p[i]) + " at sample " +
-                               std::to_string(i) + " is not one of the " + std::to_string(actions) +
-                               " actions");
-    s.action.push_back(static_cast<int>(p[i]));
-  }
+  for (size_t i = 0; i < k; ++i) s.action.push_back(action_of(p[i], actions, "slice", i));
   s.old_logp.assign(p + k, p + 2 * k);
   s.advantage.assign(p + 2 * k, p + 3 * k);
   s.ret.assign(p + 3 * k, p + 4 * k);
@@ -322,10 +319,7 @@ void PpoModel::shard_gradient(const float* params, const PpoSlice& slice, float 
 
 Ppo::Ppo(const methods::ModelConfig& cfg, int num_actions, const PpoConfig& c, PpoEnvFactory make,
          int threads)
-    : model_(cfg, num_actions, c, std::move(make)),
-      cfg_(c),
-      threads_(std::max(1, threads)),
-      obs_numel_(3 * cfg.image_size * cfg.image_size) {
+    : model_(cfg, num_actions, c, std::move(make)), cfg_(c), threads_(std::max(1, threads)) {
   if (c.envs <= 0 || c.horizon <= 0 || c.epochs <= 0 || c.minibatches <= 0 || c.micro_shards <= 0 ||
       c.iterations <= 0 || !(c.lr > 0.f) || num_actions <= 0)
     throw std::invalid_argument(
@@ -346,7 +340,7 @@ Ppo::Ppo(const methods::ModelConfig& cfg, int num_actions, const PpoConfig& c, P
   std::fill_n(params_.begin() + b.offset, b.size, 0.f);
   adam_ = nn::AdamW(net.store.params.total(), nn::AdamWConfig{0.9f, 0.999f, 1e-5f, 0.f});
   copy_.assign(static_cast<size_t>(c.envs), PpoCopy{});
-  obs_.resize(static_cast<size_t>(n) * obs_numel_);
+  obs_.resize(static_cast<size_t>(n) * model_.obs_numel());
   for (auto* v : {&logp_, &value_, &reward_, &adv_, &ret_}) v->resize(static_cast<size_t>(n));
   action_.resize(static_cast<size_t>(n));
   done_.resize(static_cast<size_t>(n));
@@ -403,8 +397,9 @@ std::vector<PpoCopy> Ppo::copies(int group) const {
 
 void Ppo::accept(int group, PpoGroupSamples s) {
   const int first = group * kRolloutGroup, count = model_.group_size(group), H = cfg_.horizon;
+  const int obs_numel = model_.obs_numel();
   if (s.first != first || s.count != count || s.horizon != H ||
-      s.obs.size() != static_cast<size_t>(count) * H * obs_numel_ ||
+      s.obs.size() != static_cast<size_t>(count) * H * obs_numel ||
       s.action.size() != static_cast<size_t>(count) * H ||
       s.bootstrap.size() != static_cast<size_t>(count))
     throw std::runtime_error(
@@ -413,7 +408,7 @@ void Ppo::accept(int group, PpoGroupSamples s) {
         std::to_string(first) + ", +" + std::to_string(count) + ") x " + std::to_string(H) + ")");
   if (update_ != 0) throw std::logic_error("ppo: samples accepted during an update");
   const size_t at = static_cast<size_t>(first) * H, n = static_cast<size_t>(count) * H;
-  std::copy(s.obs.begin(), s.obs.end(), obs_.begin() + static_cast<int64_t>(at) * obs_numel_);
+  std::copy(s.obs.begin(), s.obs.end(), obs_.begin() + static_cast<int64_t>(at) * obs_numel);
   std::copy_n(s.logp.begin(), n, logp_.begin() + at);
   std::copy_n(s.value.begin(), n, value_.begin() + at);
   std::copy_n(s.reward.begin(), n, reward_.begin() + at);
@@ -453,6 +448,7 @@ std::vector<PpoSlice> Ppo::slices() const {
   const int64_t n = samples_per_iteration();
   const int64_t mb = n / cfg_.minibatches, slice = mb / cfg_.micro_shards;
   const int epoch = update_ / cfg_.minibatches, m = update_ % cfg_.minibatches;
+  const int obs_numel = model_.obs_numel();
   // This epoch's permutation (the same for each of its minibatches).
   std::vector<int64_t> perm(static_cast<size_t>(n));
   for (int64_t i = 0; i < n; ++i) perm[static_cast<size_t>(i)] = i;
@@ -474,12 +470,12 @@ std::vector<PpoSlice> Ppo::slices() const {
   for (int sh = 0; sh < cfg_.micro_shards; ++sh) {
     PpoSlice& s = out[static_cast<size_t>(sh)];
     s.n = static_cast<int>(slice);
-    s.obs.resize(static_cast<size_t>(slice) * obs_numel_);
+    s.obs.resize(static_cast<size_t>(slice) * obs_numel);
     const int64_t* r = rows + sh * slice;
     for (int64_t k = 0; k < slice; ++k) {
       const size_t i = static_cast<size_t>(r[k]);
-      std::copy_n(obs_.begin() + static_cast<int64_t>(i) * obs_numel_, obs_numel_,
-                  s.obs.begin() + k * obs_numel_);
+      std::copy_n(obs_.begin() + static_cast<int64_t>(i) * obs_numel, obs_numel,
+                  s.obs.begin() + k * obs_numel);
       s.action.push_back(action_[i]);
       s.old_logp.push_back(logp_[i]);
       s.advantage.push_back(static_cast<float>((adv_[i] - mean) * inv));

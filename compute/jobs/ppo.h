@@ -223,14 +223,13 @@ class Ppo {
   PpoModel model_;
   PpoConfig cfg_;
   int threads_;
-  int obs_numel_;
   std::vector<float> params_;
   nn::AdamW adam_;
   std::vector<nn::ShardBuffers> scratch_;
   std::vector<PpoCopy> copy_;
   int64_t iteration_ = 0;
   // This iteration: samples (index copy * horizon + t), accepted groups, updates applied, the
-  // current epoch's permutation, sums of the updates' metrics.
+  // sums of the updates' metrics.
   std::vector<float> obs_, logp_, value_, reward_, adv_, ret_;
   std::vector<int> action_;
   std::vector<char> done_;
@@ -238,7 +237,6 @@ class Ppo {
   std::vector<std::vector<float>> group_ended_;
   std::vector<bool> accepted_;
   int update_ = 0;
-  std::vector<int64_t> perm_;
   std::vector<double> sums_;
   float grad_norm_ = 0.f;
 };

@@ -38,14 +38,18 @@ int rollout_groups(const TrainingSetup& s) {
   return (E + kRolloutGroup - 1) / kRolloutGroup;
 }
 
-RolloutGroupResult rollout_group(BatchData& data, const TrainingSetup& s, const ActionScores& act,
-                                 int group) {
+int rollout_group_size(const TrainingSetup& s, int group) {
   const int groups = rollout_groups(s);
   if (group < 0 || group >= groups)
     throw std::invalid_argument("rollout group " + std::to_string(group) + " outside [0, " +
                                 std::to_string(groups) + ")");
+  return std::min(kRolloutGroup, s.decoder.episodes - group * kRolloutGroup);
+}
+
+RolloutGroupResult rollout_group(BatchData& data, const TrainingSetup& s, const ActionScores& act,
+                                 int group) {
+  const int count = rollout_group_size(s, group);
   const int first = group * kRolloutGroup;
-  const int count = std::min(kRolloutGroup, s.decoder.episodes - first);
   const data::Manifest& man = data.dataset().manifest();
   if (man.env.empty())
     throw std::invalid_argument(data.dataset().dir() +

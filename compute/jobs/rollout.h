@@ -66,6 +66,8 @@ struct RolloutGroupResult {
   int64_t steps = 0;
 };
 int rollout_groups(const TrainingSetup& s);  // throws std::invalid_argument for no episodes
+// Episodes in group g; throws std::invalid_argument for a group outside [0, rollout_groups).
+int rollout_group_size(const TrainingSetup& s, int group);
 RolloutGroupResult rollout_group(BatchData& data, const TrainingSetup& s, const ActionScores& act,
                                  int group);
 RolloutResult summarise_rollouts(const data::Manifest& man,

@@ -174,9 +174,8 @@ int64_t EvaluationDriver::on_chunk(const ChunkView& c) {
   // dropped and the task stays pending).
   const int input = static_cast<int>(c.task / kRolloutStride),
             group = static_cast<int>(c.task % kRolloutStride);
-  const jobs::TrainingSetup& s = run_->setup;
-  const int count = std::min(jobs::kRolloutGroup, s.decoder.episodes - group * jobs::kRolloutGroup);
-  if (count <= 0) return evaluate_.on_chunk(c);  // not a group: refused there
+  if (group >= jobs::rollout_groups(run_->setup)) return evaluate_.on_chunk(c);  // refused there
+  const int count = jobs::rollout_group_size(run_->setup, group);
   jobs::RolloutGroupResult r =
       rollout_group_from_metrics(c.metrics, count, "rollout task " + std::to_string(c.task));
   const int64_t task = evaluate_.on_chunk(c);

@@ -77,7 +77,6 @@ std::vector<int64_t> PpoDriver::next_batch() {
   } else if (!rolled_out_) {
     kind_ = TaskKind::kPpoRollout;
     rollouts_.clear();
-    rollout_metrics_.clear();
     for (int g = 0; g < ppo.model().groups(); ++g) tasks_.push_back(ppo_task_id(unit_, g));
   } else {
     kind_ = TaskKind::kPpoShard;
@@ -132,8 +131,7 @@ int64_t PpoDriver::assemble(const ChunkView& c) {
   if (kind_ == TaskKind::kPpoEval) {
     if (auto e = validate(c, 0); !e.empty()) throw std::runtime_error(e);
     if (evals_.count(k)) return -1;  // a duplicate: the same bits
-    const int episodes = run_->context().setup.decoder.episodes;
-    const int count = std::min(jobs::kRolloutGroup, episodes - k * jobs::kRolloutGroup);
+    const int count = jobs::rollout_group_size(run_->context().setup, k);
     jobs::RolloutGroupResult r =
         rollout_group_from_metrics(c.metrics, count, "evaluation group " + std::to_string(k));
     evals_[k] = std::move(r);
@@ -163,9 +161,12 @@ int64_t PpoDriver::assemble(const ChunkView& c) {
   if (it->second.metrics.empty() || it->second.metrics[0] != static_cast<double>(ended))
     throw std::runtime_error("rollout group " + std::to_string(k) + ": metrics[0] does not say " +
                              std::to_string(ended) + " episodes ended");
-  rollouts_[k] = std::move(it->second.data());
-  rollout_metrics_[k] = it->second.metrics;
+  // Read now, so that a malformed result is refused before the task counts as done.
+  jobs::PpoGroupSamples samples = jobs::PpoGroupSamples::from_flat(
+      it->second.data(), k * jobs::kRolloutGroup, count, cfg.horizon, ppo.model().obs_numel(),
+      ppo.model().num_actions(), ended);
   assembling_.erase(it);
+  rollouts_.emplace(k, std::move(samples));
   return c.task;
 }
 
@@ -188,16 +189,7 @@ void PpoDriver::batch_done(Outbox&) {
     return;
   }
   if (kind_ == TaskKind::kPpoRollout) {
-    const jobs::PpoConfig& cfg = ppo.model().config();
-    for (int g = 0; g < ppo.model().groups(); ++g) {
-      const int count = ppo.model().group_size(g);
-      const int64_t ended =
-          static_cast<int64_t>(rollouts_.at(g).size()) -
-          jobs::PpoGroupSamples::flat_size(count, cfg.horizon, ppo.model().obs_numel(), 0);
-      ppo.accept(g, jobs::PpoGroupSamples::from_flat(rollouts_.at(g), g * jobs::kRolloutGroup,
-                                                     count, cfg.horizon, ppo.model().obs_numel(),
-                                                     ppo.model().num_actions(), ended));
-    }
+    for (int g = 0; g < ppo.model().groups(); ++g) ppo.accept(g, std::move(rollouts_.at(g)));
     rollouts_.clear();
     ppo.begin_update();
     rolled_out_ = true;

@@ -80,8 +80,7 @@ class PpoDriver : public JobDriver {
   std::vector<int64_t> tasks_;    // of the current unit
   std::set<int64_t> attempts_;
   std::map<std::pair<int64_t, int64_t>, TensorAssembly> assembling_;  // (task, attempt)
-  std::map<int, std::vector<float>> rollouts_;                        // group -> flat samples
-  std::map<int, std::vector<double>> rollout_metrics_;
+  std::map<int, jobs::PpoGroupSamples> rollouts_;  // by group, read and checked on arrival
   std::map<int, jobs::RolloutGroupResult> evals_;
   std::vector<std::vector<float>> slices_;  // the current update's micro-shard inputs
   ShardedStep batch_;
